@@ -1,0 +1,12 @@
+//! aggrevated: structured prediction by imitation learning.
+//!
+//! The layout follows the architecture: [`tree`] and [`conllu`] hold dependency trees and
+//! their file format, [`parse`] the arc-eager transition system and its exact dynamic oracle,
+//! [`eval`] the attachment scores every experiment reports, and [`cli`] one module per
+//! subcommand of the `aggrevated` tool.
+
+pub mod cli;
+pub mod error;
+pub mod tree;
+
+pub use error::{Error, Result};
