@@ -6,7 +6,10 @@
 //! subcommand of the `aggrevated` tool.
 
 pub mod cli;
+pub mod conllu;
 pub mod error;
+pub mod io;
+pub mod parse;
 pub mod tree;
 
 pub use error::{Error, Result};
