@@ -8,6 +8,7 @@
 pub mod cli;
 pub mod conllu;
 pub mod error;
+pub mod eval;
 pub mod io;
 pub mod parse;
 pub mod tree;

@@ -138,8 +138,23 @@ impl DepTree {
             .collect()
     }
 
+    /// Projective with the root at position 0: no arc crosses another, the root's arcs
+    /// included, so no arc spans the root word. This is what arc-eager (and any transition
+    /// system with the root at one end) can build; [`lift`](Self::lift) makes any tree so.
     pub fn is_projective(&self) -> bool {
         (1..=self.len()).all(|d| self.arc_is_projective(d))
+    }
+
+    /// Whether two arcs between tokens cross (arcs from the root ignored): the usual count of
+    /// "non-projective sentences" in treebank statistics. A tree without crossing arcs can
+    /// still fail [`is_projective`](Self::is_projective) when an arc spans the root word.
+    pub fn has_crossing_arcs(&self) -> bool {
+        let arcs: Vec<(usize, usize)> = (1..=self.len())
+            .filter(|&d| self.head(d) != 0)
+            .map(|d| (d.min(self.head(d)), d.max(self.head(d))))
+            .collect();
+        arcs.iter()
+            .any(|&(a, b)| arcs.iter().any(|&(c, e)| a < c && c < b && b < e))
     }
 
     /// Pseudo-projective lifting (Nivre & Nilsson 2005, head encoding): repeatedly lift the
@@ -379,8 +394,11 @@ mod tests {
         assert!(!np.is_projective());
         assert_eq!(np.non_projective_arcs(), vec![2]);
         // An arc may not span the root word.
-        let over_root = t(&[3, 0, 2]);
+        assert!(np.has_crossing_arcs());
+        // An arc may not span the root word, although no two token arcs cross.
+        let over_root = t(&[2, 0, 1]);
         assert!(!over_root.is_projective());
+        assert!(!over_root.has_crossing_arcs());
     }
 
     #[test]

@@ -2,17 +2,32 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod eval;
+pub mod oracle_check;
+
 #[derive(Parser, Debug)]
-#[command(name = "aggrevated", version, about = "Imitation learning for structured prediction (AggreVaTeD)")]
+#[command(
+    name = "aggrevated",
+    version,
+    about = "Imitation learning for structured prediction (AggreVaTeD)"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
 }
 
 #[derive(Subcommand, Debug)]
-pub enum Command {}
+pub enum Command {
+    /// Replay the static and dynamic arc-eager oracles on a CoNLL-U file and time cost queries.
+    OracleCheck(oracle_check::Args),
+    /// Attachment scores (UAS, LAS, exact match) of predicted trees against gold trees.
+    Eval(eval::Args),
+}
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> crate::Result<()> {
-    match cli.command {}
+    match cli.command {
+        Command::OracleCheck(a) => oracle_check::run(a),
+        Command::Eval(a) => eval::run(a),
+    }
 }

@@ -1,6 +1,7 @@
 //! Transition-based dependency parsing: the arc-eager system and its oracles.
 
 pub mod arc_eager;
+pub mod check;
 pub mod oracle;
 
 pub use arc_eager::{ArcEager, Config, Guide, Kind, Label, Legal, Transition};

@@ -112,7 +112,6 @@ pub struct DynamicOracle {
     left_start: Vec<u32>,
     left: Vec<u32>,
     labelled: bool,
-    root_label: Label,
     /// Whether post-hoc attachment can build `d`'s gold arc: `d` is a gold root word whose gold
     /// label is the system's root label (always, unlabelled).
     root_ok: Vec<bool>,
@@ -155,7 +154,6 @@ impl DynamicOracle {
             left_start,
             left,
             labelled: system.is_labelled(),
-            root_label: system.root_label(),
         })
     }
 
