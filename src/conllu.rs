@@ -80,8 +80,13 @@ impl Sentence {
     pub fn tree(&self, source: &str, roots: Roots) -> Result<DepTree> {
         let heads = self.words().map(|t| t.head).collect();
         let labels = self.words().map(|t| t.deprel.clone()).collect();
-        DepTree::with_roots(heads, Some(labels), roots)
-            .map_err(|e| Error::parse(source, self.line, format!("sentence {}: {e}", self.describe())))
+        DepTree::with_roots(heads, Some(labels), roots).map_err(|e| {
+            Error::parse(
+                source,
+                self.line,
+                format!("sentence {}: {e}", self.describe()),
+            )
+        })
     }
 
     /// Replaces HEAD (and DEPREL where the tree is labelled) of every word.
@@ -165,11 +170,13 @@ pub fn read_str(text: &str, source: &str) -> Result<Vec<Sentence>> {
             s.rows.push(Row::Raw(line.to_string()));
             continue;
         }
-        let id: usize = id
-            .parse()
-            .ok()
-            .filter(|&v| v > 0)
-            .ok_or_else(|| Error::parse(source, lineno, format!("ID '{id}' is not a positive integer")))?;
+        let id: usize = id.parse().ok().filter(|&v| v > 0).ok_or_else(|| {
+            Error::parse(
+                source,
+                lineno,
+                format!("ID '{id}' is not a positive integer"),
+            )
+        })?;
         let expected = s.len() + 1;
         if id != expected {
             let msg = if id < expected {
@@ -180,7 +187,11 @@ pub fn read_str(text: &str, source: &str) -> Result<Vec<Sentence>> {
             return Err(Error::parse(source, lineno, msg));
         }
         let head: usize = cols[6].parse().map_err(|_| {
-            Error::parse(source, lineno, format!("HEAD '{}' is not a non-negative integer", cols[6]))
+            Error::parse(
+                source,
+                lineno,
+                format!("HEAD '{}' is not a non-negative integer", cols[6]),
+            )
         })?;
         s.rows.push(Row::Word(Token {
             id,
@@ -247,7 +258,16 @@ pub fn to_string(sentences: &[Sentence]) -> String {
                     let _ = write!(
                         out,
                         "{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}",
-                        t.id, t.form, t.lemma, t.upos, t.xpos, t.feats, t.head, t.deprel, t.deps, t.misc
+                        t.id,
+                        t.form,
+                        t.lemma,
+                        t.upos,
+                        t.xpos,
+                        t.feats,
+                        t.head,
+                        t.deprel,
+                        t.deps,
+                        t.misc
                     );
                 }
             }
@@ -323,12 +343,19 @@ mod tests {
             err("1-x\tx\t_\t_\t_\t_\t_\t_\t_\t_\n"),
             "f.conllu:1: malformed ID '1-x'"
         );
-        assert_eq!(err("# only a comment\n"), "f.conllu:1: sentence without words");
+        assert_eq!(
+            err("# only a comment\n"),
+            "f.conllu:1: sentence without words"
+        );
     }
 
     #[test]
     fn cyclic_tree_is_an_error_naming_the_sentence() {
-        let s = read_str("# sent_id = c\n1\tx\tx\tX\t_\t_\t2\tdep\t_\t_\n2\ty\ty\tX\t_\t_\t1\tdep\t_\t_\n", "f").unwrap();
+        let s = read_str(
+            "# sent_id = c\n1\tx\tx\tX\t_\t_\t2\tdep\t_\t_\n2\ty\ty\tX\t_\t_\t1\tdep\t_\t_\n",
+            "f",
+        )
+        .unwrap();
         let e = s[0].tree("f", Roots::Single).unwrap_err().to_string();
         assert_eq!(e, "f:1: sentence 'c': token 1 is on a cycle");
     }

@@ -150,17 +150,30 @@ mod tests {
         assert_eq!((all.uas, all.las, all.exact_match), (0.75, 0.5, 0.0));
         let nop = evaluate(&gold, &pred, Punct::Exclude, "g", "p").unwrap();
         assert_eq!(nop.tokens, 3);
-        assert_eq!((nop.uas, nop.exact_match, nop.labelled_exact_match), (1.0, 1.0, 0.0));
+        assert_eq!(
+            (nop.uas, nop.exact_match, nop.labelled_exact_match),
+            (1.0, 1.0, 0.0)
+        );
     }
 
     #[test]
     fn mismatches_name_the_sentence() {
         let gold = read_str(GOLD, "g").unwrap();
         let short = read_str("1\tx\t_\tSYM\t_\t_\t0\troot\t_\t_\n\n", "p").unwrap();
-        let e = evaluate(&gold, &short, Punct::Include, "g", "p").unwrap_err().to_string();
-        assert_eq!(e, "p:1: sentence 1 at line 1 has 1 tokens, but the gold sentence (g:1) has 4");
+        let e = evaluate(&gold, &short, Punct::Include, "g", "p")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "p:1: sentence 1 at line 1 has 1 tokens, but the gold sentence (g:1) has 4"
+        );
         let two = read_str(&format!("{GOLD}{GOLD}"), "p").unwrap();
-        let e = evaluate(&gold, &two, Punct::Include, "g", "p").unwrap_err().to_string();
-        assert_eq!(e, "p:6: sentence 2 is in only one file: g has 1 sentences, p 2");
+        let e = evaluate(&gold, &two, Punct::Include, "g", "p")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "p:6: sentence 2 is in only one file: g has 1 sentences, p 2"
+        );
     }
 }

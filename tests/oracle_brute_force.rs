@@ -96,7 +96,11 @@ fn check_tree(system: &ArcEager, g: &StateGraph, gold: &DepTree) -> usize {
         if g.edges[i].is_empty() {
             assert!(c.is_terminal());
             best[i] = final_loss(system, c, gold);
-            assert_eq!(oracle.lost(c), best[i], "gold {gold}: lost != loss at the end, {c:?}");
+            assert_eq!(
+                oracle.lost(c),
+                best[i],
+                "gold {gold}: lost != loss at the end, {c:?}"
+            );
             continue;
         }
         let costs = oracle.costs(c);
@@ -118,27 +122,41 @@ fn check_tree(system: &ArcEager, g: &StateGraph, gold: &DepTree) -> usize {
         // Every illegal kind must be reported illegal.
         let legal = system.legal(c);
         for k in [Kind::Shift, Kind::Reduce, Kind::LeftArc, Kind::RightArc] {
-            assert_eq!(legal.allows(k), costs.kind_cost(k) != u32::MAX, "{k:?} in {c:?}");
+            assert_eq!(
+                legal.allows(k),
+                costs.kind_cost(k) != u32::MAX,
+                "{k:?} in {c:?}"
+            );
         }
         assert_eq!(costs.min(), 0, "gold {gold}: no zero-cost action in {c:?}");
-        assert_eq!(min_q, lost, "gold {gold}: best completion loses more than lost(c)");
+        assert_eq!(
+            min_q, lost,
+            "gold {gold}: best completion loses more than lost(c)"
+        );
         best[i] = min_q;
     }
     // Only a gold root arc labelled other than the root label is out of reach from the start.
     let unreachable = (1..=gold.len())
         .filter(|&d| gold.head(d) == 0 && system.is_labelled() && gold.label(d) != Some("root"))
         .count() as u32;
-    assert_eq!(best[0], unreachable, "gold {gold}: best parse from the start");
+    assert_eq!(
+        best[0], unreachable,
+        "gold {gold}: best parse from the start"
+    );
     checked
 }
 
 fn run_parallel(system: &ArcEager, g: &StateGraph, trees: &[DepTree]) -> usize {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(4);
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(4);
     let chunk = trees.len().div_ceil(threads).max(1);
     std::thread::scope(|scope| {
         let handles: Vec<_> = trees
             .chunks(chunk)
-            .map(|part| scope.spawn(move || part.iter().map(|t| check_tree(system, g, t)).sum::<usize>()))
+            .map(|part| {
+                scope.spawn(move || part.iter().map(|t| check_tree(system, g, t)).sum::<usize>())
+            })
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).sum()
     })
@@ -151,7 +169,11 @@ fn unlabelled_single_root_exhaustive_up_to_7_tokens() {
     let expected_trees = [1, 2, 7, 30, 143, 728, 3876];
     for n in 1..=7 {
         let trees = projective_trees(n, Roots::Single);
-        assert_eq!(trees.len(), expected_trees[n - 1], "projective trees of {n} tokens");
+        assert_eq!(
+            trees.len(),
+            expected_trees[n - 1],
+            "projective trees of {n} tokens"
+        );
         let g = state_graph(&system, n);
         let checked = run_parallel(&system, &g, &trees);
         println!(
@@ -172,7 +194,10 @@ fn unlabelled_multi_root_exhaustive_up_to_6_tokens() {
             .collect();
         let g = state_graph(&system, n);
         let checked = run_parallel(&system, &g, &trees);
-        println!("n={n}: {} multi-rooted trees, {checked} pairs checked", trees.len());
+        println!(
+            "n={n}: {} multi-rooted trees, {checked} pairs checked",
+            trees.len()
+        );
     }
 }
 

@@ -32,9 +32,15 @@ pub fn run(args: Args) -> Result<()> {
         v["punct"] = serde_json::to_value(args.punct).expect("serializes");
         println!("{v}");
     } else {
-        println!("{pred_name} against {gold_name}: {} sentences, {} tokens scored", s.sentences, s.tokens);
+        println!(
+            "{pred_name} against {gold_name}: {} sentences, {} tokens scored",
+            s.sentences, s.tokens
+        );
         println!("  punctuation: {}", args.punct.describe());
-        println!("  UAS {:.4}   LAS {:.4} (labels compared whole)", s.uas, s.las);
+        println!(
+            "  UAS {:.4}   LAS {:.4} (labels compared whole)",
+            s.uas, s.las
+        );
         println!(
             "  exact match {:.4} (all heads)   labelled exact match {:.4}",
             s.exact_match, s.labelled_exact_match

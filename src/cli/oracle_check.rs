@@ -25,7 +25,10 @@ pub fn run(args: Args) -> Result<()> {
     let sentences = conllu::read_file(&args.file)?;
     let r = oracle_check(&sentences, &source, args.seed, args.explore)?;
     if args.json {
-        println!("{}", serde_json::to_string(&r).expect("a report serializes"));
+        println!(
+            "{}",
+            serde_json::to_string(&r).expect("a report serializes")
+        );
     } else {
         print_text(&source, &r);
     }

@@ -223,14 +223,23 @@ impl ArcEager {
         }
     }
 
-    /// A labelled system over every label of `trees` (root label: the label of the first
-    /// root found, else `root`).
+    /// A labelled system over every label of `trees`; the root label is the commonest label
+    /// of root words (ties: the first in sort order), `root` when there is none.
     pub fn for_trees<'a>(trees: impl IntoIterator<Item = &'a DepTree> + Clone) -> ArcEager {
-        let root = trees
-            .clone()
-            .into_iter()
-            .find_map(|t| t.roots().first().and_then(|&r| t.label(r).map(str::to_string)))
-            .unwrap_or_else(|| "root".to_string());
+        let mut root_counts: std::collections::BTreeMap<&str, usize> = Default::default();
+        for t in trees.clone() {
+            for r in t.roots() {
+                if let Some(l) = t.label(r) {
+                    *root_counts.entry(l).or_default() += 1;
+                }
+            }
+        }
+        let root = root_counts
+            .iter()
+            .rev()
+            .max_by_key(|(_, &n)| n)
+            .map_or("root", |(l, _)| l)
+            .to_string();
         let labels = trees
             .into_iter()
             .flat_map(|t| t.labels().unwrap_or(&[]).to_vec())
@@ -255,7 +264,10 @@ impl ArcEager {
     }
 
     pub fn label_id(&self, label: &str) -> Option<Label> {
-        self.labels.iter().position(|l| l == label).map(|i| i as Label)
+        self.labels
+            .iter()
+            .position(|l| l == label)
+            .map(|i| i as Label)
     }
 
     pub fn label_name(&self, l: Label) -> &str {
@@ -371,7 +383,9 @@ impl ArcEager {
     /// The tree of a terminal configuration, with post-hoc root attachment of headless tokens.
     pub fn tree(&self, c: &Config) -> Result<DepTree> {
         if !c.is_terminal() {
-            return Err(Error::invalid("the parse is not over: the buffer is not empty"));
+            return Err(Error::invalid(
+                "the parse is not over: the buffer is not empty",
+            ));
         }
         let n = c.len();
         let mut heads = Vec::with_capacity(n);

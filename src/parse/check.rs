@@ -62,9 +62,16 @@ impl OracleReport {
 const TIMED_REPEATS: u32 = 8;
 
 /// Runs the check. `explore` is the probability of a random action in the exploration walk.
-pub fn oracle_check(sentences: &[Sentence], source: &str, seed: u64, explore: f64) -> Result<OracleReport> {
+pub fn oracle_check(
+    sentences: &[Sentence],
+    source: &str,
+    seed: u64,
+    explore: f64,
+) -> Result<OracleReport> {
     if !(0.0..=1.0).contains(&explore) {
-        return Err(Error::invalid(format!("exploration probability {explore} is not in [0, 1]")));
+        return Err(Error::invalid(format!(
+            "exploration probability {explore} is not in [0, 1]"
+        )));
     }
     let golds: Vec<DepTree> = sentences
         .iter()

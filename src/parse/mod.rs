@@ -34,7 +34,9 @@ impl Guide for RandomGuide {
             .filter(|&k| legal.allows(k))
             .collect();
         if kinds.is_empty() {
-            return Err(crate::Error::invalid("no legal transition: the configuration is terminal"));
+            return Err(crate::Error::invalid(
+                "no legal transition: the configuration is terminal",
+            ));
         }
         let label = self.rng.random_range(0..system.num_labels()) as Label;
         Ok(match kinds[self.rng.random_range(0..kinds.len())] {

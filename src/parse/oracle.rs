@@ -54,14 +54,27 @@ impl ActionCosts {
 
     /// The smallest cost of a legal action (0 in any configuration, by arc-decomposability).
     pub fn min(&self) -> u32 {
-        self.shift.min(self.reduce).min(self.left_arc).min(self.right_arc)
+        self.shift
+            .min(self.reduce)
+            .min(self.left_arc)
+            .min(self.right_arc)
     }
 
     /// Costs over the whole action table of `system`, `f32::INFINITY` for illegal actions.
     pub fn fill(&self, system: &ArcEager, out: &mut [f32]) {
         let nl = system.num_labels();
-        assert_eq!(out.len(), system.num_actions(), "cost vector of the wrong length");
-        let f = |c: u32| if c == ILLEGAL { f32::INFINITY } else { c as f32 };
+        assert_eq!(
+            out.len(),
+            system.num_actions(),
+            "cost vector of the wrong length"
+        );
+        let f = |c: u32| {
+            if c == ILLEGAL {
+                f32::INFINITY
+            } else {
+                c as f32
+            }
+        };
         out[0] = f(self.shift);
         out[1] = f(self.reduce);
         fill_arcs(&mut out[2..2 + nl], self.left_arc, self.left_label);
@@ -135,15 +148,23 @@ impl DynamicOracle {
                 let name = gold.label(d).ok_or_else(|| {
                     Error::invalid("a labelled system needs a labelled gold tree")
                 })?;
-                label[d] = system
-                    .label_id(name)
-                    .ok_or_else(|| Error::invalid(format!("label '{name}' of token {d} is not in the label set")))?;
+                label[d] = system.label_id(name).ok_or_else(|| {
+                    Error::invalid(format!(
+                        "label '{name}' of token {d} is not in the label set"
+                    ))
+                })?;
             }
         }
-        let (right_start, right) = rows(n, (1..=n).filter(|&d| head[d] as usize > 0 && (head[d] as usize) < d), &head);
+        let (right_start, right) = rows(
+            n,
+            (1..=n).filter(|&d| head[d] as usize > 0 && (head[d] as usize) < d),
+            &head,
+        );
         let (left_start, left) = rows(n, (1..=n).filter(|&d| head[d] as usize > d), &head);
         let root_ok = (0..=n)
-            .map(|d| d > 0 && head[d] == 0 && (!system.is_labelled() || label[d] == system.root_label()))
+            .map(|d| {
+                d > 0 && head[d] == 0 && (!system.is_labelled() || label[d] == system.root_label())
+            })
             .collect();
         Ok(DynamicOracle {
             root_ok,
@@ -175,7 +196,8 @@ impl DynamicOracle {
     }
 
     fn right_deps(&self, h: u32) -> &[u32] {
-        &self.right[self.right_start[h as usize] as usize..self.right_start[h as usize + 1] as usize]
+        &self.right
+            [self.right_start[h as usize] as usize..self.right_start[h as usize + 1] as usize]
     }
 
     fn left_deps(&self, h: u32) -> &[u32] {
@@ -295,8 +317,9 @@ fn rows(n: usize, deps: impl Iterator<Item = usize>, head: &[u32]) -> (Vec<u32>,
 
 impl Guide for DynamicOracle {
     fn choose(&mut self, _system: &ArcEager, c: &Config) -> Result<Transition> {
-        self.best(c)
-            .ok_or_else(|| Error::invalid("no legal transition of cost 0: the configuration is terminal"))
+        self.best(c).ok_or_else(|| {
+            Error::invalid("no legal transition of cost 0: the configuration is terminal")
+        })
     }
 }
 
