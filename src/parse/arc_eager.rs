@@ -108,6 +108,8 @@ pub struct Config {
     heads: Vec<u32>,
     labels: Vec<Label>,
     in_stack: Vec<bool>,
+    /// Dependents in the order their arcs were built (features read the latest arcs).
+    arcs: Vec<u32>,
 }
 
 impl Config {
@@ -121,7 +123,13 @@ impl Config {
             heads: vec![NO_HEAD; n + 1],
             labels: vec![0; n + 1],
             in_stack: vec![false; n + 1],
+            arcs: Vec::with_capacity(n),
         }
+    }
+
+    /// Dependents of the arcs built so far, oldest first; the head of `d` is `head(d)`.
+    pub fn arcs(&self) -> &[u32] {
+        &self.arcs
     }
 
     pub fn len(&self) -> usize {
@@ -366,12 +374,14 @@ impl ArcEager {
                 c.in_stack[s as usize] = false;
                 c.heads[s as usize] = c.front;
                 c.labels[s as usize] = l;
+                c.arcs.push(s);
             }
             Transition::RightArc(l) => {
                 let s = *c.stack.last().unwrap();
                 let b = c.front;
                 c.heads[b as usize] = s;
                 c.labels[b as usize] = l;
+                c.arcs.push(b);
                 c.stack.push(b);
                 c.in_stack[b as usize] = true;
                 c.front += 1;
