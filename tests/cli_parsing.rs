@@ -40,19 +40,26 @@ fn oracle_check_on_the_shipped_sample() {
     assert!(v["ns_per_cost_query"].as_f64().unwrap() > 0.0);
 }
 
+/// `eval --json` of `pred` against `gold` with extra arguments; asserts success.
+fn eval_json(gold: &Path, pred: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "eval",
+        "--gold",
+        gold.to_str().unwrap(),
+        "--pred",
+        pred.to_str().unwrap(),
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
 #[test]
 fn eval_scores_and_json_keys() {
     let s = sample();
-    let o = run(&[
-        "eval",
-        "--gold",
-        s.to_str().unwrap(),
-        "--pred",
-        s.to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = eval_json(&s, &s, &[]);
     for k in ["uas", "las", "exact_match"] {
         assert_eq!(v[k], 1.0, "{k}");
     }
@@ -61,23 +68,14 @@ fn eval_scores_and_json_keys() {
 
     // One head changed in the first sentence: 27 of 28 heads right.
     let text = std::fs::read_to_string(&s).unwrap();
-    let pred = scratch(
-        "pred.conllu",
-        &text.replacen(
-            "3\t1\t1\tNUM\t_\t_\t2\targ",
-            "3\t1\t1\tNUM\t_\t_\t4\targ",
-            1,
-        ),
+    let changed = text.replacen(
+        "3\t1\t1\tNUM\t_\t_\t2\targ",
+        "3\t1\t1\tNUM\t_\t_\t4\targ",
+        1,
     );
-    let o = run(&[
-        "eval",
-        "--gold",
-        s.to_str().unwrap(),
-        "--pred",
-        pred.to_str().unwrap(),
-        "--json",
-    ]);
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_ne!(changed, text);
+    let pred = scratch("pred.conllu", &changed);
+    let v = eval_json(&s, &pred, &[]);
     // serde_json's default float parsing may be off in the last bit.
     assert!(
         (v["uas"].as_f64().unwrap() - 27.0 / 28.0).abs() < 1e-12,
@@ -87,17 +85,7 @@ fn eval_scores_and_json_keys() {
         (v["exact_match"].as_f64().unwrap() - 4.0 / 5.0).abs() < 1e-12,
         "{v}"
     );
-    let o = run(&[
-        "eval",
-        "--gold",
-        s.to_str().unwrap(),
-        "--pred",
-        pred.to_str().unwrap(),
-        "--punct",
-        "exclude",
-        "--json",
-    ]);
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = eval_json(&s, &pred, &["--punct", "exclude"]);
     assert_eq!(v["tokens"], 26);
     assert_eq!(v["punct"], "exclude");
 }
