@@ -10,6 +10,7 @@ pub mod conllu;
 pub mod error;
 pub mod eval;
 pub mod io;
+pub mod learn;
 pub mod parse;
 pub mod tree;
 

@@ -1,0 +1,424 @@
+//! Dependency parsing as a [`Task`]: arc-eager over a sequence of token feature vectors, with
+//! the exact dynamic oracle as the expert.
+//!
+//! Observations follow the paper (the appearance features of the most recent items of stack,
+//! buffer and arcs, zero-padded with a presence flag) and, beyond it, the geometry of those
+//! items, the relative geometry of stack top and buffer front, and a few structural features.
+
+use super::task::{Outcome, Task};
+use crate::error::{Error, Result};
+use crate::parse::{ArcEager, Config, DynamicOracle, Transition};
+use crate::tree::DepTree;
+use ndarray::{Array2, ArrayView2};
+
+/// Columns of a token's geometry row, as the algebra data provides it: x-min, y-min, width,
+/// height, vertical centre, in units of the expression's median symbol height.
+pub const GEOMETRY_DIM: usize = 5;
+const X_MIN: usize = 0;
+const Y_MIN: usize = 1;
+const WIDTH: usize = 2;
+const HEIGHT: usize = 3;
+const Y_CENTRE: usize = 4;
+
+/// Relative features of (stack top, buffer front): horizontal gap, vertical offset of the
+/// centres and of the tops, log height ratio, and a presence flag.
+const RELATIVE_DIM: usize = 5;
+/// Stack size / n, buffer size / n, stack top has a head, stack has a second item.
+const STRUCTURAL_DIM: usize = 4;
+
+/// One sentence: per-token appearance features, optional geometry, and the gold tree.
+#[derive(Clone, Debug)]
+pub struct ParseInstance {
+    pub id: String,
+    /// `n x appearance_dim` (HoG for handwriting).
+    pub appearance: Array2<f32>,
+    /// `n x GEOMETRY_DIM`, or `0 x GEOMETRY_DIM` when the data has none.
+    pub geometry: Array2<f32>,
+    pub gold: DepTree,
+}
+
+impl ParseInstance {
+    pub fn new(
+        id: impl Into<String>,
+        appearance: Array2<f32>,
+        geometry: Option<Array2<f32>>,
+        gold: DepTree,
+    ) -> Result<Self> {
+        let id = id.into();
+        let n = gold.len();
+        if appearance.nrows() != n {
+            return Err(Error::invalid(format!(
+                "{id}: {} feature rows for {n} tokens",
+                appearance.nrows()
+            )));
+        }
+        let geometry = geometry.unwrap_or_else(|| Array2::zeros((0, GEOMETRY_DIM)));
+        if geometry.nrows() != 0 && geometry.dim() != (n, GEOMETRY_DIM) {
+            return Err(Error::invalid(format!(
+                "{id}: geometry has shape {:?}, expected ({n}, {GEOMETRY_DIM})",
+                geometry.dim()
+            )));
+        }
+        if appearance
+            .iter()
+            .chain(geometry.iter())
+            .any(|v| !v.is_finite())
+        {
+            return Err(Error::invalid(format!(
+                "{id}: a feature is NaN or infinite"
+            )));
+        }
+        Ok(ParseInstance {
+            id,
+            appearance,
+            geometry,
+            gold,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.gold.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.gold.is_empty()
+    }
+}
+
+/// Which observation features a parsing task builds. Validated into a [`ParsingTask`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct FeatureSet {
+    /// Items read from the top of the stack, the front of the buffer, the latest arcs.
+    pub stack: usize,
+    pub buffer: usize,
+    pub arcs: usize,
+    /// Per-item geometry, relative geometry of stack top and buffer front, structure.
+    pub geometry: bool,
+}
+
+impl FeatureSet {
+    /// The paper's MLP features: three items each, appearance only.
+    pub fn paper_mlp() -> Self {
+        FeatureSet {
+            stack: 3,
+            buffer: 3,
+            arcs: 3,
+            geometry: false,
+        }
+    }
+
+    /// The paper's seq2seq decoder features: the most recent item of each, appearance only.
+    pub fn paper_seq2seq() -> Self {
+        FeatureSet {
+            stack: 1,
+            buffer: 1,
+            arcs: 1,
+            geometry: false,
+        }
+    }
+
+    pub fn with_geometry(self) -> Self {
+        FeatureSet {
+            geometry: true,
+            ..self
+        }
+    }
+
+    fn slots(&self) -> usize {
+        self.stack + self.buffer + self.arcs
+    }
+}
+
+/// The arc-eager parsing task over a set of sentences.
+pub struct ParsingTask {
+    system: ArcEager,
+    instances: Vec<ParseInstance>,
+    oracles: Vec<DynamicOracle>,
+    /// Encoder input per sentence: appearance (and geometry) of every token.
+    contexts: Vec<Array2<f32>>,
+    features: FeatureSet,
+    appearance_dim: usize,
+    /// Width of one item slot: presence flag, appearance, geometry, arc direction.
+    slot_dim: usize,
+    obs_dim: usize,
+    /// Action table index -> transition, precomputed.
+    transitions: Vec<Transition>,
+}
+
+/// A parser in the middle of a sentence.
+#[derive(Clone, Debug)]
+pub struct ParseState {
+    pub instance: usize,
+    pub config: Config,
+    /// Gold arcs lost so far (the sum of the costs of the actions taken).
+    pub lost: u32,
+}
+
+impl ParsingTask {
+    /// Checks the instances (same appearance width; geometry for all or none, and present if
+    /// the feature set asks for it; projective gold trees) and indexes their gold trees.
+    pub fn new(
+        system: ArcEager,
+        instances: Vec<ParseInstance>,
+        features: FeatureSet,
+    ) -> Result<Self> {
+        let first = instances
+            .first()
+            .ok_or_else(|| Error::invalid("a parsing task needs at least one sentence"))?;
+        let appearance_dim = first.appearance.ncols();
+        if features.slots() == 0 {
+            return Err(Error::invalid(
+                "the feature set reads no stack, buffer or arc item",
+            ));
+        }
+        let mut oracles = Vec::with_capacity(instances.len());
+        for inst in &instances {
+            if inst.appearance.ncols() != appearance_dim {
+                return Err(Error::invalid(format!(
+                    "{}: appearance features of width {}, the first sentence has {appearance_dim}",
+                    inst.id,
+                    inst.appearance.ncols()
+                )));
+            }
+            if features.geometry && inst.geometry.nrows() == 0 {
+                return Err(Error::invalid(format!(
+                    "{}: the feature set asks for geometry and the sentence has none",
+                    inst.id
+                )));
+            }
+            let oracle = DynamicOracle::new(&system, &inst.gold)
+                .map_err(|e| Error::invalid(format!("{}: {e}", inst.id)))?;
+            oracles.push(oracle);
+        }
+        let geo = if features.geometry { GEOMETRY_DIM } else { 0 };
+        let slot_dim = 1 + appearance_dim + geo;
+        let mut obs_dim = features.slots() * slot_dim + features.arcs;
+        if features.geometry {
+            obs_dim += RELATIVE_DIM + STRUCTURAL_DIM;
+        }
+        let contexts = instances
+            .iter()
+            .map(|inst| {
+                if features.geometry {
+                    ndarray::concatenate(
+                        ndarray::Axis(1),
+                        &[inst.appearance.view(), inst.geometry.view()],
+                    )
+                    .expect("rows agree")
+                } else {
+                    inst.appearance.clone()
+                }
+            })
+            .collect();
+        let transitions = (0..system.num_actions())
+            .map(|a| system.transition(a).expect("in the table"))
+            .collect();
+        Ok(ParsingTask {
+            system,
+            instances,
+            oracles,
+            contexts,
+            features,
+            appearance_dim,
+            slot_dim,
+            obs_dim,
+            transitions,
+        })
+    }
+
+    pub fn system(&self) -> &ArcEager {
+        &self.system
+    }
+
+    pub fn instances(&self) -> &[ParseInstance] {
+        &self.instances
+    }
+
+    pub fn features(&self) -> FeatureSet {
+        self.features
+    }
+
+    /// The tree of a finished episode.
+    pub fn tree(&self, s: &ParseState) -> Result<DepTree> {
+        self.system.tree(&s.config)
+    }
+
+    pub fn transition(&self, action: usize) -> Transition {
+        self.transitions[action]
+    }
+
+    /// Writes one item slot: presence, appearance, geometry (and nothing for an absent item).
+    fn write_slot(&self, inst: &ParseInstance, token: Option<u32>, out: &mut [f32]) {
+        out.fill(0.0);
+        let Some(t) = token else { return };
+        let row = t as usize - 1;
+        out[0] = 1.0;
+        let a = self.appearance_dim;
+        out[1..1 + a].assign_from(inst.appearance.row(row));
+        if self.features.geometry {
+            out[1 + a..1 + a + GEOMETRY_DIM].assign_from(inst.geometry.row(row));
+        }
+    }
+}
+
+/// Copying a row view into a slice.
+trait AssignFrom {
+    fn assign_from(&mut self, row: ndarray::ArrayView1<'_, f32>);
+}
+
+impl AssignFrom for [f32] {
+    fn assign_from(&mut self, row: ndarray::ArrayView1<'_, f32>) {
+        for (o, &v) in self.iter_mut().zip(row.iter()) {
+            *o = v;
+        }
+    }
+}
+
+impl Task for ParsingTask {
+    type State = ParseState;
+
+    fn len(&self) -> usize {
+        self.instances.len()
+    }
+
+    fn num_actions(&self) -> usize {
+        self.system.num_actions()
+    }
+
+    fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    fn context_dim(&self) -> usize {
+        self.contexts[0].ncols()
+    }
+
+    fn reset(&self, i: usize, _seed: u64) -> ParseState {
+        ParseState {
+            instance: i,
+            config: Config::new(self.instances[i].len()),
+            lost: 0,
+        }
+    }
+
+    fn context(&self, s: &ParseState) -> Option<ArrayView2<'_, f32>> {
+        Some(self.contexts[s.instance].view())
+    }
+
+    fn observe(&self, s: &ParseState, out: &mut [f32]) {
+        assert_eq!(
+            out.len(),
+            self.obs_dim,
+            "observation buffer of the wrong width"
+        );
+        let inst = &self.instances[s.instance];
+        let c = &s.config;
+        let f = self.features;
+        let d = self.slot_dim;
+        let mut at = 0;
+        let stack = c.stack();
+        for k in 0..f.stack {
+            let tok = stack.len().checked_sub(k + 1).map(|i| stack[i]);
+            self.write_slot(inst, tok, &mut out[at..at + d]);
+            at += d;
+        }
+        for k in 0..f.buffer {
+            let tok = c.front().map(|b| b + k as u32).filter(|&t| c.in_buffer(t));
+            self.write_slot(inst, tok, &mut out[at..at + d]);
+            at += d;
+        }
+        let arcs = c.arcs();
+        for k in 0..f.arcs {
+            let dep = arcs.len().checked_sub(k + 1).map(|i| arcs[i]);
+            self.write_slot(inst, dep, &mut out[at..at + d]);
+            at += d;
+            // Direction of the arc: 1 when the head is to the left of the dependent.
+            out[at] = dep.map_or(0.0, |t| (c.head(t).unwrap_or(0) < t) as u8 as f32);
+            at += 1;
+        }
+        if f.geometry {
+            let rel = &mut out[at..at + RELATIVE_DIM];
+            rel.fill(0.0);
+            if let (Some(s_), Some(b)) = (c.top(), c.front()) {
+                let g = &inst.geometry;
+                let (sr, br) = (s_ as usize - 1, b as usize - 1);
+                rel[0] = g[[br, X_MIN]] - (g[[sr, X_MIN]] + g[[sr, WIDTH]]);
+                rel[1] = g[[br, Y_CENTRE]] - g[[sr, Y_CENTRE]];
+                rel[2] = g[[br, Y_MIN]] - g[[sr, Y_MIN]];
+                rel[3] = ((g[[br, HEIGHT]] + 1e-3) / (g[[sr, HEIGHT]] + 1e-3)).ln();
+                rel[4] = 1.0;
+            }
+            at += RELATIVE_DIM;
+            let n = c.len().max(1) as f32;
+            out[at] = stack.len() as f32 / n;
+            out[at + 1] = c.buffer_len() as f32 / n;
+            out[at + 2] = c.top().is_some_and(|t| c.has_head(t)) as u8 as f32;
+            out[at + 3] = (stack.len() >= 2) as u8 as f32;
+            at += STRUCTURAL_DIM;
+        }
+        debug_assert_eq!(at, self.obs_dim);
+    }
+
+    fn legal(&self, s: &ParseState, out: &mut [bool]) {
+        self.system.mask_into(&s.config, out);
+    }
+
+    fn is_done(&self, s: &ParseState) -> bool {
+        s.config.is_terminal()
+    }
+
+    fn step(&self, s: &mut ParseState, action: usize) -> f64 {
+        let t = self.transitions[action];
+        let cost = self.oracles[s.instance]
+            .costs(&s.config)
+            .cost(t)
+            .unwrap_or_else(|| {
+                panic!("illegal action {t:?} taken: learners must respect the mask")
+            });
+        self.system.apply(&mut s.config, t).expect("legal");
+        s.lost += cost;
+        cost as f64
+    }
+
+    fn expert_action(&self, s: &ParseState) -> usize {
+        let t = self.oracles[s.instance]
+            .best(&s.config)
+            .expect("a non-terminal configuration has a zero-cost action");
+        self.system.action_index(t)
+    }
+
+    fn expert_q(&self, s: &ParseState, out: &mut [f32]) {
+        self.oracles[s.instance]
+            .costs(&s.config)
+            .fill(&self.system, out);
+        let lost = s.lost as f32;
+        for q in out.iter_mut() {
+            *q += lost;
+        }
+    }
+
+    fn outcome(&self, s: &ParseState) -> Outcome {
+        let inst = &self.instances[s.instance];
+        let tree = self.system.tree(&s.config).expect("finished episode");
+        let (right, n) = tree.correct_heads(&inst.gold);
+        Outcome {
+            cost: (n - right) as f64,
+            size: n as f64,
+        }
+    }
+
+    fn metric_name(&self) -> &'static str {
+        "uas"
+    }
+
+    fn metric(&self, outcomes: &[Outcome]) -> f64 {
+        let (wrong, n) = outcomes
+            .iter()
+            .fold((0.0, 0.0), |(w, n), o| (w + o.cost, n + o.size));
+        if n == 0.0 {
+            0.0
+        } else {
+            1.0 - wrong / n
+        }
+    }
+}
