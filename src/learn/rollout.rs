@@ -1,0 +1,351 @@
+//! Rollouts: K episodes advanced step-synchronously under the per-step mixture
+//! pi_hat = alpha pi* + (1 - alpha) pi_theta, recording what every learner needs.
+//!
+//! The roll-in policy is an option of one engine, not a code path per learner: alpha = 1 is
+//! the expert's own trajectories (behaviour cloning), alpha = 0 the learner's (AggreVaTeD's
+//! and REINFORCE's), anything between a DAgger-style mixture. The learner's policy is stepped
+//! at every step, also when the expert acts, so that a recurrent policy reads the whole
+//! history it will be trained on.
+//!
+//! Randomness: each episode draws from its own generator seeded by (seed, episode index), so
+//! a batch is reproducible whatever the number of threads.
+
+use super::task::{Outcome, Task};
+use crate::error::{Error, Result};
+use ndarray::{Array2, ArrayView2};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+
+/// A stochastic policy stepped over a batch of episodes at once (what an `nn` policy offers
+/// once wrapped): one call per time step for the whole batch.
+pub trait Actor: Sync {
+    /// Per-batch memory (recurrent state); `()` for reactive policies.
+    type Memory;
+
+    /// Starts a batch whose episodes have these input sequences (`None`: the task has none).
+    fn start(&self, contexts: &[Option<ArrayView2<'_, f32>>]) -> Result<Self::Memory>;
+
+    /// Action probabilities `(B, A)` for observations `(B, obs_dim)` and masks `(B, A)`; rows
+    /// of finished episodes are fed zeros and ignored. Illegal actions must get probability 0.
+    fn probs(
+        &self,
+        memory: &mut Self::Memory,
+        obs: ArrayView2<'_, f32>,
+        legal: ArrayView2<'_, bool>,
+    ) -> Result<Array2<f32>>;
+}
+
+/// Who chooses the action at a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RollIn {
+    /// The expert with probability `alpha`, else a sample from the learner.
+    Mixture { alpha: f64 },
+    /// The learner's most probable legal action (evaluation).
+    Greedy,
+    /// Uniform over legal actions (the random baseline).
+    Uniform,
+}
+
+/// Which expert information to record.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Record {
+    /// Q*(s, a) for every action at every step (AggreVaTeD's full-information gradient).
+    pub expert_q: bool,
+    /// The expert's action at every step (SL, DAgger).
+    pub expert_action: bool,
+}
+
+/// One recorded episode.
+#[derive(Clone, Debug)]
+pub struct Trajectory {
+    pub instance: usize,
+    pub context: Option<Array2<f32>>,
+    /// `T x obs_dim`.
+    pub obs: Array2<f32>,
+    /// `T x A`.
+    pub legal: Array2<bool>,
+    pub actions: Vec<usize>,
+    /// Cost of each action taken.
+    pub costs: Vec<f64>,
+    /// `T x A`, when recorded; infinite for illegal actions.
+    pub expert_q: Option<Array2<f32>>,
+    pub expert_actions: Option<Vec<usize>>,
+    pub outcome: Outcome,
+}
+
+impl Trajectory {
+    pub fn len(&self) -> usize {
+        self.actions.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.actions.is_empty()
+    }
+
+    /// Advantages A*(s, a) = Q*(s, a) - min_a Q*(s, a), 0 for illegal actions (they get no
+    /// probability, hence no gradient).
+    pub fn advantages(&self) -> Option<Array2<f32>> {
+        let q = self.expert_q.as_ref()?;
+        let mut a = q.clone();
+        for mut row in a.rows_mut() {
+            let min = row.iter().cloned().fold(f32::INFINITY, f32::min);
+            row.mapv_inplace(|v| if v.is_finite() { v - min } else { 0.0 });
+        }
+        Some(a)
+    }
+}
+
+/// Episode seeds: one generator per (seed, index), independent of batching and threads.
+fn episode_rng(seed: u64, index: usize) -> StdRng {
+    StdRng::seed_from_u64(
+        seed ^ (index as u64)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .rotate_left(17),
+    )
+}
+
+/// Rolls out one episode per entry of `instances` on `threads` threads.
+pub fn rollout<T: Task, P: Actor>(
+    task: &T,
+    actor: Option<&P>,
+    instances: &[usize],
+    roll_in: RollIn,
+    record: Record,
+    seed: u64,
+    threads: usize,
+) -> Result<Vec<Trajectory>> {
+    if let RollIn::Mixture { alpha } = roll_in {
+        if !(0.0..=1.0).contains(&alpha) {
+            return Err(Error::invalid(format!(
+                "mixture alpha {alpha} is not in [0, 1]"
+            )));
+        }
+    }
+    let needs_actor = match roll_in {
+        RollIn::Uniform => false,
+        RollIn::Greedy => true,
+        RollIn::Mixture { alpha } => alpha < 1.0,
+    };
+    if needs_actor && actor.is_none() {
+        return Err(Error::invalid("this roll-in needs a learner policy"));
+    }
+    let threads = threads.max(1).min(instances.len().max(1));
+    let chunk = instances.len().div_ceil(threads).max(1);
+    let parts: Vec<(usize, &[usize])> = instances
+        .chunks(chunk)
+        .enumerate()
+        .map(|(i, c)| (i * chunk, c))
+        .collect();
+    let results: Vec<Result<Vec<Trajectory>>> = if parts.len() <= 1 {
+        parts
+            .iter()
+            .map(|&(first, part)| rollout_batch(task, actor, part, first, roll_in, record, seed))
+            .collect()
+    } else {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = parts
+                .iter()
+                .map(|&(first, part)| {
+                    scope.spawn(move || {
+                        rollout_batch(task, actor, part, first, roll_in, record, seed)
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join()
+                        .unwrap_or_else(|_| Err(Error::invalid("a rollout thread panicked")))
+                })
+                .collect()
+        })
+    };
+    let mut out = Vec::with_capacity(instances.len());
+    for r in results {
+        out.extend(r?);
+    }
+    Ok(out)
+}
+
+/// One step-synchronous batch; `first` is the index of its first episode in the whole call.
+fn rollout_batch<T: Task, P: Actor>(
+    task: &T,
+    actor: Option<&P>,
+    instances: &[usize],
+    first: usize,
+    roll_in: RollIn,
+    record: Record,
+    seed: u64,
+) -> Result<Vec<Trajectory>> {
+    let b = instances.len();
+    let (na, od) = (task.num_actions(), task.obs_dim());
+    let mut rngs: Vec<StdRng> = (0..b).map(|k| episode_rng(seed, first + k)).collect();
+    let mut states: Vec<T::State> = instances
+        .iter()
+        .zip(rngs.iter_mut())
+        .map(|(&i, r)| task.reset(i, r.random()))
+        .collect();
+    let mut memory = match actor {
+        Some(a) => Some(a.start(&states.iter().map(|s| task.context(s)).collect::<Vec<_>>())?),
+        None => None,
+    };
+    let mut obs_rows: Vec<Vec<f32>> = vec![Vec::new(); b];
+    let mut legal_rows: Vec<Vec<bool>> = vec![Vec::new(); b];
+    let mut q_rows: Vec<Vec<f32>> = vec![Vec::new(); b];
+    let mut expert_rows: Vec<Vec<usize>> = vec![Vec::new(); b];
+    let mut actions: Vec<Vec<usize>> = vec![Vec::new(); b];
+    let mut costs: Vec<Vec<f64>> = vec![Vec::new(); b];
+    let mut obs = Array2::<f32>::zeros((b, od));
+    let mut legal = Array2::from_elem((b, na), false);
+    let mut q = vec![0f32; na];
+    loop {
+        let live: Vec<usize> = (0..b).filter(|&k| !task.is_done(&states[k])).collect();
+        if live.is_empty() {
+            break;
+        }
+        obs.fill(0.0);
+        legal.fill(false);
+        for &k in &live {
+            task.observe(
+                &states[k],
+                obs.row_mut(k).as_slice_mut().expect("contiguous"),
+            );
+            task.legal(
+                &states[k],
+                legal.row_mut(k).as_slice_mut().expect("contiguous"),
+            );
+        }
+        let probs = match (actor, memory.as_mut()) {
+            (Some(a), Some(m)) => Some(a.probs(m, obs.view(), legal.view())?),
+            _ => None,
+        };
+        for &k in &live {
+            let lg = legal.row(k);
+            let expert = (record.expert_action || matches!(roll_in, RollIn::Mixture { .. }))
+                .then(|| task.expert_action(&states[k]));
+            let a = match roll_in {
+                RollIn::Uniform => {
+                    let choices: Vec<usize> = (0..na).filter(|&i| lg[i]).collect();
+                    choices[rngs[k].random_range(0..choices.len())]
+                }
+                RollIn::Greedy => argmax_legal(
+                    probs
+                        .as_ref()
+                        .expect("actor")
+                        .row(k)
+                        .as_slice()
+                        .expect("row"),
+                    lg.as_slice().expect("row"),
+                ),
+                RollIn::Mixture { alpha } => {
+                    // Draw the coin even at alpha = 0 or 1, so the stream does not depend on it.
+                    let coin = rngs[k].random::<f64>();
+                    let u = rngs[k].random::<f64>();
+                    if coin < alpha {
+                        expert.expect("computed for mixtures")
+                    } else {
+                        sample(
+                            probs
+                                .as_ref()
+                                .expect("actor")
+                                .row(k)
+                                .as_slice()
+                                .expect("row"),
+                            lg.as_slice().expect("row"),
+                            u,
+                        )
+                        .ok_or_else(|| {
+                            Error::invalid(format!(
+                                "the policy gives no probability to any legal action (episode {})",
+                                first + k
+                            ))
+                        })?
+                    }
+                }
+            };
+            if !lg[a] {
+                return Err(Error::invalid(format!(
+                    "the policy chose illegal action {a} (episode {})",
+                    first + k
+                )));
+            }
+            if record.expert_q {
+                task.expert_q(&states[k], &mut q);
+                q_rows[k].extend_from_slice(&q);
+            }
+            if record.expert_action {
+                expert_rows[k].push(expert.expect("recorded"));
+            }
+            obs_rows[k].extend(obs.row(k).iter());
+            legal_rows[k].extend(lg.iter());
+            costs[k].push(task.step(&mut states[k], a));
+            actions[k].push(a);
+        }
+    }
+    let mut out = Vec::with_capacity(b);
+    for k in 0..b {
+        let t = actions[k].len();
+        let shape = |rows: Vec<f32>, w: usize| {
+            Array2::from_shape_vec((t, w), rows).expect("rows of equal width")
+        };
+        out.push(Trajectory {
+            instance: instances[k],
+            context: task.context(&states[k]).map(|c| c.to_owned()),
+            obs: shape(std::mem::take(&mut obs_rows[k]), od),
+            legal: Array2::from_shape_vec((t, na), std::mem::take(&mut legal_rows[k]))
+                .expect("rows of equal width"),
+            actions: std::mem::take(&mut actions[k]),
+            costs: std::mem::take(&mut costs[k]),
+            expert_q: record
+                .expert_q
+                .then(|| shape(std::mem::take(&mut q_rows[k]), na)),
+            expert_actions: record
+                .expert_action
+                .then(|| std::mem::take(&mut expert_rows[k])),
+            outcome: task.outcome(&states[k]),
+        });
+    }
+    Ok(out)
+}
+
+/// The legal action of highest probability (lowest index on ties).
+pub fn argmax_legal(probs: &[f32], legal: &[bool]) -> usize {
+    let mut best = usize::MAX;
+    for (i, (&p, &l)) in probs.iter().zip(legal).enumerate() {
+        if l && (best == usize::MAX || p > probs[best]) {
+            best = i;
+        }
+    }
+    best
+}
+
+/// Inverse-CDF sample over legal actions with `u` in [0, 1); `None` when they carry no mass.
+pub fn sample(probs: &[f32], legal: &[bool], u: f64) -> Option<usize> {
+    let total: f64 = probs
+        .iter()
+        .zip(legal)
+        .filter(|(_, &l)| l)
+        .map(|(&p, _)| p as f64)
+        .sum();
+    if !(total > 0.0) || !total.is_finite() {
+        return None;
+    }
+    let target = u * total;
+    let mut acc = 0.0;
+    let mut last = None;
+    for (i, (&p, &l)) in probs.iter().zip(legal).enumerate() {
+        if l && p > 0.0 {
+            acc += p as f64;
+            last = Some(i);
+            if target < acc {
+                return Some(i);
+            }
+        }
+    }
+    last
+}
+
+/// The score of a set of trajectories under the task's metric.
+pub fn score<T: Task>(task: &T, trajectories: &[Trajectory]) -> f64 {
+    task.metric(&trajectories.iter().map(|t| t.outcome).collect::<Vec<_>>())
+}

@@ -1,0 +1,167 @@
+//! The rollout engine on the parsing task with a hand-written actor: mixture semantics,
+//! recorded expert information, and reproducibility whatever the number of threads.
+
+use aggrevated::learn::rollout::{rollout, Actor, Record, RollIn};
+use aggrevated::learn::{FeatureSet, ParseInstance, ParsingTask, Task};
+use aggrevated::parse::ArcEager;
+use aggrevated::tree::DepTree;
+use aggrevated::Result;
+use ndarray::{Array2, ArrayView2};
+
+/// Prefers SHIFT strongly, otherwise uniform over legal actions; counts its steps.
+struct ShiftLover;
+
+impl Actor for ShiftLover {
+    type Memory = usize;
+    fn start(&self, contexts: &[Option<ArrayView2<'_, f32>>]) -> Result<usize> {
+        assert!(contexts.iter().all(|c| c.is_some()));
+        Ok(0)
+    }
+    fn probs(
+        &self,
+        steps: &mut usize,
+        obs: ArrayView2<'_, f32>,
+        legal: ArrayView2<'_, bool>,
+    ) -> Result<Array2<f32>> {
+        *steps += 1;
+        assert_eq!(obs.nrows(), legal.nrows());
+        let mut p = legal.mapv(|l| l as u8 as f32);
+        for mut row in p.rows_mut() {
+            row[0] *= 10.0;
+            let s: f32 = row.sum();
+            row.mapv_inplace(|v| v / s);
+        }
+        Ok(p)
+    }
+}
+
+fn task() -> ParsingTask {
+    let trees: [&[usize]; 4] = [&[2, 0, 2], &[0, 1], &[2, 4, 2, 0, 4], &[3, 3, 0, 5, 3, 5]];
+    let inst = trees
+        .iter()
+        .enumerate()
+        .map(|(k, h)| {
+            let n = h.len();
+            let a = Array2::from_shape_fn((n, 3), |(i, j)| (k + i + j) as f32);
+            ParseInstance::new(
+                format!("s{k}"),
+                a,
+                None,
+                DepTree::new(h.to_vec(), None).unwrap(),
+            )
+            .unwrap()
+        })
+        .collect();
+    ParsingTask::new(ArcEager::unlabelled(), inst, FeatureSet::paper_mlp()).unwrap()
+}
+
+#[test]
+fn expert_roll_in_is_perfect_and_learner_roll_in_is_not() {
+    let t = task();
+    let all: Vec<usize> = (0..t.len()).collect();
+    let rec = Record {
+        expert_q: true,
+        expert_action: true,
+    };
+    let expert =
+        rollout::<_, ShiftLover>(&t, None, &all, RollIn::Mixture { alpha: 1.0 }, rec, 5, 1)
+            .unwrap();
+    assert!(expert.iter().all(|tr| tr.outcome.cost == 0.0));
+    for tr in &expert {
+        assert_eq!(tr.expert_actions.as_ref().unwrap(), &tr.actions);
+        let adv = tr.advantages().unwrap();
+        for (row, &a) in adv.rows().into_iter().zip(&tr.actions) {
+            assert_eq!(row[a], 0.0, "the expert's action has zero advantage");
+            assert!(row.iter().all(|&v| v >= 0.0));
+        }
+        assert_eq!(tr.costs.iter().sum::<f64>(), 0.0);
+    }
+    let learner = rollout(
+        &t,
+        Some(&ShiftLover),
+        &all,
+        RollIn::Mixture { alpha: 0.0 },
+        rec,
+        5,
+        1,
+    )
+    .unwrap();
+    let lost: f64 = learner.iter().map(|tr| tr.outcome.cost).sum();
+    assert!(lost > 0.0, "a SHIFT-loving policy makes mistakes");
+    for tr in &learner {
+        // Costs of the actions taken add up to the wrong heads at the end.
+        assert_eq!(tr.costs.iter().sum::<f64>(), tr.outcome.cost);
+    }
+    assert!(
+        rollout::<_, ShiftLover>(&t, None, &all, RollIn::Mixture { alpha: 0.5 }, rec, 5, 1)
+            .is_err()
+    );
+    assert!(rollout(
+        &t,
+        Some(&ShiftLover),
+        &all,
+        RollIn::Mixture { alpha: 1.5 },
+        rec,
+        5,
+        1
+    )
+    .is_err());
+}
+
+#[test]
+fn reproducible_across_threads_and_runs() {
+    let t = task();
+    let many: Vec<usize> = (0..40).map(|i| i % t.len()).collect();
+    let rec = Record {
+        expert_q: true,
+        expert_action: false,
+    };
+    let run = |threads| {
+        rollout(
+            &t,
+            Some(&ShiftLover),
+            &many,
+            RollIn::Mixture { alpha: 0.3 },
+            rec,
+            11,
+            threads,
+        )
+        .unwrap()
+    };
+    let one = run(1);
+    let two = run(2);
+    let again = run(2);
+    let key = |v: &Vec<aggrevated::learn::rollout::Trajectory>| {
+        v.iter().map(|t| t.actions.clone()).collect::<Vec<_>>()
+    };
+    assert_eq!(key(&one), key(&two));
+    assert_eq!(key(&two), key(&again));
+    // A different seed gives a different batch.
+    let other = rollout(
+        &t,
+        Some(&ShiftLover),
+        &many,
+        RollIn::Mixture { alpha: 0.3 },
+        rec,
+        12,
+        2,
+    )
+    .unwrap();
+    assert_ne!(key(&one), key(&other));
+    // Greedy decoding always shifts when it can: the same as the argmax of ShiftLover.
+    let greedy = rollout(
+        &t,
+        Some(&ShiftLover),
+        &[0],
+        RollIn::Greedy,
+        Record::default(),
+        0,
+        1,
+    )
+    .unwrap();
+    assert_eq!(greedy[0].actions, vec![0, 0, 0]);
+    let uniform =
+        rollout::<_, ShiftLover>(&t, None, &many, RollIn::Uniform, Record::default(), 3, 2)
+            .unwrap();
+    assert_eq!(uniform.len(), 40);
+}
