@@ -7,6 +7,7 @@
 
 pub mod cli;
 pub mod error;
+pub mod nn;
 pub mod tree;
 
 pub use error::{Error, Result};

@@ -1,0 +1,454 @@
+//! LSTM layer (gates i, f, g, o; forget-gate bias 1) over masked time-major batches, with
+//! backpropagation through time.
+
+use ndarray::{linalg::general_mat_mul, s, Array2, Array3, ArrayView2, ArrayView3, Axis};
+use rand::rngs::StdRng;
+use rand::RngExt;
+
+use super::params::{Block, GradOp, Layout};
+use super::real::{sigmoid, tanh, Real};
+
+/// One LSTM layer: `z = x Wx + h Wh + b`, gates `[i | f | g | o]` of width `hidden` each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lstm {
+    pub wx: Block,
+    pub wh: Block,
+    pub b: Block,
+    pub hidden: usize,
+}
+
+/// What the backward pass needs from a forward pass over `T` steps and `B` sequences.
+#[derive(Debug, Clone)]
+pub struct LstmCache<F> {
+    /// Activated gates `(T, B, 4H)`.
+    pub gates: Array3<F>,
+    /// Cell states `(T+1, B, H)`, index 0 the initial state.
+    pub c: Array3<F>,
+    /// Hidden states `(T+1, B, H)`, index 0 the initial state.
+    pub h: Array3<F>,
+    /// `tanh(c_t)` `(T, B, H)`.
+    pub tanh_c: Array3<F>,
+}
+
+impl<F: Real> LstmCache<F> {
+    /// Hidden states after each step, `(T, B, H)`.
+    pub fn outputs(&self) -> ArrayView3<'_, F> {
+        self.h.slice(s![1.., .., ..])
+    }
+
+    /// Final hidden and cell state (the state after each sequence's own last step).
+    pub fn final_state(&self) -> (ArrayView2<'_, F>, ArrayView2<'_, F>) {
+        let t = self.h.len_of(Axis(0)) - 1;
+        (self.h.index_axis(Axis(0), t), self.c.index_axis(Axis(0), t))
+    }
+}
+
+/// Pre-activation gate gradients `(T, B, 4H)` and the gradient w.r.t. the initial state.
+#[derive(Debug, Clone)]
+pub struct LstmDeltas<F> {
+    pub dz: Array3<F>,
+    pub dh0: Array2<F>,
+    pub dc0: Array2<F>,
+}
+
+impl Lstm {
+    /// Adds blocks `{name}.wx`, `{name}.wh`, `{name}.b`.
+    pub fn new(layout: &mut Layout, name: &str, inputs: usize, hidden: usize) -> Self {
+        let wx = layout.add(format!("{name}.wx"), inputs, 4 * hidden);
+        let wh = layout.add(format!("{name}.wh"), hidden, 4 * hidden);
+        let b = layout.add(format!("{name}.b"), 1, 4 * hidden);
+        Lstm { wx, wh, b, hidden }
+    }
+
+    pub fn inputs(&self) -> usize {
+        self.wx.rows
+    }
+
+    /// Uniform(-1/sqrt(H), 1/sqrt(H)) weights, zero biases except the forget gate's (1), so that
+    /// early in training the cell keeps its state.
+    pub fn init<F: Real>(&self, flat: &mut [F], rng: &mut StdRng) {
+        let a = 1.0 / (self.hidden as f64).sqrt();
+        for blk in [&self.wx, &self.wh] {
+            for v in blk.slice_mut(flat) {
+                *v = F::c(rng.random_range(-a..a));
+            }
+        }
+        let h = self.hidden;
+        for (j, v) in self.b.slice_mut(flat).iter_mut().enumerate() {
+            *v = if (h..2 * h).contains(&j) {
+                F::one()
+            } else {
+                F::zero()
+            };
+        }
+    }
+
+    /// Input projection `x Wx + b` for all steps at once (one large product).
+    pub fn project<F: Real>(&self, flat: &[F], x: ArrayView3<F>) -> Array3<F> {
+        let (t, b, n) = x.dim();
+        let x2 = x.into_shape_with_order((t * b, n)).expect("contiguous");
+        let bias = self.b.slice(flat);
+        let mut z = Array2::from_shape_fn((t * b, 4 * self.hidden), |(_, j)| bias[j]);
+        general_mat_mul(F::one(), &x2, &self.wx.view(flat), F::one(), &mut z);
+        z.into_shape_with_order((t, b, 4 * self.hidden))
+            .expect("contiguous")
+    }
+
+    /// One step for a batch: `zx` is this step's input projection `(B, 4H)`; updates `h`, `c`
+    /// in place for rows whose `active` flag is set and returns the activated gates and
+    /// `tanh(c)`. Inactive rows keep their state (sequences that already ended).
+    pub fn step<F: Real>(
+        &self,
+        flat: &[F],
+        zx: ArrayView2<F>,
+        h: &mut Array2<F>,
+        c: &mut Array2<F>,
+        active: impl Fn(usize) -> bool,
+    ) -> (Array2<F>, Array2<F>) {
+        let hd = self.hidden;
+        let mut z = zx.to_owned();
+        general_mat_mul(F::one(), &h.view(), &self.wh.view(flat), F::one(), &mut z);
+        let mut tc = Array2::zeros(h.raw_dim());
+        for (row, ((mut zr, mut hr), (mut cr, mut tr))) in z
+            .outer_iter_mut()
+            .zip(h.outer_iter_mut())
+            .zip(c.outer_iter_mut().zip(tc.outer_iter_mut()))
+            .enumerate()
+        {
+            let zr = zr.as_slice_mut().expect("row");
+            let (zi, rest) = zr.split_at_mut(hd);
+            let (zf, rest) = rest.split_at_mut(hd);
+            let (zg, zo) = rest.split_at_mut(hd);
+            let on = active(row);
+            for j in 0..hd {
+                let i = sigmoid(zi[j]);
+                let f = sigmoid(zf[j]);
+                let g = tanh(zg[j]);
+                let o = sigmoid(zo[j]);
+                zi[j] = i;
+                zf[j] = f;
+                zg[j] = g;
+                zo[j] = o;
+                if on {
+                    let cn = f * cr[j] + i * g;
+                    let t = tanh(cn);
+                    cr[j] = cn;
+                    tr[j] = t;
+                    hr[j] = o * t;
+                } else {
+                    tr[j] = tanh(cr[j]);
+                }
+            }
+        }
+        (z, tc)
+    }
+
+    /// Forward over `(T, B, in)` from initial state `(h0, c0)` (zeros when `None`); sequence
+    /// `b` runs for `lengths[b]` steps and then holds its state.
+    pub fn forward<F: Real>(
+        &self,
+        flat: &[F],
+        x: ArrayView3<F>,
+        lengths: &[usize],
+        init: Option<(ArrayView2<F>, ArrayView2<F>)>,
+    ) -> LstmCache<F> {
+        let (t_max, b, _) = x.dim();
+        let hd = self.hidden;
+        let zx = self.project(flat, x);
+        let mut gates = Array3::zeros((t_max, b, 4 * hd));
+        let mut cs = Array3::zeros((t_max + 1, b, hd));
+        let mut hs = Array3::zeros((t_max + 1, b, hd));
+        let mut tcs = Array3::zeros((t_max, b, hd));
+        let (mut h, mut c) = match init {
+            Some((h0, c0)) => (h0.to_owned(), c0.to_owned()),
+            None => (Array2::zeros((b, hd)), Array2::zeros((b, hd))),
+        };
+        hs.index_axis_mut(Axis(0), 0).assign(&h);
+        cs.index_axis_mut(Axis(0), 0).assign(&c);
+        for t in 0..t_max {
+            let (g, tc) = self.step(flat, zx.index_axis(Axis(0), t), &mut h, &mut c, |r| {
+                t < lengths[r]
+            });
+            gates.index_axis_mut(Axis(0), t).assign(&g);
+            tcs.index_axis_mut(Axis(0), t).assign(&tc);
+            hs.index_axis_mut(Axis(0), t + 1).assign(&h);
+            cs.index_axis_mut(Axis(0), t + 1).assign(&c);
+        }
+        LstmCache {
+            gates,
+            c: cs,
+            h: hs,
+            tanh_c: tcs,
+        }
+    }
+
+    /// Backpropagation through time. `dh_out` is the gradient w.r.t. each step's output
+    /// `(T, B, H)` (`None`: zero), `dfinal` the gradient w.r.t. the final `(h, c)`.
+    pub fn backward<F: Real>(
+        &self,
+        flat: &[F],
+        cache: &LstmCache<F>,
+        lengths: &[usize],
+        dh_out: Option<ArrayView3<F>>,
+        dfinal: Option<(ArrayView2<F>, ArrayView2<F>)>,
+    ) -> LstmDeltas<F> {
+        let (t_max, b, _) = cache.gates.dim();
+        let hd = self.hidden;
+        let (mut dh, mut dc) = match dfinal {
+            Some((h, c)) => (h.to_owned(), c.to_owned()),
+            None => (Array2::zeros((b, hd)), Array2::zeros((b, hd))),
+        };
+        let mut dz = Array3::<F>::zeros((t_max, b, 4 * hd));
+        let wh = self.wh.view(flat);
+        let one = F::one();
+        for t in (0..t_max).rev() {
+            if let Some(d) = &dh_out {
+                dh += &d.index_axis(Axis(0), t);
+            }
+            let mut dzt = dz.index_axis_mut(Axis(0), t);
+            for r in 0..b {
+                if t >= lengths[r] {
+                    continue; // state was held: dh, dc pass through unchanged, dz stays 0
+                }
+                let g = cache.gates.slice(s![t, r, ..]);
+                let g = g.as_slice().expect("row");
+                let tc = cache.tanh_c.slice(s![t, r, ..]);
+                let cp = cache.c.slice(s![t, r, ..]);
+                let mut dzr = dzt.index_axis_mut(Axis(0), r);
+                let dzr = dzr.as_slice_mut().expect("row");
+                for j in 0..hd {
+                    let (i, f, gg, o) = (g[j], g[hd + j], g[2 * hd + j], g[3 * hd + j]);
+                    let dhj = dh[[r, j]];
+                    let tcj = tc[j];
+                    let dcj = dc[[r, j]] + dhj * o * (one - tcj * tcj);
+                    dzr[j] = dcj * gg * i * (one - i);
+                    dzr[hd + j] = dcj * cp[j] * f * (one - f);
+                    dzr[2 * hd + j] = dcj * i * (one - gg * gg);
+                    dzr[3 * hd + j] = dhj * tcj * o * (one - o);
+                    dc[[r, j]] = dcj * f;
+                }
+            }
+            // dh_{t-1} = dz_t Wh^T for rows that stepped; held rows keep dh.
+            let mut dh_prev = Array2::zeros((b, hd));
+            general_mat_mul(
+                one,
+                &dz.index_axis(Axis(0), t),
+                &wh.t(),
+                F::zero(),
+                &mut dh_prev,
+            );
+            for r in 0..b {
+                if t < lengths[r] {
+                    dh.row_mut(r).assign(&dh_prev.row(r));
+                }
+            }
+        }
+        LstmDeltas {
+            dz,
+            dh0: dh,
+            dc0: dc,
+        }
+    }
+
+    /// Parameter-gradient ops for input `x` `(T, B, in)` and the deltas of a backward pass.
+    pub(crate) fn grad_ops<'a, F: Real>(
+        &'a self,
+        x: ArrayView3<'a, F>,
+        cache: &'a LstmCache<F>,
+        deltas: &'a LstmDeltas<F>,
+        lengths: &'a [usize],
+        ops: &mut Vec<GradOp<'a, F>>,
+    ) {
+        let t = cache.gates.len_of(Axis(0));
+        ops.push(GradOp::Weight {
+            block: &self.wx,
+            x,
+            dy: deltas.dz.view(),
+            lengths,
+        });
+        ops.push(GradOp::Weight {
+            block: &self.wh,
+            x: cache.h.slice(s![..t, .., ..]),
+            dy: deltas.dz.view(),
+            lengths,
+        });
+        ops.push(GradOp::Bias {
+            block: &self.b,
+            dy: deltas.dz.view(),
+            lengths,
+        });
+    }
+}
+
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use super::common::{check_positive, check_step_obs, head_ops, masked_d_out, reduce, step_dist};
+use super::heads::{DistBatch, Head, HeadConfig};
+use super::layers::Linear;
+use super::mlp::OUT_GAIN;
+use super::model::Architecture;
+use super::policy::{
+    check_backward, Cache, Channel, Context, EpisodeBatch, GradOut, Policy, StepState, Trace,
+};
+use crate::{Error, Result};
+
+/// Recurrent policy: one LSTM over the observation history, a linear head on its state
+/// (the paper: 32 units for Acrobot with partial observations).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LstmPolicyConfig {
+    pub obs_dim: usize,
+    pub hidden: usize,
+    pub head: HeadConfig,
+}
+
+impl LstmPolicyConfig {
+    pub fn build(&self) -> Result<LstmPolicy> {
+        check_positive(self.obs_dim, "LSTM obs_dim")?;
+        check_positive(self.hidden, "LSTM hidden")?;
+        self.head.validate()?;
+        let mut layout = Layout::new();
+        let lstm = Lstm::new(&mut layout, "lstm", self.obs_dim, self.hidden);
+        let out = Linear::new(&mut layout, "out", self.hidden, self.head.out_dim());
+        let head = Head::new(&mut layout, self.head.clone());
+        Ok(LstmPolicy {
+            config: self.clone(),
+            layout,
+            lstm,
+            out,
+            head,
+        })
+    }
+}
+
+/// See [`LstmPolicyConfig`].
+#[derive(Debug, Clone)]
+pub struct LstmPolicy {
+    pub config: LstmPolicyConfig,
+    layout: Layout,
+    pub lstm: Lstm,
+    pub out: Linear,
+    head: Head,
+}
+
+impl<F: Real> Policy<F> for LstmPolicy {
+    fn architecture(&self) -> Architecture {
+        Architecture::Lstm(self.config.clone())
+    }
+    fn layout(&self) -> &Layout {
+        &self.layout
+    }
+    fn head(&self) -> &Head {
+        &self.head
+    }
+    fn obs_dim(&self) -> usize {
+        self.config.obs_dim
+    }
+    fn init_params(&self, seed: u64) -> Vec<F> {
+        let mut p = vec![F::zero(); self.layout.len()];
+        let mut rng = StdRng::seed_from_u64(seed);
+        self.lstm.init(&mut p, &mut rng);
+        self.out.init(&mut p, OUT_GAIN, &mut rng);
+        self.head.init(&mut p);
+        p
+    }
+
+    fn start(
+        &self,
+        params: &[F],
+        batch: usize,
+        context: Option<&Context<F>>,
+    ) -> Result<StepState<F>> {
+        self.layout.check(params.len(), "parameter vector")?;
+        if context.is_some() {
+            return Err(Error::invalid("an LSTM policy reads no context sequence"));
+        }
+        let h = self.config.hidden;
+        Ok(StepState {
+            batch,
+            hc: Some((Array2::zeros((batch, h)), Array2::zeros((batch, h)))),
+        })
+    }
+
+    fn step(
+        &self,
+        params: &[F],
+        state: &mut StepState<F>,
+        obs: ArrayView2<F>,
+        legal: Option<ArrayView2<bool>>,
+    ) -> Result<DistBatch<F>> {
+        self.layout.check(params.len(), "parameter vector")?;
+        check_step_obs(&obs, state.batch, self.config.obs_dim)?;
+        let (h, c) = state
+            .hc
+            .as_mut()
+            .ok_or_else(|| Error::invalid("step state has no recurrent state"))?;
+        lstm_step(&self.lstm, &self.out, &self.head, params, h, c, obs, legal)
+    }
+
+    fn forward(&self, params: &[F], batch: &EpisodeBatch<F>) -> Result<Trace<F>> {
+        self.layout.check(params.len(), "parameter vector")?;
+        batch.check(self.config.obs_dim, None, &self.head)?;
+        let cache = self
+            .lstm
+            .forward(params, batch.obs.view(), &batch.lengths, None);
+        let out = self.out.forward3(params, cache.outputs());
+        let dist = self
+            .head
+            .dist(params, out, batch.legal.as_ref(), &batch.lengths)?;
+        Ok(Trace {
+            dist,
+            lengths: batch.lengths.clone(),
+            cache: Cache::Lstm(cache),
+        })
+    }
+
+    fn backward(
+        &self,
+        params: &[F],
+        batch: &EpisodeBatch<F>,
+        trace: &Trace<F>,
+        channels: &[Channel<F>],
+    ) -> Result<Vec<GradOut<F>>> {
+        check_backward(&self.layout, params, trace, channels)?;
+        let Cache::Lstm(cache) = &trace.cache else {
+            return Err(Error::invalid("trace is not from an LSTM policy"));
+        };
+        let lengths = &batch.lengths;
+        let mut outs = Vec::with_capacity(channels.len());
+        for ch in channels {
+            let d_out = masked_d_out(ch.grad, lengths);
+            let dh = self.out.backward_input(params, d_out.view());
+            let deltas = self
+                .lstm
+                .backward(params, cache, lengths, Some(dh.view()), None);
+            let mut ops = Vec::new();
+            self.out
+                .grad_ops(cache.outputs(), d_out.view(), lengths, &mut ops);
+            self.lstm
+                .grad_ops(batch.obs.view(), cache, &deltas, lengths, &mut ops);
+            head_ops(&self.head, ch.grad, lengths, &mut ops)?;
+            outs.push(reduce(&self.layout, lengths.len(), ch.reduce, &ops));
+        }
+        Ok(outs)
+    }
+}
+
+/// One rollout step of an LSTM core followed by a linear head.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn lstm_step<F: Real>(
+    lstm: &Lstm,
+    out: &Linear,
+    head: &Head,
+    params: &[F],
+    h: &mut Array2<F>,
+    c: &mut Array2<F>,
+    obs: ArrayView2<F>,
+    legal: Option<ArrayView2<bool>>,
+) -> Result<DistBatch<F>> {
+    let x = obs.to_owned().insert_axis(Axis(0));
+    let zx = lstm.project(params, x.view());
+    lstm.step(params, zx.index_axis(Axis(0), 0), h, c, |_| true);
+    let o = out.forward(params, h.view());
+    step_dist(head, params, o, legal)
+}

@@ -1,0 +1,261 @@
+//! Versioned, self-describing policy files: format name and version, architecture and
+//! dimensions, action table, the training config, and the parameters.
+//!
+//! A `.json` path gets one JSON document (fine for small models). Any other path gets the
+//! compact binary form: the magic line `AGGREVATED-POLICY\n`, the header length as u64 LE,
+//! the JSON header (everything but the parameters), then the parameters as f32 LE. Writes go
+//! to a temporary file in the same directory that is then renamed over the target.
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::lstm::LstmPolicyConfig;
+use super::mlp::MlpPolicyConfig;
+use super::policy::Policy;
+use super::real::Real;
+use super::seq2seq::Seq2SeqConfig;
+use crate::{Error, Result};
+
+pub const MODEL_FORMAT: &str = "aggrevated-policy";
+pub const MODEL_VERSION: u32 = 1;
+const MAGIC: &[u8] = b"AGGREVATED-POLICY\n";
+
+/// A policy's architecture with every dimension.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase")]
+pub enum Architecture {
+    Mlp(MlpPolicyConfig),
+    Lstm(LstmPolicyConfig),
+    Seq2Seq(Seq2SeqConfig),
+}
+
+impl Architecture {
+    /// Validates the dimensions and builds the policy.
+    pub fn build<F: Real>(&self) -> Result<Box<dyn Policy<F>>> {
+        Ok(match self {
+            Architecture::Mlp(c) => Box::new(c.build()?),
+            Architecture::Lstm(c) => Box::new(c.build()?),
+            Architecture::Seq2Seq(c) => Box::new(c.build()?),
+        })
+    }
+}
+
+/// Everything in a model file except the parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelHeader {
+    pub format: String,
+    pub version: u32,
+    pub architecture: Architecture,
+    pub num_params: usize,
+    /// Names of the discrete actions (or of the continuous action dimensions).
+    pub actions: Vec<String>,
+    /// The config that produced the model (free-form, owned by the learner).
+    pub training: serde_json::Value,
+}
+
+/// A trained policy as stored on disk.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    pub header: ModelHeader,
+    pub params: Vec<f32>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct JsonModel {
+    #[serde(flatten)]
+    header: ModelHeader,
+    params: Vec<f32>,
+}
+
+impl Model {
+    /// Packs a policy's parameters with its architecture, action table and training config.
+    pub fn new(
+        policy: &dyn Policy<f32>,
+        params: Vec<f32>,
+        actions: Vec<String>,
+        training: serde_json::Value,
+    ) -> Result<Self> {
+        let m = Model {
+            header: ModelHeader {
+                format: MODEL_FORMAT.into(),
+                version: MODEL_VERSION,
+                architecture: policy.architecture(),
+                num_params: policy.num_params(),
+                actions,
+                training,
+            },
+            params,
+        };
+        m.validate()?;
+        Ok(m)
+    }
+
+    /// Rebuilds the policy, checking that dimensions and parameter count agree.
+    pub fn policy(&self) -> Result<Box<dyn Policy<f32>>> {
+        let p = self.header.architecture.build::<f32>()?;
+        if p.num_params() != self.header.num_params || self.params.len() != self.header.num_params {
+            return Err(Error::invalid(format!(
+                "model has {} parameters (header says {}), its architecture needs {}",
+                self.params.len(),
+                self.header.num_params,
+                p.num_params()
+            )));
+        }
+        Ok(p)
+    }
+
+    /// Error unless the policy reads `obs_dim`-wide observations and has `actions` outputs.
+    pub fn check_dims(&self, obs_dim: usize, actions: usize) -> Result<()> {
+        let p = self.policy()?;
+        let out = p.head().config.out_dim();
+        if p.obs_dim() != obs_dim || out != actions {
+            return Err(Error::invalid(format!(
+                "model reads {}-wide observations with {out} actions, the task has {obs_dim} and {actions}",
+                p.obs_dim()
+            )));
+        }
+        Ok(())
+    }
+
+    fn validate(&self) -> Result<()> {
+        let h = &self.header;
+        if h.format != MODEL_FORMAT {
+            return Err(Error::invalid(format!(
+                "not a policy file (format {:?})",
+                h.format
+            )));
+        }
+        if h.version != MODEL_VERSION {
+            return Err(Error::invalid(format!(
+                "policy file version {} is not supported (this build reads version {MODEL_VERSION})",
+                h.version
+            )));
+        }
+        let p = self.policy()?;
+        let out = p.head().config.out_dim();
+        if !h.actions.is_empty() && h.actions.len() != out {
+            return Err(Error::invalid(format!(
+                "action table has {} names for {out} actions",
+                h.actions.len()
+            )));
+        }
+        if let Some(i) = self.params.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(format!("parameter {i} is not finite")));
+        }
+        Ok(())
+    }
+
+    /// Writes atomically (temporary file, then rename); `.json` paths get JSON.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        self.validate()?;
+        let bytes = if is_json(path) {
+            serde_json::to_vec(&JsonModel {
+                header: self.header.clone(),
+                params: self.params.clone(),
+            })
+            .map_err(|e| Error::invalid(format!("{}: cannot encode model: {e}", path.display())))?
+        } else {
+            let head = serde_json::to_vec(&self.header).map_err(|e| {
+                Error::invalid(format!("{}: cannot encode model: {e}", path.display()))
+            })?;
+            let mut b = Vec::with_capacity(MAGIC.len() + 8 + head.len() + 4 * self.params.len());
+            b.extend_from_slice(MAGIC);
+            b.extend_from_slice(&(head.len() as u64).to_le_bytes());
+            b.extend_from_slice(&head);
+            for v in &self.params {
+                b.extend_from_slice(&v.to_le_bytes());
+            }
+            b
+        };
+        let name = path
+            .file_name()
+            .ok_or_else(|| Error::invalid(format!("{}: not a file path", path.display())))?;
+        let tmp = path.with_file_name(format!(
+            ".{}.tmp-{}",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        let write = || -> std::io::Result<()> {
+            let mut f = std::fs::File::create(&tmp)?;
+            f.write_all(&bytes)?;
+            f.sync_all()?;
+            std::fs::rename(&tmp, path)
+        };
+        write().map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            Error::io(path, e)
+        })
+    }
+
+    /// Reads and validates a model file (either form).
+    pub fn load(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bad = |msg: String| Error::invalid(format!("{}: {msg}", path.display()));
+        let (header_json, params): (serde_json::Value, Option<Vec<f32>>) =
+            if bytes.starts_with(MAGIC) {
+                let rest = &bytes[MAGIC.len()..];
+                if rest.len() < 8 {
+                    return Err(bad("truncated policy file".into()));
+                }
+                let n = u64::from_le_bytes(rest[..8].try_into().expect("8 bytes")) as usize;
+                let rest = &rest[8..];
+                if rest.len() < n {
+                    return Err(bad("truncated policy header".into()));
+                }
+                let v = serde_json::from_slice(&rest[..n])
+                    .map_err(|e| bad(format!("bad policy header: {e}")))?;
+                let body = &rest[n..];
+                if body.len() % 4 != 0 {
+                    return Err(bad("parameter section is not a whole number of f32".into()));
+                }
+                let p = body
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+                    .collect();
+                (v, Some(p))
+            } else {
+                let v = serde_json::from_slice(&bytes)
+                    .map_err(|e| bad(format!("not a policy file: {e}")))?;
+                (v, None)
+            };
+        // Check format and version before the rest, so an old or foreign file gets that message.
+        let format = header_json
+            .get("format")
+            .and_then(|v| v.as_str())
+            .unwrap_or("");
+        if format != MODEL_FORMAT {
+            return Err(bad(format!("not a policy file (format {format:?})")));
+        }
+        let version = header_json.get("version").and_then(|v| v.as_u64());
+        if version != Some(MODEL_VERSION as u64) {
+            return Err(bad(format!(
+                "policy file version {} is not supported (this build reads version {MODEL_VERSION})",
+                version.map(|v| v.to_string()).unwrap_or_else(|| "?".into())
+            )));
+        }
+        let model = match params {
+            Some(p) => Model {
+                header: serde_json::from_value(header_json)
+                    .map_err(|e| bad(format!("bad policy header: {e}")))?,
+                params: p,
+            },
+            None => {
+                let j: JsonModel = serde_json::from_value(header_json)
+                    .map_err(|e| bad(format!("bad policy file: {e}")))?;
+                Model {
+                    header: j.header,
+                    params: j.params,
+                }
+            }
+        };
+        model.validate().map_err(|e| bad(e.to_string()))?;
+        Ok(model)
+    }
+}
+
+fn is_json(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+}

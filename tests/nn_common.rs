@@ -1,0 +1,78 @@
+// Shared helpers for the nn integration tests (included with `mod nn_common;`).
+#![allow(dead_code)]
+
+use aggrevated::nn::*;
+use ndarray::{Array2, Array3};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+
+/// Random episodes: lengths given, optional context lengths, optional masks with >= 1 legal.
+pub fn episodes(
+    seed: u64,
+    obs_dim: usize,
+    lengths: &[usize],
+    ctx: Option<(usize, &[usize])>,
+    mask_actions: Option<usize>,
+) -> Vec<Episode<f64>> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    lengths
+        .iter()
+        .enumerate()
+        .map(|(b, &t)| {
+            let obs = Array2::from_shape_fn((t, obs_dim), |_| rng.random_range(-1.0..1.0));
+            let context = ctx.map(|(w, lens)| {
+                Array2::from_shape_fn((lens[b], w), |_| rng.random_range(-1.0..1.0))
+            });
+            let legal = mask_actions.map(|a| {
+                let mut m = Array2::from_shape_fn((t, a), |_| rng.random_range(0.0..1.0) < 0.6);
+                for s in 0..t {
+                    let k = rng.random_range(0..a);
+                    m[[s, k]] = true;
+                }
+                m
+            });
+            Episode {
+                context,
+                obs,
+                legal,
+            }
+        })
+        .collect()
+}
+
+/// Random advantages `(T, B, A)`; infinite at illegal actions to prove they are ignored.
+pub fn advantages3(seed: u64, batch: &EpisodeBatch<f64>, a: usize) -> Array3<f64> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let (t, b, _) = batch.obs.dim();
+    Array3::from_shape_fn((t, b, a), |(s, e, k)| match &batch.legal {
+        Some(m) if !m[[s, e, k]] => f64::INFINITY,
+        _ => rng.random_range(-1.0..1.0),
+    })
+}
+
+/// Samples one legal discrete action per valid step from `dist`.
+pub fn sample_actions(
+    seed: u64,
+    dist: &DistBatch<f64>,
+    lengths: &[usize],
+) -> Vec<Vec<Action<f64>>> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    lengths
+        .iter()
+        .enumerate()
+        .map(|(b, &len)| (0..len).map(|t| dist.sample(t, b, &mut rng)).collect())
+        .collect()
+}
+
+/// Entries below this magnitude are compared absolutely: the rounding error of a central
+/// difference is ~eps |f| / h = 2.2e-16 * 10 / 1e-5 ~ 2e-10, so an entry of 1e-7 cannot be
+/// checked to 1e-6 relative; against FLOOR it is held to 1e-9 absolute.
+pub const FLOOR: f64 = 1e-3;
+
+/// Checks `grad` against central differences of `loss` on every parameter; returns the max
+/// relative error (see [`FLOOR`]).
+pub fn check_all(loss: &mut dyn FnMut(&[f64]) -> f64, params: &[f64], grad: &[f64], h: f64) -> f64 {
+    let idx: Vec<usize> = (0..params.len()).collect();
+    let num = aggrevated::nn::gradcheck::numeric_grad(loss, params, h, &idx);
+    aggrevated::nn::gradcheck::max_rel_error(grad, &num, FLOOR)
+}

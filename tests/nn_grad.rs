@@ -1,0 +1,341 @@
+//! Exact gradients against central finite differences, in f64. With h = 1e-5 the truncation
+//! error of a central difference is O(h^2 f''') ~ 1e-10 and the rounding error
+//! O(eps |f| / h) ~ 1e-11, so a correct gradient agrees to ~1e-7 relative; a wrong term shows
+//! up at 1e-2 or worse. The threshold 1e-6 sits between the two (entries below 1e-3 are held
+//! to 1e-9 absolute instead, see `nn_common::FLOOR`).
+
+mod nn_common;
+
+use aggrevated::nn::*;
+use ndarray::{Array2, Array3};
+use nn_common::*;
+
+const TOL: f64 = 1e-6;
+
+fn expected_adv_check(
+    policy: &dyn Policy<f64>,
+    batch: &EpisodeBatch<f64>,
+    actions: usize,
+    seed: u64,
+) {
+    let p = policy.init_params(seed);
+    let adv = advantages3(seed + 1, batch, actions);
+    let g = policy
+        .gradients(&p, batch, &Objective::ExpectedAdvantage(&adv), None)
+        .unwrap();
+    let mut loss = |q: &[f64]| {
+        let t = policy.forward(q, batch).unwrap();
+        t.dist.expected_advantage(&adv, &t.lengths).unwrap().0
+    };
+    let err = check_all(&mut loss, &p, &g.grad, 1e-5);
+    assert!(err < TOL, "Eq. 7 gradient relative error {err}");
+}
+
+fn log_prob_adv_check(policy: &dyn Policy<f64>, batch: &EpisodeBatch<f64>, seed: u64) {
+    let p = policy.init_params(seed);
+    let t0 = policy.forward(&p, batch).unwrap();
+    let acts = Actions::from_episodes(
+        &sample_actions(seed + 2, &t0.dist, &batch.lengths),
+        batch.steps(),
+    )
+    .unwrap();
+    let adv = Array2::from_shape_fn((batch.steps(), batch.episodes()), |(t, b)| {
+        ((t * 7 + b * 3) % 5) as f64 - 2.0
+    });
+    let obj = Objective::LogProbAdvantage {
+        actions: &acts,
+        advantages: &adv,
+    };
+    let g = policy.gradients(&p, batch, &obj, Some(&acts)).unwrap();
+    let mut loss = |q: &[f64]| {
+        let t = policy.forward(q, batch).unwrap();
+        t.dist
+            .log_prob_advantage(&acts, &adv, &t.lengths)
+            .unwrap()
+            .0
+    };
+    let err = check_all(&mut loss, &p, &g.grad, 1e-5);
+    assert!(err < TOL, "Eq. 8/9 gradient relative error {err}");
+
+    // Score vectors: row i is the gradient of log rho(tau_i) alone.
+    let s = g.scores.unwrap();
+    assert_eq!(s.dim(), (batch.episodes(), policy.num_params()));
+    for i in 0..batch.episodes() {
+        let mut lrho = |q: &[f64]| {
+            let t = policy.forward(q, batch).unwrap();
+            let lp = t.dist.log_prob(&acts, &t.lengths).unwrap();
+            (0..t.lengths[i]).map(|s| lp[[s, i]]).sum::<f64>()
+        };
+        let err = check_all(&mut lrho, &p, s.row(i).as_slice().unwrap(), 1e-5);
+        assert!(err < TOL, "score vector {i} relative error {err}");
+    }
+}
+
+#[test]
+fn mlp_tanh_masked_softmax_eq7() {
+    let pol = MlpPolicyConfig {
+        obs_dim: 4,
+        hidden: vec![5, 3],
+        activation: Activation::Tanh,
+        head: HeadConfig::Categorical { actions: 4 },
+    }
+    .build()
+    .unwrap();
+    let batch = EpisodeBatch::new(&episodes(1, 4, &[3, 1, 2], None, Some(4))).unwrap();
+    expected_adv_check(&pol, &batch, 4, 10);
+    log_prob_adv_check(&pol, &batch, 11);
+}
+
+#[test]
+fn mlp_relu_categorical_and_gaussian() {
+    // h = 1e-5 crosses a ReLU kink only if a pre-activation lies within 1e-5 of 0.
+    let pol = MlpPolicyConfig {
+        obs_dim: 3,
+        hidden: vec![6],
+        activation: Activation::Relu,
+        head: HeadConfig::Categorical { actions: 3 },
+    }
+    .build()
+    .unwrap();
+    let batch = EpisodeBatch::new(&episodes(2, 3, &[2, 4], None, None)).unwrap();
+    expected_adv_check(&pol, &batch, 3, 20);
+    let gpol = MlpPolicyConfig {
+        obs_dim: 3,
+        hidden: vec![4],
+        activation: Activation::Relu,
+        head: HeadConfig::Gaussian {
+            dim: 2,
+            init_log_std: -0.3,
+        },
+    }
+    .build()
+    .unwrap();
+    log_prob_adv_check(&gpol, &batch, 21);
+}
+
+#[test]
+fn lstm_over_sequence_gaussian_and_categorical() {
+    let gpol = LstmPolicyConfig {
+        obs_dim: 3,
+        hidden: 4,
+        head: HeadConfig::Gaussian {
+            dim: 2,
+            init_log_std: 0.2,
+        },
+    }
+    .build()
+    .unwrap();
+    let batch = EpisodeBatch::new(&episodes(3, 3, &[5, 2, 4], None, None)).unwrap();
+    log_prob_adv_check(&gpol, &batch, 30);
+    let cpol = LstmPolicyConfig {
+        obs_dim: 3,
+        hidden: 4,
+        head: HeadConfig::Categorical { actions: 3 },
+    }
+    .build()
+    .unwrap();
+    let mbatch = EpisodeBatch::new(&episodes(4, 3, &[5, 2, 4], None, Some(3))).unwrap();
+    expected_adv_check(&cpol, &mbatch, 3, 31);
+    log_prob_adv_check(&cpol, &mbatch, 32);
+}
+
+#[test]
+fn seq2seq_eq7_eq8_and_scores() {
+    let pol = Seq2SeqConfig {
+        context_dim: 3,
+        obs_dim: 2,
+        hidden: 4,
+        head: HeadConfig::Categorical { actions: 4 },
+    }
+    .build()
+    .unwrap();
+    // Encoder and decoder lengths both vary, so masking of both is exercised.
+    let batch =
+        EpisodeBatch::new(&episodes(5, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
+    expected_adv_check(&pol, &batch, 4, 40);
+    log_prob_adv_check(&pol, &batch, 41);
+}
+
+#[test]
+fn masked_softmax_gives_illegal_actions_zero_probability_and_gradient() {
+    let logits: Array3<f64> =
+        Array3::from_shape_vec((1, 2, 4), vec![0.3, -1.0, 2.0, 0.5, 1.0, 1.0, 1.0, 1.0]).unwrap();
+    let mut legal = Array3::from_elem((1, 2, 4), true);
+    legal[[0, 0, 2]] = false;
+    legal[[0, 1, 0]] = false;
+    legal[[0, 1, 3]] = false;
+    let lengths = [1, 1];
+    let d = heads::categorical(logits.clone(), Some(&legal), &lengths).unwrap();
+    let DistBatch::Categorical { probs, .. } = &d else {
+        panic!()
+    };
+    assert_eq!(probs[[0, 0, 2]], 0.0);
+    assert_eq!(probs[[0, 1, 0]], 0.0);
+    assert_eq!(probs[[0, 1, 3]], 0.0);
+    assert!((probs[[0, 1, 1]] - 0.5).abs() < 1e-15);
+    let total: f64 = probs.iter().sum();
+    assert!((total - 2.0).abs() < 1e-12);
+    let mut adv = Array3::from_shape_vec(
+        (1, 2, 4),
+        vec![0.5, -0.2, f64::NAN, 1.0, f64::INFINITY, 0.3, -0.4, f64::NAN],
+    )
+    .unwrap();
+    let (_, g) = d.expected_advantage(&adv, &lengths).unwrap();
+    for (k, b) in [(2, 0), (0, 1), (3, 1)] {
+        assert_eq!(g.d_out[[0, b, k]], 0.0, "illegal action got gradient");
+    }
+    // Gradient w.r.t. the logits against finite differences.
+    let flat: Vec<f64> = logits.iter().copied().collect();
+    let an: Vec<f64> = g.d_out.iter().copied().collect();
+    let mut f = |q: &[f64]| {
+        let l = Array3::from_shape_vec((1, 2, 4), q.to_vec()).unwrap();
+        heads::categorical(l, Some(&legal), &lengths)
+            .unwrap()
+            .expected_advantage(&adv, &lengths)
+            .unwrap()
+            .0
+    };
+    let err = check_all(&mut f, &flat, &an, 1e-5);
+    assert!(err < TOL, "masked softmax gradient error {err}");
+    // A legal action with a non-finite advantage is an error, not a NaN.
+    adv[[0, 0, 0]] = f64::NAN;
+    assert!(d.expected_advantage(&adv, &lengths).is_err());
+}
+
+#[test]
+fn gaussian_log_likelihood_gradient() {
+    let mean = Array3::from_shape_vec((2, 1, 2), vec![0.1, -0.4, 0.7, 0.2]).unwrap();
+    let ls = ndarray::arr1(&[-0.5, 0.3]);
+    let acts =
+        Actions::Continuous(Array3::from_shape_vec((2, 1, 2), vec![0.5, -1.0, 0.0, 0.9]).unwrap());
+    let adv = ndarray::arr2(&[[1.5], [-0.5]]);
+    let lengths = [2];
+    let d = DistBatch::Gaussian {
+        mean: mean.clone(),
+        log_std: ls.clone(),
+    };
+    let (v, g) = d.log_prob_advantage(&acts, &adv, &lengths).unwrap();
+    // Closed form at one point: log N(0.5; 0.1, e^-0.5) + log N(-1; -0.4, e^0.3).
+    let lp = |a: f64, m: f64, s: f64| {
+        -0.5 * ((a - m) / s.exp()).powi(2) - s - 0.5 * (2.0 * std::f64::consts::PI).ln()
+    };
+    let want = 1.5 * (lp(0.5, 0.1, -0.5) + lp(-1.0, -0.4, 0.3))
+        - 0.5 * (lp(0.0, 0.7, -0.5) + lp(0.9, 0.2, 0.3));
+    assert!((v - want).abs() < 1e-12);
+    // Means then log-stds (log-std gradient summed over steps) vs finite differences.
+    let mut x: Vec<f64> = mean.iter().copied().collect();
+    x.extend(ls.iter());
+    let dls = g.d_log_std.unwrap();
+    let mut an: Vec<f64> = g.d_out.iter().copied().collect();
+    an.push(dls[[0, 0, 0]] + dls[[1, 0, 0]]);
+    an.push(dls[[0, 0, 1]] + dls[[1, 0, 1]]);
+    let mut f = |q: &[f64]| {
+        let d = DistBatch::Gaussian {
+            mean: Array3::from_shape_vec((2, 1, 2), q[..4].to_vec()).unwrap(),
+            log_std: ndarray::arr1(&q[4..]),
+        };
+        d.log_prob_advantage(&acts, &adv, &lengths).unwrap().0
+    };
+    let err = check_all(&mut f, &x, &an, 1e-5);
+    assert!(err < TOL, "Gaussian gradient error {err}");
+}
+
+#[test]
+fn summed_gradient_is_sum_of_per_episode_rows() {
+    let pol = Seq2SeqConfig {
+        context_dim: 3,
+        obs_dim: 2,
+        hidden: 5,
+        head: HeadConfig::Categorical { actions: 3 },
+    }
+    .build()
+    .unwrap();
+    let batch = EpisodeBatch::new(&episodes(
+        6,
+        2,
+        &[4, 6, 2, 5],
+        Some((3, &[3, 1, 4, 2])),
+        Some(3),
+    ))
+    .unwrap();
+    let p = Policy::<f64>::init_params(&pol, 3);
+    let tr = pol.forward(&p, &batch).unwrap();
+    let adv = advantages3(7, &batch, 3);
+    let (_, g) = tr.dist.expected_advantage(&adv, &tr.lengths).unwrap();
+    let out = pol
+        .backward(
+            &p,
+            &batch,
+            &tr,
+            &[
+                Channel {
+                    grad: &g,
+                    reduce: Reduce::Sum,
+                },
+                Channel {
+                    grad: &g,
+                    reduce: Reduce::PerEpisode,
+                },
+            ],
+        )
+        .unwrap();
+    let sum = out[0].clone().into_sum().unwrap();
+    let rows = out[1].clone().into_rows().unwrap();
+    let rs = rows.sum_axis(ndarray::Axis(0));
+    for (a, b) in sum.iter().zip(rs.iter()) {
+        assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "{a} vs {b}");
+    }
+}
+
+#[test]
+fn episode_gradient_does_not_depend_on_padding_or_batch_mates() {
+    let pol = Seq2SeqConfig {
+        context_dim: 3,
+        obs_dim: 2,
+        hidden: 4,
+        head: HeadConfig::Categorical { actions: 3 },
+    }
+    .build()
+    .unwrap();
+    let eps = episodes(8, 2, &[2, 6], Some((3, &[2, 5])), Some(3));
+    let both = EpisodeBatch::new(&eps).unwrap();
+    let alone = EpisodeBatch::new(&eps[..1]).unwrap();
+    let p = Policy::<f64>::init_params(&pol, 4);
+    let tb = pol.forward(&p, &both).unwrap();
+    let ta = pol.forward(&p, &alone).unwrap();
+    let acts_b =
+        Actions::from_episodes(&sample_actions(9, &tb.dist, &both.lengths), both.steps()).unwrap();
+    let Actions::Discrete(ab) = &acts_b else {
+        panic!()
+    };
+    let acts_a = Actions::Discrete(ab.slice(ndarray::s![..2, ..1]).to_owned());
+    let (_, gb) = tb.dist.score(&acts_b, &tb.lengths).unwrap();
+    let (_, ga) = ta.dist.score(&acts_a, &ta.lengths).unwrap();
+    let sb = pol
+        .backward(
+            &p,
+            &both,
+            &tb,
+            &[Channel {
+                grad: &gb,
+                reduce: Reduce::PerEpisode,
+            }],
+        )
+        .unwrap();
+    let sa = pol
+        .backward(
+            &p,
+            &alone,
+            &ta,
+            &[Channel {
+                grad: &ga,
+                reduce: Reduce::PerEpisode,
+            }],
+        )
+        .unwrap();
+    let rb = sb[0].clone().into_rows().unwrap();
+    let ra = sa[0].clone().into_rows().unwrap();
+    for (a, b) in rb.row(0).iter().zip(ra.row(0).iter()) {
+        assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()));
+    }
+}
