@@ -11,6 +11,7 @@ pub mod error;
 pub mod eval;
 pub mod io;
 pub mod learn;
+pub mod nn;
 pub mod parse;
 pub mod tree;
 
