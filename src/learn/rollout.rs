@@ -26,7 +26,8 @@ pub trait Actor: Sync {
     fn start(&self, contexts: &[Option<ArrayView2<'_, f32>>]) -> Result<Self::Memory>;
 
     /// Action probabilities `(B, A)` for observations `(B, obs_dim)` and masks `(B, A)`; rows
-    /// of finished episodes are fed zeros and ignored. Illegal actions must get probability 0.
+    /// of finished episodes are fed zeros and an all-legal mask, and ignored. Illegal actions
+    /// must get probability 0.
     fn probs(
         &self,
         memory: &mut Self::Memory,
@@ -70,6 +71,9 @@ pub struct Trajectory {
     /// `T x A`, when recorded; infinite for illegal actions.
     pub expert_q: Option<Array2<f32>>,
     pub expert_actions: Option<Vec<usize>>,
+    /// `T x A`: the learner's action probabilities at each visited state, when it was rolled
+    /// out (whoever acted).
+    pub probs: Option<Array2<f32>>,
     pub outcome: Outcome,
 }
 
@@ -195,6 +199,7 @@ fn rollout_batch<T: Task, P: Actor>(
     let mut expert_rows: Vec<Vec<usize>> = vec![Vec::new(); b];
     let mut actions: Vec<Vec<usize>> = vec![Vec::new(); b];
     let mut costs: Vec<Vec<f64>> = vec![Vec::new(); b];
+    let mut prob_rows: Vec<Vec<f32>> = vec![Vec::new(); b];
     let mut obs = Array2::<f32>::zeros((b, od));
     let mut legal = Array2::from_elem((b, na), false);
     let mut q = vec![0f32; na];
@@ -204,7 +209,7 @@ fn rollout_batch<T: Task, P: Actor>(
             break;
         }
         obs.fill(0.0);
-        legal.fill(false);
+        legal.fill(true);
         for &k in &live {
             task.observe(
                 &states[k],
@@ -276,6 +281,9 @@ fn rollout_batch<T: Task, P: Actor>(
             if record.expert_action {
                 expert_rows[k].push(expert.expect("recorded"));
             }
+            if let Some(p) = &probs {
+                prob_rows[k].extend(p.row(k).iter());
+            }
             obs_rows[k].extend(obs.row(k).iter());
             legal_rows[k].extend(lg.iter());
             costs[k].push(task.step(&mut states[k], a));
@@ -302,6 +310,9 @@ fn rollout_batch<T: Task, P: Actor>(
             expert_actions: record
                 .expert_action
                 .then(|| std::mem::take(&mut expert_rows[k])),
+            probs: actor
+                .is_some()
+                .then(|| shape(std::mem::take(&mut prob_rows[k]), na)),
             outcome: task.outcome(&states[k]),
         });
     }

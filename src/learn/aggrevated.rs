@@ -1,0 +1,112 @@
+//! AggreVaTeD (Sun et al. 2017, Algorithm 1): roll in with the mixture of expert and learner,
+//! ask the expert for Q*(s, a) of every action at every visited state, and descend the
+//! full-information objective sum_t sum_a pi(a|s_t) A*(s_t, a) (Eq. 7) — with Adam, or with the
+//! natural gradient: preconditioned by the Fisher of the K trajectories' score vectors and
+//! scaled to a KL bound.
+
+use super::policy::{actions, advantages, episode_batch, NnActor};
+use super::rollout::{rollout, Record, RollIn};
+use super::task::Task;
+use super::train::{guarded_step, Ctx, Learner, UpdateStats};
+use crate::error::Result;
+use crate::nn::{Adam, Fisher, Objective};
+
+pub struct AggreVaTeD {
+    /// `None`: the natural gradient.
+    adam: Option<Adam>,
+}
+
+impl AggreVaTeD {
+    pub fn regular(adam: Adam) -> Self {
+        AggreVaTeD { adam: Some(adam) }
+    }
+
+    pub fn natural() -> Self {
+        AggreVaTeD { adam: None }
+    }
+}
+
+impl<T: Task> Learner<T> for AggreVaTeD {
+    fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats> {
+        let alpha = ctx.cfg.alpha.at(ctx.iteration - 1);
+        let instances = ctx.sample_instances(0);
+        let actor = NnActor {
+            policy: ctx.policy,
+            params,
+        };
+        let record = Record {
+            expert_q: true,
+            expert_action: false,
+        };
+        let trajs = rollout(
+            ctx.task,
+            Some(&actor),
+            &instances,
+            RollIn::Mixture { alpha },
+            record,
+            ctx.seed,
+            ctx.cfg.threads,
+        )?;
+        let refs: Vec<_> = trajs.iter().collect();
+        let k = refs.len() as f32;
+        let horizon = refs.iter().map(|t| t.len()).sum::<usize>() as f32 / k;
+        let batch = episode_batch(&refs, ctx.policy.context_dim().is_some())?;
+        let adv = advantages(&refs, ctx.task.num_actions(), ctx.cfg.entropy as f32)?;
+        let natural = self.adam.is_none();
+        let taken = if natural {
+            Some(actions(&refs, false)?)
+        } else {
+            None
+        };
+        let g = ctx.policy.gradients(
+            params,
+            &batch,
+            &Objective::ExpectedAdvantage(&adv),
+            taken.as_ref(),
+        )?;
+        let mut stats = UpdateStats {
+            train_cost: refs.iter().map(|t| t.outcome.cost).sum::<f64>() / k as f64,
+            loss: g.loss as f64 / k as f64,
+            alpha,
+            kl: f64::NAN,
+            ..UpdateStats::default()
+        };
+        match &mut self.adam {
+            Some(adam) => {
+                let grad: Vec<f32> = g.grad.iter().map(|v| v / k).collect();
+                match guarded_step(adam, params, &grad, stats.loss)? {
+                    Ok(info) => stats.grad_norm = info.grad_norm,
+                    Err(why) => stats.skipped = Some(why),
+                }
+            }
+            None => {
+                // The gradient per step and trajectory, as the Fisher's 1 / (H sqrt K) scaling.
+                let grad: Vec<f32> = g.grad.iter().map(|v| v / (k * horizon)).collect();
+                stats.grad_norm = grad.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
+                if !stats.loss.is_finite() || !stats.grad_norm.is_finite() {
+                    stats.skipped = Some(format!(
+                        "loss {} / gradient norm {} not finite",
+                        stats.loss, stats.grad_norm
+                    ));
+                } else if stats.grad_norm == 0.0 {
+                    // Every advantage is zero: the policy already agrees with the expert here.
+                    stats.kl = 0.0;
+                } else {
+                    let scores = g.scores.expect("scores were requested");
+                    let fisher = Fisher::new(
+                        scores.view(),
+                        Fisher::paper_scale(horizon.round() as usize, refs.len()),
+                    )?;
+                    match ctx.cfg.natural.step(&fisher, &grad) {
+                        Ok(step) => {
+                            step.apply(params);
+                            stats.kl = step.predicted_kl as f64;
+                        }
+                        Err(e) => stats.skipped = Some(format!("natural step: {e}")),
+                    }
+                }
+            }
+        }
+        Ok(stats)
+    }
+}

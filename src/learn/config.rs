@@ -1,0 +1,204 @@
+//! Training hyperparameters, validated once before training into a [`CheckedConfig`].
+
+use super::policy::PolicyKind;
+use crate::error::{Error, Result};
+use crate::nn::{AdamConfig, NaturalConfig, NaturalGradient, Solver};
+use serde::{Deserialize, Serialize};
+
+/// The learning algorithms (the paper's AggreVaTeD and its baselines).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algo {
+    /// AggreVaTeD with the full-information gradient (Eq. 7) and Adam.
+    Aggrevated,
+    /// AggreVaTeD preconditioned by the Fisher of the K trajectories, KL-bounded step.
+    AggrevatedNatural,
+    /// Behaviour cloning on the expert's own trajectories.
+    Sl,
+    /// Behaviour cloning, then REINFORCE from the cloned policy.
+    SlRl,
+    /// REINFORCE from scratch with the episode cost and a baseline.
+    Rl,
+    /// DAgger: aggregate learner-visited states labelled by the expert, retrain.
+    Dagger,
+    /// Uniformly random legal actions.
+    Random,
+}
+
+impl Algo {
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Aggrevated => "aggrevated",
+            Algo::AggrevatedNatural => "aggrevated-natural",
+            Algo::Sl => "sl",
+            Algo::SlRl => "sl-rl",
+            Algo::Rl => "rl",
+            Algo::Dagger => "dagger",
+            Algo::Random => "random",
+        }
+    }
+}
+
+/// Roll-in mixture weight of the expert at iteration n: `initial * decay^n` (-> 0).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlphaSchedule {
+    pub initial: f64,
+    pub decay: f64,
+}
+
+impl AlphaSchedule {
+    pub fn at(&self, iteration: usize) -> f64 {
+        self.initial * self.decay.powi(iteration as i32)
+    }
+}
+
+/// Everything that defines a training run besides the data (with the seed, a run is
+/// reproducible from it). Unknown keys in a config file are errors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    pub algo: Algo,
+    pub policy: PolicyKind,
+    pub iterations: usize,
+    /// Trajectories per iteration (K).
+    pub episodes: usize,
+    pub seed: u64,
+    /// Rollout threads.
+    pub threads: usize,
+    /// Expert weight in the roll-in of AggreVaTeD and DAgger.
+    pub alpha: AlphaSchedule,
+    /// Entropy bonus tau of AggreVaTeD's objective, sum_a pi A - tau H(pi) (0: the paper's
+    /// Eq. 7 exactly).
+    pub entropy: f64,
+    pub adam: AdamConfig,
+    /// Adam of the REINFORCE phase (RL, SL-RL), usually with a smaller step.
+    pub rl_adam: AdamConfig,
+    pub natural: NaturalConfig,
+    /// SL-RL: iterations of behaviour cloning before REINFORCE.
+    pub sl_iterations: usize,
+    /// DAgger: gradient steps on the aggregated data per iteration.
+    pub dagger_steps: usize,
+    /// Evaluate on validation and test every this many iterations (and at the end).
+    pub eval_every: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            algo: Algo::Aggrevated,
+            policy: PolicyKind::Seq2Seq { hidden: 64 },
+            iterations: 60,
+            episodes: 50,
+            seed: 1,
+            threads: 2,
+            alpha: AlphaSchedule {
+                initial: 1.0,
+                decay: 0.8,
+            },
+            entropy: 0.0,
+            adam: AdamConfig {
+                lr: 3e-3,
+                clip_norm: Some(10.0),
+                ..AdamConfig::default()
+            },
+            rl_adam: AdamConfig {
+                lr: 1e-3,
+                clip_norm: Some(10.0),
+                ..AdamConfig::default()
+            },
+            natural: NaturalConfig {
+                lambda: 1e-2,
+                max_kl: 0.02,
+                solver: Solver::Woodbury,
+            },
+            sl_iterations: 20,
+            dagger_steps: 20,
+            eval_every: 1,
+        }
+    }
+}
+
+/// A validated [`TrainConfig`]; only [`TrainConfig::check`] makes one.
+#[derive(Clone, Debug)]
+pub struct CheckedConfig {
+    config: TrainConfig,
+    pub(crate) natural: NaturalGradient,
+}
+
+impl CheckedConfig {
+    pub fn get(&self) -> &TrainConfig {
+        &self.config
+    }
+}
+
+impl std::ops::Deref for CheckedConfig {
+    type Target = TrainConfig;
+    fn deref(&self) -> &TrainConfig {
+        &self.config
+    }
+}
+
+impl TrainConfig {
+    /// Validates every hyperparameter once, before training.
+    pub fn check(self) -> Result<CheckedConfig> {
+        let bad = |m: String| Err(Error::invalid(format!("config: {m}")));
+        if self.iterations == 0 {
+            return bad("iterations must be at least 1".into());
+        }
+        if self.episodes == 0 {
+            return bad("episodes (K) must be at least 1".into());
+        }
+        if self.threads == 0 {
+            return bad("threads must be at least 1".into());
+        }
+        if self.eval_every == 0 {
+            return bad("eval_every must be at least 1".into());
+        }
+        let a = self.alpha;
+        if !(0.0..=1.0).contains(&a.initial) || !(0.0..=1.0).contains(&a.decay) {
+            return bad(format!(
+                "alpha initial {} and decay {} must be in [0, 1]",
+                a.initial, a.decay
+            ));
+        }
+        if !(self.entropy.is_finite() && self.entropy >= 0.0) {
+            return bad(format!(
+                "entropy must be finite and >= 0, got {}",
+                self.entropy
+            ));
+        }
+        match &self.policy {
+            PolicyKind::Seq2Seq { hidden } if *hidden == 0 => {
+                return bad("seq2seq hidden must be positive".into())
+            }
+            PolicyKind::Mlp { hidden } if hidden.contains(&0) => {
+                return bad("MLP hidden widths must be positive".into())
+            }
+            _ => {}
+        }
+        if self.algo == Algo::SlRl && self.sl_iterations >= self.iterations {
+            return bad(format!(
+                "sl-rl needs sl_iterations ({}) below iterations ({})",
+                self.sl_iterations, self.iterations
+            ));
+        }
+        if self.algo == Algo::Dagger && self.dagger_steps == 0 {
+            return bad("dagger_steps must be at least 1".into());
+        }
+        self.adam
+            .build(1)
+            .map_err(|e| Error::invalid(format!("config: adam: {e}")))?;
+        self.rl_adam
+            .build(1)
+            .map_err(|e| Error::invalid(format!("config: rl_adam: {e}")))?;
+        let natural = self
+            .natural
+            .build()
+            .map_err(|e| Error::invalid(format!("config: natural: {e}")))?;
+        Ok(CheckedConfig {
+            config: self,
+            natural,
+        })
+    }
+}

@@ -1,0 +1,189 @@
+//! The bridge between `nn` policies and the learners: rolling a policy out step by step, and
+//! packing recorded trajectories into the padded batches its backward pass reads.
+
+use super::rollout::{Actor, Trajectory};
+use super::task::Task;
+use crate::error::{Error, Result};
+use crate::nn::{
+    Action, Actions, Architecture, Context, DistBatch, Episode, EpisodeBatch, HeadConfig,
+    MlpPolicyConfig, Policy, Seq2SeqConfig, StepState,
+};
+use ndarray::{Array2, Array3, ArrayView2};
+
+/// A policy with its current parameters, as a rollout [`Actor`].
+pub struct NnActor<'a> {
+    pub policy: &'a dyn Policy<f32>,
+    pub params: &'a [f32],
+}
+
+impl Actor for NnActor<'_> {
+    type Memory = StepState<f32>;
+
+    fn start(&self, contexts: &[Option<ArrayView2<'_, f32>>]) -> Result<StepState<f32>> {
+        let ctx = match self.policy.context_dim() {
+            Some(_) => {
+                let seqs = contexts
+                    .iter()
+                    .map(|c| {
+                        c.ok_or_else(|| {
+                            Error::invalid("this policy needs an input sequence per episode")
+                        })
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                Some(Context::new(&seqs)?)
+            }
+            None => None,
+        };
+        self.policy.start(self.params, contexts.len(), ctx.as_ref())
+    }
+
+    fn probs(
+        &self,
+        memory: &mut StepState<f32>,
+        obs: ArrayView2<'_, f32>,
+        legal: ArrayView2<'_, bool>,
+    ) -> Result<Array2<f32>> {
+        match self.policy.step(self.params, memory, obs, Some(legal))? {
+            DistBatch::Categorical { probs, .. } => Ok(probs.index_axis_move(ndarray::Axis(0), 0)),
+            DistBatch::Gaussian { .. } => {
+                Err(Error::invalid("a discrete task needs a categorical policy"))
+            }
+        }
+    }
+}
+
+/// The architectures a parsing (or any discrete) task can be trained with.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum PolicyKind {
+    /// The paper's dual-LSTM: an encoder over the input sequence initialises the decoder.
+    Seq2Seq { hidden: usize },
+    /// Reactive MLP with ReLU hidden layers.
+    Mlp { hidden: Vec<usize> },
+    /// A linear softmax classifier (no hidden layer).
+    Linear,
+}
+
+impl PolicyKind {
+    pub fn name(&self) -> &'static str {
+        match self {
+            PolicyKind::Seq2Seq { .. } => "seq2seq",
+            PolicyKind::Mlp { .. } => "mlp",
+            PolicyKind::Linear => "linear",
+        }
+    }
+
+    /// The architecture for `task`'s dimensions.
+    pub fn architecture<T: Task>(&self, task: &T) -> Result<Architecture> {
+        let head = HeadConfig::Categorical {
+            actions: task.num_actions(),
+        };
+        Ok(match self {
+            PolicyKind::Seq2Seq { hidden } => {
+                if task.context_dim() == 0 {
+                    return Err(Error::invalid(
+                        "a seq2seq policy needs a task with an input sequence",
+                    ));
+                }
+                Architecture::Seq2Seq(Seq2SeqConfig {
+                    context_dim: task.context_dim(),
+                    obs_dim: task.obs_dim(),
+                    hidden: *hidden,
+                    head,
+                })
+            }
+            PolicyKind::Mlp { hidden } => Architecture::Mlp(MlpPolicyConfig {
+                obs_dim: task.obs_dim(),
+                hidden: hidden.clone(),
+                activation: crate::nn::Activation::Relu,
+                head,
+            }),
+            PolicyKind::Linear => Architecture::Mlp(MlpPolicyConfig {
+                obs_dim: task.obs_dim(),
+                hidden: Vec::new(),
+                activation: crate::nn::Activation::Relu,
+                head,
+            }),
+        })
+    }
+}
+
+/// Pads trajectories into a batch; `context` when the policy reads input sequences.
+pub fn episode_batch(trajectories: &[&Trajectory], context: bool) -> Result<EpisodeBatch<f32>> {
+    let episodes: Vec<Episode<f32>> = trajectories
+        .iter()
+        .map(|t| Episode {
+            context: if context { t.context.clone() } else { None },
+            obs: t.obs.clone(),
+            legal: Some(t.legal.clone()),
+        })
+        .collect();
+    EpisodeBatch::new(&episodes)
+}
+
+/// Actions per trajectory, padded to the batch; `labels` picks which (taken or expert).
+pub fn actions(trajectories: &[&Trajectory], expert: bool) -> Result<Actions<f32>> {
+    let t_max = trajectories.iter().map(|t| t.len()).max().unwrap_or(0);
+    let eps: Vec<Vec<Action<f32>>> = trajectories
+        .iter()
+        .map(|t| {
+            let a = if expert {
+                t.expert_actions
+                    .as_ref()
+                    .ok_or_else(|| Error::invalid("expert actions were not recorded"))?
+            } else {
+                &t.actions
+            };
+            Ok(a.iter().map(|&k| Action::Discrete(k)).collect())
+        })
+        .collect::<Result<_>>()?;
+    Actions::from_episodes(&eps, t_max)
+}
+
+/// Advantages A*(s, a) of every action, `(T, B, A)`, zero on padding and illegal actions.
+///
+/// With `entropy` tau > 0, tau log pi(a|s) is added to each legal action's advantage: the
+/// gradient of sum_a pi(a|s) (A(s, a) + tau log pi(a|s)) with the bracket held fixed equals the
+/// gradient of sum_a pi A - tau H(pi), so this adds an entropy bonus to Eq. 7 without another
+/// pass. It keeps the softmax from saturating on a wrong action, where the expected-advantage
+/// gradient pi (1 - pi) vanishes (measured: `tests/learn_train.rs`).
+pub fn advantages(
+    trajectories: &[&Trajectory],
+    actions: usize,
+    entropy: f32,
+) -> Result<Array3<f32>> {
+    let t_max = trajectories.iter().map(|t| t.len()).max().unwrap_or(0);
+    let mut out = Array3::zeros((t_max, trajectories.len(), actions));
+    for (b, t) in trajectories.iter().enumerate() {
+        let mut a = t
+            .advantages()
+            .ok_or_else(|| Error::invalid("expert Q values were not recorded"))?;
+        if entropy > 0.0 {
+            let p = t.probs.as_ref().ok_or_else(|| {
+                Error::invalid("an entropy bonus needs the learner's probabilities")
+            })?;
+            ndarray::Zip::from(&mut a)
+                .and(p)
+                .and(&t.legal)
+                .for_each(|a, &p, &l| {
+                    if l && p > 0.0 {
+                        *a += entropy * p.ln();
+                    }
+                });
+        }
+        out.slice_mut(ndarray::s![..t.len(), b, ..]).assign(&a);
+    }
+    Ok(out)
+}
+
+/// A `(T, B)` array from per-trajectory step values, zero on padding.
+pub fn per_step(trajectories: &[&Trajectory], values: &[Vec<f32>]) -> Array2<f32> {
+    let t_max = trajectories.iter().map(|t| t.len()).max().unwrap_or(0);
+    let mut out = Array2::zeros((t_max, trajectories.len()));
+    for (b, v) in values.iter().enumerate() {
+        for (t, &x) in v.iter().enumerate() {
+            out[[t, b]] = x;
+        }
+    }
+    out
+}

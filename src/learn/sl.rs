@@ -1,0 +1,87 @@
+//! Behaviour cloning (SL): maximum likelihood of the expert's actions on the expert's own
+//! trajectories of the training set.
+
+use super::policy::{actions, episode_batch, per_step};
+use super::rollout::{rollout, Record, RollIn, Trajectory};
+use super::task::Task;
+use super::train::{guarded_step, Ctx, Learner, UpdateStats};
+use crate::error::Result;
+use crate::nn::{Adam, Objective, Policy};
+
+pub struct Sl {
+    adam: Adam,
+    /// The expert's trajectory of every training instance, rolled out once.
+    expert: Option<Vec<Trajectory>>,
+}
+
+impl Sl {
+    pub fn new(adam: Adam) -> Self {
+        Sl { adam, expert: None }
+    }
+}
+
+/// One Adam step on -sum log pi(expert action) over `batch`, averaged per trajectory.
+pub(crate) fn likelihood_step(
+    adam: &mut Adam,
+    policy: &dyn Policy<f32>,
+    params: &mut [f32],
+    batch: &[&Trajectory],
+) -> Result<UpdateStats> {
+    let k = batch.len() as f32;
+    let eb = episode_batch(batch, policy.context_dim().is_some())?;
+    let labels = actions(batch, true)?;
+    let weights: Vec<Vec<f32>> = batch.iter().map(|t| vec![-1.0 / k; t.len()]).collect();
+    let adv = per_step(batch, &weights);
+    let g = policy.gradients(
+        params,
+        &eb,
+        &Objective::LogProbAdvantage {
+            actions: &labels,
+            advantages: &adv,
+        },
+        None,
+    )?;
+    let mut stats = UpdateStats {
+        train_cost: f64::NAN,
+        loss: g.loss as f64,
+        kl: f64::NAN,
+        alpha: f64::NAN,
+        ..UpdateStats::default()
+    };
+    match guarded_step(adam, params, &g.grad, stats.loss)? {
+        Ok(info) => stats.grad_norm = info.grad_norm,
+        Err(why) => stats.skipped = Some(why),
+    }
+    Ok(stats)
+}
+
+impl<T: Task> Learner<T> for Sl {
+    fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats> {
+        if self.expert.is_none() {
+            let all: Vec<usize> = (0..ctx.task.len()).collect();
+            let record = Record {
+                expert_q: false,
+                expert_action: true,
+            };
+            let expert = rollout::<T, super::policy::NnActor>(
+                ctx.task,
+                None,
+                &all,
+                RollIn::Mixture { alpha: 1.0 },
+                record,
+                ctx.cfg.seed,
+                ctx.cfg.threads,
+            )?;
+            self.expert = Some(expert);
+        }
+        let expert = self.expert.as_ref().expect("rolled out");
+        let batch: Vec<&Trajectory> = ctx
+            .sample_instances(0)
+            .into_iter()
+            .map(|i| &expert[i])
+            .collect();
+        let mut stats = likelihood_step(&mut self.adam, ctx.policy, params, &batch)?;
+        stats.alpha = 1.0;
+        Ok(stats)
+    }
+}

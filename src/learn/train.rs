@@ -1,0 +1,290 @@
+//! The training loop every learner shares: iterate, evaluate on validation (and test) after
+//! each iteration, keep the best policy on validation (Algorithm 1, line 9), log everything.
+
+use super::aggrevated::AggreVaTeD;
+use super::config::{Algo, CheckedConfig};
+use super::dagger::Dagger;
+use super::policy::NnActor;
+use super::reinforce::Reinforce;
+use super::rollout::{rollout, score, Record, RollIn};
+use super::sl::Sl;
+use super::task::Task;
+use crate::error::{Error, Result};
+use crate::nn::{Adam, Policy, StepInfo};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use serde::Serialize;
+use std::time::Instant;
+
+/// What one iteration's update saw and did.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct UpdateStats {
+    /// Mean episode cost of the iteration's own rollouts (NaN when it rolled none out).
+    pub train_cost: f64,
+    /// The objective that was minimised, per trajectory.
+    pub loss: f64,
+    pub grad_norm: f64,
+    /// The KL the natural step's quadratic model predicts (NaN for other learners).
+    pub kl: f64,
+    /// Expert weight of the roll-in (NaN when not a mixture).
+    pub alpha: f64,
+    /// Why the update was skipped (non-finite loss or gradient); the parameters are unchanged.
+    pub skipped: Option<String>,
+}
+
+/// One row of the training log.
+#[derive(Clone, Debug, Serialize)]
+pub struct IterationRecord {
+    pub iteration: usize,
+    pub alpha: f64,
+    pub train_cost: f64,
+    pub loss: f64,
+    pub grad_norm: f64,
+    pub kl: f64,
+    pub validation: f64,
+    pub test: f64,
+    pub seconds: f64,
+    pub skipped: String,
+}
+
+/// What every learner shares in an iteration.
+pub struct Ctx<'a, T: Task> {
+    pub task: &'a T,
+    pub policy: &'a dyn Policy<f32>,
+    pub cfg: &'a CheckedConfig,
+    pub iteration: usize,
+    /// This iteration's seed (derived from the run's seed and the iteration).
+    pub seed: u64,
+}
+
+impl<T: Task> Ctx<'_, T> {
+    /// K instance indices for this iteration: a seeded shuffle, cycled when K exceeds them.
+    pub fn sample_instances(&self, salt: u64) -> Vec<usize> {
+        sample_indices(self.task.len(), self.cfg.episodes, self.seed ^ salt)
+    }
+}
+
+/// `k` indices of `0..n`: a seeded permutation, repeated as needed.
+pub fn sample_indices(n: usize, k: usize, seed: u64) -> Vec<usize> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut out = Vec::with_capacity(k);
+    while out.len() < k {
+        let mut perm: Vec<usize> = (0..n).collect();
+        for i in (1..n).rev() {
+            perm.swap(i, rng.random_range(0..=i));
+        }
+        out.extend(perm.into_iter().take(k - out.len()));
+    }
+    out
+}
+
+/// One learning algorithm: improves `params` in place from one iteration of experience.
+pub trait Learner<T: Task> {
+    fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats>;
+}
+
+/// An Adam step unless the loss or gradient is non-finite; then the reason, and no change.
+pub fn guarded_step(
+    adam: &mut Adam,
+    params: &mut [f32],
+    grad: &[f32],
+    loss: f64,
+) -> Result<std::result::Result<StepInfo, String>> {
+    if !loss.is_finite() {
+        return Ok(Err(format!("loss is {loss}")));
+    }
+    if let Some(i) = grad.iter().position(|g| !g.is_finite()) {
+        return Ok(Err(format!("gradient entry {i} is {}", grad[i])));
+    }
+    adam.step(params, grad).map(Ok)
+}
+
+/// The result of a training run.
+#[derive(Clone, Debug)]
+pub struct TrainOutcome {
+    pub best_params: Vec<f32>,
+    pub best_iteration: usize,
+    /// Scores of the best policy.
+    pub train: f64,
+    pub validation: f64,
+    pub test: f64,
+    pub history: Vec<IterationRecord>,
+    pub seconds: f64,
+}
+
+/// The seed of iteration `n` of a run.
+fn iteration_seed(seed: u64, n: usize) -> u64 {
+    seed.wrapping_mul(0xA076_1D64_78BD_642F) ^ (n as u64).wrapping_mul(0xE703_7ED1_A0B4_28DB)
+}
+
+/// Scores a policy on every instance of `task`: greedy decoding (uniform for `Random`).
+pub fn evaluate<T: Task>(
+    task: &T,
+    policy: &dyn Policy<f32>,
+    params: &[f32],
+    algo: Algo,
+    seed: u64,
+    threads: usize,
+) -> Result<f64> {
+    let all: Vec<usize> = (0..task.len()).collect();
+    let actor = NnActor { policy, params };
+    let roll_in = if algo == Algo::Random {
+        RollIn::Uniform
+    } else {
+        RollIn::Greedy
+    };
+    let t = rollout(
+        task,
+        Some(&actor),
+        &all,
+        roll_in,
+        Record::default(),
+        seed,
+        threads,
+    )?;
+    Ok(score(task, &t))
+}
+
+fn learner<T: Task>(cfg: &CheckedConfig, d: usize) -> Result<Option<Box<dyn Learner<T>>>> {
+    Ok(match cfg.algo {
+        Algo::Aggrevated => Some(Box::new(AggreVaTeD::regular(cfg.adam.build(d)?))),
+        Algo::AggrevatedNatural => Some(Box::new(AggreVaTeD::natural())),
+        Algo::Sl => Some(Box::new(Sl::new(cfg.adam.build(d)?))),
+        Algo::Dagger => Some(Box::new(Dagger::new(cfg.adam.build(d)?))),
+        Algo::Rl => Some(Box::new(Reinforce::new(cfg.rl_adam.build(d)?))),
+        Algo::SlRl => Some(Box::new(SlThenRl {
+            sl: Sl::new(cfg.adam.build(d)?),
+            rl: Reinforce::new(cfg.rl_adam.build(d)?),
+            switch: cfg.sl_iterations,
+        })),
+        Algo::Random => None,
+    })
+}
+
+/// SL-RL: behaviour cloning for the first `switch` iterations, then REINFORCE.
+struct SlThenRl {
+    sl: Sl,
+    rl: Reinforce,
+    switch: usize,
+}
+
+impl<T: Task> Learner<T> for SlThenRl {
+    fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats> {
+        if ctx.iteration <= self.switch {
+            Learner::<T>::iterate(&mut self.sl, ctx, params)
+        } else {
+            Learner::<T>::iterate(&mut self.rl, ctx, params)
+        }
+    }
+}
+
+/// Trains `policy` on `train` from `init` parameters, selecting on `validation`; calls
+/// `observe` after every logged iteration (iteration 0 is the initial policy).
+pub fn train<T: Task>(
+    cfg: &CheckedConfig,
+    policy: &dyn Policy<f32>,
+    init: Vec<f32>,
+    train: &T,
+    validation: &T,
+    test: &T,
+    mut observe: impl FnMut(&IterationRecord),
+) -> Result<TrainOutcome> {
+    if init.len() != policy.num_params() {
+        return Err(Error::invalid(format!(
+            "initial parameters have {} entries, the policy {}",
+            init.len(),
+            policy.num_params()
+        )));
+    }
+    let start = Instant::now();
+    let eval_seed = iteration_seed(cfg.seed, usize::MAX);
+    let mut params = init;
+    let mut learner = learner::<T>(cfg, params.len())?;
+    let iterations = if learner.is_some() { cfg.iterations } else { 0 };
+    let mut history = Vec::new();
+    let mut best = (f64::NEG_INFINITY, 0usize, params.clone(), f64::NAN);
+    for n in 0..=iterations {
+        let t0 = Instant::now();
+        let stats = match (&mut learner, n) {
+            (Some(l), n) if n > 0 => {
+                let ctx = Ctx {
+                    task: train,
+                    policy,
+                    cfg,
+                    iteration: n,
+                    seed: iteration_seed(cfg.seed, n),
+                };
+                l.iterate(&ctx, &mut params)?
+            }
+            _ => UpdateStats {
+                train_cost: f64::NAN,
+                loss: f64::NAN,
+                grad_norm: f64::NAN,
+                kl: f64::NAN,
+                alpha: f64::NAN,
+                skipped: None,
+            },
+        };
+        if let Some(i) = params.iter().position(|p| !p.is_finite()) {
+            return Err(Error::invalid(format!(
+                "iteration {n}: parameter {i} became {} (the update was not guarded)",
+                params[i]
+            )));
+        }
+        let evaluate_now = n % cfg.eval_every == 0 || n == iterations;
+        let (val, tst) = if evaluate_now {
+            (
+                evaluate(
+                    validation,
+                    policy,
+                    &params,
+                    cfg.algo,
+                    eval_seed,
+                    cfg.threads,
+                )?,
+                evaluate(test, policy, &params, cfg.algo, eval_seed, cfg.threads)?,
+            )
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        if evaluate_now && val > best.0 {
+            best = (val, n, params.clone(), tst);
+        }
+        let record = IterationRecord {
+            iteration: n,
+            alpha: stats.alpha,
+            train_cost: stats.train_cost,
+            loss: stats.loss,
+            grad_norm: stats.grad_norm,
+            kl: stats.kl,
+            validation: val,
+            test: tst,
+            seconds: t0.elapsed().as_secs_f64(),
+            skipped: stats
+                .skipped
+                .clone()
+                .map(|s| format!("iteration {n}: {s}"))
+                .unwrap_or_default(),
+        };
+        observe(&record);
+        history.push(record);
+    }
+    let (validation_score, best_iteration, best_params, test_score) = best;
+    let train_score = evaluate(
+        train,
+        policy,
+        &best_params,
+        cfg.algo,
+        eval_seed,
+        cfg.threads,
+    )?;
+    Ok(TrainOutcome {
+        best_params,
+        best_iteration,
+        train: train_score,
+        validation: validation_score,
+        test: test_score,
+        history,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}

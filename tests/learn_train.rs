@@ -1,0 +1,268 @@
+//! Every learner on a small synthetic parsing problem whose tokens reveal their class (digit,
+//! operator, relation): the imitation learners must learn to parse it, the random baseline
+//! must not, and runs are reproducible from the config and seed.
+
+use aggrevated::learn::{
+    train, Algo, AlphaSchedule, FeatureSet, ParseInstance, ParsingTask, PolicyKind, TrainConfig,
+};
+use aggrevated::parse::ArcEager;
+use aggrevated::tree::DepTree;
+use ndarray::Array2;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+
+const DIGIT: usize = 0;
+const PLUS: usize = 1;
+const MINUS: usize = 2;
+const EQUALS: usize = 3;
+
+/// Tokens of `t1 op t2 op ... = u1 op ...` (terms of one or two digits) and the
+/// operator-headed tree of CONVERSION.md: the last lowest-precedence operator heads its two
+/// sides, a multi-digit number is headed by its first digit.
+fn equation(rng: &mut StdRng) -> (Vec<usize>, Vec<usize>) {
+    let mut classes = Vec::new();
+    let side = |rng: &mut StdRng, classes: &mut Vec<usize>| {
+        let terms = rng.random_range(1..=3);
+        for i in 0..terms {
+            if i > 0 {
+                classes.push(if rng.random::<bool>() { PLUS } else { MINUS });
+            }
+            for _ in 0..rng.random_range(1..=2) {
+                classes.push(DIGIT);
+            }
+        }
+    };
+    side(rng, &mut classes);
+    classes.push(EQUALS);
+    side(rng, &mut classes);
+    let mut heads = vec![0; classes.len()];
+    let root = head_of(&classes, 0, classes.len(), &mut heads);
+    heads[root] = 0;
+    (classes, heads)
+}
+
+/// Heads tokens `lo..hi` (0-based) and returns the 0-based index of the span's head.
+fn head_of(c: &[usize], lo: usize, hi: usize, heads: &mut [usize]) -> usize {
+    for level in [[EQUALS, EQUALS], [PLUS, MINUS]] {
+        if let Some(op) = (lo..hi).rev().find(|&i| level.contains(&c[i])) {
+            let l = head_of(c, lo, op, heads);
+            let r = head_of(c, op + 1, hi, heads);
+            heads[l] = op + 1;
+            heads[r] = op + 1;
+            return op;
+        }
+    }
+    for i in lo + 1..hi {
+        heads[i] = lo + 1;
+    }
+    lo
+}
+
+fn tasks(seed: u64) -> (ParsingTask, ParsingTask, ParsingTask) {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut make = |count: usize| {
+        let inst = (0..count)
+            .map(|k| {
+                let (classes, heads) = equation(&mut rng);
+                let n = classes.len();
+                let mut a = Array2::zeros((n, 4));
+                for (i, &c) in classes.iter().enumerate() {
+                    a[[i, c]] = 1.0;
+                }
+                ParseInstance::new(
+                    format!("eq{k}"),
+                    a,
+                    None,
+                    DepTree::new(heads, None).unwrap(),
+                )
+                .unwrap()
+            })
+            .collect();
+        ParsingTask::new(ArcEager::unlabelled(), inst, FeatureSet::paper_mlp()).unwrap()
+    };
+    (make(150), make(40), make(40))
+}
+
+fn config(algo: Algo, policy: PolicyKind, iterations: usize) -> TrainConfig {
+    let mut c = TrainConfig {
+        algo,
+        policy,
+        iterations,
+        episodes: 20,
+        seed: 3,
+        threads: 2,
+        alpha: AlphaSchedule {
+            initial: 0.5,
+            decay: 0.7,
+        },
+        sl_iterations: iterations / 2,
+        dagger_steps: 5,
+        ..TrainConfig::default()
+    };
+    c.adam.lr = 1e-2;
+    c
+}
+
+fn run(cfg: TrainConfig) -> aggrevated::learn::TrainOutcome {
+    let (tr, va, te) = tasks(11);
+    let cfg = cfg.check().unwrap();
+    let policy = cfg
+        .policy
+        .architecture(&tr)
+        .unwrap()
+        .build::<f32>()
+        .unwrap();
+    let init = policy.init_params(cfg.seed);
+    train(&cfg, policy.as_ref(), init, &tr, &va, &te, |_| {}).unwrap()
+}
+
+#[test]
+fn imitation_learners_learn_to_parse() {
+    let mlp = PolicyKind::Mlp { hidden: vec![32] };
+    for algo in [
+        Algo::Aggrevated,
+        Algo::AggrevatedNatural,
+        Algo::Sl,
+        Algo::Dagger,
+    ] {
+        let mut cfg = config(algo, mlp.clone(), 80);
+        // See `plain_eq7_with_adam_stalls`: the regular gradient needs the entropy bonus here.
+        cfg.entropy = if algo == Algo::Aggrevated { 0.2 } else { 0.0 };
+        let out = run(cfg);
+        println!(
+            "{}: validation {:.3} test {:.3} train {:.3} (best iteration {}, {:.1} s)",
+            algo.name(),
+            out.validation,
+            out.test,
+            out.train,
+            out.best_iteration,
+            out.seconds
+        );
+        assert!(
+            out.validation > 0.95,
+            "{}: validation UAS {}",
+            algo.name(),
+            out.validation
+        );
+        assert!(out.test > 0.9, "{}: test UAS {}", algo.name(), out.test);
+        assert_eq!(out.history.len(), 81);
+    }
+}
+
+/// Eq. 7 with Adam saturates on a wrong action here (at "= d + d" it keeps RIGHT-ARC, whose
+/// gradient pi (1 - pi) has vanished) and stalls at 0.913 validation UAS, whatever the
+/// learning rate (1e-3 to 3e-2), beta2 (0.9 to 0.999), K (20 or 100) or alpha schedule we
+/// tried; the natural gradient (0.989) and an entropy bonus of 0.2 (0.992) do not.
+#[test]
+fn plain_eq7_with_adam_stalls() {
+    let out = run(config(
+        Algo::Aggrevated,
+        PolicyKind::Mlp { hidden: vec![32] },
+        80,
+    ));
+    println!(
+        "aggrevated without entropy: validation {:.3}",
+        out.validation
+    );
+    assert!(out.validation < 0.95, "{}", out.validation);
+}
+
+#[test]
+fn seq2seq_aggrevated_learns_to_parse() {
+    let mut cfg = config(Algo::Aggrevated, PolicyKind::Seq2Seq { hidden: 24 }, 80);
+    cfg.entropy = 0.2;
+    let out = run(cfg);
+    println!(
+        "seq2seq aggrevated: validation {:.3} test {:.3}",
+        out.validation, out.test
+    );
+    assert!(out.validation > 0.95, "validation UAS {}", out.validation);
+}
+
+#[test]
+fn baselines_run_and_random_is_poor() {
+    let random = run(config(Algo::Random, PolicyKind::Linear, 5));
+    println!(
+        "random: validation {:.3} test {:.3}",
+        random.validation, random.test
+    );
+    assert!(random.validation < 0.6, "{}", random.validation);
+    assert_eq!(random.history.len(), 1, "random trains nothing");
+    let mlp = PolicyKind::Mlp { hidden: vec![32] };
+    for algo in [Algo::Rl, Algo::SlRl] {
+        let out = run(config(algo, mlp.clone(), 10));
+        println!(
+            "{}: validation {:.3} test {:.3}",
+            algo.name(),
+            out.validation,
+            out.test
+        );
+        assert!(out.history.iter().all(|r| r.skipped.is_empty()));
+        assert!(out.validation.is_finite() && out.validation > random.validation);
+    }
+}
+
+#[test]
+fn runs_are_reproducible() {
+    let cfg = config(
+        Algo::AggrevatedNatural,
+        PolicyKind::Mlp { hidden: vec![16] },
+        4,
+    );
+    let a = run(cfg.clone());
+    let b = run(cfg.clone());
+    assert_eq!(a.best_params, b.best_params);
+    let mut other = cfg;
+    other.seed = 4;
+    assert_ne!(run(other).best_params, a.best_params);
+}
+
+#[test]
+fn configs_are_checked_once() {
+    let ok = TrainConfig::default();
+    assert!(ok.clone().check().is_ok());
+    for (bad, what) in [
+        (
+            TrainConfig {
+                iterations: 0,
+                ..ok.clone()
+            },
+            "iterations",
+        ),
+        (
+            TrainConfig {
+                episodes: 0,
+                ..ok.clone()
+            },
+            "episodes",
+        ),
+        (
+            TrainConfig {
+                alpha: AlphaSchedule {
+                    initial: 1.5,
+                    decay: 0.5,
+                },
+                ..ok.clone()
+            },
+            "alpha",
+        ),
+        (
+            TrainConfig {
+                algo: Algo::SlRl,
+                sl_iterations: 100,
+                iterations: 10,
+                ..ok.clone()
+            },
+            "sl_iterations",
+        ),
+    ] {
+        let e = bad.check().unwrap_err().to_string();
+        assert!(e.contains(what), "{e}");
+    }
+    let mut lr = ok.clone();
+    lr.adam.lr = -1.0;
+    assert!(lr.check().unwrap_err().to_string().contains("adam"));
+    let mut kl = ok;
+    kl.natural.max_kl = 0.0;
+    assert!(kl.check().unwrap_err().to_string().contains("natural"));
+}
