@@ -2,6 +2,7 @@
 //! operator, relation): the imitation learners must learn to parse it, the random baseline
 //! must not, and runs are reproducible from the config and seed.
 
+use aggrevated::learn::train::{Checkpoint, TrainOptions};
 use aggrevated::learn::{
     train, Algo, AlphaSchedule, FeatureSet, ParseInstance, ParsingTask, PolicyKind, TrainConfig,
 };
@@ -113,7 +114,17 @@ fn run(cfg: TrainConfig) -> aggrevated::learn::TrainOutcome {
         .build::<f32>()
         .unwrap();
     let init = policy.init_params(cfg.seed);
-    train(&cfg, policy.as_ref(), init, &tr, &va, &te, |_| {}).unwrap()
+    train(
+        &cfg,
+        policy.as_ref(),
+        init,
+        &tr,
+        &va,
+        &te,
+        &TrainOptions::default(),
+        |_| {},
+    )
+    .unwrap()
 }
 
 #[test]
@@ -265,4 +276,130 @@ fn configs_are_checked_once() {
     let mut kl = ok;
     kl.natural.max_kl = 0.0;
     assert!(kl.check().unwrap_err().to_string().contains("natural"));
+}
+
+/// Stopping after `k` iterations and resuming from the checkpoint gives the same run as going
+/// straight through, for every learner that carries state.
+#[test]
+fn resume_gives_the_uninterrupted_run() {
+    let (tr, va, te) = tasks(11);
+    let dir = std::env::temp_dir().join(format!("aggrevated-resume-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for algo in [
+        Algo::Aggrevated,
+        Algo::AggrevatedNatural,
+        Algo::Dagger,
+        Algo::SlRl,
+    ] {
+        let full_cfg = config(algo, PolicyKind::Mlp { hidden: vec![8] }, 6);
+        let checked = full_cfg.clone().check().unwrap();
+        let policy = checked
+            .policy
+            .architecture(&tr)
+            .unwrap()
+            .build::<f32>()
+            .unwrap();
+        let init = policy.init_params(checked.seed);
+        let straight = train(
+            &checked,
+            policy.as_ref(),
+            init.clone(),
+            &tr,
+            &va,
+            &te,
+            &TrainOptions::default(),
+            |_| {},
+        )
+        .unwrap();
+
+        let path = dir.join(format!("{}.ckpt", algo.name()));
+        let first = TrainConfig {
+            iterations: 4,
+            ..full_cfg.clone()
+        }
+        .check()
+        .unwrap();
+        let opts = TrainOptions {
+            checkpoint: Some(path.clone()),
+            checkpoint_every: 2,
+            resume: None,
+        };
+        train(
+            &first,
+            policy.as_ref(),
+            init.clone(),
+            &tr,
+            &va,
+            &te,
+            &opts,
+            |_| {},
+        )
+        .unwrap();
+        let ckpt = Checkpoint::load(&path).unwrap();
+        assert_eq!(ckpt.iteration, 4);
+        let resume = TrainOptions {
+            checkpoint: None,
+            checkpoint_every: 0,
+            resume: Some(ckpt),
+        };
+        let resumed = train(
+            &checked,
+            policy.as_ref(),
+            init,
+            &tr,
+            &va,
+            &te,
+            &resume,
+            |_| {},
+        )
+        .unwrap();
+        assert_eq!(resumed.best_params, straight.best_params, "{}", algo.name());
+        assert_eq!(resumed.best_iteration, straight.best_iteration);
+        let strip = |h: &[aggrevated::learn::IterationRecord]| {
+            h.iter()
+                .map(|r| (r.iteration, r.loss, r.validation, r.test, r.kl))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            strip(&resumed.history),
+            strip(&straight.history),
+            "{}",
+            algo.name()
+        );
+    }
+    // A checkpoint of another config is refused.
+    let path = dir.join("aggrevated.ckpt");
+    let other = TrainConfig {
+        seed: 99,
+        ..config(Algo::Aggrevated, PolicyKind::Mlp { hidden: vec![8] }, 6)
+    }
+    .check()
+    .unwrap();
+    let policy = other
+        .policy
+        .architecture(&tr)
+        .unwrap()
+        .build::<f32>()
+        .unwrap();
+    let opts = TrainOptions {
+        resume: Some(Checkpoint::load(&path).unwrap()),
+        ..TrainOptions::default()
+    };
+    let e = train(
+        &other,
+        policy.as_ref(),
+        policy.init_params(1),
+        &tr,
+        &va,
+        &te,
+        &opts,
+        |_| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("another config"), "{e}");
+    std::fs::write(dir.join("bad.ckpt"), "{").unwrap();
+    assert!(Checkpoint::load(&dir.join("bad.ckpt"))
+        .unwrap_err()
+        .to_string()
+        .contains("bad.ckpt:1"));
 }

@@ -3,10 +3,10 @@
 //! The states of a recurrent policy are whole histories, so the aggregate keeps trajectories.
 
 use super::policy::NnActor;
-use super::rollout::{rollout, Record, RollIn, Trajectory};
+use super::rollout::{replay, rollout, Record, RollIn, Trajectory};
 use super::sl::likelihood_step;
 use super::task::Task;
-use super::train::{sample_indices, Ctx, Learner, UpdateStats};
+use super::train::{decode, encode, sample_indices, Ctx, Learner, UpdateStats};
 use crate::error::Result;
 use crate::nn::Adam;
 
@@ -74,5 +74,29 @@ impl<T: Task> Learner<T> for Dagger {
             alpha: beta,
             ..last
         })
+    }
+
+    fn state(&self) -> Result<serde_json::Value> {
+        let aggregate: Vec<(usize, u64, &[usize])> = self
+            .data
+            .iter()
+            .map(|t| (t.instance, t.reset_seed, t.actions.as_slice()))
+            .collect();
+        Ok(serde_json::json!({ "adam": encode(&self.adam)?, "aggregate": encode(&aggregate)? }))
+    }
+
+    fn restore(&mut self, mut state: serde_json::Value, task: &T) -> Result<()> {
+        self.adam = decode(state["adam"].take(), "optimizer")?;
+        let aggregate: Vec<(usize, u64, Vec<usize>)> =
+            decode(state["aggregate"].take(), "DAgger aggregate")?;
+        let record = Record {
+            expert_q: false,
+            expert_action: true,
+        };
+        self.data = aggregate
+            .iter()
+            .map(|(i, seed, actions)| replay(task, *i, *seed, actions, record))
+            .collect::<Result<_>>()?;
+        Ok(())
     }
 }

@@ -60,6 +60,8 @@ pub struct Record {
 #[derive(Clone, Debug)]
 pub struct Trajectory {
     pub instance: usize,
+    /// The seed the episode was reset with.
+    pub reset_seed: u64,
     pub context: Option<Array2<f32>>,
     /// `T x obs_dim`.
     pub obs: Array2<f32>,
@@ -171,6 +173,134 @@ pub fn rollout<T: Task, P: Actor>(
     Ok(out)
 }
 
+/// The rows of one episode as it is recorded.
+struct Recorder {
+    instance: usize,
+    reset_seed: u64,
+    record: Record,
+    with_probs: bool,
+    obs: Vec<f32>,
+    legal: Vec<bool>,
+    q: Vec<f32>,
+    expert: Vec<usize>,
+    probs: Vec<f32>,
+    actions: Vec<usize>,
+    costs: Vec<f64>,
+}
+
+impl Recorder {
+    fn new(instance: usize, reset_seed: u64, record: Record, with_probs: bool) -> Self {
+        Recorder {
+            instance,
+            reset_seed,
+            record,
+            with_probs,
+            obs: Vec::new(),
+            legal: Vec::new(),
+            q: Vec::new(),
+            expert: Vec::new(),
+            probs: Vec::new(),
+            actions: Vec::new(),
+            costs: Vec::new(),
+        }
+    }
+
+    /// Records the state before `action` and takes it.
+    #[allow(clippy::too_many_arguments)]
+    fn step<T: Task>(
+        &mut self,
+        task: &T,
+        state: &mut T::State,
+        obs: &[f32],
+        legal: &[bool],
+        probs: Option<&[f32]>,
+        expert: Option<usize>,
+        action: usize,
+    ) -> Result<()> {
+        if !legal.get(action).copied().unwrap_or(false) {
+            return Err(Error::invalid(format!(
+                "illegal action {action} chosen for instance {}",
+                self.instance
+            )));
+        }
+        if self.record.expert_q {
+            let at = self.q.len();
+            self.q.resize(at + legal.len(), 0.0);
+            task.expert_q(state, &mut self.q[at..]);
+        }
+        if self.record.expert_action {
+            self.expert
+                .push(expert.unwrap_or_else(|| task.expert_action(state)));
+        }
+        if let (true, Some(p)) = (self.with_probs, probs) {
+            self.probs.extend_from_slice(p);
+        }
+        self.obs.extend_from_slice(obs);
+        self.legal.extend_from_slice(legal);
+        self.costs.push(task.step(state, action));
+        self.actions.push(action);
+        Ok(())
+    }
+
+    fn finish<T: Task>(self, task: &T, state: &T::State) -> Trajectory {
+        let t = self.actions.len();
+        let na = task.num_actions();
+        let shape = |rows: Vec<f32>, w: usize| {
+            Array2::from_shape_vec((t, w), rows).expect("rows of equal width")
+        };
+        Trajectory {
+            instance: self.instance,
+            reset_seed: self.reset_seed,
+            context: task.context(state).map(|c| c.to_owned()),
+            obs: shape(self.obs, task.obs_dim()),
+            legal: Array2::from_shape_vec((t, na), self.legal).expect("rows of equal width"),
+            actions: self.actions,
+            costs: self.costs,
+            expert_q: self.record.expert_q.then(|| shape(self.q, na)),
+            expert_actions: self.record.expert_action.then_some(self.expert),
+            probs: self.with_probs.then(|| shape(self.probs, na)),
+            outcome: task.outcome(state),
+        }
+    }
+}
+
+/// Re-records an episode from its instance, reset seed and actions (checkpointed aggregates
+/// keep only these).
+pub fn replay<T: Task>(
+    task: &T,
+    instance: usize,
+    reset_seed: u64,
+    actions: &[usize],
+    record: Record,
+) -> Result<Trajectory> {
+    if instance >= task.len() {
+        return Err(Error::invalid(format!(
+            "instance {instance} of a task with {}",
+            task.len()
+        )));
+    }
+    let mut state = task.reset(instance, reset_seed);
+    let mut rec = Recorder::new(instance, reset_seed, record, false);
+    let mut obs = vec![0f32; task.obs_dim()];
+    let mut legal = vec![false; task.num_actions()];
+    for &a in actions {
+        if task.is_done(&state) {
+            return Err(Error::invalid(format!(
+                "instance {instance}: the episode ended before its recorded actions"
+            )));
+        }
+        task.observe(&state, &mut obs);
+        task.legal(&state, &mut legal);
+        rec.step(task, &mut state, &obs, &legal, None, None, a)?;
+    }
+    if !task.is_done(&state) {
+        return Err(Error::invalid(format!(
+            "instance {instance}: the recorded actions do not finish the episode"
+        )));
+    }
+    Ok(rec.finish(task, &state))
+}
+
 /// One step-synchronous batch; `first` is the index of its first episode in the whole call.
 fn rollout_batch<T: Task, P: Actor>(
     task: &T,
@@ -184,25 +314,23 @@ fn rollout_batch<T: Task, P: Actor>(
     let b = instances.len();
     let (na, od) = (task.num_actions(), task.obs_dim());
     let mut rngs: Vec<StdRng> = (0..b).map(|k| episode_rng(seed, first + k)).collect();
+    let resets: Vec<u64> = rngs.iter_mut().map(|r| r.random()).collect();
     let mut states: Vec<T::State> = instances
         .iter()
-        .zip(rngs.iter_mut())
-        .map(|(&i, r)| task.reset(i, r.random()))
+        .zip(&resets)
+        .map(|(&i, &r)| task.reset(i, r))
+        .collect();
+    let mut recorders: Vec<Recorder> = instances
+        .iter()
+        .zip(&resets)
+        .map(|(&i, &r)| Recorder::new(i, r, record, actor.is_some()))
         .collect();
     let mut memory = match actor {
         Some(a) => Some(a.start(&states.iter().map(|s| task.context(s)).collect::<Vec<_>>())?),
         None => None,
     };
-    let mut obs_rows: Vec<Vec<f32>> = vec![Vec::new(); b];
-    let mut legal_rows: Vec<Vec<bool>> = vec![Vec::new(); b];
-    let mut q_rows: Vec<Vec<f32>> = vec![Vec::new(); b];
-    let mut expert_rows: Vec<Vec<usize>> = vec![Vec::new(); b];
-    let mut actions: Vec<Vec<usize>> = vec![Vec::new(); b];
-    let mut costs: Vec<Vec<f64>> = vec![Vec::new(); b];
-    let mut prob_rows: Vec<Vec<f32>> = vec![Vec::new(); b];
     let mut obs = Array2::<f32>::zeros((b, od));
     let mut legal = Array2::from_elem((b, na), false);
-    let mut q = vec![0f32; na];
     loop {
         let live: Vec<usize> = (0..b).filter(|&k| !task.is_done(&states[k])).collect();
         if live.is_empty() {
@@ -225,7 +353,10 @@ fn rollout_batch<T: Task, P: Actor>(
             _ => None,
         };
         for &k in &live {
-            let lg = legal.row(k);
+            let lg = legal.row(k).to_slice().expect("contiguous");
+            let pk = probs
+                .as_ref()
+                .map(|p| p.row(k).to_slice().expect("contiguous"));
             let expert = (record.expert_action || matches!(roll_in, RollIn::Mixture { .. }))
                 .then(|| task.expert_action(&states[k]));
             let a = match roll_in {
@@ -233,15 +364,7 @@ fn rollout_batch<T: Task, P: Actor>(
                     let choices: Vec<usize> = (0..na).filter(|&i| lg[i]).collect();
                     choices[rngs[k].random_range(0..choices.len())]
                 }
-                RollIn::Greedy => argmax_legal(
-                    probs
-                        .as_ref()
-                        .expect("actor")
-                        .row(k)
-                        .as_slice()
-                        .expect("row"),
-                    lg.as_slice().expect("row"),
-                ),
+                RollIn::Greedy => argmax_legal(pk.expect("an actor"), lg),
                 RollIn::Mixture { alpha } => {
                     // Draw the coin even at alpha = 0 or 1, so the stream does not depend on it.
                     let coin = rngs[k].random::<f64>();
@@ -249,17 +372,7 @@ fn rollout_batch<T: Task, P: Actor>(
                     if coin < alpha {
                         expert.expect("computed for mixtures")
                     } else {
-                        sample(
-                            probs
-                                .as_ref()
-                                .expect("actor")
-                                .row(k)
-                                .as_slice()
-                                .expect("row"),
-                            lg.as_slice().expect("row"),
-                            u,
-                        )
-                        .ok_or_else(|| {
+                        sample(pk.expect("an actor"), lg, u).ok_or_else(|| {
                             Error::invalid(format!(
                                 "the policy gives no probability to any legal action (episode {})",
                                 first + k
@@ -268,55 +381,15 @@ fn rollout_batch<T: Task, P: Actor>(
                     }
                 }
             };
-            if !lg[a] {
-                return Err(Error::invalid(format!(
-                    "the policy chose illegal action {a} (episode {})",
-                    first + k
-                )));
-            }
-            if record.expert_q {
-                task.expert_q(&states[k], &mut q);
-                q_rows[k].extend_from_slice(&q);
-            }
-            if record.expert_action {
-                expert_rows[k].push(expert.expect("recorded"));
-            }
-            if let Some(p) = &probs {
-                prob_rows[k].extend(p.row(k).iter());
-            }
-            obs_rows[k].extend(obs.row(k).iter());
-            legal_rows[k].extend(lg.iter());
-            costs[k].push(task.step(&mut states[k], a));
-            actions[k].push(a);
+            let o = obs.row(k).to_slice().expect("contiguous");
+            recorders[k].step(task, &mut states[k], o, lg, pk, expert, a)?;
         }
     }
-    let mut out = Vec::with_capacity(b);
-    for k in 0..b {
-        let t = actions[k].len();
-        let shape = |rows: Vec<f32>, w: usize| {
-            Array2::from_shape_vec((t, w), rows).expect("rows of equal width")
-        };
-        out.push(Trajectory {
-            instance: instances[k],
-            context: task.context(&states[k]).map(|c| c.to_owned()),
-            obs: shape(std::mem::take(&mut obs_rows[k]), od),
-            legal: Array2::from_shape_vec((t, na), std::mem::take(&mut legal_rows[k]))
-                .expect("rows of equal width"),
-            actions: std::mem::take(&mut actions[k]),
-            costs: std::mem::take(&mut costs[k]),
-            expert_q: record
-                .expert_q
-                .then(|| shape(std::mem::take(&mut q_rows[k]), na)),
-            expert_actions: record
-                .expert_action
-                .then(|| std::mem::take(&mut expert_rows[k])),
-            probs: actor
-                .is_some()
-                .then(|| shape(std::mem::take(&mut prob_rows[k]), na)),
-            outcome: task.outcome(&states[k]),
-        });
-    }
-    Ok(out)
+    Ok(recorders
+        .into_iter()
+        .zip(&states)
+        .map(|(r, s)| r.finish(task, s))
+        .collect())
 }
 
 /// The legal action of highest probability (lowest index on ties).

@@ -4,7 +4,7 @@
 use super::policy::{actions, episode_batch, per_step};
 use super::rollout::{rollout, Record, RollIn, Trajectory};
 use super::task::Task;
-use super::train::{guarded_step, Ctx, Learner, UpdateStats};
+use super::train::{decode, encode, guarded_step, Ctx, Learner, UpdateStats};
 use crate::error::Result;
 use crate::nn::{Adam, Objective, Policy};
 
@@ -83,5 +83,14 @@ impl<T: Task> Learner<T> for Sl {
         let mut stats = likelihood_step(&mut self.adam, ctx.policy, params, &batch)?;
         stats.alpha = 1.0;
         Ok(stats)
+    }
+
+    fn state(&self) -> Result<serde_json::Value> {
+        encode(&self.adam)
+    }
+
+    fn restore(&mut self, state: serde_json::Value, _task: &T) -> Result<()> {
+        self.adam = decode(state, "optimizer")?;
+        Ok(())
     }
 }

@@ -2,7 +2,7 @@
 //! each iteration, keep the best policy on validation (Algorithm 1, line 9), log everything.
 
 use super::aggrevated::AggreVaTeD;
-use super::config::{Algo, CheckedConfig};
+use super::config::{Algo, CheckedConfig, TrainConfig};
 use super::dagger::Dagger;
 use super::policy::NnActor;
 use super::reinforce::Reinforce;
@@ -13,7 +13,8 @@ use crate::error::{Error, Result};
 use crate::nn::{Adam, Policy, StepInfo};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// What one iteration's update saw and did.
@@ -32,19 +33,25 @@ pub struct UpdateStats {
     pub skipped: Option<String>,
 }
 
-/// One row of the training log.
-#[derive(Clone, Debug, Serialize)]
+/// One row of the training log; `None` where a value does not apply (no update at iteration
+/// 0, no KL outside the natural gradient, no evaluation between `eval_every` iterations).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct IterationRecord {
     pub iteration: usize,
-    pub alpha: f64,
-    pub train_cost: f64,
-    pub loss: f64,
-    pub grad_norm: f64,
-    pub kl: f64,
-    pub validation: f64,
-    pub test: f64,
+    pub alpha: Option<f64>,
+    pub train_cost: Option<f64>,
+    pub loss: Option<f64>,
+    pub grad_norm: Option<f64>,
+    pub kl: Option<f64>,
+    pub validation: Option<f64>,
+    pub test: Option<f64>,
     pub seconds: f64,
+    /// Why the update was skipped, empty when it was not.
     pub skipped: String,
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
 }
 
 /// What every learner shares in an iteration.
@@ -81,6 +88,27 @@ pub fn sample_indices(n: usize, k: usize, seed: u64) -> Vec<usize> {
 /// One learning algorithm: improves `params` in place from one iteration of experience.
 pub trait Learner<T: Task> {
     fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats>;
+
+    /// Everything the learner carries between iterations (optimizer moments, aggregated data),
+    /// for checkpoints.
+    fn state(&self) -> Result<serde_json::Value>;
+
+    /// Restores [`state`](Self::state) output; `task` rebuilds what is stored by reference.
+    fn restore(&mut self, state: serde_json::Value, task: &T) -> Result<()>;
+}
+
+/// Decodes a learner's checkpointed state.
+pub(crate) fn decode<S: serde::de::DeserializeOwned>(
+    v: serde_json::Value,
+    what: &str,
+) -> Result<S> {
+    serde_json::from_value(v)
+        .map_err(|e| Error::invalid(format!("checkpoint: bad {what} state: {e}")))
+}
+
+pub(crate) fn encode<S: Serialize>(s: &S) -> Result<serde_json::Value> {
+    serde_json::to_value(s)
+        .map_err(|e| Error::invalid(format!("checkpoint: cannot encode state: {e}")))
 }
 
 /// An Adam step unless the loss or gradient is non-finite; then the reason, and no change.
@@ -176,6 +204,73 @@ impl<T: Task> Learner<T> for SlThenRl {
             Learner::<T>::iterate(&mut self.rl, ctx, params)
         }
     }
+
+    fn state(&self) -> Result<serde_json::Value> {
+        Ok(serde_json::json!({
+            "sl": Learner::<T>::state(&self.sl)?,
+            "rl": Learner::<T>::state(&self.rl)?,
+        }))
+    }
+
+    fn restore(&mut self, mut state: serde_json::Value, task: &T) -> Result<()> {
+        Learner::<T>::restore(&mut self.sl, state["sl"].take(), task)?;
+        Learner::<T>::restore(&mut self.rl, state["rl"].take(), task)
+    }
+}
+
+/// Format of checkpoint files.
+pub const CHECKPOINT_FORMAT: &str = "aggrevated-checkpoint";
+pub const CHECKPOINT_VERSION: u32 = 1;
+
+/// Everything needed to continue a run exactly where it stopped.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub format: String,
+    pub version: u32,
+    pub config: TrainConfig,
+    /// Last completed iteration.
+    pub iteration: usize,
+    pub params: Vec<f32>,
+    pub best_iteration: usize,
+    pub best_validation: Option<f64>,
+    pub best_test: Option<f64>,
+    pub best_params: Vec<f32>,
+    pub history: Vec<IterationRecord>,
+    pub learner: serde_json::Value,
+    pub seconds: f64,
+}
+
+impl Checkpoint {
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let bytes =
+            serde_json::to_vec(self).map_err(|e| Error::invalid(format!("checkpoint: {e}")))?;
+        crate::io::write_atomic(path, &bytes)
+    }
+
+    pub fn load(path: &Path) -> Result<Checkpoint> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let c: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| {
+            Error::parse(path.display(), e.line(), format!("not a checkpoint: {e}"))
+        })?;
+        if c.format != CHECKPOINT_FORMAT || c.version != CHECKPOINT_VERSION {
+            return Err(Error::invalid(format!(
+                "{}: checkpoint format {} version {}, expected {CHECKPOINT_FORMAT} version {CHECKPOINT_VERSION}",
+                path.display(),
+                c.format,
+                c.version
+            )));
+        }
+        Ok(c)
+    }
+}
+
+/// Where and how often to checkpoint, and what to resume from.
+#[derive(Clone, Debug, Default)]
+pub struct TrainOptions {
+    /// Written atomically every `checkpoint_every` iterations and after the last.
+    pub checkpoint: Option<PathBuf>,
+    pub checkpoint_every: usize,
+    pub resume: Option<Checkpoint>,
 }
 
 /// Trains `policy` on `train` from `init` parameters, selecting on `validation`; calls
@@ -187,6 +282,7 @@ pub fn train<T: Task>(
     train: &T,
     validation: &T,
     test: &T,
+    options: &TrainOptions,
     mut observe: impl FnMut(&IterationRecord),
 ) -> Result<TrainOutcome> {
     if init.len() != policy.num_params() {
@@ -202,8 +298,41 @@ pub fn train<T: Task>(
     let mut learner = learner::<T>(cfg, params.len())?;
     let iterations = if learner.is_some() { cfg.iterations } else { 0 };
     let mut history = Vec::new();
-    let mut best = (f64::NEG_INFINITY, 0usize, params.clone(), f64::NAN);
-    for n in 0..=iterations {
+    // (validation, iteration, params, test) of the best policy so far.
+    let mut best: (Option<f64>, usize, Vec<f32>, Option<f64>) = (None, 0, params.clone(), None);
+    let mut first = 0;
+    let mut elapsed = 0.0;
+    if let Some(c) = &options.resume {
+        let mut same = c.config.clone();
+        same.iterations = cfg.iterations;
+        if &same != cfg.get() {
+            return Err(Error::invalid(
+                "the checkpoint was made with another config (only iterations may change on resume)",
+            ));
+        }
+        if c.params.len() != params.len() || c.best_params.len() != params.len() {
+            return Err(Error::invalid(
+                "the checkpoint's parameters do not fit this policy",
+            ));
+        }
+        params = c.params.clone();
+        best = (
+            c.best_validation,
+            c.best_iteration,
+            c.best_params.clone(),
+            c.best_test,
+        );
+        history = c.history.clone();
+        if let Some(l) = learner.as_mut() {
+            l.restore(c.learner.clone(), train)?;
+        }
+        first = c.iteration + 1;
+        elapsed = c.seconds;
+        for r in &history {
+            observe(r);
+        }
+    }
+    for n in first..=iterations {
         let t0 = Instant::now();
         let stats = match (&mut learner, n) {
             (Some(l), n) if n > 0 => {
@@ -234,29 +363,36 @@ pub fn train<T: Task>(
         let evaluate_now = n % cfg.eval_every == 0 || n == iterations;
         let (val, tst) = if evaluate_now {
             (
-                evaluate(
+                Some(evaluate(
                     validation,
                     policy,
                     &params,
                     cfg.algo,
                     eval_seed,
                     cfg.threads,
-                )?,
-                evaluate(test, policy, &params, cfg.algo, eval_seed, cfg.threads)?,
+                )?),
+                Some(evaluate(
+                    test,
+                    policy,
+                    &params,
+                    cfg.algo,
+                    eval_seed,
+                    cfg.threads,
+                )?),
             )
         } else {
-            (f64::NAN, f64::NAN)
+            (None, None)
         };
-        if evaluate_now && val > best.0 {
+        if val.is_some() && (best.0.is_none() || val > best.0) {
             best = (val, n, params.clone(), tst);
         }
         let record = IterationRecord {
             iteration: n,
-            alpha: stats.alpha,
-            train_cost: stats.train_cost,
-            loss: stats.loss,
-            grad_norm: stats.grad_norm,
-            kl: stats.kl,
+            alpha: finite(stats.alpha),
+            train_cost: finite(stats.train_cost),
+            loss: finite(stats.loss),
+            grad_norm: finite(stats.grad_norm),
+            kl: finite(stats.kl),
             validation: val,
             test: tst,
             seconds: t0.elapsed().as_secs_f64(),
@@ -268,6 +404,27 @@ pub fn train<T: Task>(
         };
         observe(&record);
         history.push(record);
+        let due = options.checkpoint_every > 0 && n % options.checkpoint_every == 0;
+        if let (Some(path), true) = (&options.checkpoint, due || n == iterations) {
+            Checkpoint {
+                format: CHECKPOINT_FORMAT.to_string(),
+                version: CHECKPOINT_VERSION,
+                config: cfg.get().clone(),
+                iteration: n,
+                params: params.clone(),
+                best_iteration: best.1,
+                best_validation: best.0,
+                best_test: best.3,
+                best_params: best.2.clone(),
+                history: history.clone(),
+                learner: match &learner {
+                    Some(l) => l.state()?,
+                    None => serde_json::Value::Null,
+                },
+                seconds: elapsed + start.elapsed().as_secs_f64(),
+            }
+            .save(path)?;
+        }
     }
     let (validation_score, best_iteration, best_params, test_score) = best;
     let train_score = evaluate(
@@ -282,9 +439,9 @@ pub fn train<T: Task>(
         best_params,
         best_iteration,
         train: train_score,
-        validation: validation_score,
-        test: test_score,
+        validation: validation_score.unwrap_or(f64::NAN),
+        test: test_score.unwrap_or(f64::NAN),
         history,
-        seconds: start.elapsed().as_secs_f64(),
+        seconds: elapsed + start.elapsed().as_secs_f64(),
     })
 }

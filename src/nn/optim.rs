@@ -171,8 +171,8 @@ impl AdamConfig {
     }
 }
 
-/// Checked Adam; see [`AdamConfig`].
-#[derive(Debug, Clone)]
+/// Checked Adam; see [`AdamConfig`]. Serializable so that training can resume exactly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Adam {
     config: AdamConfig,
     m: Vec<f32>,
