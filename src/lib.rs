@@ -5,6 +5,7 @@
 //! [`eval`] the attachment scores every experiment reports, and [`cli`] one module per
 //! subcommand of the `aggrevated` tool.
 
+pub mod algebra;
 pub mod cli;
 pub mod error;
 pub mod tree;

@@ -1,0 +1,275 @@
+//! InkML reading: traces (X, Y per point) and the ground-truth symbol segmentation.
+//!
+//! Elements are matched on local names, so files whose `math` element has no namespace, or
+//! whose `ink` root has one, read the same. Bytes are decoded as UTF-8, falling back to Latin-1.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use crate::{Error, Result};
+
+/// One pen trace: points in collection coordinates (Y points down).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trace {
+    pub id: String,
+    pub points: Vec<[f64; 2]>,
+}
+
+/// One symbol of the ground-truth segmentation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InkSymbol {
+    /// Class as the label graphs spell it (`,` becomes `COMMA`).
+    pub class: String,
+    pub trace_ids: Vec<String>,
+    /// The MathML id the symbol refers to (`annotationXML@href`), when present.
+    pub href: Option<String>,
+}
+
+/// A parsed InkML file.
+#[derive(Clone, Debug, Default)]
+pub struct Ink {
+    /// `annotation type="UI"`, quotes removed.
+    pub ui: Option<String>,
+    /// `annotation type="truth"` at the top level: the LaTeX.
+    pub latex: Option<String>,
+    pub writer: Option<String>,
+    /// Traces in document (writing) order.
+    pub traces: Vec<Trace>,
+    /// Ground-truth symbols; empty when the file has no segmentation.
+    pub symbols: Vec<InkSymbol>,
+    index: HashMap<String, usize>,
+}
+
+impl Ink {
+    /// The trace with this id.
+    pub fn trace(&self, id: &str) -> Option<&Trace> {
+        self.index.get(id).map(|&i| &self.traces[i])
+    }
+
+    /// Position of the trace in writing order.
+    pub fn trace_order(&self, id: &str) -> Option<usize> {
+        self.index.get(id).copied()
+    }
+}
+
+/// Decodes file bytes: UTF-8 (a BOM is dropped), else Latin-1.
+pub fn decode_text(bytes: &[u8]) -> String {
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    match std::str::from_utf8(bytes) {
+        Ok(s) => s.to_string(),
+        Err(_) => bytes.iter().map(|&b| b as char).collect(),
+    }
+}
+
+/// Reads and parses an InkML file.
+pub fn read_inkml(path: &Path) -> Result<Ink> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_inkml(&decode_text(&bytes), &path.display().to_string())
+}
+
+fn line_of(doc: &roxmltree::Document, node: roxmltree::Node) -> usize {
+    doc.text_pos_at(node.range().start).row as usize
+}
+
+fn child_text(node: roxmltree::Node) -> String {
+    node.descendants()
+        .filter(|n| n.is_text())
+        .filter_map(|n| n.text())
+        .collect::<String>()
+}
+
+fn is(node: &roxmltree::Node, name: &str) -> bool {
+    node.is_element() && node.tag_name().name() == name
+}
+
+fn truth_annotation<'a>(node: roxmltree::Node<'a, 'a>) -> Option<String> {
+    node.children()
+        .find(|c| is(c, "annotation") && c.attribute("type") == Some("truth"))
+        .map(|c| child_text(c).trim().to_string())
+}
+
+/// Parses InkML text; `file` names it in error messages.
+pub fn parse_inkml(text: &str, file: &str) -> Result<Ink> {
+    let doc = roxmltree::Document::parse(text).map_err(|e| {
+        let p = e.pos();
+        Error::parse(file, p.row as usize, format!("XML: {e}"))
+    })?;
+    let root = doc.root_element();
+    if root.tag_name().name() != "ink" {
+        return Err(Error::parse(
+            file,
+            line_of(&doc, root),
+            format!(
+                "root element is <{}>, expected <ink>",
+                root.tag_name().name()
+            ),
+        ));
+    }
+    let mut ink = Ink::default();
+    for c in root.children().filter(|c| is(c, "annotation")) {
+        let t = child_text(c).trim().to_string();
+        match c.attribute("type") {
+            Some("truth") => ink.latex = Some(t),
+            Some("UI") => ink.ui = Some(t.trim_matches('"').to_string()),
+            Some("writer") => ink.writer = Some(t),
+            _ => {}
+        }
+    }
+    for node in root.descendants().filter(|n| is(n, "trace")) {
+        let line = line_of(&doc, node);
+        let id = node
+            .attribute("id")
+            .ok_or_else(|| Error::parse(file, line, "<trace> without id"))?
+            .to_string();
+        let points = parse_points(&child_text(node))
+            .map_err(|m| Error::parse(file, line, format!("trace {id}: {m}")))?;
+        if ink.index.insert(id.clone(), ink.traces.len()).is_some() {
+            return Err(Error::parse(file, line, format!("duplicate trace id {id}")));
+        }
+        ink.traces.push(Trace { id, points });
+    }
+    let seg = root
+        .descendants()
+        .find(|n| is(n, "traceGroup") && truth_annotation(*n).as_deref() == Some("Segmentation"));
+    if let Some(seg) = seg {
+        for g in seg.children().filter(|c| is(c, "traceGroup")) {
+            let line = line_of(&doc, g);
+            let class = truth_annotation(g)
+                .filter(|c| !c.is_empty())
+                .ok_or_else(|| Error::parse(file, line, "symbol traceGroup without a class"))?;
+            let class = if class == "," {
+                "COMMA".to_string()
+            } else {
+                class
+            };
+            let mut trace_ids = Vec::new();
+            for v in g.children().filter(|c| is(c, "traceView")) {
+                let r = v.attribute("traceDataRef").ok_or_else(|| {
+                    Error::parse(file, line_of(&doc, v), "traceView without traceDataRef")
+                })?;
+                let t = ink.trace(r).ok_or_else(|| {
+                    Error::parse(
+                        file,
+                        line_of(&doc, v),
+                        format!("symbol {class} refers to trace {r}, which does not exist"),
+                    )
+                })?;
+                if t.points.is_empty() {
+                    return Err(Error::parse(
+                        file,
+                        line_of(&doc, v),
+                        format!("symbol {class} refers to trace {r}, which has no points"),
+                    ));
+                }
+                trace_ids.push(r.to_string());
+            }
+            if trace_ids.is_empty() {
+                return Err(Error::parse(
+                    file,
+                    line,
+                    format!("symbol {class} has no traces"),
+                ));
+            }
+            let href = g
+                .children()
+                .find(|c| is(c, "annotationXML"))
+                .and_then(|c| c.attribute("href"))
+                .map(str::to_string);
+            ink.symbols.push(InkSymbol {
+                class,
+                trace_ids,
+                href,
+            });
+        }
+    }
+    Ok(ink)
+}
+
+/// Points are separated by commas, numbers by white space; X and Y come first and further
+/// channels (T, F) are ignored. Empty items (trailing comma, line breaks) are skipped.
+fn parse_points(text: &str) -> std::result::Result<Vec<[f64; 2]>, String> {
+    let mut pts = Vec::new();
+    for item in text.split(',') {
+        let mut nums = item.split_whitespace();
+        let Some(x) = nums.next() else { continue };
+        let y = nums
+            .next()
+            .ok_or_else(|| format!("point {} has only one number", pts.len() + 1))?;
+        let parse = |s: &str| -> std::result::Result<f64, String> {
+            let v: f64 = s
+                .parse()
+                .map_err(|_| format!("point {}: {s:?} is not a number", pts.len() + 1))?;
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(format!("point {}: {s:?} is not finite", pts.len() + 1))
+            }
+        };
+        pts.push([parse(x)?, parse(y)?]);
+    }
+    Ok(pts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OK: &str = r#"<ink xmlns="http://www.w3.org/2003/InkML">
+<annotation type="truth">$x,1$</annotation>
+<annotation type="UI">"u1"</annotation>
+<trace id="0">1 2, 3 4 5,
+</trace>
+<trace id="1">0 0</trace>
+<trace id="2"></trace>
+<traceGroup xml:id="9"><annotation type="truth">Segmentation</annotation>
+ <traceGroup><annotation type="truth">x</annotation><traceView traceDataRef="0"/><annotationXML href="x_1"/></traceGroup>
+ <traceGroup><annotation type="truth">,</annotation><traceView traceDataRef="1"/></traceGroup>
+</traceGroup></ink>"#;
+
+    #[test]
+    fn parses_traces_and_symbols() {
+        let ink = parse_inkml(OK, "t.inkml").unwrap();
+        assert_eq!(ink.ui.as_deref(), Some("u1"));
+        assert_eq!(ink.latex.as_deref(), Some("$x,1$"));
+        assert_eq!(ink.traces.len(), 3);
+        assert_eq!(ink.trace("0").unwrap().points, vec![[1.0, 2.0], [3.0, 4.0]]);
+        assert_eq!(ink.symbols.len(), 2);
+        assert_eq!(ink.symbols[0].href.as_deref(), Some("x_1"));
+        assert_eq!(ink.symbols[1].class, "COMMA");
+        assert_eq!(ink.trace_order("1"), Some(1));
+    }
+
+    #[test]
+    fn latin1_fallback() {
+        let bytes = b"<ink><annotation type=\"writer\">Ren\xe9</annotation></ink>";
+        let ink = parse_inkml(&decode_text(bytes), "l.inkml").unwrap();
+        assert_eq!(ink.writer.as_deref(), Some("René"));
+    }
+
+    fn err(text: &str) -> String {
+        parse_inkml(text, "bad.inkml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn malformed_inputs_name_file_and_line() {
+        let e = err(&OK[..OK.len() / 2]);
+        assert!(e.starts_with("bad.inkml:"), "{e}");
+        let e = err(&OK.replace("traceDataRef=\"1\"", "traceDataRef=\"7\""));
+        assert!(
+            e.starts_with("bad.inkml:10:") && e.contains("trace 7"),
+            "{e}"
+        );
+        let e = err(&OK.replace("traceDataRef=\"1\"", "traceDataRef=\"2\""));
+        assert!(
+            e.starts_with("bad.inkml:10:") && e.contains("no points"),
+            "{e}"
+        );
+        let e = err(&OK.replace("3 4 5", "3 zz"));
+        assert!(
+            e.starts_with("bad.inkml:4:") && e.contains("not a number"),
+            "{e}"
+        );
+        let e = err("<svg/>");
+        assert!(e.contains("expected <ink>"), "{e}");
+    }
+}

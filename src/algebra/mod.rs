@@ -1,0 +1,86 @@
+//! Handwritten algebra data: CROHME InkML + label graphs, the layout-tree -> dependency-tree
+//! conversion, rasterisation + HoG + geometry features, the synthetic handwriting generator,
+//! and prepared datasets (splits, on-disk format, loading).
+//!
+//! The path from ink to what a parser consumes:
+//! [`InkExpression`] (strokes per symbol in x-min order + gold tree) -> [`dataset::featurize`]
+//! -> [`dataset::Expression`] (class, feature vector, geometry, image, gold tree, writer, split).
+
+pub mod convert;
+pub mod crohme;
+pub mod dataset;
+pub mod features;
+pub mod inkml;
+pub mod lg;
+pub mod render;
+pub mod synth;
+
+use crate::tree::DepTree;
+use convert::BBox;
+use lg::Relation;
+
+/// One symbol with its ink.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InkSymbol {
+    /// Class, as the label graphs spell it (`COMMA` for a comma).
+    pub class: String,
+    /// Object id in the source (the `.lg` id for CROHME).
+    pub source_id: String,
+    pub trace_ids: Vec<String>,
+    /// Writing-order index of its first stroke (breaks x-min ties).
+    pub first_stroke: usize,
+    /// Points of each stroke, Y down.
+    pub strokes: Vec<Vec<[f64; 2]>>,
+    pub bbox: BBox,
+}
+
+/// One expression as ink: symbols in x-min order (position `p` is `symbols[p - 1]`) and the
+/// gold dependency tree over those positions.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InkExpression {
+    /// `<collection>/<name>`, as in the reference file.
+    pub id: String,
+    pub writer: String,
+    pub latex: String,
+    pub symbols: Vec<InkSymbol>,
+    pub tree: DepTree,
+    /// Layout-tree head position of each position (0 for its root) and its relation.
+    pub layout_heads: Vec<usize>,
+    pub layout_labels: Vec<String>,
+    /// The layout relations used, sorted, without duplicates.
+    pub relations: Vec<Relation>,
+}
+
+impl InkExpression {
+    /// The reference files' `projective` flag (no crossing arcs); see
+    /// [`convert::no_crossing_arcs`]. Benchmarks select on the strict `tree.is_projective()`.
+    pub fn reference_projective(&self) -> bool {
+        convert::no_crossing_arcs(&self.tree)
+    }
+
+    /// Projective, contains `=`, and only Right/Sup/Sub layout relations: the paper's
+    /// "algebra equations".
+    pub fn is_algebra_equation(&self) -> bool {
+        self.tree.is_projective()
+            && self.symbols.iter().any(|s| s.class == "=")
+            && self
+                .relations
+                .iter()
+                .all(|r| matches!(r, Relation::Right | Relation::Sup | Relation::Sub))
+    }
+}
+
+/// A progress bar on stderr, hidden when `show` is false or stderr is not a terminal.
+pub(crate) fn progress_bar(len: u64, msg: &'static str, show: bool) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} ({elapsed})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(msg);
+    bar
+}
