@@ -1,1 +1,756 @@
-//! (in progress)
+//! Prepared datasets: featurised expressions with gold trees, writer-disjoint splits, named
+//! benchmarks, and the on-disk format.
+//!
+//! # On-disk format (version 1), one directory
+//! - `dataset.json`: [`DatasetMeta`] (format version, name, source, split seed, render and HoG
+//!   settings, feature dimension and names, class list, label list, counts).
+//! - `symbols.csv`: one row per symbol, expressions in order, positions 1..n in x-min order:
+//!   `expression,position,class,head,label,split,writer,x_min,y_min,width,height,y_centre,source_id`
+//!   (head 0 = root; the geometry columns are the features of [`super::features::geometry`]).
+//! - `expressions.csv`: `expression,writer,split,symbols,projective,latex`.
+//! - `features.bin`: the feature matrix, one row per symbol in `symbols.csv` order: the 8 bytes
+//!   `AGVFEAT1`, rows (u64 LE), columns (u64 LE), then rows x columns IEEE half floats (LE).
+//!   Features are rounded to half precision when computed (relative error <= 2^-11), so a loaded
+//!   dataset equals the one that was saved, bit for bit, at half the size of f32.
+//! - `images/<expression id>.png`: the expression's symbol images side by side, grey, each
+//!   `size` x `size` (ink black on white), read on demand by [`Dataset::images`].
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+
+use image::GrayImage;
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use super::convert::DEP_LABELS;
+use super::features::{geometry, Featurizer, HogConfig, GEOMETRY_DIM, GEOMETRY_NAMES};
+use super::render::RenderOptions;
+use super::InkExpression;
+use crate::tree::DepTree;
+use crate::{Error, Result};
+
+pub const FORMAT_VERSION: u32 = 1;
+const FEATURE_MAGIC: &[u8; 8] = b"AGVFEAT1";
+
+/// Which part of the data an expression belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    Train,
+    Validation,
+    Test,
+}
+
+impl Split {
+    pub const ALL: [Split; 3] = [Split::Train, Split::Validation, Split::Test];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Validation => "validation",
+            Split::Test => "test",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Split> {
+        Split::ALL.into_iter().find(|x| x.as_str() == s)
+    }
+}
+
+/// One symbol as a parser sees it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Symbol {
+    pub class: String,
+    /// Index into [`DatasetMeta::classes`].
+    pub class_id: usize,
+    /// Object id in the source (the `.lg` id for CROHME).
+    pub source_id: String,
+    /// Normalised box: see [`GEOMETRY_NAMES`].
+    pub geometry: [f32; GEOMETRY_DIM],
+    /// HoG followed by the geometry, length [`DatasetMeta::feature_dim`].
+    pub features: Vec<f32>,
+}
+
+/// One expression: symbols in x-min order (position `p` is `symbols[p - 1]`), gold tree.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Expression {
+    pub id: String,
+    pub writer: String,
+    pub split: Split,
+    pub latex: String,
+    pub symbols: Vec<Symbol>,
+    /// Gold tree over positions `1..=n`, labelled with [`DEP_LABELS`].
+    pub tree: DepTree,
+}
+
+impl Expression {
+    pub fn len(&self) -> usize {
+        self.symbols.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.symbols.is_empty()
+    }
+
+    /// Strictly projective (what arc-eager can build).
+    pub fn is_projective(&self) -> bool {
+        self.tree.is_projective()
+    }
+}
+
+/// Everything about a dataset except the per-symbol rows.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DatasetMeta {
+    pub format_version: u32,
+    pub name: String,
+    /// Where it came from (a CROHME directory, or `synthetic`).
+    pub source: String,
+    /// Seed of the writer-disjoint split (and of generation, for synthetic data).
+    pub seed: u64,
+    pub image_size: u32,
+    pub margin: f32,
+    pub stroke_width: f32,
+    pub hog: HogConfig,
+    pub hog_dim: usize,
+    pub feature_dim: usize,
+    pub feature_names: Vec<String>,
+    /// Every class, sorted; `Symbol::class_id` indexes this.
+    pub classes: Vec<String>,
+    /// Every dependency label.
+    pub labels: Vec<String>,
+    pub expressions: usize,
+    pub symbols: usize,
+}
+
+impl DatasetMeta {
+    pub fn render_options(&self) -> RenderOptions {
+        RenderOptions {
+            size: self.image_size,
+            margin: self.margin,
+            stroke_width: self.stroke_width,
+        }
+    }
+}
+
+/// A prepared dataset, in memory.
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    pub meta: DatasetMeta,
+    pub expressions: Vec<Expression>,
+    /// Symbol images per expression, when the dataset was built in memory.
+    images: Option<Vec<Vec<GrayImage>>>,
+    /// The directory it was loaded from.
+    dir: Option<PathBuf>,
+}
+
+/// Named benchmarks over a CROHME import.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Benchmark {
+    /// Every expression that was read.
+    CrohmeAll,
+    /// Strictly projective, contains `=`, only Right/Sup/Sub (the paper's algebra equations).
+    CrohmeEquations,
+    /// Strictly projective.
+    CrohmeProjective,
+}
+
+impl Benchmark {
+    pub const ALL: [Benchmark; 3] = [
+        Benchmark::CrohmeAll,
+        Benchmark::CrohmeEquations,
+        Benchmark::CrohmeProjective,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Benchmark::CrohmeAll => "crohme-all",
+            Benchmark::CrohmeEquations => "crohme-equations",
+            Benchmark::CrohmeProjective => "crohme-projective",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Result<Benchmark> {
+        Benchmark::ALL
+            .into_iter()
+            .find(|b| b.name() == s)
+            .ok_or_else(|| {
+                Error::invalid(format!(
+                "unknown benchmark {s:?}; known: crohme-all, crohme-equations, crohme-projective"
+            ))
+            })
+    }
+
+    pub fn selects(self, e: &InkExpression) -> bool {
+        match self {
+            Benchmark::CrohmeAll => true,
+            Benchmark::CrohmeEquations => e.is_algebra_equation(),
+            Benchmark::CrohmeProjective => e.tree.is_projective(),
+        }
+    }
+}
+
+/// Writer-disjoint split of items with these writers, about 80/10/10 of the items.
+/// Writers are shuffled with the seed; each in turn joins the split furthest below its target
+/// share (relative to the target; ties to train, then validation).
+pub fn split_by_writer(writers: &[&str], seed: u64) -> Vec<Split> {
+    let mut by_writer: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+    for (i, w) in writers.iter().enumerate() {
+        by_writer.entry(w).or_default().push(i);
+    }
+    let mut groups: Vec<Vec<usize>> = by_writer.into_values().collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    groups.shuffle(&mut rng);
+    let n = writers.len() as f64;
+    let target = [0.8 * n, 0.1 * n, 0.1 * n];
+    let mut have = [0usize; 3];
+    let mut out = vec![Split::Train; writers.len()];
+    for g in groups {
+        let k = (0..3)
+            .max_by(|&a, &b| {
+                let da = (target[a] - have[a] as f64) / target[a];
+                let db = (target[b] - have[b] as f64) / target[b];
+                da.total_cmp(&db).then(b.cmp(&a))
+            })
+            .unwrap();
+        have[k] += g.len();
+        for i in g {
+            out[i] = Split::ALL[k];
+        }
+    }
+    out
+}
+
+fn round_half(v: f32) -> f32 {
+    half::f16::from_f32(v).to_f32()
+}
+
+/// Featurises ink expressions (in the given order) into a dataset; `splits[i]` is the split of
+/// `expressions[i]`.
+pub fn featurize(
+    name: &str,
+    source: &str,
+    seed: u64,
+    expressions: &[InkExpression],
+    splits: &[Split],
+    fz: &Featurizer,
+    progress: bool,
+) -> Result<Dataset> {
+    assert_eq!(expressions.len(), splits.len(), "one split per expression");
+    let classes: Vec<String> = expressions
+        .iter()
+        .flat_map(|e| e.symbols.iter().map(|s| s.class.clone()))
+        .collect::<BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let class_index: HashMap<&str, usize> = classes
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (c.as_str(), i))
+        .collect();
+    let bar = super::progress_bar(expressions.len() as u64, "rendering + HoG", progress);
+    let mut out = Vec::with_capacity(expressions.len());
+    let mut images = Vec::with_capacity(expressions.len());
+    for (e, &split) in expressions.iter().zip(splits) {
+        let boxes: Vec<_> = e.symbols.iter().map(|s| s.bbox).collect();
+        let geo = geometry(&boxes);
+        let mut symbols = Vec::with_capacity(e.symbols.len());
+        let mut imgs = Vec::with_capacity(e.symbols.len());
+        for (s, g) in e.symbols.iter().zip(geo) {
+            let img = fz.render(&s.strokes);
+            let mut features = fz.hog(&img)?;
+            features.extend_from_slice(&g);
+            features.iter_mut().for_each(|v| *v = round_half(*v));
+            let geometry = g.map(round_half);
+            symbols.push(Symbol {
+                class: s.class.clone(),
+                class_id: class_index[s.class.as_str()],
+                source_id: s.source_id.clone(),
+                geometry,
+                features,
+            });
+            imgs.push(img);
+        }
+        out.push(Expression {
+            id: e.id.clone(),
+            writer: e.writer.clone(),
+            split,
+            latex: e.latex.clone(),
+            symbols,
+            tree: e.tree.clone(),
+        });
+        images.push(imgs);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let mut feature_names: Vec<String> = (0..fz.hog_dim()).map(|i| format!("hog{i}")).collect();
+    feature_names.extend(GEOMETRY_NAMES.iter().map(|s| s.to_string()));
+    let meta = DatasetMeta {
+        format_version: FORMAT_VERSION,
+        name: name.to_string(),
+        source: source.to_string(),
+        seed,
+        image_size: fz.render.size,
+        margin: fz.render.margin,
+        stroke_width: fz.render.stroke_width,
+        hog: fz.hog,
+        hog_dim: fz.hog_dim(),
+        feature_dim: fz.dim(),
+        feature_names,
+        classes,
+        labels: DEP_LABELS.iter().map(|s| s.to_string()).collect(),
+        expressions: out.len(),
+        symbols: out.iter().map(|e| e.symbols.len()).sum(),
+    };
+    Ok(Dataset {
+        meta,
+        expressions: out,
+        images: Some(images),
+        dir: None,
+    })
+}
+
+/// A named benchmark over a CROHME import, split by writer with `seed`.
+pub fn from_crohme(
+    imp: &super::crohme::CrohmeImport,
+    benchmark: Benchmark,
+    source: &str,
+    seed: u64,
+    fz: &Featurizer,
+    progress: bool,
+) -> Result<Dataset> {
+    let chosen: Vec<InkExpression> = imp
+        .expressions
+        .iter()
+        .filter(|e| benchmark.selects(e))
+        .cloned()
+        .collect();
+    if chosen.is_empty() {
+        return Err(Error::invalid(format!(
+            "benchmark {} selects no expression",
+            benchmark.name()
+        )));
+    }
+    let writers: Vec<&str> = chosen.iter().map(|e| e.writer.as_str()).collect();
+    let splits = split_by_writer(&writers, seed);
+    featurize(
+        benchmark.name(),
+        source,
+        seed,
+        &chosen,
+        &splits,
+        fz,
+        progress,
+    )
+}
+
+/// Nearest-centroid symbol classification: centroids of each class over the train split,
+/// accuracy on `eval`. `hog_only` leaves the geometry columns out. Returns (accuracy, symbols
+/// evaluated); a diagnostic of how hard recognition is on a dataset.
+pub fn nearest_centroid_accuracy(ds: &Dataset, eval: Split, hog_only: bool) -> (f64, usize) {
+    let dim = if hog_only {
+        ds.meta.hog_dim
+    } else {
+        ds.meta.feature_dim
+    };
+    let k = ds.meta.classes.len();
+    let mut sum = vec![0f64; k * dim];
+    let mut count = vec![0usize; k];
+    for s in ds.split(Split::Train).flat_map(|e| &e.symbols) {
+        count[s.class_id] += 1;
+        for (a, &v) in sum[s.class_id * dim..(s.class_id + 1) * dim]
+            .iter_mut()
+            .zip(&s.features[..dim])
+        {
+            *a += v as f64;
+        }
+    }
+    for c in 0..k {
+        if count[c] > 0 {
+            sum[c * dim..(c + 1) * dim]
+                .iter_mut()
+                .for_each(|a| *a /= count[c] as f64);
+        }
+    }
+    let (mut right, mut n) = (0usize, 0usize);
+    for s in ds.split(eval).flat_map(|e| &e.symbols) {
+        let best = (0..k)
+            .filter(|&c| count[c] > 0)
+            .map(|c| {
+                let d: f64 = sum[c * dim..(c + 1) * dim]
+                    .iter()
+                    .zip(&s.features[..dim])
+                    .map(|(m, &v)| (m - v as f64).powi(2))
+                    .sum();
+                (d, c)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        n += 1;
+        right += usize::from(best.map(|b| b.1) == Some(s.class_id));
+    }
+    (if n == 0 { 0.0 } else { right as f64 / n as f64 }, n)
+}
+
+/// Split sizes in expressions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct SplitSizes {
+    pub train: usize,
+    pub validation: usize,
+    pub test: usize,
+}
+
+fn write_err(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
+    move |e| Error::io(path, e)
+}
+
+fn csv_err(path: &Path, e: csv::Error) -> Error {
+    let line = e.position().map_or(0, |p| p.line() as usize);
+    Error::parse(path.display(), line, e.to_string())
+}
+
+impl Dataset {
+    pub fn split(&self, s: Split) -> impl Iterator<Item = &Expression> {
+        self.expressions.iter().filter(move |e| e.split == s)
+    }
+
+    pub fn split_sizes(&self) -> SplitSizes {
+        let c = |s| self.split(s).count();
+        SplitSizes {
+            train: c(Split::Train),
+            validation: c(Split::Validation),
+            test: c(Split::Test),
+        }
+    }
+
+    pub fn class_id(&self, class: &str) -> Option<usize> {
+        self.meta
+            .classes
+            .binary_search_by(|c| c.as_str().cmp(class))
+            .ok()
+    }
+
+    pub fn find(&self, id: &str) -> Option<usize> {
+        self.expressions.iter().position(|e| e.id == id)
+    }
+
+    /// The symbol images of expression `i`: from memory, or from the PNG of a loaded dataset.
+    pub fn images(&self, i: usize) -> Result<Vec<GrayImage>> {
+        if let Some(im) = &self.images {
+            return Ok(im[i].clone());
+        }
+        let dir = self
+            .dir
+            .as_ref()
+            .ok_or_else(|| Error::invalid("dataset has no images"))?;
+        let e = &self.expressions[i];
+        let path = dir.join("images").join(format!("{}.png", e.id));
+        let strip = image::open(&path)
+            .map_err(|err| Error::invalid(format!("{}: {err}", path.display())))?
+            .into_luma8();
+        let s = self.meta.image_size;
+        if strip.height() != s || strip.width() != s * e.symbols.len() as u32 {
+            return Err(Error::invalid(format!(
+                "{}: {}x{} pixels, expected {}x{s} for {} symbols",
+                path.display(),
+                strip.width(),
+                strip.height(),
+                s * e.symbols.len() as u32,
+                e.symbols.len()
+            )));
+        }
+        Ok((0..e.symbols.len() as u32)
+            .map(|k| image::imageops::crop_imm(&strip, k * s, 0, s, s).to_image())
+            .collect())
+    }
+
+    /// Writes the dataset into `dir` (created if needed) in the format of the module docs.
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(write_err(dir))?;
+        let meta_path = dir.join("dataset.json");
+        let json =
+            serde_json::to_string_pretty(&self.meta).map_err(|e| Error::invalid(e.to_string()))?;
+        std::fs::write(&meta_path, json + "\n").map_err(write_err(&meta_path))?;
+
+        let sym_path = dir.join("symbols.csv");
+        let mut w = csv::Writer::from_path(&sym_path).map_err(|e| csv_err(&sym_path, e))?;
+        let mut header = vec![
+            "expression",
+            "position",
+            "class",
+            "head",
+            "label",
+            "split",
+            "writer",
+        ];
+        header.extend(GEOMETRY_NAMES);
+        header.push("source_id");
+        w.write_record(&header).map_err(|e| csv_err(&sym_path, e))?;
+        for e in &self.expressions {
+            for (k, s) in e.symbols.iter().enumerate() {
+                let d = k + 1;
+                let mut rec = vec![
+                    e.id.clone(),
+                    d.to_string(),
+                    s.class.clone(),
+                    e.tree.head(d).to_string(),
+                    e.tree.label(d).unwrap_or("").to_string(),
+                    e.split.as_str().to_string(),
+                    e.writer.clone(),
+                ];
+                rec.extend(s.geometry.iter().map(|g| g.to_string()));
+                rec.push(s.source_id.clone());
+                w.write_record(&rec).map_err(|e| csv_err(&sym_path, e))?;
+            }
+        }
+        w.flush().map_err(write_err(&sym_path))?;
+
+        let ex_path = dir.join("expressions.csv");
+        let mut w = csv::Writer::from_path(&ex_path).map_err(|e| csv_err(&ex_path, e))?;
+        w.write_record([
+            "expression",
+            "writer",
+            "split",
+            "symbols",
+            "projective",
+            "latex",
+        ])
+        .map_err(|e| csv_err(&ex_path, e))?;
+        for e in &self.expressions {
+            w.write_record([
+                e.id.as_str(),
+                e.writer.as_str(),
+                e.split.as_str(),
+                &e.symbols.len().to_string(),
+                if e.is_projective() { "1" } else { "0" },
+                e.latex.as_str(),
+            ])
+            .map_err(|e| csv_err(&ex_path, e))?;
+        }
+        w.flush().map_err(write_err(&ex_path))?;
+
+        let f_path = dir.join("features.bin");
+        let mut buf = Vec::with_capacity(24 + self.meta.symbols * self.meta.feature_dim * 2);
+        buf.extend_from_slice(FEATURE_MAGIC);
+        buf.extend_from_slice(&(self.meta.symbols as u64).to_le_bytes());
+        buf.extend_from_slice(&(self.meta.feature_dim as u64).to_le_bytes());
+        for s in self.expressions.iter().flat_map(|e| &e.symbols) {
+            for &v in &s.features {
+                buf.extend_from_slice(&half::f16::from_f32(v).to_le_bytes());
+            }
+        }
+        let mut f = std::fs::File::create(&f_path).map_err(write_err(&f_path))?;
+        f.write_all(&buf).map_err(write_err(&f_path))?;
+
+        let size = self.meta.image_size;
+        for i in 0..self.expressions.len() {
+            let imgs = self.images(i)?;
+            let mut strip = GrayImage::new(size * imgs.len() as u32, size);
+            for (k, im) in imgs.iter().enumerate() {
+                image::imageops::replace(&mut strip, im, (k as u32 * size) as i64, 0);
+            }
+            let path = dir
+                .join("images")
+                .join(format!("{}.png", self.expressions[i].id));
+            let parent = path.parent().unwrap();
+            std::fs::create_dir_all(parent).map_err(write_err(parent))?;
+            strip
+                .save_with_format(&path, image::ImageFormat::Png)
+                .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
+        }
+        Ok(())
+    }
+
+    /// Loads a dataset saved by [`Dataset::save`]. Images stay on disk until [`Dataset::images`].
+    pub fn load(dir: &Path) -> Result<Dataset> {
+        let meta_path = dir.join("dataset.json");
+        let text = std::fs::read_to_string(&meta_path).map_err(write_err(&meta_path))?;
+        let meta: DatasetMeta = serde_json::from_str(&text)
+            .map_err(|e| Error::parse(meta_path.display(), e.line(), e.to_string()))?;
+        if meta.format_version != FORMAT_VERSION {
+            return Err(Error::parse(
+                meta_path.display(),
+                1,
+                format!(
+                    "format version {}, this build reads {FORMAT_VERSION}",
+                    meta.format_version
+                ),
+            ));
+        }
+        let class_index: HashMap<&str, usize> = meta
+            .classes
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.as_str(), i))
+            .collect();
+
+        // Expressions.
+        let ex_path = dir.join("expressions.csv");
+        let mut r = csv::Reader::from_path(&ex_path).map_err(|e| csv_err(&ex_path, e))?;
+        let mut heads_of: Vec<(Vec<usize>, Vec<String>)> = Vec::new();
+        let mut expressions: Vec<Expression> = Vec::new();
+        let mut index: HashMap<String, usize> = HashMap::new();
+        for rec in r.records() {
+            let rec = rec.map_err(|e| csv_err(&ex_path, e))?;
+            let line = rec.position().map_or(0, |p| p.line() as usize);
+            if rec.len() != 6 {
+                return Err(Error::parse(
+                    ex_path.display(),
+                    line,
+                    format!("{} fields, expected 6", rec.len()),
+                ));
+            }
+            let split = Split::from_name(&rec[2]).ok_or_else(|| {
+                Error::parse(
+                    ex_path.display(),
+                    line,
+                    format!("unknown split {:?}", &rec[2]),
+                )
+            })?;
+            index.insert(rec[0].to_string(), expressions.len());
+            expressions.push(Expression {
+                id: rec[0].to_string(),
+                writer: rec[1].to_string(),
+                split,
+                latex: rec[5].to_string(),
+                symbols: Vec::new(),
+                tree: DepTree::new(vec![0], None).expect("placeholder tree of one token"),
+            });
+            heads_of.push((Vec::new(), Vec::new()));
+        }
+
+        // Features.
+        let f_path = dir.join("features.bin");
+        let mut bytes = Vec::new();
+        std::fs::File::open(&f_path)
+            .and_then(|mut f| f.read_to_end(&mut bytes))
+            .map_err(write_err(&f_path))?;
+        if bytes.len() < 24 || &bytes[..8] != FEATURE_MAGIC {
+            return Err(Error::parse(
+                f_path.display(),
+                0,
+                "not a feature matrix (bad magic)",
+            ));
+        }
+        let rows = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
+        let cols = u64::from_le_bytes(bytes[16..24].try_into().unwrap()) as usize;
+        if rows != meta.symbols || cols != meta.feature_dim || bytes.len() != 24 + rows * cols * 2 {
+            return Err(Error::parse(
+                f_path.display(),
+                0,
+                format!(
+                    "{rows}x{cols} matrix in {} bytes; dataset.json says {}x{}",
+                    bytes.len(),
+                    meta.symbols,
+                    meta.feature_dim
+                ),
+            ));
+        }
+        let values: Vec<f32> = bytes[24..]
+            .chunks_exact(2)
+            .map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32())
+            .collect();
+
+        // Symbols.
+        let sym_path = dir.join("symbols.csv");
+        let mut r = csv::Reader::from_path(&sym_path).map_err(|e| csv_err(&sym_path, e))?;
+        let mut row = 0usize;
+        let perr = |line: usize, m: String| Error::parse(sym_path.display(), line, m);
+        for rec in r.records() {
+            let rec = rec.map_err(|e| csv_err(&sym_path, e))?;
+            let line = rec.position().map_or(0, |p| p.line() as usize);
+            if rec.len() != 8 + GEOMETRY_DIM {
+                return Err(perr(
+                    line,
+                    format!("{} fields, expected {}", rec.len(), 8 + GEOMETRY_DIM),
+                ));
+            }
+            let &ei = index.get(&rec[0]).ok_or_else(|| {
+                perr(
+                    line,
+                    format!("expression {:?} is not in expressions.csv", &rec[0]),
+                )
+            })?;
+            let e = &mut expressions[ei];
+            let num = |k: usize| -> Result<usize> {
+                rec[k].parse().map_err(|_| {
+                    perr(
+                        line,
+                        format!("column {}: {:?} is not a number", k + 1, &rec[k]),
+                    )
+                })
+            };
+            if num(1)? != e.symbols.len() + 1 {
+                return Err(perr(line, format!("position {} out of order", &rec[1])));
+            }
+            let class_id = *class_index
+                .get(&rec[2])
+                .ok_or_else(|| perr(line, format!("class {:?} not in dataset.json", &rec[2])))?;
+            if row >= rows {
+                return Err(perr(line, "more symbols than feature rows".into()));
+            }
+            let mut geometry = [0f32; GEOMETRY_DIM];
+            for (k, g) in geometry.iter_mut().enumerate() {
+                *g = rec[7 + k].parse().map_err(|_| {
+                    perr(line, format!("geometry {:?} is not a number", &rec[7 + k]))
+                })?;
+            }
+            heads_of[ei].0.push(num(3)?);
+            heads_of[ei].1.push(rec[4].to_string());
+            e.symbols.push(Symbol {
+                class: rec[2].to_string(),
+                class_id,
+                source_id: rec[7 + GEOMETRY_DIM].to_string(),
+                geometry,
+                features: values[row * cols..(row + 1) * cols].to_vec(),
+            });
+            row += 1;
+        }
+        if row != rows {
+            return Err(perr(
+                0,
+                format!("{row} symbols, feature matrix has {rows} rows"),
+            ));
+        }
+        for (e, (heads, labels)) in expressions.iter_mut().zip(heads_of) {
+            e.tree = DepTree::new(heads, Some(labels)).map_err(|t| {
+                Error::parse(sym_path.display(), 0, format!("expression {}: {t}", e.id))
+            })?;
+        }
+        Ok(Dataset {
+            meta,
+            expressions,
+            images: None,
+            dir: Some(dir.to_path_buf()),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writer_disjoint_seeded_split() {
+        let writers: Vec<String> = (0..400).map(|i| format!("w{}", (i * 7) % 37)).collect();
+        let w: Vec<&str> = writers.iter().map(String::as_str).collect();
+        let a = split_by_writer(&w, 5);
+        assert_eq!(a, split_by_writer(&w, 5));
+        assert_ne!(a, split_by_writer(&w, 6));
+        let mut of: HashMap<&str, Split> = HashMap::new();
+        for (wr, s) in w.iter().zip(&a) {
+            assert_eq!(*of.entry(wr).or_insert(*s), *s, "writer {wr} in two splits");
+        }
+        let count = |s| a.iter().filter(|&&x| x == s).count();
+        let (tr, va, te) = (
+            count(Split::Train),
+            count(Split::Validation),
+            count(Split::Test),
+        );
+        assert!(
+            (300..=340).contains(&tr) && (25..=55).contains(&va) && (25..=55).contains(&te),
+            "{tr} {va} {te}"
+        );
+    }
+}
