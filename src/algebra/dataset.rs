@@ -9,9 +9,10 @@
 //!   (head 0 = root; the geometry columns are the features of [`super::features::geometry`]).
 //! - `expressions.csv`: `expression,writer,split,symbols,projective,latex`.
 //! - `features.bin`: the feature matrix, one row per symbol in `symbols.csv` order: the 8 bytes
-//!   `AGVFEAT1`, rows (u64 LE), columns (u64 LE), then rows x columns IEEE half floats (LE).
-//!   Features are rounded to half precision when computed (relative error <= 2^-11), so a loaded
-//!   dataset equals the one that was saved, bit for bit, at half the size of f32.
+//!   `AGVFEAT1`, rows, HoG columns and geometry columns (three u64 LE), then per row the HoG
+//!   values as u8 (`q / 255`) followed by the geometry as f32 LE. HoG values lie in [0, 1]
+//!   (imageproc L2-normalises each block) and are quantised to 8 bits when computed, so a
+//!   loaded dataset equals the saved one bit for bit at a quarter of the size of f32.
 //! - `images/<expression id>.png`: the expression's symbol images side by side, grey, each
 //!   `size` x `size` (ink black on white), read on demand by [`Dataset::images`].
 
@@ -223,8 +224,13 @@ pub fn split_by_writer(writers: &[&str], seed: u64) -> Vec<Split> {
     out
 }
 
-fn round_half(v: f32) -> f32 {
-    half::f16::from_f32(v).to_f32()
+/// 8-bit HoG storage: the value a HoG entry has in memory and on disk.
+fn quantize(v: f32) -> u8 {
+    (v.clamp(0.0, 1.0) * 255.0).round() as u8
+}
+
+fn dequantize(q: u8) -> f32 {
+    q as f32 / 255.0
 }
 
 /// Featurises ink expressions (in the given order) into a dataset; `splits[i]` is the split of
@@ -260,10 +266,13 @@ pub fn featurize(
         let mut imgs = Vec::with_capacity(e.symbols.len());
         for (s, g) in e.symbols.iter().zip(geo) {
             let img = fz.render(&s.strokes);
-            let mut features = fz.hog(&img)?;
+            let mut features: Vec<f32> = fz
+                .hog(&img)?
+                .into_iter()
+                .map(|v| dequantize(quantize(v)))
+                .collect();
             features.extend_from_slice(&g);
-            features.iter_mut().for_each(|v| *v = round_half(*v));
-            let geometry = g.map(round_half);
+            let geometry = g;
             symbols.push(Symbol {
                 class: s.class.clone(),
                 class_id: class_index[s.class.as_str()],
@@ -393,12 +402,136 @@ pub fn nearest_centroid_accuracy(ds: &Dataset, eval: Split, hog_only: bool) -> (
     (if n == 0 { 0.0 } else { right as f64 / n as f64 }, n)
 }
 
+/// The symbol trees as CoNLL-U: FORM = symbol class, HEAD, DEPREL; comments `# id`, `# latex`,
+/// `# writer`, `# split` per expression.
+pub fn to_conllu(ds: &Dataset) -> String {
+    let mut s = String::new();
+    for e in &ds.expressions {
+        s.push_str(&format!("# id = {}\n", e.id));
+        s.push_str(&format!("# latex = {}\n", e.latex.replace('\n', " ")));
+        s.push_str(&format!(
+            "# writer = {}\n# split = {}\n",
+            e.writer,
+            e.split.as_str()
+        ));
+        for (k, sym) in e.symbols.iter().enumerate() {
+            let d = k + 1;
+            s.push_str(&format!(
+                "{d}\t{}\t_\t_\t_\t_\t{}\t{}\t_\t_\n",
+                sym.class,
+                e.tree.head(d),
+                e.tree.label(d).unwrap_or("_")
+            ));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Summary of a dataset (`aggrevated data stats`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Stats {
+    pub name: String,
+    pub expressions: usize,
+    pub symbols: usize,
+    pub classes: usize,
+    pub projective: usize,
+    pub splits: SplitSizes,
+    pub symbols_per_expression: SizeSummary,
+    pub feature_dim: usize,
+    /// Nearest-centroid symbol classification on HoG, train centroids, test accuracy.
+    pub nearest_centroid_test_accuracy: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SizeSummary {
+    pub min: usize,
+    pub median: usize,
+    pub mean: f64,
+    pub max: usize,
+}
+
+pub fn stats(ds: &Dataset) -> Stats {
+    let mut sizes: Vec<usize> = ds.expressions.iter().map(|e| e.len()).collect();
+    sizes.sort();
+    let n = sizes.len();
+    let classes: BTreeSet<&str> = ds
+        .expressions
+        .iter()
+        .flat_map(|e| e.symbols.iter().map(|s| s.class.as_str()))
+        .collect();
+    Stats {
+        name: ds.meta.name.clone(),
+        expressions: n,
+        symbols: sizes.iter().sum(),
+        classes: classes.len(),
+        projective: ds.expressions.iter().filter(|e| e.is_projective()).count(),
+        splits: ds.split_sizes(),
+        symbols_per_expression: SizeSummary {
+            min: sizes.first().copied().unwrap_or(0),
+            median: if n == 0 { 0 } else { sizes[n / 2] },
+            mean: if n == 0 {
+                0.0
+            } else {
+                sizes.iter().sum::<usize>() as f64 / n as f64
+            },
+            max: sizes.last().copied().unwrap_or(0),
+        },
+        feature_dim: ds.meta.feature_dim,
+        nearest_centroid_test_accuracy: nearest_centroid_accuracy(ds, Split::Test, true).0,
+    }
+}
+
+/// SHA-256 over every file under `dir` (relative path, NUL, length, contents; sorted by path):
+/// the identity of a prepared dataset on disk.
+pub fn digest(dir: &Path) -> Result<String> {
+    use sha2::{Digest, Sha256};
+    fn walk(root: &Path, d: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+        for e in std::fs::read_dir(d).map_err(|e| Error::io(d, e))? {
+            let p = e.map_err(|e| Error::io(d, e))?.path();
+            if p.is_dir() {
+                walk(root, &p, out)?;
+            } else {
+                out.push(p.strip_prefix(root).unwrap().to_path_buf());
+            }
+        }
+        Ok(())
+    }
+    let mut files = Vec::new();
+    walk(dir, dir, &mut files)?;
+    files.sort();
+    let mut h = Sha256::new();
+    for f in files {
+        let bytes = std::fs::read(dir.join(&f)).map_err(|e| Error::io(&dir.join(&f), e))?;
+        h.update(f.to_string_lossy().replace('\\', "/").as_bytes());
+        h.update([0u8]);
+        h.update((bytes.len() as u64).to_le_bytes());
+        h.update(&bytes);
+    }
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
 /// Split sizes in expressions.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct SplitSizes {
     pub train: usize,
     pub validation: usize,
     pub test: usize,
+}
+
+fn write_png(img: &GrayImage, path: &Path) -> Result<()> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::ImageEncoder;
+    let mut buf = Vec::new();
+    PngEncoder::new_with_quality(&mut buf, CompressionType::Best, FilterType::Adaptive)
+        .write_image(
+            img.as_raw(),
+            img.width(),
+            img.height(),
+            image::ExtendedColorType::L8,
+        )
+        .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
+    std::fs::write(path, buf).map_err(|e| Error::io(path, e))
 }
 
 fn write_err(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
@@ -531,13 +664,16 @@ impl Dataset {
         w.flush().map_err(write_err(&ex_path))?;
 
         let f_path = dir.join("features.bin");
-        let mut buf = Vec::with_capacity(24 + self.meta.symbols * self.meta.feature_dim * 2);
+        let (hd, gd) = (self.meta.hog_dim, self.meta.feature_dim - self.meta.hog_dim);
+        let mut buf = Vec::with_capacity(32 + self.meta.symbols * (hd + 4 * gd));
         buf.extend_from_slice(FEATURE_MAGIC);
-        buf.extend_from_slice(&(self.meta.symbols as u64).to_le_bytes());
-        buf.extend_from_slice(&(self.meta.feature_dim as u64).to_le_bytes());
+        for v in [self.meta.symbols, hd, gd] {
+            buf.extend_from_slice(&(v as u64).to_le_bytes());
+        }
         for s in self.expressions.iter().flat_map(|e| &e.symbols) {
-            for &v in &s.features {
-                buf.extend_from_slice(&half::f16::from_f32(v).to_le_bytes());
+            buf.extend(s.features[..hd].iter().map(|&v| quantize(v)));
+            for &v in &s.features[hd..] {
+                buf.extend_from_slice(&v.to_le_bytes());
             }
         }
         let mut f = std::fs::File::create(&f_path).map_err(write_err(&f_path))?;
@@ -555,9 +691,7 @@ impl Dataset {
                 .join(format!("{}.png", self.expressions[i].id));
             let parent = path.parent().unwrap();
             std::fs::create_dir_all(parent).map_err(write_err(parent))?;
-            strip
-                .save_with_format(&path, image::ImageFormat::Png)
-                .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
+            write_png(&strip, &path)?;
         }
         Ok(())
     }
@@ -626,31 +760,45 @@ impl Dataset {
         std::fs::File::open(&f_path)
             .and_then(|mut f| f.read_to_end(&mut bytes))
             .map_err(write_err(&f_path))?;
-        if bytes.len() < 24 || &bytes[..8] != FEATURE_MAGIC {
+        if bytes.len() < 32 || &bytes[..8] != FEATURE_MAGIC {
             return Err(Error::parse(
                 f_path.display(),
                 0,
                 "not a feature matrix (bad magic)",
             ));
         }
-        let rows = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
-        let cols = u64::from_le_bytes(bytes[16..24].try_into().unwrap()) as usize;
-        if rows != meta.symbols || cols != meta.feature_dim || bytes.len() != 24 + rows * cols * 2 {
+        let word = |k: usize| {
+            u64::from_le_bytes(bytes[8 + 8 * k..16 + 8 * k].try_into().unwrap()) as usize
+        };
+        let (rows, hd, gd) = (word(0), word(1), word(2));
+        let row_bytes = hd.saturating_add(gd.saturating_mul(4));
+        if rows != meta.symbols
+            || hd != meta.hog_dim
+            || hd + gd != meta.feature_dim
+            || Some(bytes.len()) != rows.checked_mul(row_bytes).map(|b| b + 32)
+        {
             return Err(Error::parse(
                 f_path.display(),
                 0,
                 format!(
-                    "{rows}x{cols} matrix in {} bytes; dataset.json says {}x{}",
+                    "{rows} rows of {hd} HoG + {gd} geometry values in {} bytes; dataset.json says {} rows of {} + {}",
                     bytes.len(),
                     meta.symbols,
-                    meta.feature_dim
+                    meta.hog_dim,
+                    meta.feature_dim - meta.hog_dim
                 ),
             ));
         }
-        let values: Vec<f32> = bytes[24..]
-            .chunks_exact(2)
-            .map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32())
-            .collect();
+        let cols = hd + gd;
+        let mut values: Vec<f32> = Vec::with_capacity(rows * cols);
+        for row in bytes[32..].chunks_exact(row_bytes) {
+            values.extend(row[..hd].iter().map(|&q| dequantize(q)));
+            values.extend(
+                row[hd..]
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+            );
+        }
 
         // Symbols.
         let sym_path = dir.join("symbols.csv");

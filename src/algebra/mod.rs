@@ -13,6 +13,7 @@ pub mod features;
 pub mod inkml;
 pub mod lg;
 pub mod render;
+pub mod show;
 pub mod synth;
 
 use crate::tree::DepTree;

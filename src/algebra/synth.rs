@@ -49,7 +49,7 @@ impl Default for SynthOptions {
             seed: 2017,
             per_writer: 10,
             min_symbols: 4,
-            max_symbols: 24,
+            max_symbols: 22,
         }
     }
 }
@@ -106,10 +106,11 @@ fn atom(class: &'static str) -> Atom {
 
 const DIGITS: [&str; 10] = ["0", "1", "2", "3", "4", "5", "6", "7", "8", "9"];
 
-fn number(rng: &mut Rng, max_digits: usize) -> Vec<Atom> {
+/// A number without leading zeros; a lone `0` only where `zero` allows it (not as a coefficient).
+fn number_z(rng: &mut Rng, max_digits: usize, zero: bool) -> Vec<Atom> {
     let n = *pick(rng, &[(1usize, 0.55), (2, 0.3), (3, 0.15)]);
     let n = n.min(max_digits);
-    if n == 1 && rng.random_bool(0.08) {
+    if zero && n == 1 && rng.random_bool(0.08) {
         return vec![atom("0")];
     }
     (0..n)
@@ -123,6 +124,14 @@ fn number(rng: &mut Rng, max_digits: usize) -> Vec<Atom> {
             )
         })
         .collect()
+}
+
+fn number(rng: &mut Rng, max_digits: usize) -> Vec<Atom> {
+    number_z(rng, max_digits, true)
+}
+
+fn coefficient(rng: &mut Rng) -> Vec<Atom> {
+    number_z(rng, 2, false)
 }
 
 fn variable(rng: &mut Rng) -> &'static str {
@@ -174,7 +183,7 @@ fn term(rng: &mut Rng, depth: usize) -> Vec<Atom> {
     }
     if r < 0.78 || depth >= 2 {
         if rng.random_bool(0.55) {
-            out.extend(number(rng, 2));
+            out.extend(coefficient(rng));
         }
         out.push(factor(rng, depth));
         if rng.random_bool(0.22) {
@@ -183,7 +192,7 @@ fn term(rng: &mut Rng, depth: usize) -> Vec<Atom> {
         return out;
     }
     if rng.random_bool(0.4) {
-        out.extend(number(rng, 2));
+        out.extend(coefficient(rng));
     }
     let (open, close) = if rng.random_bool(0.8) {
         ("(", ")")
@@ -202,7 +211,7 @@ fn term(rng: &mut Rng, depth: usize) -> Vec<Atom> {
 
 fn side(rng: &mut Rng, depth: usize) -> Vec<Atom> {
     let n = if depth == 0 {
-        *pick(rng, &[(1usize, 0.35), (2, 0.42), (3, 0.23)])
+        *pick(rng, &[(1usize, 0.42), (2, 0.42), (3, 0.16)])
     } else {
         *pick(rng, &[(2usize, 0.75), (3, 0.25)])
     };
@@ -350,6 +359,33 @@ fn allographs(class: &str) -> Vec<Glyph> {
         ]),
         seg([0.05, 1.0], [0.95, 1.0]),
     ])];
+    let two_round = vec![cat(&[
+        spline(&[
+            [0.1, 0.3],
+            [0.3, 0.02],
+            [0.7, 0.02],
+            [0.85, 0.3],
+            [0.6, 0.6],
+            [0.05, 1.0],
+        ]),
+        seg([0.05, 1.0], [0.95, 1.0]),
+    ])];
+    let two_loop = vec![spline(&[
+        [0.1, 0.3],
+        [0.35, 0.0],
+        [0.75, 0.05],
+        [0.8, 0.35],
+        [0.3, 0.85],
+        [0.15, 0.95],
+        [0.25, 0.8],
+        [0.5, 0.9],
+        [0.95, 1.0],
+    ])];
+    let z_sharp = vec![cat(&[
+        seg([0.05, 0.05], [0.95, 0.05]),
+        seg([0.95, 0.05], [0.05, 1.0]),
+        seg([0.05, 1.0], [0.95, 1.0]),
+    ])];
     let five_s = vec![cat(&[
         seg([0.85, 0.02], [0.2, 0.02]),
         seg([0.2, 0.02], [0.15, 0.42]),
@@ -436,46 +472,12 @@ fn allographs(class: &str) -> Vec<Glyph> {
                 spline(&[[0.45, 0.8], [0.55, 1.0], [0.8, 0.95]]),
             ])],
         ],
-        "2" => vec![
-            vec![cat(&[
-                spline(&[
-                    [0.1, 0.3],
-                    [0.3, 0.02],
-                    [0.7, 0.02],
-                    [0.85, 0.3],
-                    [0.6, 0.6],
-                    [0.05, 1.0],
-                ]),
-                seg([0.05, 1.0], [0.95, 1.0]),
-            ])],
-            two_z.clone(),
-            vec![spline(&[
-                [0.1, 0.3],
-                [0.35, 0.0],
-                [0.75, 0.05],
-                [0.8, 0.35],
-                [0.3, 0.85],
-                [0.15, 0.95],
-                [0.25, 0.8],
-                [0.5, 0.9],
-                [0.95, 1.0],
-            ])],
-        ],
+        "2" => vec![two_round.clone(), two_z.clone(), two_loop, z_sharp.clone()],
         "z" => vec![
-            vec![cat(&[
-                seg([0.05, 0.05], [0.95, 0.05]),
-                seg([0.95, 0.05], [0.05, 1.0]),
-                seg([0.05, 1.0], [0.95, 1.0]),
-            ])],
+            z_sharp.clone(),
             two_z,
-            vec![
-                cat(&[
-                    seg([0.05, 0.05], [0.95, 0.05]),
-                    seg([0.95, 0.05], [0.05, 1.0]),
-                    seg([0.05, 1.0], [0.95, 1.0]),
-                ]),
-                seg([0.25, 0.5], [0.75, 0.5]),
-            ],
+            vec![z_sharp[0].clone(), seg([0.25, 0.5], [0.75, 0.5])],
+            two_round,
         ],
         "3" => vec![
             vec![cat(&[
@@ -763,10 +765,13 @@ fn allographs(class: &str) -> Vec<Glyph> {
 fn metrics(class: &str) -> (f64, f64, f64) {
     match class {
         "1" => (0.35, -1.45, 0.0),
-        "0" | "2" | "3" | "4" | "5" | "6" | "7" | "8" | "9" => (0.75, -1.45, 0.0),
+        // A 0 is an o at digit height: same aspect, so only size and position tell them apart.
+        "0" => (1.0, -1.45, 0.0),
+        "2" | "3" | "4" | "5" | "6" | "7" | "8" | "9" => (0.75, -1.45, 0.0),
         "m" => (1.2, -1.0, 0.0),
         "s" => (0.65, -1.0, 0.0),
-        "a" | "c" | "n" | "o" | "x" | "z" => (0.8, -1.0, 0.0),
+        "o" => (0.7, -1.0, 0.0),
+        "a" | "c" | "n" | "x" | "z" => (0.8, -1.0, 0.0),
         "l" => (0.3, -1.5, 0.0),
         "t" => (0.6, -1.4, 0.0),
         "b" | "k" => (0.75, -1.5, 0.0),
@@ -788,6 +793,8 @@ fn metrics(class: &str) -> (f64, f64, f64) {
 struct Writer {
     id: String,
     slant: f64,
+    /// Narrow or wide writing: multiplies every symbol's width.
+    aspect: f64,
     size: f64,
     origin: [f64; 2],
     pen: f64,
@@ -809,6 +816,7 @@ fn new_writer(rng: &mut Rng, k: usize) -> Writer {
     Writer {
         id: format!("synth-w{k:03}"),
         slant: normal(rng) * 0.12,
+        aspect: (1.0 + 0.1 * normal(rng)).clamp(0.75, 1.25),
         size: uniform(rng, 20.0, 200.0),
         origin: [uniform(rng, 0.0, 5000.0), uniform(rng, 0.0, 5000.0)],
         pen: if rng.random_bool(0.4) {
@@ -854,7 +862,7 @@ fn draw(
     };
     let glyph = &glyphs[g];
     let s = scale * (1.0 + 0.07 * normal(rng)).clamp(0.75, 1.25);
-    let aspect = (1.0 + 0.1 * normal(rng)).clamp(0.7, 1.3);
+    let aspect = w.aspect * (1.0 + 0.1 * normal(rng)).clamp(0.7, 1.3);
     let (bw, bh) = (width * s * aspect, (bottom - top).max(0.02) * s);
     let (bx, by) = (
         x0 + 0.04 * scale * normal(rng),
@@ -1000,6 +1008,22 @@ fn write_equation(rng: &mut Rng, w: &Writer, eq: &[Atom], id: String) -> Option<
     })
 }
 
+/// `count` drawings of one class, each by a fresh writer of the given seed stream, standing
+/// alone on a baseline at scale 1: for studying how confusable the stroke models are.
+pub fn sample_symbols(class: &str, count: usize, seed: u64) -> Result<Vec<Vec<Vec<[f64; 2]>>>> {
+    let class: &'static str = CLASSES
+        .iter()
+        .find(|c| **c == class)
+        .ok_or_else(|| Error::invalid(format!("the generator has no class {class:?}")))?;
+    let mut rng = Rng::seed_from_u64(seed);
+    Ok((0..count)
+        .map(|k| {
+            let w = new_writer(&mut rng, k);
+            draw(&mut rng, &w, class, 0.0, 0.0, 1.0).0
+        })
+        .collect())
+}
+
 /// Generates `opts.equations` projective equations (`synthetic/eq0001`, ...), writer `k` writing
 /// equations `k, k + W, ...`.
 pub fn generate(opts: &SynthOptions, progress: bool) -> Result<Vec<InkExpression>> {
@@ -1088,7 +1112,7 @@ mod tests {
                 e.id
             );
             assert!(e.tree.is_projective());
-            assert!((4..=24).contains(&e.symbols.len()));
+            assert!((4..=22).contains(&e.symbols.len()));
         }
         let b = generate(&opts, false).unwrap();
         assert_eq!(a, b);

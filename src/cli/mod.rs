@@ -2,6 +2,8 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod data;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "aggrevated",
@@ -14,9 +16,14 @@ pub struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
-pub enum Command {}
+pub enum Command {
+    /// Handwritten algebra data: import CROHME, generate synthetic handwriting, inspect, export.
+    Data(data::DataArgs),
+}
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> crate::Result<()> {
-    match cli.command {}
+    match cli.command {
+        Command::Data(a) => data::run(a),
+    }
 }

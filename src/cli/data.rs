@@ -1,0 +1,227 @@
+//! `aggrevated data ...`: import CROHME, generate synthetic handwriting, inspect and export.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::{Args, Subcommand};
+
+use crate::algebra::crohme::read_crohme;
+use crate::algebra::dataset::{self, from_crohme, Benchmark, Dataset};
+use crate::algebra::features::Featurizer;
+use crate::algebra::show::expression_picture;
+use crate::algebra::synth::{synthetic_dataset, SynthOptions};
+use crate::{Error, Result};
+
+/// The embedded default dataset.
+pub const SYNTHETIC_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic");
+
+#[derive(Args, Debug)]
+pub struct DataArgs {
+    #[command(subcommand)]
+    pub command: DataCommand,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum DataCommand {
+    /// Read a CROHME directory (inkml/, lg/, manifest.tsv) into a prepared benchmark.
+    ImportCrohme {
+        /// The CROHME directory, e.g. ../shared/data/crohme.
+        dir: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// crohme-all, crohme-equations (projective, '=', Right/Sup/Sub only) or crohme-projective.
+        #[arg(long, default_value = "crohme-all")]
+        benchmark: String,
+        /// Seed of the writer-disjoint 80/10/10 split.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Generate synthetic handwritten equations (the committed set: --equations 400 --seed 2017).
+    Synth {
+        #[arg(long, default_value_t = 400)]
+        equations: usize,
+        #[arg(long, default_value_t = 2017)]
+        seed: u64,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Counts, split sizes, symbols per expression, a nearest-centroid recognition baseline.
+    Stats {
+        /// A prepared dataset directory, or `synthetic` for the embedded one.
+        dataset: String,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the symbol trees as CoNLL-U.
+    Export {
+        dataset: String,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Draw one expression's symbols with its gold arcs and labels.
+    Show {
+        dataset: String,
+        /// Expression id, e.g. synthetic/eq0001 or HAMEX/formulaire015-equation001.
+        id: String,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+/// A dataset directory, or the name `synthetic` for the embedded one.
+pub fn resolve_dataset(name: &str) -> PathBuf {
+    let p = PathBuf::from(name);
+    if !p.exists() && name == "synthetic" {
+        PathBuf::from(SYNTHETIC_DIR)
+    } else {
+        p
+    }
+}
+
+/// Writes into a fresh sibling directory, then swaps it in, so a failed run loses nothing.
+fn save_atomically(ds: &Dataset, out: &Path) -> Result<()> {
+    if out.exists() {
+        let is_dataset = out.join("dataset.json").exists();
+        let empty = std::fs::read_dir(out)
+            .map_err(|e| Error::io(out, e))?
+            .next()
+            .is_none();
+        if !is_dataset && !empty {
+            return Err(Error::invalid(format!(
+                "{} exists and is not a prepared dataset; refusing to replace it",
+                out.display()
+            )));
+        }
+    }
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let tmp = out.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    }
+    ds.save(&tmp)?;
+    if out.exists() {
+        std::fs::remove_dir_all(out).map_err(|e| Error::io(out, e))?;
+    }
+    std::fs::rename(&tmp, out).map_err(|e| Error::io(out, e))
+}
+
+fn print_splits(ds: &Dataset) {
+    let s = ds.split_sizes();
+    println!(
+        "{}: {} expressions, {} symbols; splits train {} / validation {} / test {}",
+        ds.meta.name, ds.meta.expressions, ds.meta.symbols, s.train, s.validation, s.test
+    );
+}
+
+pub fn run(args: DataArgs) -> Result<()> {
+    match args.command {
+        DataCommand::ImportCrohme {
+            dir,
+            out,
+            benchmark,
+            seed,
+        } => {
+            let b = Benchmark::from_name(&benchmark)?;
+            let fz = Featurizer::default();
+            let t = Instant::now();
+            let imp = read_crohme(&dir, true)?;
+            for (f, e) in &imp.skipped {
+                eprintln!("skipped {}: {e}", f.display());
+            }
+            println!(
+                "read {} expressions, skipped {} ({:.2?})",
+                imp.expressions.len(),
+                imp.skipped.len(),
+                t.elapsed()
+            );
+            let ds = from_crohme(&imp, b, &dir.display().to_string(), seed, &fz, true)?;
+            save_atomically(&ds, &out)?;
+            print_splits(&ds);
+            println!("wrote {} ({:.2?} in all)", out.display(), t.elapsed());
+        }
+        DataCommand::Synth {
+            equations,
+            seed,
+            out,
+        } => {
+            let t = Instant::now();
+            let opts = SynthOptions {
+                equations,
+                seed,
+                ..Default::default()
+            };
+            let ds = synthetic_dataset(&opts, &Featurizer::default(), true)?;
+            save_atomically(&ds, &out)?;
+            print_splits(&ds);
+            println!(
+                "wrote {} ({:.2?}); sha256 {}",
+                out.display(),
+                t.elapsed(),
+                dataset::digest(&out)?
+            );
+        }
+        DataCommand::Stats {
+            dataset: name,
+            json,
+        } => {
+            let ds = Dataset::load(&resolve_dataset(&name))?;
+            let s = dataset::stats(&ds);
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&s).map_err(|e| Error::invalid(e.to_string()))?
+                );
+            } else {
+                println!("dataset        {}", s.name);
+                println!("expressions    {}", s.expressions);
+                println!("symbols        {}", s.symbols);
+                println!("classes        {}", s.classes);
+                println!("projective     {}", s.projective);
+                println!(
+                    "splits         train {} / validation {} / test {}",
+                    s.splits.train, s.splits.validation, s.splits.test
+                );
+                let z = s.symbols_per_expression;
+                println!(
+                    "symbols/expr   min {} median {} mean {:.1} max {}",
+                    z.min, z.median, z.mean, z.max
+                );
+                println!("features       {} (HoG + geometry)", s.feature_dim);
+                println!(
+                    "nearest-centroid symbol accuracy (HoG, test) {:.3}",
+                    s.nearest_centroid_test_accuracy
+                );
+            }
+        }
+        DataCommand::Export { dataset: name, out } => {
+            let ds = Dataset::load(&resolve_dataset(&name))?;
+            std::fs::write(&out, dataset::to_conllu(&ds)).map_err(|e| Error::io(&out, e))?;
+            println!(
+                "wrote {} expressions to {}",
+                ds.expressions.len(),
+                out.display()
+            );
+        }
+        DataCommand::Show {
+            dataset: name,
+            id,
+            out,
+        } => {
+            let ds = Dataset::load(&resolve_dataset(&name))?;
+            let i = ds
+                .find(&id)
+                .ok_or_else(|| Error::invalid(format!("no expression {id:?} in {name}")))?;
+            let e = &ds.expressions[i];
+            let classes: Vec<String> = e.symbols.iter().map(|s| s.class.clone()).collect();
+            let title = format!("{}  [{}]  {}", e.id, e.split.as_str(), e.latex);
+            let pic = expression_picture(&title, &ds.images(i)?, &classes, &e.tree);
+            pic.save(&out)
+                .map_err(|err| Error::invalid(format!("{}: {err}", out.display())))?;
+            println!("wrote {}", out.display());
+        }
+    }
+    Ok(())
+}
