@@ -1,0 +1,121 @@
+//! The `aggrevated data` commands on the committed synthetic set and a small generated one.
+
+use std::process::Command;
+
+fn run(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "aggrevated {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn stats_export_show_synth() {
+    let json: serde_json::Value =
+        serde_json::from_str(&run(&["data", "stats", "synthetic", "--json"])).unwrap();
+    assert_eq!(json["expressions"], 400);
+    assert_eq!(json["projective"], 400);
+    assert_eq!(json["classes"], 37);
+    let s = &json["splits"];
+    assert_eq!(
+        s["train"].as_u64().unwrap()
+            + s["validation"].as_u64().unwrap()
+            + s["test"].as_u64().unwrap(),
+        400
+    );
+    assert!(json["symbols"].as_u64().unwrap() > 400 * 4);
+
+    let tmp = std::env::temp_dir().join(format!("aggrevated-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let conllu = tmp.join("s.conllu");
+    run(&[
+        "data",
+        "export",
+        "synthetic",
+        "--out",
+        conllu.to_str().unwrap(),
+    ]);
+    let text = std::fs::read_to_string(&conllu).unwrap();
+    let blocks: Vec<&str> = text
+        .split("\n\n")
+        .filter(|b| !b.trim().is_empty())
+        .collect();
+    assert_eq!(blocks.len(), 400);
+    assert!(blocks[0].starts_with("# id = synthetic/eq0001\n"));
+    for b in &blocks {
+        let rows: Vec<Vec<&str>> = b
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| l.split('\t').collect())
+            .collect();
+        assert!(rows.iter().all(|r| r.len() == 10));
+        assert_eq!(
+            rows.iter()
+                .filter(|r| r[6] == "0" && r[7] == "ROOT")
+                .count(),
+            1
+        );
+    }
+
+    let png = tmp.join("eq.png");
+    run(&[
+        "data",
+        "show",
+        "synthetic",
+        "synthetic/eq0002",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    let img = image::open(&png).unwrap();
+    assert!(img.width() > 200 && img.height() > 100);
+
+    let out = tmp.join("small");
+    let msg = run(&[
+        "data",
+        "synth",
+        "--equations",
+        "12",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(msg.contains("12 expressions"), "{msg}");
+    let again = tmp.join("small2");
+    let msg2 = run(&[
+        "data",
+        "synth",
+        "--equations",
+        "12",
+        "--seed",
+        "3",
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    let sha = |m: &str| m.rsplit("sha256 ").next().unwrap().trim().to_string();
+    assert_eq!(sha(&msg), sha(&msg2));
+    let json: serde_json::Value =
+        serde_json::from_str(&run(&["data", "stats", out.to_str().unwrap(), "--json"])).unwrap();
+    assert_eq!(json["expressions"], 12);
+
+    let bad = Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+        .args([
+            "data",
+            "show",
+            "synthetic",
+            "synthetic/nope",
+            "--out",
+            png.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("no expression \"synthetic/nope\""));
+    std::fs::remove_dir_all(&tmp).unwrap();
+}
