@@ -7,7 +7,8 @@ use std::time::Instant;
 
 use aggrevated::algebra::crohme::read_crohme;
 use aggrevated::algebra::dataset::{
-    from_crohme, nearest_centroid_accuracy, Benchmark, Dataset, Split,
+    from_crohme, nearest_centroid_accuracy, nearest_neighbour_accuracy, to_conllu, Benchmark,
+    Dataset, Split,
 };
 use aggrevated::algebra::features::Featurizer;
 
@@ -95,10 +96,29 @@ fn benchmarks_round_trip_and_load_fast() {
         assert_eq!(back.images(3).unwrap(), ds.images(3).unwrap());
 
         let (acc, m) = nearest_centroid_accuracy(&ds, Split::Test, true);
+        let (acc1, _) = nearest_neighbour_accuracy(&ds, Split::Test);
         eprintln!(
-            "{}: nearest-centroid test accuracy {acc:.3} on HoG ({m} symbols)",
+            "{}: test symbol accuracy on HoG ({m} symbols): nearest centroid {acc:.3}, 1-NN {acc1:.3}",
             b.name()
         );
+        assert!(acc1 > acc);
+
+        // CoNLL-U export: one sentence per expression with the reference ids and the gold arcs.
+        let conllu = to_conllu(&ds);
+        let blocks: Vec<&str> = conllu
+            .split("\n\n")
+            .filter(|b| !b.trim().is_empty())
+            .collect();
+        assert_eq!(blocks.len(), n);
+        for (blk, e) in blocks.iter().zip(&ds.expressions) {
+            assert_eq!(blk.lines().next().unwrap(), format!("# id = {}", e.id));
+            let heads: Vec<usize> = blk
+                .lines()
+                .filter(|l| !l.starts_with('#'))
+                .map(|l| l.split('\t').nth(6).unwrap().parse().unwrap())
+                .collect();
+            assert_eq!(heads, e.tree.heads());
+        }
         // Far above chance (1/101) and far from perfect: real handwriting.
         assert!(acc > 0.4 && acc < 0.95, "{acc}");
     }

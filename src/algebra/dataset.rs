@@ -511,6 +511,30 @@ pub fn digest(dir: &Path) -> Result<String> {
     Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
 }
 
+/// 1-nearest-neighbour symbol classification (squared Euclidean on HoG, train split as the
+/// memory), accuracy on `eval`; a stronger companion of [`nearest_centroid_accuracy`].
+pub fn nearest_neighbour_accuracy(ds: &Dataset, eval: Split) -> (f64, usize) {
+    let dim = ds.meta.hog_dim;
+    let train: Vec<&Symbol> = ds.split(Split::Train).flat_map(|e| &e.symbols).collect();
+    let (mut right, mut n) = (0usize, 0usize);
+    for s in ds.split(eval).flat_map(|e| &e.symbols) {
+        let best = train
+            .iter()
+            .map(|t| {
+                let d: f32 = t.features[..dim]
+                    .iter()
+                    .zip(&s.features[..dim])
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum();
+                (d, t.class_id)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        n += 1;
+        right += usize::from(best.map(|b| b.1) == Some(s.class_id));
+    }
+    (if n == 0 { 0.0 } else { right as f64 / n as f64 }, n)
+}
+
 /// Split sizes in expressions.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct SplitSizes {
