@@ -746,7 +746,7 @@ impl Dataset {
         // Expressions.
         let ex_path = dir.join("expressions.csv");
         let mut r = csv::Reader::from_path(&ex_path).map_err(|e| csv_err(&ex_path, e))?;
-        let mut heads_of: Vec<(Vec<usize>, Vec<String>)> = Vec::new();
+        let mut heads_of: Vec<(Vec<usize>, Vec<String>, usize)> = Vec::new();
         let mut expressions: Vec<Expression> = Vec::new();
         let mut index: HashMap<String, usize> = HashMap::new();
         for rec in r.records() {
@@ -775,7 +775,7 @@ impl Dataset {
                 symbols: Vec::new(),
                 tree: DepTree::new(vec![0], None).expect("placeholder tree of one token"),
             });
-            heads_of.push((Vec::new(), Vec::new()));
+            heads_of.push((Vec::new(), Vec::new(), 0));
         }
 
         // Features.
@@ -868,6 +868,9 @@ impl Dataset {
                     perr(line, format!("geometry {:?} is not a number", &rec[7 + k]))
                 })?;
             }
+            if heads_of[ei].2 == 0 {
+                heads_of[ei].2 = line;
+            }
             heads_of[ei].0.push(num(3)?);
             heads_of[ei].1.push(rec[4].to_string());
             e.symbols.push(Symbol {
@@ -885,9 +888,20 @@ impl Dataset {
                 format!("{row} symbols, feature matrix has {rows} rows"),
             ));
         }
-        for (e, (heads, labels)) in expressions.iter_mut().zip(heads_of) {
+        for (e, (heads, labels, line)) in expressions.iter_mut().zip(heads_of) {
+            if heads.is_empty() {
+                return Err(Error::parse(
+                    ex_path.display(),
+                    0,
+                    format!("expression {} has no symbols in symbols.csv", e.id),
+                ));
+            }
             e.tree = DepTree::new(heads, Some(labels)).map_err(|t| {
-                Error::parse(sym_path.display(), 0, format!("expression {}: {t}", e.id))
+                Error::parse(
+                    sym_path.display(),
+                    line,
+                    format!("expression {}: {t}", e.id),
+                )
             })?;
         }
         Ok(Dataset {
@@ -902,6 +916,82 @@ impl Dataset {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn small(dir: &Path) -> Dataset {
+        let opts = super::super::synth::SynthOptions {
+            equations: 6,
+            seed: 4,
+            per_writer: 2,
+            ..Default::default()
+        };
+        let ds =
+            super::super::synth::synthetic_dataset(&opts, &Featurizer::default(), false).unwrap();
+        ds.save(dir).unwrap();
+        ds
+    }
+
+    #[test]
+    fn corrupt_files_give_clear_errors() {
+        let dir = std::env::temp_dir().join(format!("aggrevated-corrupt-{}", std::process::id()));
+        let ds = small(&dir);
+        let back = Dataset::load(&dir).unwrap();
+        assert_eq!(back.expressions, ds.expressions);
+        assert_eq!(back.images(1).unwrap(), ds.images(1).unwrap());
+        let sym = std::fs::read_to_string(dir.join("symbols.csv")).unwrap();
+        let feats = std::fs::read(dir.join("features.bin")).unwrap();
+
+        // A head that makes a cycle: symbols.csv line of the expression.
+        let mut lines: Vec<String> = sym.lines().map(str::to_string).collect();
+        let f: Vec<&str> = lines[1].split(',').collect();
+        let mut g: Vec<String> = f.iter().map(|s| s.to_string()).collect();
+        g[3] = "1".into();
+        lines[1] = g.join(",");
+        std::fs::write(dir.join("symbols.csv"), lines.join("\n") + "\n").unwrap();
+        let e = Dataset::load(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains("symbols.csv:2:") && e.contains("synthetic/eq0001"),
+            "{e}"
+        );
+
+        // A non-numeric head.
+        std::fs::write(
+            dir.join("symbols.csv"),
+            sym.replacen(",0,ROOT,", ",x,ROOT,", 1),
+        )
+        .unwrap();
+        let e = Dataset::load(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains("symbols.csv:") && e.contains("\"x\" is not a number"),
+            "{e}"
+        );
+        std::fs::write(dir.join("symbols.csv"), &sym).unwrap();
+
+        // Truncated and mislabelled feature matrices.
+        std::fs::write(dir.join("features.bin"), &feats[..feats.len() - 3]).unwrap();
+        let e = Dataset::load(&dir).unwrap_err().to_string();
+        assert!(e.contains("features.bin") && e.contains("bytes"), "{e}");
+        std::fs::write(dir.join("features.bin"), b"PNG....").unwrap();
+        assert!(Dataset::load(&dir)
+            .unwrap_err()
+            .to_string()
+            .contains("bad magic"));
+        std::fs::write(dir.join("features.bin"), &feats).unwrap();
+
+        // A newer format version.
+        let meta = std::fs::read_to_string(dir.join("dataset.json")).unwrap();
+        std::fs::write(
+            dir.join("dataset.json"),
+            meta.replace("\"format_version\": 1", "\"format_version\": 9"),
+        )
+        .unwrap();
+        assert!(Dataset::load(&dir)
+            .unwrap_err()
+            .to_string()
+            .contains("format version 9"));
+        std::fs::write(dir.join("dataset.json"), &meta).unwrap();
+        assert!(Dataset::load(&dir).is_ok());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn writer_disjoint_seeded_split() {

@@ -276,19 +276,65 @@ impl LabelGraph {
     /// The cleaned layout tree, or an error naming the file if it is not a tree.
     pub fn layout_tree(&self) -> Result<LayoutTree> {
         let (edges, _) = self.clean_inside();
-        let triples: Vec<_> = edges
-            .iter()
-            .map(|e| (e.parent, e.child, e.relation))
-            .collect();
-        LayoutTree::from_edges(self.objects.len(), &triples).map_err(|m| {
-            // Point at the first edge into a doubly-parented node when there is one.
-            let line = edges.first().map(|e| e.line).unwrap_or(1);
-            let m = m.replace("node ", "object #");
+        let bad = |line: usize, m: String| {
             Error::parse(
                 &self.file,
                 line,
                 format!("layout is not a tree after cleaning: {m}"),
             )
+        };
+        let n = self.objects.len();
+        let mut parent_edge: Vec<Option<&LgEdge>> = vec![None; n];
+        let mut right_edge: Vec<Option<&LgEdge>> = vec![None; n];
+        for e in &edges {
+            let (p, c) = (&self.objects[e.parent].id, &self.objects[e.child].id);
+            if e.parent == e.child {
+                return Err(bad(e.line, format!("{c} is its own parent")));
+            }
+            if let Some(first) = parent_edge[e.child] {
+                return Err(bad(
+                    e.line,
+                    format!("{c} has a second parent (the first at line {})", first.line),
+                ));
+            }
+            parent_edge[e.child] = Some(e);
+            if e.relation == Relation::Right {
+                if let Some(first) = right_edge[e.parent] {
+                    return Err(bad(
+                        e.line,
+                        format!(
+                            "{p} has a second Right child (the first at line {})",
+                            first.line
+                        ),
+                    ));
+                }
+                right_edge[e.parent] = Some(e);
+            }
+        }
+        let roots: Vec<&str> = (0..n)
+            .filter(|&i| parent_edge[i].is_none())
+            .map(|i| self.objects[i].id.as_str())
+            .collect();
+        if roots.len() != 1 {
+            let line = edges.last().map_or(self.objects[0].line, |e| e.line);
+            return Err(bad(
+                line,
+                format!("{} roots, expected one ({})", roots.len(), roots.join(", ")),
+            ));
+        }
+        let triples: Vec<_> = edges
+            .iter()
+            .map(|e| (e.parent, e.child, e.relation))
+            .collect();
+        // What is left to fail is a cycle (with one root, only away from it).
+        LayoutTree::from_edges(n, &triples).map_err(|m| {
+            let id = m
+                .split_whitespace()
+                .nth(1)
+                .and_then(|k| k.parse::<usize>().ok())
+                .map_or("?", |k| self.objects[k].id.as_str());
+            let line = parent_edge.iter().flatten().next().map_or(1, |e| e.line);
+            bad(line, format!("{id} is on a cycle"))
         })
     }
 }
@@ -329,6 +375,24 @@ mod tests {
         assert!(e.to_string().starts_with("v.lg:1:"), "{e}");
         let g = parse_lg("O, a, a, 1.0, 0\nO, b, b, 1.0, 1\n", "w.lg").unwrap();
         let e = g.layout_tree().unwrap_err();
-        assert!(e.to_string().contains("2 roots"), "{e}");
+        assert!(
+            e.to_string().contains("2 roots, expected one (a, b)"),
+            "{e}"
+        );
+        let g = parse_lg("O, a, a, 1.0, 0\nO, b, b, 1.0, 1\nO, c, c, 1.0, 2\nR, a, c, Right, 1.0\nR, b, c, Sup, 1.0\n", "x.lg").unwrap();
+        let e = g.layout_tree().unwrap_err().to_string();
+        assert!(
+            e.starts_with("x.lg:5:") && e.contains("c has a second parent (the first at line 4)"),
+            "{e}"
+        );
+        let g = parse_lg("O, a, a, 1.0, 0\nO, b, b, 1.0, 1\nO, c, c, 1.0, 2\nR, a, b, Right, 1.0\nR, b, c, Right, 1.0\nR, c, b, Sup, 1.0\n", "y.lg").unwrap();
+        let e = g.layout_tree().unwrap_err().to_string();
+        assert!(e.contains("second parent"), "{e}");
+        let g = parse_lg("O, r, r, 1.0, 0\nO, b, b, 1.0, 1\nO, c, c, 1.0, 2\nR, b, c, Right, 1.0\nR, c, b, Sup, 1.0\n", "z.lg").unwrap();
+        let e = g.layout_tree().unwrap_err().to_string();
+        assert!(
+            e.starts_with("z.lg:") && e.contains("b is on a cycle"),
+            "{e}"
+        );
     }
 }
