@@ -2,7 +2,7 @@
 //! Skips (with a printed reason) where the data is absent.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use aggrevated::algebra::crohme::read_crohme;
 use aggrevated::algebra::lg::{read_lg, Relation};
@@ -31,7 +31,7 @@ struct RefRow {
     srt_label: String,
 }
 
-fn read_reference(d: &PathBuf) -> Vec<(String, bool, Vec<RefRow>)> {
+fn read_reference(d: &Path) -> Vec<(String, bool, Vec<RefRow>)> {
     let text = std::fs::read_to_string(d.join("derived/deps_operator_xmin.tsv")).unwrap();
     let mut out = Vec::new();
     for block in text.split("\n\n").filter(|b| !b.trim().is_empty()) {

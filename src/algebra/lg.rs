@@ -115,13 +115,8 @@ impl LayoutTree {
             parent[c] = Some((p, r));
             children[p].push((c, r));
         }
-        for i in 0..n {
-            if children[i]
-                .iter()
-                .filter(|(_, r)| *r == Relation::Right)
-                .count()
-                > 1
-            {
+        for (i, ch) in children.iter().enumerate() {
+            if ch.iter().filter(|(_, r)| *r == Relation::Right).count() > 1 {
                 return Err(format!("node {i} has two Right children"));
             }
         }

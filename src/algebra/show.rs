@@ -139,7 +139,7 @@ pub fn expression_picture(
         );
     }
     let mut labels = Vec::new();
-    for d in 1..=n {
+    for (d, &level) in levels.iter().enumerate().skip(1) {
         let h = tree.head(d);
         let label = tree.label(d).unwrap_or("").to_string();
         let xd = cx(d);
@@ -153,7 +153,7 @@ pub fn expression_picture(
         // Left-going arcs leave the head's left half, right-going its right half.
         let xh = cx(h) + if d < h { -8 } else { 8 };
         let xe = xd + if d < h { 6 } else { -6 };
-        let y = top - 4 - levels[d] as i32 * step;
+        let y = top - 4 - level as i32 * step;
         draw_thick(&mut img, (xh, top - 2), (xh, y));
         draw_thick(&mut img, (xh, y), (xe, y));
         draw_thick(&mut img, (xe, y), (xe, top - 2));

@@ -74,16 +74,16 @@ fn uniform(rng: &mut Rng, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * rng.random::<f64>()
 }
 
-fn pick<'a, T>(rng: &mut Rng, items: &'a [(T, f64)]) -> &'a T {
+fn pick<T: Copy>(rng: &mut Rng, items: &[(T, f64)]) -> T {
     let total: f64 = items.iter().map(|x| x.1).sum();
     let mut r = uniform(rng, 0.0, total);
     for (x, w) in items {
         if r < *w {
-            return x;
+            return *x;
         }
         r -= w;
     }
-    &items[items.len() - 1].0
+    items[items.len() - 1].0
 }
 
 // ---------------------------------------------------------------- grammar
@@ -108,7 +108,7 @@ const DIGITS: [&str; 10] = ["0", "1", "2", "3", "4", "5", "6", "7", "8", "9"];
 
 /// A number without leading zeros; a lone `0` only where `zero` allows it (not as a coefficient).
 fn number_z(rng: &mut Rng, max_digits: usize, zero: bool) -> Vec<Atom> {
-    let n = *pick(rng, &[(1usize, 0.55), (2, 0.3), (3, 0.15)]);
+    let n = pick(rng, &[(1usize, 0.55), (2, 0.3), (3, 0.15)]);
     let n = n.min(max_digits);
     if zero && n == 1 && rng.random_bool(0.08) {
         return vec![atom("0")];
@@ -135,7 +135,7 @@ fn coefficient(rng: &mut Rng) -> Vec<Atom> {
 }
 
 fn variable(rng: &mut Rng) -> &'static str {
-    *pick(
+    pick(
         rng,
         &[
             ("x", 0.3),
@@ -161,7 +161,7 @@ fn factor(rng: &mut Rng, depth: usize) -> Atom {
         a.sup = if depth == 0 && rng.random_bool(0.12) {
             side(rng, depth + 1)
         } else if rng.random_bool(0.2) {
-            vec![atom(*pick(rng, &[("n", 1.0), ("k", 0.5), ("m", 0.3)]))]
+            vec![atom(pick(rng, &[("n", 1.0), ("k", 0.5), ("m", 0.3)]))]
         } else {
             number(rng, 1)
         };
@@ -169,7 +169,7 @@ fn factor(rng: &mut Rng, depth: usize) -> Atom {
         a.sub = if rng.random_bool(0.7) {
             number(rng, 1)
         } else {
-            vec![atom(*pick(rng, &[("n", 1.0), ("k", 0.6), ("t", 0.3)]))]
+            vec![atom(pick(rng, &[("n", 1.0), ("k", 0.6), ("t", 0.3)]))]
         };
     }
     a
@@ -211,9 +211,9 @@ fn term(rng: &mut Rng, depth: usize) -> Vec<Atom> {
 
 fn side(rng: &mut Rng, depth: usize) -> Vec<Atom> {
     let n = if depth == 0 {
-        *pick(rng, &[(1usize, 0.42), (2, 0.42), (3, 0.16)])
+        pick(rng, &[(1usize, 0.42), (2, 0.42), (3, 0.16)])
     } else {
-        *pick(rng, &[(2usize, 0.75), (3, 0.25)])
+        pick(rng, &[(2usize, 0.75), (3, 0.25)])
     };
     let mut out = Vec::new();
     if rng.random_bool(0.1) {
@@ -221,7 +221,7 @@ fn side(rng: &mut Rng, depth: usize) -> Vec<Atom> {
     }
     for k in 0..n {
         if k > 0 {
-            out.push(atom(*pick(
+            out.push(atom(pick(
                 rng,
                 &[("+", 0.45), ("-", 0.35), ("\\times", 0.12), ("\\div", 0.08)],
             )));
@@ -233,7 +233,7 @@ fn side(rng: &mut Rng, depth: usize) -> Vec<Atom> {
 
 fn equation(rng: &mut Rng) -> Vec<Atom> {
     let mut eq = side(rng, 0);
-    let rel = *pick(
+    let rel = pick(
         rng,
         &[
             ("=", 0.7),
@@ -909,6 +909,7 @@ fn draw(
     (scaled, bw)
 }
 
+#[allow(clippy::too_many_arguments)] // the recursion's state, kept explicit
 fn place(
     rng: &mut Rng,
     w: &Writer,
