@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 
 pub mod eval;
 pub mod oracle_check;
+pub mod data;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -22,6 +23,8 @@ pub enum Command {
     OracleCheck(oracle_check::Args),
     /// Attachment scores (UAS, LAS, exact match) of predicted trees against gold trees.
     Eval(eval::Args),
+    /// Handwritten algebra data: import CROHME, generate synthetic handwriting, inspect, export.
+    Data(data::DataArgs),
 }
 
 /// Runs one parsed command line.
@@ -29,5 +32,6 @@ pub fn run(cli: Cli) -> crate::Result<()> {
     match cli.command {
         Command::OracleCheck(a) => oracle_check::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Data(a) => data::run(a),
     }
 }
