@@ -114,7 +114,7 @@ fn observation_layout() {
 }
 
 #[test]
-fn bad_instances_are_refused() {
+fn bad_instances_are_refused_and_non_projective_ones_lifted() {
     let n = 3;
     let gold = DepTree::new(vec![2, 0, 2], None).unwrap();
     let e = ParseInstance::new("e", Array2::zeros((n - 1, 4)), None, gold.clone()).unwrap_err();
@@ -131,15 +131,15 @@ fn bad_instances_are_refused() {
     .err()
     .unwrap();
     assert!(e.to_string().contains("asks for geometry"), "{e}");
-    let np = ParseInstance::new(
-        "np",
-        Array2::zeros((3, 4)),
-        None,
-        DepTree::new(vec![2, 0, 1], None).unwrap(),
-    )
-    .unwrap();
-    let e = ParsingTask::new(ArcEager::unlabelled(), vec![np], FeatureSet::paper_mlp())
-        .err()
-        .unwrap();
-    assert!(e.to_string().contains("projective"), "{e}");
+    // A non-projective tree is lifted for the oracle; the expert's parse then misses exactly
+    // the lifted arc, counted against the original tree.
+    let gold = DepTree::new(vec![2, 0, 1], None).unwrap();
+    let np = ParseInstance::new("np", Array2::zeros((3, 4)), None, gold).unwrap();
+    let t = ParsingTask::new(ArcEager::unlabelled(), vec![np], FeatureSet::paper_mlp()).unwrap();
+    let mut s = t.reset(0, 0);
+    while !t.is_done(&s) {
+        let a = t.expert_action(&s);
+        t.step(&mut s, a);
+    }
+    assert_eq!(t.outcome(&s).cost, 1.0);
 }

@@ -1,18 +1,33 @@
-//! `aggrevated eval --gold G.conllu --pred P.conllu`: attachment scores.
+//! `aggrevated eval`: attachment scores of predicted CoNLL-U against gold CoNLL-U
+//! (`--gold G --pred P`), or of a trained parser on a prepared dataset (`--model M --data D`).
 
+use crate::algebra::dataset::{Dataset, Split};
+use crate::cli::data::resolve_dataset;
 use crate::conllu;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::eval::{evaluate, Punct};
+use crate::learn::experiment::{score_parses, ParsingModel};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Gold CoNLL-U file.
-    #[arg(long)]
-    pub gold: PathBuf,
+    #[arg(long, requires = "pred", conflicts_with_all = ["model", "data"])]
+    pub gold: Option<PathBuf>,
     /// Predicted CoNLL-U file, same sentences and words.
-    #[arg(long)]
-    pub pred: PathBuf,
+    #[arg(long, requires = "gold")]
+    pub pred: Option<PathBuf>,
+    /// A trained parser (`aggrevated train`).
+    #[arg(long, requires = "data")]
+    pub model: Option<PathBuf>,
+    /// A prepared dataset directory, or `synthetic`.
+    #[arg(long, requires = "model")]
+    pub data: Option<String>,
+    /// Which split to parse with `--model`.
+    #[arg(long, default_value = "test")]
+    pub split: String,
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
     /// Whether punctuation (gold UPOS PUNCT) counts.
     #[arg(long, value_enum, default_value_t = Punct::Include)]
     pub punct: Punct,
@@ -22,10 +37,18 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let gold_name = args.gold.display().to_string();
-    let pred_name = args.pred.display().to_string();
-    let gold = conllu::read_file(&args.gold)?;
-    let pred = conllu::read_file(&args.pred)?;
+    if let (Some(model), Some(data)) = (&args.model, &args.data) {
+        return eval_model(model, data, &args);
+    }
+    let (Some(gold_path), Some(pred_path)) = (&args.gold, &args.pred) else {
+        return Err(Error::invalid(
+            "give --gold and --pred, or --model and --data",
+        ));
+    };
+    let gold_name = gold_path.display().to_string();
+    let pred_name = pred_path.display().to_string();
+    let gold = conllu::read_file(gold_path)?;
+    let pred = conllu::read_file(pred_path)?;
     let s = evaluate(&gold, &pred, args.punct, &gold_name, &pred_name)?;
     if args.json {
         let mut v = serde_json::to_value(&s).expect("scores serialize");
@@ -44,6 +67,42 @@ pub fn run(args: Args) -> Result<()> {
         println!(
             "  exact match {:.4} (all heads)   labelled exact match {:.4}",
             s.exact_match, s.labelled_exact_match
+        );
+    }
+    Ok(())
+}
+
+fn eval_model(model: &std::path::Path, data: &str, args: &Args) -> Result<()> {
+    let split = Split::from_name(&args.split).ok_or_else(|| {
+        Error::invalid(format!(
+            "unknown split '{}' (train, validation, test)",
+            args.split
+        ))
+    })?;
+    let m = ParsingModel::load(model)?;
+    let ds = Dataset::load(&resolve_dataset(data))?;
+    let task = m.task(&ds, split)?;
+    let parses = m.parse(&task, args.threads)?;
+    let s = score_parses(&task, &parses);
+    if args.json {
+        let v = serde_json::json!({
+            "uas": s.uas,
+            "exact_match": s.exact_match,
+            "symbols": s.tokens,
+            "expressions": s.sentences,
+            "split": split.as_str(),
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "{} on {} ({}): {} expressions, {} symbols: UAS {:.4}, exact match {:.4}",
+            model.display(),
+            ds.meta.name,
+            split.as_str(),
+            s.sentences,
+            s.tokens,
+            s.uas,
+            s.exact_match
         );
     }
     Ok(())

@@ -2,9 +2,10 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod data;
 pub mod eval;
 pub mod oracle_check;
-pub mod data;
+pub mod train;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -21,8 +22,10 @@ pub struct Cli {
 pub enum Command {
     /// Replay the static and dynamic arc-eager oracles on a CoNLL-U file and time cost queries.
     OracleCheck(oracle_check::Args),
-    /// Attachment scores (UAS, LAS, exact match) of predicted trees against gold trees.
+    /// Attachment scores: predicted CoNLL-U against gold, or a trained parser on a dataset.
     Eval(eval::Args),
+    /// Train a parser for handwritten algebra (AggreVaTeD and the paper's baselines).
+    Train(train::Args),
     /// Handwritten algebra data: import CROHME, generate synthetic handwriting, inspect, export.
     Data(data::DataArgs),
 }
@@ -32,6 +35,7 @@ pub fn run(cli: Cli) -> crate::Result<()> {
     match cli.command {
         Command::OracleCheck(a) => oracle_check::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Train(a) => train::run(a),
         Command::Data(a) => data::run(a),
     }
 }

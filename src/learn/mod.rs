@@ -4,6 +4,7 @@
 pub mod aggrevated;
 pub mod config;
 pub mod dagger;
+pub mod experiment;
 pub mod parsing;
 pub mod policy;
 pub mod reinforce;

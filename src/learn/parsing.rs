@@ -6,6 +6,7 @@
 //! items, the relative geometry of stack top and buffer front, and a few structural features.
 
 use super::task::{Outcome, Task};
+use crate::algebra::dataset::{Dataset, Expression, Split};
 use crate::error::{Error, Result};
 use crate::parse::{ArcEager, Config, DynamicOracle, Transition};
 use crate::tree::DepTree;
@@ -83,6 +84,41 @@ impl ParseInstance {
     pub fn is_empty(&self) -> bool {
         self.gold.is_empty()
     }
+
+    /// An expression of a prepared algebra dataset: HoG as appearance, its box geometry.
+    pub fn from_expression(e: &Expression, hog_dim: usize) -> Result<Self> {
+        let n = e.len();
+        let mut appearance = Array2::zeros((n, hog_dim));
+        let mut geometry = Array2::zeros((n, GEOMETRY_DIM));
+        for (i, sym) in e.symbols.iter().enumerate() {
+            if sym.features.len() < hog_dim {
+                return Err(Error::invalid(format!(
+                    "{}: symbol {} has {} features, fewer than the {hog_dim} HoG values",
+                    e.id,
+                    i + 1,
+                    sym.features.len()
+                )));
+            }
+            for (o, &v) in appearance
+                .row_mut(i)
+                .iter_mut()
+                .zip(&sym.features[..hog_dim])
+            {
+                *o = v;
+            }
+            for (o, &v) in geometry.row_mut(i).iter_mut().zip(&sym.geometry) {
+                *o = v;
+            }
+        }
+        ParseInstance::new(e.id.clone(), appearance, Some(geometry), e.tree.clone())
+    }
+}
+
+/// The sentences of one split of a prepared algebra dataset.
+pub fn instances(ds: &Dataset, split: Split) -> Result<Vec<ParseInstance>> {
+    ds.split(split)
+        .map(|e| ParseInstance::from_expression(e, ds.meta.hog_dim))
+        .collect()
 }
 
 /// Which observation features a parsing task builds. Validated into a [`ParsingTask`].
@@ -155,8 +191,9 @@ pub struct ParseState {
 }
 
 impl ParsingTask {
-    /// Checks the instances (same appearance width; geometry for all or none, and present if
-    /// the feature set asks for it; projective gold trees) and indexes their gold trees.
+    /// Checks the instances (same appearance width; geometry present if the feature set asks
+    /// for it) and indexes their gold trees for the oracle. A non-projective gold tree is
+    /// lifted (pseudo-projective) for the oracle, while scores count against the original.
     pub fn new(
         system: ArcEager,
         instances: Vec<ParseInstance>,
@@ -186,7 +223,14 @@ impl ParsingTask {
                     inst.id
                 )));
             }
-            let oracle = DynamicOracle::new(&system, &inst.gold)
+            let lifted;
+            let target = if inst.gold.is_projective() {
+                &inst.gold
+            } else {
+                lifted = inst.gold.lift();
+                &lifted
+            };
+            let oracle = DynamicOracle::new(&system, target)
                 .map_err(|e| Error::invalid(format!("{}: {e}", inst.id)))?;
             oracles.push(oracle);
         }

@@ -1,0 +1,232 @@
+//! `aggrevated train`: train a parser for handwritten algebra by imitation learning.
+
+use crate::algebra::dataset::Dataset;
+use crate::cli::data::resolve_dataset;
+use crate::error::{Error, Result};
+use crate::learn::experiment::{parsing_model, parsing_splits, Features};
+use crate::learn::train::{train, Checkpoint, IterationRecord, TrainOptions};
+use crate::learn::{Algo, PolicyKind, TrainConfig};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PolicyArg {
+    /// The paper's dual-LSTM (hidden size from the config, default 64).
+    Seq2seq,
+    /// Reactive MLP (hidden layers from the config, default the paper's 1000 ReLU units).
+    Mlp,
+    /// Linear softmax classifier.
+    Linear,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A prepared dataset directory, or `synthetic` for the shipped one.
+    #[arg(long, default_value = "synthetic")]
+    pub data: String,
+    #[arg(long, value_enum)]
+    pub policy: Option<PolicyArg>,
+    #[arg(long, value_enum)]
+    pub algo: Option<Algo>,
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Trajectories per iteration (K).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// A TOML file with any `TrainConfig` keys; command-line flags override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Observation features: the paper's, or the paper's plus geometry and structure.
+    #[arg(long, value_enum, default_value_t = Features::Geometry)]
+    pub features: Features,
+    /// The model file (default `models/<algo>-<policy>.model`); the CSV log and the checkpoint
+    /// are written beside it.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue from the checkpoint beside `--out`.
+    #[arg(long)]
+    pub resume: bool,
+    /// Checkpoint every this many iterations (and after the last).
+    #[arg(long, default_value_t = 5)]
+    pub checkpoint_every: usize,
+    /// Print one JSON object at the end instead of the summary line; no progress bar.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The run's config: defaults, then the file, then the flags.
+fn config(args: &Args) -> Result<TrainConfig> {
+    let mut c = match &args.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
+            toml::from_str::<TrainConfig>(&text).map_err(|e| {
+                let line = e
+                    .span()
+                    .map_or(1, |s| 1 + text[..s.start].matches('\n').count());
+                Error::parse(p.display(), line, e.message().to_string())
+            })?
+        }
+        None => TrainConfig::default(),
+    };
+    if let Some(a) = args.algo {
+        c.algo = a;
+    }
+    if let Some(p) = args.policy {
+        c.policy = match (p, &c.policy) {
+            (PolicyArg::Seq2seq, PolicyKind::Seq2Seq { .. })
+            | (PolicyArg::Mlp, PolicyKind::Mlp { .. }) => c.policy.clone(),
+            (PolicyArg::Seq2seq, _) => PolicyKind::Seq2Seq { hidden: 64 },
+            (PolicyArg::Mlp, _) => PolicyKind::Mlp { hidden: vec![1000] },
+            (PolicyArg::Linear, _) => PolicyKind::Linear,
+        };
+    }
+    if let Some(n) = args.iterations {
+        c.iterations = n;
+    }
+    if let Some(s) = args.seed {
+        c.seed = s;
+    }
+    if let Some(k) = args.episodes {
+        c.episodes = k;
+    }
+    if let Some(t) = args.threads {
+        c.threads = t;
+    }
+    Ok(c)
+}
+
+/// `path` with its extension replaced.
+fn beside(path: &Path, ext: &str) -> PathBuf {
+    path.with_extension(ext)
+}
+
+/// Appends rows to the CSV log, flushing each so that a crash keeps what was logged.
+struct CsvLog {
+    writer: csv::Writer<std::fs::File>,
+    path: PathBuf,
+}
+
+impl CsvLog {
+    fn create(path: &Path) -> Result<CsvLog> {
+        let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+        Ok(CsvLog {
+            writer: csv::Writer::from_writer(file),
+            path: path.to_path_buf(),
+        })
+    }
+
+    fn write(&mut self, r: &IterationRecord) -> Result<()> {
+        let err = |e: csv::Error| Error::invalid(format!("{}: {e}", self.path.display()));
+        self.writer.serialize(r).map_err(err)?;
+        self.writer.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let cfg = config(&args)?.check()?;
+    let data_dir = resolve_dataset(&args.data);
+    let ds = Dataset::load(&data_dir)?;
+    let features = args.features.set(&cfg.policy);
+    let splits = parsing_splits(&ds, features)?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from(format!(
+            "models/{}-{}.model",
+            cfg.algo.name(),
+            cfg.policy.name()
+        ))
+    });
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    let ckpt = beside(&out, "ckpt");
+    let resume = if args.resume {
+        Some(Checkpoint::load(&ckpt)?)
+    } else {
+        None
+    };
+    let policy = cfg.policy.architecture(&splits.train)?.build::<f32>()?;
+    let init = policy.init_params(cfg.seed);
+    let mut log = CsvLog::create(&beside(&out, "csv"))?;
+    let bar = if args.json {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(if cfg.algo == Algo::Random {
+            1
+        } else {
+            cfg.iterations as u64 + 1
+        });
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} iterations  {msg}  [{elapsed} < {eta}]",
+            )
+            .expect("a valid template"),
+        );
+        b
+    };
+    let mut log_error = None;
+    let mut best = f64::NEG_INFINITY;
+    let options = TrainOptions {
+        checkpoint: Some(ckpt),
+        checkpoint_every: args.checkpoint_every,
+        resume,
+    };
+    let outcome = train(
+        &cfg,
+        policy.as_ref(),
+        init,
+        &splits.train,
+        &splits.validation,
+        &splits.test,
+        &options,
+        |r| {
+            if let Some(v) = r.validation {
+                best = best.max(v);
+            }
+            bar.set_position(r.iteration as u64 + 1);
+            bar.set_message(format!(
+                "validation UAS {}  best {best:.4}",
+                r.validation.map_or("-".into(), |v| format!("{v:.4}"))
+            ));
+            if !r.skipped.is_empty() {
+                bar.println(format!("warning: update skipped: {}", r.skipped));
+            }
+            if let Err(e) = log.write(r) {
+                log_error.get_or_insert(e);
+            }
+        },
+    )?;
+    bar.finish_and_clear();
+    if let Some(e) = log_error {
+        return Err(e);
+    }
+    parsing_model(policy.as_ref(), &outcome, &cfg, &ds, features)?.save(&out)?;
+    if args.json {
+        let v = serde_json::json!({
+            "algo": cfg.algo.name(),
+            "policy": cfg.policy.name(),
+            "iterations": cfg.iterations,
+            "best_iteration": outcome.best_iteration,
+            "uas": {"train": outcome.train, "validation": outcome.validation, "test": outcome.test},
+            "seconds": outcome.seconds,
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "{} {} on {}: best iteration {} of {}: UAS train {:.4} validation {:.4} test {:.4} ({:.1} s) -> {}",
+            cfg.algo.name(),
+            cfg.policy.name(),
+            ds.meta.name,
+            outcome.best_iteration,
+            cfg.iterations,
+            outcome.train,
+            outcome.validation,
+            outcome.test,
+            outcome.seconds,
+            out.display()
+        );
+    }
+    Ok(())
+}
