@@ -1,0 +1,102 @@
+//! `train` and `eval --model` end to end on the shipped synthetic dataset (a few iterations).
+
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+}
+
+#[test]
+fn train_then_eval_the_model() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-train-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("m.model");
+    let o = bin()
+        .args([
+            "train",
+            "--algo",
+            "aggrevated",
+            "--policy",
+            "mlp",
+            "--iterations",
+            "2",
+            "--episodes",
+            "8",
+            "--json",
+            "--out",
+        ])
+        .arg(&model)
+        .args(["--config"])
+        .arg({
+            let p = dir.join("small.toml");
+            std::fs::write(&p, "[policy]\nkind = \"mlp\"\nhidden = [16]\n").unwrap();
+            p
+        })
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in ["algo", "policy", "iterations", "best_iteration", "seconds"] {
+        assert!(!v[k].is_null(), "{k} missing in {v}");
+    }
+    assert_eq!(v["policy"], "mlp");
+    let test_uas = v["uas"]["test"].as_f64().unwrap();
+    assert!(model.exists() && dir.join("m.csv").exists() && dir.join("m.ckpt").exists());
+    let log = std::fs::read_to_string(dir.join("m.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + 3, "header and iterations 0..=2");
+
+    // The saved model reproduces the test UAS of training.
+    let o = bin()
+        .args(["eval", "--model"])
+        .arg(&model)
+        .args(["--data", "synthetic", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(e["uas"].as_f64().unwrap(), test_uas);
+    assert_eq!(e["expressions"], 40);
+
+    // Resuming a finished run with more iterations continues it.
+    let o = bin()
+        .args([
+            "train",
+            "--policy",
+            "mlp",
+            "--iterations",
+            "3",
+            "--episodes",
+            "8",
+            "--json",
+            "--resume",
+            "--out",
+        ])
+        .arg(&model)
+        .arg("--config")
+        .arg(dir.join("small.toml"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("m.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        1 + 4
+    );
+
+    // Bad config: an unknown key is named with its line.
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "iterations = 3\nlearning_rate = 0.1\n").unwrap();
+    let o = bin()
+        .args(["train", "--config"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.toml:2:") && err.contains("learning_rate"),
+        "{err}"
+    );
+}
