@@ -101,3 +101,25 @@ fn committed_synthetic_set_regenerates_bit_for_bit() {
     assert_eq!(loaded.expressions, ds.expressions);
     std::fs::remove_dir_all(&tmp).unwrap();
 }
+
+#[test]
+fn recognition_baselines_on_the_committed_set() {
+    use aggrevated::algebra::baseline::{logistic_regression_accuracy, LogRegOptions};
+    use aggrevated::algebra::dataset::{nearest_centroid_accuracy, Split};
+    let ds = Dataset::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/synthetic"
+    )))
+    .unwrap();
+    let (c, n) = nearest_centroid_accuracy(&ds, Split::Test, true);
+    let o = LogRegOptions::default();
+    let (lr, _) = logistic_regression_accuracy(&ds, Split::Test, &o);
+    assert_eq!(
+        lr,
+        logistic_regression_accuracy(&ds, Split::Test, &o).0,
+        "seeded training is deterministic"
+    );
+    eprintln!("synthetic test symbols {n}: nearest centroid {c:.3}, logistic regression {lr:.3}");
+    // Learnable, better than centroids, and not trivial: the confusable pairs cost accuracy.
+    assert!(lr > c && lr > 0.85 && lr < 0.99, "{c} {lr}");
+}

@@ -6,6 +6,7 @@
 //! [`InkExpression`] (strokes per symbol in x-min order + gold tree) -> [`dataset::featurize`]
 //! -> [`dataset::Expression`] (class, feature vector, geometry, image, gold tree, writer, split).
 
+pub mod baseline;
 pub mod convert;
 pub mod crohme;
 pub mod dataset;
