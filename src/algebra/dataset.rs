@@ -34,6 +34,20 @@ use crate::tree::DepTree;
 use crate::{Error, Result};
 
 pub const FORMAT_VERSION: u32 = 1;
+
+/// The embedded default dataset (400 synthetic equations, see `data/README.md`).
+pub const SYNTHETIC_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic");
+
+/// A dataset directory, or the name `synthetic` (when no such directory exists) for the
+/// embedded one.
+pub fn resolve(name_or_dir: &str) -> PathBuf {
+    let p = PathBuf::from(name_or_dir);
+    if !p.exists() && name_or_dir == "synthetic" {
+        PathBuf::from(SYNTHETIC_DIR)
+    } else {
+        p
+    }
+}
 const FEATURE_MAGIC: &[u8; 8] = b"AGVFEAT1";
 
 /// Which part of the data an expression belongs to.
@@ -718,6 +732,11 @@ impl Dataset {
             write_png(&strip, &path)?;
         }
         Ok(())
+    }
+
+    /// Loads the dataset named by [`resolve`].
+    pub fn open(name_or_dir: &str) -> Result<Dataset> {
+        Dataset::load(&resolve(name_or_dir))
     }
 
     /// Loads a dataset saved by [`Dataset::save`]. Images stay on disk until [`Dataset::images`].

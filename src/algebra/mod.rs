@@ -3,8 +3,15 @@
 //! and prepared datasets (splits, on-disk format, loading).
 //!
 //! The path from ink to what a parser consumes:
-//! [`InkExpression`] (strokes per symbol in x-min order + gold tree) -> [`dataset::featurize`]
-//! -> [`dataset::Expression`] (class, feature vector, geometry, image, gold tree, writer, split).
+//! [`crohme::read_crohme`] or [`synth::generate`] -> [`InkExpression`] (strokes per symbol in
+//! x-min order + gold tree) -> [`dataset::featurize`] (or [`dataset::from_crohme`],
+//! [`synth::synthetic_dataset`]) -> [`dataset::Dataset`] of [`dataset::Expression`]s (per
+//! symbol: class, class id, HoG + geometry features; gold labelled `DepTree`, writer, split),
+//! saved and loaded with [`dataset::Dataset::save`] / [`dataset::Dataset::open`].
+//!
+//! A parser reads `Dataset::open("synthetic")` (the committed default) or a directory written
+//! by `aggrevated data import-crohme`, then iterates `dataset.split(Split::Train)`; position
+//! `p` of an expression is `symbols[p - 1]` and `tree.head(p)` its gold head.
 
 pub mod baseline;
 pub mod convert;

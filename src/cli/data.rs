@@ -12,9 +12,6 @@ use crate::algebra::show::expression_picture;
 use crate::algebra::synth::{synthetic_dataset, SynthOptions};
 use crate::{Error, Result};
 
-/// The embedded default dataset.
-pub const SYNTHETIC_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic");
-
 #[derive(Args, Debug)]
 pub struct DataArgs {
     #[command(subcommand)]
@@ -66,16 +63,6 @@ pub enum DataCommand {
         #[arg(long)]
         out: PathBuf,
     },
-}
-
-/// A dataset directory, or the name `synthetic` for the embedded one.
-pub fn resolve_dataset(name: &str) -> PathBuf {
-    let p = PathBuf::from(name);
-    if !p.exists() && name == "synthetic" {
-        PathBuf::from(SYNTHETIC_DIR)
-    } else {
-        p
-    }
 }
 
 /// Writes into a fresh sibling directory, then swaps it in, so a failed run loses nothing.
@@ -167,7 +154,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             dataset: name,
             json,
         } => {
-            let ds = Dataset::load(&resolve_dataset(&name))?;
+            let ds = Dataset::open(&name)?;
             let s = dataset::stats(&ds);
             if json {
                 println!(
@@ -197,7 +184,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             }
         }
         DataCommand::Export { dataset: name, out } => {
-            let ds = Dataset::load(&resolve_dataset(&name))?;
+            let ds = Dataset::open(&name)?;
             std::fs::write(&out, dataset::to_conllu(&ds)).map_err(|e| Error::io(&out, e))?;
             println!(
                 "wrote {} expressions to {}",
@@ -210,7 +197,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             id,
             out,
         } => {
-            let ds = Dataset::load(&resolve_dataset(&name))?;
+            let ds = Dataset::open(&name)?;
             let i = ds
                 .find(&id)
                 .ok_or_else(|| Error::invalid(format!("no expression {id:?} in {name}")))?;
