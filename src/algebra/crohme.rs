@@ -101,31 +101,42 @@ fn writer_proxy(id: &str) -> String {
 pub struct CrohmeImport {
     pub expressions: Vec<InkExpression>,
     pub skipped: Vec<(PathBuf, Error)>,
+    /// Problems that lost nothing but a detail (a bad manifest line: that writer then comes
+    /// from the InkML file).
+    pub warnings: Vec<Error>,
 }
 
-/// Reads `manifest.tsv` (subset, name, writer, ...) into id -> writer, if present.
-fn read_manifest_writers(dir: &Path) -> Result<HashMap<String, String>> {
+/// Reads `manifest.tsv` (subset, name, writer, ...) into id -> writer, if present; bad lines
+/// become warnings.
+fn read_manifest_writers(dir: &Path, warnings: &mut Vec<Error>) -> HashMap<String, String> {
     let path = dir.join("manifest.tsv");
     let mut map = HashMap::new();
     if !path.exists() {
-        return Ok(map);
+        return map;
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let text = match std::fs::read(&path) {
+        Ok(b) => super::inkml::decode_text(&b),
+        Err(e) => {
+            warnings.push(Error::io(&path, e));
+            return map;
+        }
+    };
     for (k, line) in text.lines().enumerate().skip(1) {
         let f: Vec<&str> = line.split('\t').collect();
         if line.trim().is_empty() {
             continue;
         }
-        if f.len() < 3 {
-            return Err(Error::parse(
+        if f.len() < 3 || f[2].trim().is_empty() {
+            warnings.push(Error::parse(
                 path.display(),
                 k + 1,
-                "expected subset, name, writer",
+                "expected subset, name, writer; line ignored",
             ));
+            continue;
         }
         map.insert(format!("{}/{}", f[0], f[1]), f[2].to_string());
     }
-    Ok(map)
+    map
 }
 
 /// Every `(id, inkml, lg)` of a CROHME directory, sorted by id.
@@ -159,10 +170,10 @@ pub fn list_files(dir: &Path) -> Result<Vec<(String, PathBuf, PathBuf)>> {
 /// Reads every expression of a CROHME directory. A file that cannot be read is recorded in
 /// `skipped` with its reason; the import goes on.
 pub fn read_crohme(dir: &Path, progress: bool) -> Result<CrohmeImport> {
-    let writers = read_manifest_writers(dir)?;
+    let mut imp = CrohmeImport::default();
+    let writers = read_manifest_writers(dir, &mut imp.warnings);
     let files = list_files(dir)?;
     let bar = super::progress_bar(files.len() as u64, "reading CROHME", progress);
-    let mut imp = CrohmeImport::default();
     for (id, inkml, lg) in files {
         match read_expression(&inkml, &lg, &id, writers.get(&id).map(String::as_str)) {
             Ok(e) => imp.expressions.push(e),

@@ -7,7 +7,8 @@ use clap::{Args, Subcommand};
 
 use crate::algebra::crohme::read_crohme;
 use crate::algebra::dataset::{self, from_crohme, Benchmark, Dataset};
-use crate::algebra::features::Featurizer;
+use crate::algebra::features::{Featurizer, HogConfig};
+use crate::algebra::render::RenderOptions;
 use crate::algebra::show::expression_picture;
 use crate::algebra::synth::{synthetic_dataset, SynthOptions};
 use crate::{Error, Result};
@@ -32,6 +33,9 @@ pub enum DataCommand {
         /// Seed of the writer-disjoint 80/10/10 split.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Side of the symbol images (HoG uses 8-pixel cells: a multiple of 8).
+        #[arg(long, default_value_t = 32)]
+        image_size: u32,
     },
     /// Generate synthetic handwritten equations (the committed set: --equations 400 --seed 2017).
     Synth {
@@ -41,6 +45,9 @@ pub enum DataCommand {
         seed: u64,
         #[arg(long)]
         out: PathBuf,
+        /// Side of the symbol images (a multiple of 8).
+        #[arg(long, default_value_t = 32)]
+        image_size: u32,
     },
     /// Counts, split sizes, symbols per expression, a nearest-centroid recognition baseline.
     Stats {
@@ -95,6 +102,16 @@ fn save_atomically(ds: &Dataset, out: &Path) -> Result<()> {
     std::fs::rename(&tmp, out).map_err(|e| Error::io(out, e))
 }
 
+fn featurizer(size: u32) -> Result<Featurizer> {
+    Featurizer::new(
+        RenderOptions {
+            size,
+            ..Default::default()
+        },
+        HogConfig::default(),
+    )
+}
+
 fn print_splits(ds: &Dataset) {
     let s = ds.split_sizes();
     println!(
@@ -110,11 +127,15 @@ pub fn run(args: DataArgs) -> Result<()> {
             out,
             benchmark,
             seed,
+            image_size,
         } => {
             let b = Benchmark::from_name(&benchmark)?;
-            let fz = Featurizer::default();
+            let fz = featurizer(image_size)?;
             let t = Instant::now();
             let imp = read_crohme(&dir, true)?;
+            for w in &imp.warnings {
+                eprintln!("warning: {w}");
+            }
             for (f, e) in &imp.skipped {
                 eprintln!("skipped {}: {e}", f.display());
             }
@@ -133,6 +154,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             equations,
             seed,
             out,
+            image_size,
         } => {
             let t = Instant::now();
             let opts = SynthOptions {
@@ -140,7 +162,7 @@ pub fn run(args: DataArgs) -> Result<()> {
                 seed,
                 ..Default::default()
             };
-            let ds = synthetic_dataset(&opts, &Featurizer::default(), true)?;
+            let ds = synthetic_dataset(&opts, &featurizer(image_size)?, true)?;
             save_atomically(&ds, &out)?;
             print_splits(&ds);
             println!(
