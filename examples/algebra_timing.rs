@@ -1,5 +1,5 @@
 //! Times rasterisation and HoG per symbol, and loading the committed synthetic set.
-//! `cargo run --release --example algebra_timing`
+//! `cargo run --release --example algebra_timing [DATASET_DIR...]` (default: data/synthetic)
 
 use std::path::Path;
 use std::time::Instant;
@@ -40,14 +40,23 @@ fn main() -> aggrevated::Result<()> {
         fz.hog_dim(),
         median(hog)
     );
-    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic"));
-    let mut load = Vec::new();
-    for _ in 0..5 {
-        let t = Instant::now();
-        let ds = Dataset::load(dir)?;
-        load.push(t.elapsed().as_secs_f64() * 1e3);
-        assert_eq!(ds.expressions.len(), 400);
+    let mut dirs: Vec<String> = std::env::args().skip(1).collect();
+    if dirs.is_empty() {
+        dirs.push(concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic").to_string());
     }
-    println!("load data/synthetic: {:.1} ms (median of 5)", median(load));
+    for dir in dirs {
+        let mut load = Vec::new();
+        let mut n = 0;
+        for _ in 0..5 {
+            let t = Instant::now();
+            let ds = Dataset::load(Path::new(&dir))?;
+            load.push(t.elapsed().as_secs_f64() * 1e3);
+            n = ds.meta.symbols;
+        }
+        println!(
+            "load {dir} ({n} symbols): {:.1} ms (median of 5)",
+            median(load)
+        );
+    }
     Ok(())
 }
