@@ -83,7 +83,7 @@ fn confusable_pairs_are_confusable() {
 fn committed_synthetic_set_regenerates_bit_for_bit() {
     let committed = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic"));
     // The digest of the committed files, printed by `aggrevated data synth`.
-    const DIGEST: &str = "a746f26897fbe8cfd62d0544c0af4d4c9969c1ce1dc5c5589e5f8163bafd8138";
+    const DIGEST: &str = "b30c0bcb47cd5836bc2ce30aadf72a048b0c2e6f33d3588cfd6e9d256dbd1553";
     assert_eq!(
         digest(committed).unwrap(),
         DIGEST,

@@ -130,6 +130,14 @@ fn number(rng: &mut Rng, max_digits: usize) -> Vec<Atom> {
     number_z(rng, max_digits, true)
 }
 
+/// A numeric exponent: mostly one digit 2..9, sometimes two digits.
+fn exponent(rng: &mut Rng) -> Vec<Atom> {
+    if rng.random_bool(0.1) {
+        return number_z(rng, 2, false);
+    }
+    vec![atom(DIGITS[rng.random_range(2..10)])]
+}
+
 fn coefficient(rng: &mut Rng) -> Vec<Atom> {
     number_z(rng, 2, false)
 }
@@ -163,7 +171,7 @@ fn factor(rng: &mut Rng, depth: usize) -> Atom {
         } else if rng.random_bool(0.2) {
             vec![atom(pick(rng, &[("n", 1.0), ("k", 0.5), ("m", 0.3)]))]
         } else {
-            number(rng, 1)
+            exponent(rng)
         };
     } else if rng.random_bool(0.15) {
         a.sub = if rng.random_bool(0.7) {
@@ -203,7 +211,7 @@ fn term(rng: &mut Rng, depth: usize) -> Vec<Atom> {
     out.extend(side(rng, depth + 1));
     let mut c = atom(close);
     if rng.random_bool(0.25) {
-        c.sup = number(rng, 1);
+        c.sup = exponent(rng);
     }
     out.push(c);
     out
