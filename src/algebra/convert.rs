@@ -294,6 +294,43 @@ mod tests {
     }
 
     #[test]
+    fn random_layouts_convert_to_trees() {
+        use rand::rngs::Xoshiro256PlusPlus;
+        use rand::{RngExt, SeedableRng};
+        let pool = [
+            "x", "2", "(", ")", "[", "]", "+", "-", "=", "COMMA", "\\times", "\\{", "\\}", "a",
+        ];
+        let rels = Relation::ALL;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
+        for _ in 0..3000 {
+            let n = rng.random_range(1..14);
+            let classes: Vec<String> = (0..n)
+                .map(|_| pool[rng.random_range(0..pool.len())].to_string())
+                .collect();
+            // Node i > 0 hangs from a random earlier node; at most one Right child each.
+            let mut has_right = vec![false; n];
+            let mut edges = Vec::new();
+            for i in 1..n {
+                let p = rng.random_range(0..i);
+                let mut r = rels[rng.random_range(0..rels.len())];
+                if r == Relation::Right && has_right[p] {
+                    r = Relation::Sup;
+                }
+                has_right[p] |= r == Relation::Right;
+                edges.push((p, i, r));
+            }
+            let layout = LayoutTree::from_edges(n, &edges).unwrap();
+            let x: Vec<f64> = (0..n).map(|_| rng.random_range(0..5) as f64).collect();
+            let order = xmin_order(&x, &(0..n).collect::<Vec<_>>());
+            let c = convert(&classes, &layout, &order);
+            assert_eq!(c.tree.len(), n);
+            assert_eq!(c.tree.roots().len(), 1);
+            // Only the top baseline's head is the root; layout heads mirror the input.
+            assert_eq!(c.layout_heads.iter().filter(|&&h| h == 0).count(), 1);
+        }
+    }
+
+    #[test]
     fn crossing_vs_strict_projectivity() {
         // \frac{a b}{c} in x-min order a bar c b: a -> bar, c -> bar, b -> a.
         let t = DepTree::new(vec![2, 0, 2, 1], None).unwrap();

@@ -240,6 +240,14 @@ mod tests {
     }
 
     #[test]
+    fn every_truncation_is_an_error_not_a_panic() {
+        for k in (0..OK.len()).filter(|k| OK.is_char_boundary(*k)) {
+            let r = parse_inkml(&OK[..k], "cut.inkml");
+            assert!(r.is_err(), "a prefix of {k} bytes parsed");
+        }
+    }
+
+    #[test]
     fn latin1_fallback() {
         let bytes = b"<ink><annotation type=\"writer\">Ren\xe9</annotation></ink>";
         let ink = parse_inkml(&decode_text(bytes), "l.inkml").unwrap();

@@ -354,6 +354,15 @@ mod tests {
     }
 
     #[test]
+    fn truncations_never_panic() {
+        for k in 0..SQRT.len() {
+            if let Ok(g) = parse_lg(&SQRT[..k], "cut.lg") {
+                let _ = g.layout_tree();
+            }
+        }
+    }
+
+    #[test]
     fn malformed() {
         let e = parse_lg(&SQRT.replace("a_1, b_1, Right", "a_1, b_1, Beside"), "u.lg").unwrap_err();
         assert!(
