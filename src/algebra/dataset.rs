@@ -453,6 +453,8 @@ pub struct Stats {
     pub splits: SplitSizes,
     pub symbols_per_expression: SizeSummary,
     pub feature_dim: usize,
+    /// Gold arcs per dependency label.
+    pub labels: BTreeMap<String, usize>,
     /// Nearest-centroid symbol classification on HoG, train centroids, test accuracy.
     pub nearest_centroid_test_accuracy: f64,
 }
@@ -492,6 +494,15 @@ pub fn stats(ds: &Dataset) -> Stats {
             max: sizes.last().copied().unwrap_or(0),
         },
         feature_dim: ds.meta.feature_dim,
+        labels: {
+            let mut m = BTreeMap::new();
+            for e in &ds.expressions {
+                for l in e.tree.labels().unwrap_or(&[]) {
+                    *m.entry(l.clone()).or_insert(0) += 1;
+                }
+            }
+            m
+        },
         nearest_centroid_test_accuracy: nearest_centroid_accuracy(ds, Split::Test, true).0,
     }
 }

@@ -199,6 +199,9 @@ pub fn run(args: DataArgs) -> Result<()> {
                     z.min, z.median, z.mean, z.max
                 );
                 println!("features       {} (HoG + geometry)", s.feature_dim);
+                let labels: Vec<String> =
+                    s.labels.iter().map(|(l, n)| format!("{l} {n}")).collect();
+                println!("arcs           {}", labels.join(", "));
                 println!(
                     "nearest-centroid symbol accuracy (HoG, test) {:.3}",
                     s.nearest_centroid_test_accuracy
