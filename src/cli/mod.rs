@@ -5,11 +5,7 @@ use clap::{Parser, Subcommand};
 pub mod data;
 
 #[derive(Parser, Debug)]
-#[command(
-    name = "aggrevated",
-    version,
-    about = "Imitation learning for structured prediction (AggreVaTeD)"
-)]
+#[command(name = "aggrevated", version, about = "Imitation learning for structured prediction (AggreVaTeD)")]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
