@@ -34,6 +34,20 @@ use crate::tree::DepTree;
 use crate::{Error, Result};
 
 pub const FORMAT_VERSION: u32 = 1;
+
+/// The embedded default dataset (400 synthetic equations, see `data/README.md`).
+pub const SYNTHETIC_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic");
+
+/// A dataset directory, or the name `synthetic` (when no such directory exists) for the
+/// embedded one.
+pub fn resolve(name_or_dir: &str) -> PathBuf {
+    let p = PathBuf::from(name_or_dir);
+    if !p.exists() && name_or_dir == "synthetic" {
+        PathBuf::from(SYNTHETIC_DIR)
+    } else {
+        p
+    }
+}
 const FEATURE_MAGIC: &[u8; 8] = b"AGVFEAT1";
 
 /// Which part of the data an expression belongs to.
@@ -439,6 +453,8 @@ pub struct Stats {
     pub splits: SplitSizes,
     pub symbols_per_expression: SizeSummary,
     pub feature_dim: usize,
+    /// Gold arcs per dependency label.
+    pub labels: BTreeMap<String, usize>,
     /// Nearest-centroid symbol classification on HoG, train centroids, test accuracy.
     pub nearest_centroid_test_accuracy: f64,
 }
@@ -478,6 +494,15 @@ pub fn stats(ds: &Dataset) -> Stats {
             max: sizes.last().copied().unwrap_or(0),
         },
         feature_dim: ds.meta.feature_dim,
+        labels: {
+            let mut m = BTreeMap::new();
+            for e in &ds.expressions {
+                for l in e.tree.labels().unwrap_or(&[]) {
+                    *m.entry(l.clone()).or_insert(0) += 1;
+                }
+            }
+            m
+        },
         nearest_centroid_test_accuracy: nearest_centroid_accuracy(ds, Split::Test, true).0,
     }
 }
@@ -718,6 +743,11 @@ impl Dataset {
             write_png(&strip, &path)?;
         }
         Ok(())
+    }
+
+    /// Loads the dataset named by [`resolve`].
+    pub fn open(name_or_dir: &str) -> Result<Dataset> {
+        Dataset::load(&resolve(name_or_dir))
     }
 
     /// Loads a dataset saved by [`Dataset::save`]. Images stay on disk until [`Dataset::images`].

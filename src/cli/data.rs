@@ -7,13 +7,11 @@ use clap::{Args, Subcommand};
 
 use crate::algebra::crohme::read_crohme;
 use crate::algebra::dataset::{self, from_crohme, Benchmark, Dataset};
-use crate::algebra::features::Featurizer;
+use crate::algebra::features::{Featurizer, HogConfig};
+use crate::algebra::render::RenderOptions;
 use crate::algebra::show::expression_picture;
 use crate::algebra::synth::{synthetic_dataset, SynthOptions};
 use crate::{Error, Result};
-
-/// The embedded default dataset.
-pub const SYNTHETIC_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic");
 
 #[derive(Args, Debug)]
 pub struct DataArgs {
@@ -35,6 +33,9 @@ pub enum DataCommand {
         /// Seed of the writer-disjoint 80/10/10 split.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Side of the symbol images (HoG uses 8-pixel cells: a multiple of 8).
+        #[arg(long, default_value_t = 32)]
+        image_size: u32,
     },
     /// Generate synthetic handwritten equations (the committed set: --equations 400 --seed 2017).
     Synth {
@@ -44,6 +45,9 @@ pub enum DataCommand {
         seed: u64,
         #[arg(long)]
         out: PathBuf,
+        /// Side of the symbol images (a multiple of 8).
+        #[arg(long, default_value_t = 32)]
+        image_size: u32,
     },
     /// Counts, split sizes, symbols per expression, a nearest-centroid recognition baseline.
     Stats {
@@ -66,16 +70,6 @@ pub enum DataCommand {
         #[arg(long)]
         out: PathBuf,
     },
-}
-
-/// A dataset directory, or the name `synthetic` for the embedded one.
-pub fn resolve_dataset(name: &str) -> PathBuf {
-    let p = PathBuf::from(name);
-    if !p.exists() && name == "synthetic" {
-        PathBuf::from(SYNTHETIC_DIR)
-    } else {
-        p
-    }
 }
 
 /// Writes into a fresh sibling directory, then swaps it in, so a failed run loses nothing.
@@ -108,6 +102,16 @@ fn save_atomically(ds: &Dataset, out: &Path) -> Result<()> {
     std::fs::rename(&tmp, out).map_err(|e| Error::io(out, e))
 }
 
+fn featurizer(size: u32) -> Result<Featurizer> {
+    Featurizer::new(
+        RenderOptions {
+            size,
+            ..Default::default()
+        },
+        HogConfig::default(),
+    )
+}
+
 fn print_splits(ds: &Dataset) {
     let s = ds.split_sizes();
     println!(
@@ -123,11 +127,15 @@ pub fn run(args: DataArgs) -> Result<()> {
             out,
             benchmark,
             seed,
+            image_size,
         } => {
             let b = Benchmark::from_name(&benchmark)?;
-            let fz = Featurizer::default();
+            let fz = featurizer(image_size)?;
             let t = Instant::now();
             let imp = read_crohme(&dir, true)?;
+            for w in &imp.warnings {
+                eprintln!("warning: {w}");
+            }
             for (f, e) in &imp.skipped {
                 eprintln!("skipped {}: {e}", f.display());
             }
@@ -146,6 +154,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             equations,
             seed,
             out,
+            image_size,
         } => {
             let t = Instant::now();
             let opts = SynthOptions {
@@ -153,7 +162,7 @@ pub fn run(args: DataArgs) -> Result<()> {
                 seed,
                 ..Default::default()
             };
-            let ds = synthetic_dataset(&opts, &Featurizer::default(), true)?;
+            let ds = synthetic_dataset(&opts, &featurizer(image_size)?, true)?;
             save_atomically(&ds, &out)?;
             print_splits(&ds);
             println!(
@@ -167,7 +176,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             dataset: name,
             json,
         } => {
-            let ds = Dataset::load(&resolve_dataset(&name))?;
+            let ds = Dataset::open(&name)?;
             let s = dataset::stats(&ds);
             if json {
                 println!(
@@ -190,6 +199,9 @@ pub fn run(args: DataArgs) -> Result<()> {
                     z.min, z.median, z.mean, z.max
                 );
                 println!("features       {} (HoG + geometry)", s.feature_dim);
+                let labels: Vec<String> =
+                    s.labels.iter().map(|(l, n)| format!("{l} {n}")).collect();
+                println!("arcs           {}", labels.join(", "));
                 println!(
                     "nearest-centroid symbol accuracy (HoG, test) {:.3}",
                     s.nearest_centroid_test_accuracy
@@ -197,7 +209,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             }
         }
         DataCommand::Export { dataset: name, out } => {
-            let ds = Dataset::load(&resolve_dataset(&name))?;
+            let ds = Dataset::open(&name)?;
             std::fs::write(&out, dataset::to_conllu(&ds)).map_err(|e| Error::io(&out, e))?;
             println!(
                 "wrote {} expressions to {}",
@@ -210,7 +222,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             id,
             out,
         } => {
-            let ds = Dataset::load(&resolve_dataset(&name))?;
+            let ds = Dataset::open(&name)?;
             let i = ds
                 .find(&id)
                 .ok_or_else(|| Error::invalid(format!("no expression {id:?} in {name}")))?;
