@@ -2,7 +2,6 @@
 //! (`--gold G --pred P`), or of a trained parser on a prepared dataset (`--model M --data D`).
 
 use crate::algebra::dataset::{Dataset, Split};
-use crate::cli::data::resolve_dataset;
 use crate::conllu;
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, Punct};
@@ -80,7 +79,7 @@ fn eval_model(model: &std::path::Path, data: &str, args: &Args) -> Result<()> {
         ))
     })?;
     let m = ParsingModel::load(model)?;
-    let ds = Dataset::load(&resolve_dataset(data))?;
+    let ds = Dataset::open(data)?;
     let task = m.task(&ds, split)?;
     let parses = m.parse(&task, args.threads)?;
     let s = score_parses(&task, &parses);

@@ -8,7 +8,11 @@ pub mod oracle_check;
 pub mod train;
 
 #[derive(Parser, Debug)]
-#[command(name = "aggrevated", version, about = "Imitation learning for structured prediction (AggreVaTeD)")]
+#[command(
+    name = "aggrevated",
+    version,
+    about = "Imitation learning for structured prediction (AggreVaTeD)"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

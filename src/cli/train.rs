@@ -1,7 +1,6 @@
 //! `aggrevated train`: train a parser for handwritten algebra by imitation learning.
 
 use crate::algebra::dataset::Dataset;
-use crate::cli::data::resolve_dataset;
 use crate::error::{Error, Result};
 use crate::learn::experiment::{parsing_model, parsing_splits, Features};
 use crate::learn::train::{train, Checkpoint, IterationRecord, TrainOptions};
@@ -127,8 +126,7 @@ impl CsvLog {
 
 pub fn run(args: Args) -> Result<()> {
     let cfg = config(&args)?.check()?;
-    let data_dir = resolve_dataset(&args.data);
-    let ds = Dataset::load(&data_dir)?;
+    let ds = Dataset::open(&args.data)?;
     let features = args.features.set(&cfg.policy);
     let splits = parsing_splits(&ds, features)?;
     let out = args.out.clone().unwrap_or_else(|| {

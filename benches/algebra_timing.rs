@@ -1,5 +1,5 @@
 //! Times rasterisation and HoG per symbol, and loading the committed synthetic set.
-//! `cargo run --release --example algebra_timing [DATASET_DIR...]` (default: data/synthetic)
+//! `cargo bench --bench algebra_timing -- [DATASET_DIR...]` (default: data/synthetic)
 
 use std::path::Path;
 use std::time::Instant;
@@ -40,7 +40,10 @@ fn main() -> aggrevated::Result<()> {
         fz.hog_dim(),
         median(hog)
     );
-    let mut dirs: Vec<String> = std::env::args().skip(1).collect();
+    let mut dirs: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--")) // `cargo bench` passes `--bench`
+        .collect();
     if dirs.is_empty() {
         dirs.push(concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic").to_string());
     }

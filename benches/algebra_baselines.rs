@@ -1,5 +1,5 @@
 //! Symbol-recognition baselines on prepared datasets (test split, HoG only):
-//! `cargo run --release --example algebra_baselines -- DATASET...` (default: the synthetic set).
+//! `cargo bench --bench algebra_baselines -- DATASET...` (default: the synthetic set).
 
 use std::path::PathBuf;
 
@@ -9,7 +9,11 @@ use aggrevated::algebra::dataset::{
 };
 
 fn main() -> aggrevated::Result<()> {
-    let mut dirs: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
+    let mut dirs: Vec<PathBuf> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--")) // `cargo bench` passes `--bench`
+        .map(PathBuf::from)
+        .collect();
     if dirs.is_empty() {
         dirs.push(PathBuf::from(concat!(
             env!("CARGO_MANIFEST_DIR"),
