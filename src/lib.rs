@@ -6,6 +6,7 @@
 //! subcommand of the `aggrevated` tool.
 
 pub mod cli;
+pub mod control;
 pub mod error;
 pub mod tree;
 

@@ -38,7 +38,10 @@ pub enum TreeError {
 }
 
 fn join(v: &[usize]) -> String {
-    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// A validated dependency tree.
@@ -168,7 +171,12 @@ impl DepTree {
             // Arcs from the root are always projective, so `h` is a token.
             heads[d - 1] = heads[h - 1];
             if !labels[d - 1].contains(LIFT_MARK) {
-                labels[d - 1] = format!("{}{}{}", labels[d - 1], LIFT_MARK, base_label(&labels[h - 1]));
+                labels[d - 1] = format!(
+                    "{}{}{}",
+                    labels[d - 1],
+                    LIFT_MARK,
+                    base_label(&labels[h - 1])
+                );
             }
         }
         DepTree {
@@ -267,7 +275,11 @@ fn validate(heads: &[usize], roots: Roots) -> Result<(), TreeError> {
     for (i, &h) in heads.iter().enumerate() {
         let d = i + 1;
         if h > n {
-            return Err(TreeError::HeadOutOfRange { token: d, head: h, n });
+            return Err(TreeError::HeadOutOfRange {
+                token: d,
+                head: h,
+                n,
+            });
         }
         if h == d {
             return Err(TreeError::SelfLoop { token: d });
@@ -358,7 +370,10 @@ mod tests {
             DepTree::new(vec![0, 3, 2], None),
             Err(TreeError::Cycle { .. })
         ));
-        assert_eq!(DepTree::new(vec![2, 1], None).unwrap_err(), TreeError::Cycle { token: 1 });
+        assert_eq!(
+            DepTree::new(vec![2, 1], None).unwrap_err(),
+            TreeError::Cycle { token: 1 }
+        );
         assert_eq!(
             DepTree::new(vec![0, 0], None),
             Err(TreeError::MultipleRoots { roots: vec![1, 2] })
@@ -389,7 +404,9 @@ mod tests {
         // "A hearing is scheduled on the issue today": classic non-projective PP.
         let gold = DepTree::new(
             vec![2, 3, 0, 3, 2, 7, 5, 3],
-            labels(&["det", "nsubj", "root", "xcomp", "nmod", "det", "pobj", "tmod"]),
+            labels(&[
+                "det", "nsubj", "root", "xcomp", "nmod", "det", "pobj", "tmod",
+            ]),
         )
         .unwrap();
         assert!(!gold.is_projective());
@@ -402,7 +419,11 @@ mod tests {
 
     #[test]
     fn lift_is_identity_on_projective_trees() {
-        let tr = DepTree::new(vec![2, 0, 2], Some(vec!["a".into(), "r".into(), "b".into()])).unwrap();
+        let tr = DepTree::new(
+            vec![2, 0, 2],
+            Some(vec!["a".into(), "r".into(), "b".into()]),
+        )
+        .unwrap();
         assert_eq!(tr.lift(), tr);
         assert_eq!(tr.lower(), tr);
     }

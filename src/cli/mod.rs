@@ -3,7 +3,11 @@
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
-#[command(name = "aggrevated", version, about = "Imitation learning for structured prediction (AggreVaTeD)")]
+#[command(
+    name = "aggrevated",
+    version,
+    about = "Imitation learning for structured prediction (AggreVaTeD)"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

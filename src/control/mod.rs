@@ -1,0 +1,272 @@
+//! Control environments: CartPole-v1 and Acrobot-v1 (analytic, gymnasium 1.4.0 bit for bit),
+//! Acrobot-POMDP (the learner sees only the link angles), and Hopper / Walker2d on rapier2d
+//! (MuJoCo Hopper-v4 / Walker2d-v4 semantics).
+//!
+//! Every environment implements [`Env`]: an observation vector, an action space, `reset(seed)`,
+//! `step` returning a cost (= −reward, the learners minimise costs) with gymnasium's
+//! terminated / truncated flags, and `snapshot` / `restore` for bit-identical continuation
+//! (Monte-Carlo cost-to-go from any state).
+
+pub mod acrobot;
+pub mod cartpole;
+// mod planar;
+// pub mod walkers;
+
+pub use acrobot::{Acrobot, AcrobotPomdp};
+pub use cartpole::CartPole;
+// pub use walkers::{Hopper, Walker};
+
+use crate::{Error, Result};
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::SeedableRng;
+use serde::Serialize;
+use std::fmt;
+use std::str::FromStr;
+
+/// The actions an environment accepts.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "type", rename_all = "lowercase")]
+pub enum ActionSpace {
+    /// Actions `0..n`.
+    Discrete { n: usize },
+    /// Real vectors; components outside `[low, high]` are clipped by the dynamics (as MuJoCo's
+    /// `ctrllimited` does) but still pay their full control cost.
+    Continuous { low: Vec<f64>, high: Vec<f64> },
+}
+
+impl ActionSpace {
+    /// Number of discrete actions, or the dimension of a continuous action.
+    pub fn dim(&self) -> usize {
+        match self {
+            ActionSpace::Discrete { n } => *n,
+            ActionSpace::Continuous { low, .. } => low.len(),
+        }
+    }
+}
+
+/// One action, borrowed so that stepping allocates nothing for it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Action<'a> {
+    Discrete(usize),
+    Continuous(&'a [f64]),
+}
+
+/// The outcome of one environment step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Step {
+    /// What the learner observes after the step.
+    pub observation: Vec<f64>,
+    /// −reward of this step.
+    pub cost: f64,
+    /// The episode ended in a terminal state (fallen pole, goal reached, robot unhealthy).
+    pub terminated: bool,
+    /// The episode was cut by the time limit.
+    pub truncated: bool,
+}
+
+/// An episodic control environment.
+///
+/// After `terminated` or `truncated`, `step` is an error until the next `reset` (or `restore`
+/// of a live state). Every random choice of an environment happens in `reset`, from its seed.
+pub trait Env: Send {
+    /// A complete copy of the state; `restore` continues bit-identically from it.
+    type Snapshot: Clone + Send + Sync;
+
+    /// The gymnasium-style id, e.g. `CartPole-v1`.
+    fn name(&self) -> &'static str;
+    /// Length of [`Env::observation`].
+    fn observation_dim(&self) -> usize;
+    fn action_space(&self) -> ActionSpace;
+    /// The time limit after which an episode is truncated.
+    fn max_episode_steps(&self) -> usize;
+    /// Starts a new episode from the environment's reset distribution; returns the observation.
+    fn reset(&mut self, seed: u64) -> Vec<f64>;
+    /// What the learner observes now.
+    fn observation(&self) -> Vec<f64>;
+    /// What an expert observes now: the full observation. Equal to [`Env::observation`] except
+    /// for partially observed environments.
+    fn expert_observation(&self) -> Vec<f64> {
+        self.observation()
+    }
+    fn step(&mut self, action: Action<'_>) -> Result<Step>;
+    fn snapshot(&self) -> Self::Snapshot;
+    fn restore(&mut self, snapshot: &Self::Snapshot);
+}
+
+/// The five environments by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum EnvId {
+    CartPole,
+    Acrobot,
+    AcrobotPomdp,
+    Hopper,
+    Walker,
+}
+
+impl EnvId {
+    pub const ALL: [EnvId; 5] = [
+        EnvId::CartPole,
+        EnvId::Acrobot,
+        EnvId::AcrobotPomdp,
+        EnvId::Hopper,
+        EnvId::Walker,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            EnvId::CartPole => "CartPole-v1",
+            EnvId::Acrobot => "Acrobot-v1",
+            EnvId::AcrobotPomdp => "Acrobot-POMDP",
+            EnvId::Hopper => "Hopper",
+            EnvId::Walker => "Walker",
+        }
+    }
+
+    /// Short description for listings.
+    pub fn description(self) -> &'static str {
+        match self {
+            EnvId::CartPole => "gymnasium 1.4.0 CartPole-v1, bit-exact dynamics",
+            EnvId::Acrobot => "gymnasium 1.4.0 Acrobot-v1, bit-exact RK4 book dynamics",
+            EnvId::AcrobotPomdp => {
+                "Acrobot-v1 observing cos/sin of both angles only; the expert sees all six values"
+            }
+            EnvId::Hopper => "Hopper-v4 semantics (MuJoCo model) on rapier2d",
+            EnvId::Walker => "Walker2d-v4 semantics (MuJoCo model) on rapier2d",
+        }
+    }
+}
+
+impl fmt::Display for EnvId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for EnvId {
+    type Err = Error;
+
+    /// Accepts the listed names and short aliases, case-insensitively.
+    fn from_str(s: &str) -> Result<Self> {
+        let key = s.to_ascii_lowercase();
+        let id = match key.as_str() {
+            "cartpole-v1" | "cartpole" => EnvId::CartPole,
+            "acrobot-v1" | "acrobot" => EnvId::Acrobot,
+            "acrobot-pomdp" | "acrobot_pomdp" | "acrobotpomdp" => EnvId::AcrobotPomdp,
+            "hopper" | "hopper-v4" => EnvId::Hopper,
+            "walker" | "walker2d" | "walker2d-v4" => EnvId::Walker,
+            _ => {
+                let names: Vec<&str> = EnvId::ALL.iter().map(|e| e.name()).collect();
+                return Err(Error::invalid(format!(
+                    "unknown environment '{s}' (known: {})",
+                    names.join(", ")
+                )));
+            }
+        };
+        Ok(id)
+    }
+}
+
+/// Calls `f` with a freshly built environment of the given kind, so that code generic over
+/// [`Env`] can be driven by a runtime name.
+pub fn with_env<R>(id: EnvId, f: impl EnvVisitor<R>) -> R {
+    match id {
+        EnvId::CartPole => f.visit(CartPole::new()),
+        EnvId::Acrobot => f.visit(Acrobot::new()),
+        EnvId::AcrobotPomdp => f.visit(AcrobotPomdp::new()),
+        EnvId::Hopper => todo!(),
+        EnvId::Walker => todo!(),
+    }
+}
+
+/// A computation generic over the environment type (see [`with_env`]).
+pub trait EnvVisitor<R> {
+    fn visit<E: Env>(self, env: E) -> R;
+}
+
+/// The seeded generator behind reset noise and random policies (portable across platforms).
+pub fn rng_from_seed(seed: u64) -> Xoshiro256PlusPlus {
+    Xoshiro256PlusPlus::seed_from_u64(seed)
+}
+
+/// Episode bookkeeping shared by the environments: step count and whether the episode is over.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Clock {
+    pub elapsed: usize,
+    pub max_steps: usize,
+    pub done: bool,
+    pub started: bool,
+}
+
+impl Clock {
+    pub fn new(max_steps: usize) -> Self {
+        Clock {
+            elapsed: 0,
+            max_steps,
+            done: false,
+            started: false,
+        }
+    }
+
+    pub fn start(&mut self) {
+        self.elapsed = 0;
+        self.done = false;
+        self.started = true;
+    }
+
+    pub fn check_live(&self, name: &str) -> Result<()> {
+        if !self.started {
+            return Err(Error::invalid(format!("{name}: step before reset")));
+        }
+        if self.done {
+            return Err(Error::invalid(format!(
+                "{name}: step after the episode ended (call reset)"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Counts one step; returns `truncated` (time limit reached without termination).
+    pub fn tick(&mut self, terminated: bool) -> bool {
+        self.elapsed += 1;
+        let truncated = !terminated && self.elapsed >= self.max_steps;
+        self.done = terminated || truncated;
+        truncated
+    }
+}
+
+pub(crate) fn discrete_action(name: &str, action: Action<'_>, n: usize) -> Result<usize> {
+    match action {
+        Action::Discrete(a) if a < n => Ok(a),
+        Action::Discrete(a) => Err(Error::invalid(format!(
+            "{name}: action {a} out of range 0..{n}"
+        ))),
+        Action::Continuous(_) => Err(Error::invalid(format!(
+            "{name}: expects a discrete action in 0..{n}, got a continuous one"
+        ))),
+    }
+}
+
+pub(crate) fn continuous_action<'a>(
+    name: &str,
+    action: Action<'a>,
+    dim: usize,
+) -> Result<&'a [f64]> {
+    match action {
+        Action::Continuous(a) if a.len() == dim => {
+            if let Some(i) = a.iter().position(|v| !v.is_finite()) {
+                return Err(Error::invalid(format!(
+                    "{name}: action component {i} is not finite ({})",
+                    a[i]
+                )));
+            }
+            Ok(a)
+        }
+        Action::Continuous(a) => Err(Error::invalid(format!(
+            "{name}: action has {} components, expected {dim}",
+            a.len()
+        ))),
+        Action::Discrete(_) => Err(Error::invalid(format!(
+            "{name}: expects a continuous action of dimension {dim}, got a discrete one"
+        ))),
+    }
+}
