@@ -9,12 +9,12 @@
 
 pub mod acrobot;
 pub mod cartpole;
-// mod planar;
-// pub mod walkers;
+mod planar;
+pub mod walkers;
 
 pub use acrobot::{Acrobot, AcrobotPomdp};
 pub use cartpole::CartPole;
-// pub use walkers::{Hopper, Walker};
+pub use walkers::{Hopper, Walker};
 
 use crate::{Error, Result};
 use rand::rngs::Xoshiro256PlusPlus;
@@ -173,8 +173,8 @@ pub fn with_env<R>(id: EnvId, f: impl EnvVisitor<R>) -> R {
         EnvId::CartPole => f.visit(CartPole::new()),
         EnvId::Acrobot => f.visit(Acrobot::new()),
         EnvId::AcrobotPomdp => f.visit(AcrobotPomdp::new()),
-        EnvId::Hopper => todo!(),
-        EnvId::Walker => todo!(),
+        EnvId::Hopper => f.visit(Hopper::new()),
+        EnvId::Walker => f.visit(Walker::new()),
     }
 }
 
