@@ -1,11 +1,15 @@
-//! Hopper and Walker on rapier2d against gymnasium[mujoco] 1.4.0 Hopper-v4 / Walker2d-v4
-//! (fixtures from scripts/record_mujoco_fixtures.py).
+//! Hopper and Walker on rapier2d against gymnasium[mujoco] 1.4.0 Hopper-v4 / Walker2d-v4,
+//! fixtures from scripts/record_mujoco_fixtures.py: the model's masses and inertias, a 60-step
+//! trajectory from the noise-free reset state under seeded uniform actions, and the mean episode
+//! length of a uniform random policy.
 
-use aggrevated::control::{Action, Env, Hopper, Walker};
+use aggrevated::control::{rng_from_seed, Action, Env, Hopper, Walker};
+use rand::RngExt;
 
 struct Fixture {
     bodies: Vec<(String, f64, f64)>,
     init: (Vec<f64>, Vec<f64>),
+    /// (action, qpos, qvel, reward, terminated) after each step.
     steps: Vec<(Vec<f64>, Vec<f64>, Vec<f64>, f64, bool)>,
     mean_random_length: f64,
 }
@@ -20,7 +24,7 @@ fn load(path: &str) -> Fixture {
         bodies: vec![],
         init: (vec![], vec![]),
         steps: vec![],
-        mean_random_length: 0.0,
+        mean_random_length: f64::NAN,
     };
     for line in text.lines() {
         if let Some(rest) = line.strip_prefix("# random policy: ") {
@@ -49,158 +53,99 @@ fn load(path: &str) -> Fixture {
             ));
         }
     }
+    assert_eq!(f.steps.len(), 60, "{path}");
     f
 }
 
-/// Max abs errors over the window: (qpos, qvel, reward) and the first step at which qpos error
-/// exceeded 0.05.
-fn compare<E: Env>(
-    env: &mut E,
-    set: impl Fn(&mut E, &[f64], &[f64]),
-    sim: impl Fn(&mut E, &[f64]),
-    qpos: impl Fn(&E) -> Vec<f64>,
-    qvel: impl Fn(&E) -> Vec<f64>,
-    fx: &Fixture,
-    steps: usize,
-) -> (f64, f64, f64) {
-    set(env, &fx.init.0, &fx.init.1);
-    let (mut eq, mut ev, mut er) = (0.0f64, 0.0f64, 0.0f64);
-    for (k, (a, q, v, r, _term)) in fx.steps.iter().take(steps).enumerate() {
-        let s = env.step(Action::Continuous(a));
-        if s.is_err() {
-            sim(env, a);
+/// Largest absolute deviations from MuJoCo over a window of steps.
+#[derive(Debug, Default)]
+struct Errors {
+    /// Torso x, z and angle (qpos[0..3]).
+    torso: f64,
+    /// Hinge angles (qpos[3..]).
+    joints: f64,
+    qvel: f64,
+    /// Per-step reward, over the steps before MuJoCo terminates.
+    reward: f64,
+    /// First step at which each side reports termination.
+    terminated_at: (Option<usize>, Option<usize>),
+}
+
+trait Robot: Env {
+    fn set(&mut self, qpos: &[f64], qvel: &[f64]);
+    fn sim(&mut self, a: &[f64]);
+    fn q(&self) -> Vec<f64>;
+    fn v(&self) -> Vec<f64>;
+}
+
+macro_rules! robot {
+    ($t:ty) => {
+        impl Robot for $t {
+            fn set(&mut self, qpos: &[f64], qvel: &[f64]) {
+                self.set_qpos_qvel(qpos, qvel).unwrap()
+            }
+            fn sim(&mut self, a: &[f64]) {
+                self.simulate(a).unwrap()
+            }
+            fn q(&self) -> Vec<f64> {
+                self.qpos()
+            }
+            fn v(&self) -> Vec<f64> {
+                self.qvel()
+            }
         }
-        let dq = qpos(env)
-            .iter()
-            .zip(q)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
-        let dv = qvel(env)
-            .iter()
-            .zip(v)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
-        eq = eq.max(dq);
-        ev = ev.max(dv);
-        if let Ok(s) = s {
-            er = er.max((-s.cost - r).abs());
+    };
+}
+robot!(Hopper);
+robot!(Walker);
+
+fn max_abs(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Replays the fixture's actions for `steps` steps; past termination the physics goes on
+/// through `simulate`, as MuJoCo's did when the fixture was recorded.
+fn compare<E: Robot>(env: &mut E, fx: &Fixture, steps: usize) -> Errors {
+    env.set(&fx.init.0, &fx.init.1);
+    let mut e = Errors::default();
+    let mut live = true;
+    for (k, (a, q, v, r, term)) in fx.steps.iter().take(steps).enumerate() {
+        if live {
+            let s = env.step(Action::Continuous(a)).unwrap();
+            if e.terminated_at.1.is_none() && e.terminated_at.0.is_none() {
+                e.reward = e.reward.max((-s.cost - r).abs());
+            }
+            if s.terminated {
+                e.terminated_at.0 = Some(k + 1);
+                live = false;
+            }
+        } else {
+            env.sim(a);
         }
-        if std::env::var("AGG_VERBOSE").is_ok() {
-            println!(
-                "{k:3} dq {dq:.4} dv {dv:.3} z {:.4}/{:.4} rooty {:.4}/{:.4}",
-                qpos(env)[1],
-                q[1],
-                qpos(env)[2],
-                q[2]
-            );
+        if *term && e.terminated_at.1.is_none() {
+            e.terminated_at.1 = Some(k + 1);
         }
+        let (eq, ev) = (env.q(), env.v());
+        e.torso = e.torso.max(max_abs(&eq[..3], &q[..3]));
+        e.joints = e.joints.max(max_abs(&eq[3..], &q[3..]));
+        e.qvel = e.qvel.max(max_abs(&ev, v));
     }
-    (eq, ev, er)
+    e
 }
 
-#[test]
-fn hopper_report() {
-    let fx = load("tests/fixtures/hopper_v4.txt");
-    let mut env = Hopper::new();
-    for n in [10, 20, 26, 60] {
-        let e = compare(
-            &mut env,
-            |e, q, v| e.set_qpos_qvel(q, v).unwrap(),
-            |e, a| e.simulate(a).unwrap(),
-            |e| e.qpos(),
-            |e| e.qvel(),
-            &fx,
-            n,
-        );
-        println!("hopper {n}: {e:?}");
-    }
-}
-
-#[test]
-fn walker_report() {
-    let fx = load("tests/fixtures/walker2d_v4.txt");
-    let mut env = Walker::new();
-    for n in [10, 20, 30, 60] {
-        let e = compare(
-            &mut env,
-            |e, q, v| e.set_qpos_qvel(q, v).unwrap(),
-            |e, a| e.simulate(a).unwrap(),
-            |e| e.qpos(),
-            |e| e.qvel(),
-            &fx,
-            n,
-        );
-        println!("walker {n}: {e:?}");
-    }
-}
-
-#[test]
-fn walker_dbg() {
-    let fx = load("tests/fixtures/walker2d_v4.txt");
-    let mut env = Walker::new();
-    env.set_qpos_qvel(&fx.init.0, &fx.init.1).unwrap();
-    let mut h = Hopper::new();
-    let fh = load("tests/fixtures/hopper_v4.txt");
-    h.set_qpos_qvel(&fh.init.0, &fh.init.1).unwrap();
-    for (a, _, _, _, _) in fh.steps.iter().take(1) {
-        h.simulate(a).unwrap();
-    }
-    println!("momentum {:?}", h.debug_momentum());
-    h.set_qpos_qvel(&fh.init.0, &fh.init.1).unwrap();
-    h.simulate(&[0.0, 0.0, 0.0]).unwrap();
-    println!(
-        "zero-action momentum {:?} qvel {:?}",
-        h.debug_momentum(),
-        h.qvel()
-    );
-    h.set_qpos_qvel(&fh.init.0, &fh.init.1).unwrap();
-    h.simulate(&[0.0, 0.0, 0.0]).unwrap();
-    h.simulate(&[0.0, 0.0, 0.0]).unwrap();
-    println!(
-        "zero-action 2 momentum {:?} qvel {:?}",
-        h.debug_momentum(),
-        h.qvel()
-    );
-    println!(
-        "hopper qvel after 1: {:?}",
-        h.qvel()
-            .iter()
-            .map(|x| format!("{x:.4}"))
-            .collect::<Vec<_>>()
-    );
-    for (k, (a, q, v, _r, _)) in fx.steps.iter().take(2).enumerate() {
-        env.step(Action::Continuous(a)).unwrap();
-        println!(
-            "{k} q  {:?}\n  mj {:?}",
-            env.qpos()
-                .iter()
-                .map(|x| format!("{x:.3}"))
-                .collect::<Vec<_>>(),
-            q.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>()
-        );
-        println!(
-            "  v  {:?}\n  mj {:?}",
-            env.qvel()
-                .iter()
-                .map(|x| format!("{x:.2}"))
-                .collect::<Vec<_>>(),
-            v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>()
-        );
-    }
-}
-
-fn random_mean_length<E: Env>(env: &mut E, episodes: u64) -> f64 {
-    use rand::{RngExt, SeedableRng};
+fn mean_random_episode_length<E: Env>(env: &mut E, episodes: u64) -> f64 {
     let dim = env.action_space().dim();
     let mut total = 0usize;
+    let mut a = vec![0.0; dim];
     for ep in 0..episodes {
         env.reset(ep);
-        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(1000 + ep);
-        let mut a = vec![0.0; dim];
+        let mut rng = rng_from_seed(1_000_000 + ep);
         loop {
-            for x in a.iter_mut() {
-                *x = rng.random_range(-1.0..1.0);
-            }
+            a.iter_mut().for_each(|x| *x = rng.random_range(-1.0..1.0));
             let s = env.step(Action::Continuous(&a)).unwrap();
             total += 1;
             if s.terminated || s.truncated {
@@ -211,41 +156,84 @@ fn random_mean_length<E: Env>(env: &mut E, episodes: u64) -> f64 {
     total as f64 / episodes as f64
 }
 
+fn check_bodies(fx: &Fixture, ours: Vec<(&'static str, f64, f64)>) {
+    assert_eq!(fx.bodies.len(), ours.len());
+    for ((name, m, i), (our_name, our_m, our_i)) in fx.bodies.iter().zip(ours) {
+        assert_eq!(name, our_name);
+        assert!((m - our_m).abs() <= 1e-9 * m, "{name} mass {our_m} vs {m}");
+        assert!(
+            (i - our_i).abs() <= 1e-6 * i,
+            "{name} inertia {our_i} vs {i}"
+        );
+    }
+}
+
 #[test]
-fn tune_report() {
+fn masses_and_inertias_match_mujoco() {
+    check_bodies(
+        &load("tests/fixtures/hopper_v4.txt"),
+        Hopper::new().body_inertias(),
+    );
+    check_bodies(
+        &load("tests/fixtures/walker2d_v4.txt"),
+        Walker::new().body_inertias(),
+    );
+}
+
+/// Stated tolerances (max abs error against MuJoCo): the 26 steps before MuJoCo's Hopper
+/// terminates: torso 0.03, joints 0.03 rad, per-step reward 0.2; all 60 steps: torso and joints
+/// 0.05. The termination step must agree within one step.
+#[test]
+fn hopper_follows_mujoco_trajectory() {
+    let fx = load("tests/fixtures/hopper_v4.txt");
+    let mut env = Hopper::new();
+    let e26 = compare(&mut env, &fx, 26);
+    let e60 = compare(&mut env, &fx, 60);
+    println!("Hopper vs MuJoCo, 26 steps: {e26:?}\nHopper vs MuJoCo, 60 steps: {e60:?}");
+    assert!(e26.torso < 0.03 && e26.joints < 0.03, "{e26:?}");
+    assert!(e26.reward < 0.2, "{e26:?}");
+    assert!(e60.torso < 0.05 && e60.joints < 0.05, "{e60:?}");
+    let (ours, theirs) = e60.terminated_at;
+    let (ours, theirs) = (ours.expect("Hopper terminates"), theirs.unwrap());
+    assert!(
+        ours.abs_diff(theirs) <= 1,
+        "terminated at {ours}, MuJoCo at {theirs}"
+    );
+}
+
+/// Stated tolerance (max abs error against MuJoCo) over the first 10 steps: torso 0.05 (x, z
+/// in m, angle in rad), joints 0.15 rad. Beyond that the Walker diverges from MuJoCo (this
+/// rapier model falls at step 26 of the fixture, MuJoCo's is still up at step 60): rapier's
+/// contacts and joint limits are stiffer than MuJoCo's soft constraints, and the Walker is
+/// sensitive: MuJoCo's own trajectory moves by 0.29 over these 60 steps when only its
+/// integrator is switched from RK4 to Euler.
+#[test]
+fn walker_follows_mujoco_trajectory_for_10_steps() {
+    let fx = load("tests/fixtures/walker2d_v4.txt");
+    let mut env = Walker::new();
+    let e10 = compare(&mut env, &fx, 10);
+    println!("Walker vs MuJoCo, 10 steps: {e10:?}");
+    for n in [20, 60] {
+        println!(
+            "Walker vs MuJoCo, {n} steps: {:?}",
+            compare(&mut env, &fx, n)
+        );
+    }
+    assert!(e10.torso < 0.05 && e10.joints < 0.15, "{e10:?}");
+}
+
+/// MuJoCo (1000 episodes): Hopper 22.51, Walker 21.38 steps. The standard error of a 1000-episode
+/// mean is about 0.4 (Hopper) and 0.3 (Walker); the stated tolerance is 1.5 steps.
+#[test]
+fn random_policy_episode_lengths_match_mujoco() {
     let fh = load("tests/fixtures/hopper_v4.txt");
     let fw = load("tests/fixtures/walker2d_v4.txt");
-    let mut h = Hopper::new();
-    let mut w = Walker::new();
-    let mut out = String::new();
-    for n in [5, 10, 26, 60] {
-        let e = compare(
-            &mut h,
-            |e, q, v| e.set_qpos_qvel(q, v).unwrap(),
-            |e, a| e.simulate(a).unwrap(),
-            |e| e.qpos(),
-            |e| e.qvel(),
-            &fh,
-            n,
-        );
-        out += &format!("h{n} {:.4} ", e.0);
-    }
-    for n in [5, 10, 20, 60] {
-        let e = compare(
-            &mut w,
-            |e, q, v| e.set_qpos_qvel(q, v).unwrap(),
-            |e, a| e.simulate(a).unwrap(),
-            |e| e.qpos(),
-            |e| e.qvel(),
-            &fw,
-            n,
-        );
-        out += &format!("w{n} {:.4} ", e.0);
-    }
-    if std::env::var("AGG_LEN").is_ok() {
-        let lh = random_mean_length(&mut h, 300);
-        let lw = random_mean_length(&mut w, 300);
-        out += &format!("len {lh:.2} {lw:.2}");
-    }
-    println!("TUNE {out}");
+    let lh = mean_random_episode_length(&mut Hopper::new(), 1000);
+    let lw = mean_random_episode_length(&mut Walker::new(), 1000);
+    println!(
+        "random-policy mean episode length: Hopper {lh:.2} (MuJoCo {:.2}), Walker {lw:.2} (MuJoCo {:.2})",
+        fh.mean_random_length, fw.mean_random_length
+    );
+    assert!((lh - fh.mean_random_length).abs() < 1.5, "Hopper {lh}");
+    assert!((lw - fw.mean_random_length).abs() < 1.5, "Walker {lw}");
 }

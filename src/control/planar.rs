@@ -171,14 +171,12 @@ impl Planar {
             let pc = spec.links[parent].capsule.center();
             let cc = link.capsule.center();
             let deg = std::f64::consts::PI / 180.0;
-            let nolimit = std::env::var("AGG_NOLIMIT").is_ok();
-            let lim = if nolimit { 1000.0 } else { 1.0 };
             let joint = RevoluteJointBuilder::new()
                 .local_anchor1(v([at[0] - pc[0], at[1] - pc[1]]))
                 .local_anchor2(v([at[0] - cc[0], at[1] - cc[1]]))
                 .limits([
-                    (link.range_deg[0] * deg * lim) as Real,
-                    (link.range_deg[1] * deg + if nolimit { 1000.0 } else { 0.0 }) as Real,
+                    (link.range_deg[0] * deg) as Real,
+                    (link.range_deg[1] * deg) as Real,
                 ])
                 .softness(SpringCoefficients::new(
                     spec.limit.0 as Real,
@@ -192,7 +190,7 @@ impl Planar {
         }
 
         let mut params = IntegrationParameters {
-            dt: (TIMESTEP) as Real,
+            dt: TIMESTEP as Real,
             num_solver_iterations: spec.substeps,
             ..IntegrationParameters::default()
         };
@@ -211,9 +209,6 @@ impl Planar {
             dof: Vec::new(),
         };
         planar.finish_multibody();
-        if std::env::var("AGG_FLUSH").is_ok() {
-            planar.flush();
-        }
         planar.template = planar.state.clone();
         planar
     }
@@ -246,14 +241,8 @@ impl Planar {
         mb.damping_mut().fill(0.0);
         mb.armature_mut().fill(0.0);
         for (i, link) in self.spec.links.iter().enumerate().skip(1) {
-            let ds: f64 = std::env::var("AGG_DS")
-                .map(|v| v.parse().unwrap())
-                .unwrap_or(1.0);
-            let as_: f64 = std::env::var("AGG_AS")
-                .map(|v| v.parse().unwrap())
-                .unwrap_or(1.0);
-            mb.damping_mut()[dof[i]] = (link.damping * ds) as Real;
-            mb.armature_mut()[dof[i]] = (link.armature * as_) as Real;
+            mb.damping_mut()[dof[i]] = link.damping as Real;
+            mb.armature_mut()[dof[i]] = link.armature as Real;
         }
         self.dof = dof;
     }
@@ -291,31 +280,21 @@ impl Planar {
             disp[self.dof[i]] = qpos[i + 2] as Real;
             vel[self.dof[i]] = qvel[i + 2] as Real;
         }
+        let root = MultibodyJointHandle(self.handles[1].0);
         let s = &mut self.state;
-        let (mb, _) = s
-            .multibody_joints
-            .get_mut(MultibodyJointHandle(self.handles[1].0))
-            .unwrap();
+        let (mb, _) = s.multibody_joints.get_mut(root).expect("multibody");
         mb.apply_displacements(&disp);
         mb.forward_kinematics(&s.bodies, false);
         mb.update_rigid_bodies(&mut s.bodies, true);
         mb.generalized_velocity_mut().copy_from_slice(&vel);
-        for (i, &h) in self.handles.iter().enumerate() {
-            let id = s.multibody_joints.rigid_body_link(h).unwrap().id;
-            let (mb, _) = s
-                .multibody_joints
-                .get(MultibodyJointHandle(self.handles[1].0))
-                .unwrap();
-            let j = mb.body_jacobian(id);
-            let gv = mb.generalized_velocity();
-            let body_vel = j * gv;
-            let _ = i;
+        // The step reads the links' rigid-body velocities too: make them agree.
+        for &h in &self.handles {
+            let id = s.multibody_joints.rigid_body_link(h).expect("link").id;
+            let (mb, _) = s.multibody_joints.get(root).expect("multibody");
+            let body_vel = mb.body_jacobian(id) * mb.generalized_velocity();
             let rb = &mut s.bodies[h];
             rb.set_linvel(Vector::new(body_vel[0], body_vel[1]), true);
             rb.set_angvel(body_vel[2], true);
-        }
-        if std::env::var("AGG_FLUSH2").is_ok() {
-            self.flush();
         }
     }
 
@@ -351,31 +330,6 @@ impl Planar {
 
     /// One environment step: `FRAME_SKIP` MuJoCo timesteps with the hinge torques
     /// `gear × clip(control, −1, 1)`.
-    /// Runs one pipeline step without advancing time, so that pending user changes (new
-    /// bodies, poses set by hand) are applied before the first real step.
-    fn flush(&mut self) {
-        let s = &mut self.state;
-        let params = IntegrationParameters {
-            dt: 0.0,
-            ..self.params
-        };
-        self.pipeline.step(
-            self.gravity,
-            &params,
-            &mut s.islands,
-            &mut s.broad_phase,
-            &mut s.narrow_phase,
-            &mut s.bodies,
-            &mut s.colliders,
-            &mut s.impulse_joints,
-            &mut s.multibody_joints,
-            &mut s.soft_bodies,
-            &mut s.ccd,
-            &(),
-            &(),
-        );
-    }
-
     pub fn step(&mut self, control: &[f64]) {
         let s = &mut self.state;
         for &h in &self.handles {
@@ -405,37 +359,6 @@ impl Planar {
                 &(),
             );
         }
-    }
-
-    pub fn debug_momentum(&self) -> (f64, f64, f64, Vec<(f64, f64)>) {
-        let mut b = vec![];
-        let (mut mt, mut cx, mut cy, mut vx, mut vy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for (i, &h) in self.handles.iter().enumerate() {
-            let rb = &self.state.bodies[h];
-            let (m, inertia) = self.spec.links[i].capsule.mass_inertia();
-            let c = rb.center_of_mass();
-            let v = rb.linvel();
-            b.push((
-                m,
-                inertia,
-                c.x as f64,
-                c.y as f64,
-                v.x as f64,
-                v.y as f64,
-                rb.angvel() as f64,
-            ));
-            mt += m;
-            cx += m * c.x as f64;
-            cy += m * c.y as f64;
-            vx += m * v.x as f64;
-            vy += m * v.y as f64;
-        }
-        let (cx, cy, vx, vy) = (cx / mt, cy / mt, vx / mt, vy / mt);
-        let mut l = 0.0;
-        for &(m, i, x, y, u, w, om) in &b {
-            l += i * om + m * ((x - cx) * (w - vy) - (y - cy) * (u - vx));
-        }
-        (l, vx, vy, b.iter().map(|t| (t.2, t.3)).collect())
     }
 
     pub fn state(&self) -> &PlanarState {

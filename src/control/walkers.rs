@@ -17,10 +17,13 @@ pub const DT: f64 = TIMESTEP * FRAME_SKIP as f64;
 /// Torso centre height at the reference pose (MuJoCo's `init_qpos[1]`).
 pub const INIT_Z: f64 = 1.25;
 
-/// Contact and joint-limit springs. MuJoCo's default `solref = (0.02, 1)` is a critically
-/// damped spring with time constant 0.02 s.
+/// Contact and joint-limit springs (Hz, damping ratio). rapier's soft constraints are not
+/// MuJoCo's `solref` / `solimp`; among the values tried against the MuJoCo fixtures (1–1e6 Hz,
+/// ratios 1–10) rapier's contact default fitted best or as well as any.
 const CONTACT: (f64, f64) = (30.0, 10.0);
 const LIMIT: (f64, f64) = (30.0, 10.0);
+/// Solver substeps per 0.002 s step; 8–64 shrink the free-flight error of the torso's rates
+/// but not the trajectory error, which contacts and limits dominate.
 const SUBSTEPS: usize = 4;
 
 fn hinge(
@@ -113,9 +116,9 @@ pub fn hopper_spec() -> RobotSpec {
     RobotSpec {
         links,
         floor_friction: 1.0,
-        contact: tune("AGG_CONTACT", CONTACT),
-        limit: tune("AGG_LIMIT", LIMIT),
-        substeps: tune("AGG_SUB", (SUBSTEPS as f64, 0.0)).0 as usize,
+        contact: CONTACT,
+        limit: LIMIT,
+        substeps: SUBSTEPS,
     }
 }
 
@@ -135,9 +138,9 @@ pub fn walker_spec() -> RobotSpec {
     RobotSpec {
         links,
         floor_friction: 0.7,
-        contact: tune("AGG_CONTACT", CONTACT),
-        limit: tune("AGG_LIMIT", LIMIT),
-        substeps: tune("AGG_SUB", (SUBSTEPS as f64, 0.0)).0 as usize,
+        contact: CONTACT,
+        limit: LIMIT,
+        substeps: SUBSTEPS,
     }
 }
 
@@ -323,8 +326,6 @@ macro_rules! locomotion_env {
                 Ok(())
             }
 
-            pub fn debug_momentum(&self) -> (f64, f64, f64, Vec<(f64,f64)>) { self.inner.sim.debug_momentum() }
-
             pub fn qpos(&self) -> Vec<f64> {
                 self.inner.sim.qpos()
             }
@@ -420,13 +421,3 @@ locomotion_env!(
     },
     17
 );
-
-fn tune(var: &str, d: (f64, f64)) -> (f64, f64) {
-    match std::env::var(var) {
-        Ok(v) => {
-            let p: Vec<f64> = v.split(',').map(|x| x.parse().unwrap()).collect();
-            (p[0], *p.get(1).unwrap_or(&0.0))
-        }
-        Err(_) => d,
-    }
-}
