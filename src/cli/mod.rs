@@ -1,5 +1,8 @@
 //! The `aggrevated` command line: one module per subcommand; `main.rs` only dispatches.
 
+pub mod bench;
+pub mod control;
+
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
@@ -14,9 +17,23 @@ pub struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
-pub enum Command {}
+pub enum Command {
+    /// Control environments: CartPole, Acrobot, Acrobot-POMDP, Hopper, Walker.
+    Control {
+        #[command(subcommand)]
+        cmd: control::ControlCommand,
+    },
+    /// Speed benchmarks.
+    Bench {
+        #[command(subcommand)]
+        cmd: bench::BenchCommand,
+    },
+}
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> crate::Result<()> {
-    match cli.command {}
+    match cli.command {
+        Command::Control { cmd } => control::run(cmd),
+        Command::Bench { cmd } => bench::run(cmd),
+    }
 }

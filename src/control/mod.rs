@@ -18,7 +18,7 @@ pub use walkers::{Hopper, Walker};
 
 use crate::{Error, Result};
 use rand::rngs::Xoshiro256PlusPlus;
-use rand::SeedableRng;
+use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 use std::fmt;
 use std::str::FromStr;
@@ -91,6 +91,10 @@ pub trait Env: Send {
     fn step(&mut self, action: Action<'_>) -> Result<Step>;
     fn snapshot(&self) -> Self::Snapshot;
     fn restore(&mut self, snapshot: &Self::Snapshot);
+    /// The torso's forward (x) position, for the locomotion robots; `None` elsewhere.
+    fn forward_position(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// The five environments by name.
@@ -186,6 +190,138 @@ pub trait EnvVisitor<R> {
 /// The seeded generator behind reset noise and random policies (portable across platforms).
 pub fn rng_from_seed(seed: u64) -> Xoshiro256PlusPlus {
     Xoshiro256PlusPlus::seed_from_u64(seed)
+}
+
+/// Uniformly random actions from an action space, from a seed.
+pub struct RandomPolicy {
+    rng: Xoshiro256PlusPlus,
+    space: ActionSpace,
+    buf: Vec<f64>,
+}
+
+impl RandomPolicy {
+    pub fn new(space: ActionSpace, seed: u64) -> Self {
+        let buf = vec![0.0; space.dim()];
+        RandomPolicy {
+            rng: rng_from_seed(seed),
+            space,
+            buf,
+        }
+    }
+
+    /// The next action: uniform over `0..n`, or uniform in `[low, high)` per component.
+    pub fn act(&mut self) -> Action<'_> {
+        match &self.space {
+            ActionSpace::Discrete { n } => Action::Discrete(self.rng.random_range(0..*n)),
+            ActionSpace::Continuous { low, high } => {
+                for (x, (lo, hi)) in self.buf.iter_mut().zip(low.iter().zip(high)) {
+                    *x = self.rng.random_range(*lo..*hi);
+                }
+                Action::Continuous(&self.buf)
+            }
+        }
+    }
+}
+
+/// The policies the `rollout` command knows without a model file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SimplePolicy {
+    /// Uniformly random actions.
+    Random,
+    /// Zero torques (continuous) or action 0 (discrete).
+    Zero,
+}
+
+impl FromStr for SimplePolicy {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "random" => Ok(SimplePolicy::Random),
+            "zero" => Ok(SimplePolicy::Zero),
+            _ => Err(Error::invalid(format!(
+                "unknown policy '{s}' (known: random, zero)"
+            ))),
+        }
+    }
+}
+
+/// Averages over the episodes of [`rollout`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RolloutStats {
+    pub episodes: usize,
+    /// Mean undiscounted return (sum of rewards = −sum of costs).
+    pub mean_return: f64,
+    pub mean_episode_length: f64,
+    /// Mean forward displacement of the torso over an episode (locomotion robots only).
+    pub mean_distance: Option<f64>,
+}
+
+/// Runs `episodes` full episodes (episode `i` resets with seed `seed + i`; random actions draw
+/// from their own stream seeded by `seed`).
+pub fn rollout<E: Env>(
+    env: &mut E,
+    policy: SimplePolicy,
+    episodes: usize,
+    seed: u64,
+) -> Result<RolloutStats> {
+    if episodes == 0 {
+        return Err(Error::invalid("rollout needs at least one episode"));
+    }
+    let space = env.action_space();
+    let mut random = RandomPolicy::new(space.clone(), seed ^ 0x9e37_79b9_7f4a_7c15);
+    let zeros = vec![0.0; space.dim()];
+    let (mut ret, mut len, mut dist) = (0.0, 0usize, 0.0);
+    for i in 0..episodes {
+        env.reset(seed.wrapping_add(i as u64));
+        let x0 = env.forward_position();
+        loop {
+            let action = match (policy, &space) {
+                (SimplePolicy::Random, _) => random.act(),
+                (SimplePolicy::Zero, ActionSpace::Discrete { .. }) => Action::Discrete(0),
+                (SimplePolicy::Zero, ActionSpace::Continuous { .. }) => Action::Continuous(&zeros),
+            };
+            let step = env.step(action)?;
+            ret -= step.cost;
+            len += 1;
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+        if let (Some(a), Some(b)) = (x0, env.forward_position()) {
+            dist += b - a;
+        }
+    }
+    let n = episodes as f64;
+    Ok(RolloutStats {
+        episodes,
+        mean_return: ret / n,
+        mean_episode_length: len as f64 / n,
+        mean_distance: env.forward_position().map(|_| dist / n),
+    })
+}
+
+/// Environment steps per second under uniformly random actions, resets included: runs at
+/// least `steps` steps (whole episodes; episode `i` resets with seed `seed + i`).
+pub fn steps_per_second<E: Env>(env: &mut E, steps: usize, seed: u64) -> Result<f64> {
+    if steps == 0 {
+        return Err(Error::invalid("a benchmark needs at least one step"));
+    }
+    let mut policy = RandomPolicy::new(env.action_space(), seed);
+    let start = std::time::Instant::now();
+    let (mut done, mut episode) = (0usize, 0u64);
+    while done < steps {
+        env.reset(seed.wrapping_add(episode));
+        episode += 1;
+        loop {
+            let step = env.step(policy.act())?;
+            done += 1;
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+    }
+    Ok(done as f64 / start.elapsed().as_secs_f64())
 }
 
 /// Episode bookkeeping shared by the environments: step count and whether the episode is over.

@@ -389,6 +389,10 @@ macro_rules! locomotion_env {
             fn restore(&mut self, snapshot: &WalkerSnapshot) {
                 self.inner.restore(snapshot)
             }
+
+            fn forward_position(&self) -> Option<f64> {
+                Some(self.inner.sim.qpos()[0])
+            }
         }
     };
 }
