@@ -70,7 +70,7 @@ pub struct Step {
 /// of a live state). Every random choice of an environment happens in `reset`, from its seed.
 pub trait Env: Send {
     /// A complete copy of the state; `restore` continues bit-identically from it.
-    type Snapshot: Clone + Send + Sync;
+    type Snapshot: Clone + Send + Sync + 'static;
 
     /// The gymnasium-style id, e.g. `CartPole-v1`.
     fn name(&self) -> &'static str;
