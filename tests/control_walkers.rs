@@ -6,11 +6,13 @@
 use aggrevated::control::{rng_from_seed, Action, Env, Hopper, Walker};
 use rand::RngExt;
 
+/// (action, qpos, qvel, reward, terminated) after one step.
+type Record = (Vec<f64>, Vec<f64>, Vec<f64>, f64, bool);
+
 struct Fixture {
     bodies: Vec<(String, f64, f64)>,
     init: (Vec<f64>, Vec<f64>),
-    /// (action, qpos, qvel, reward, terminated) after each step.
-    steps: Vec<(Vec<f64>, Vec<f64>, Vec<f64>, f64, bool)>,
+    steps: Vec<Record>,
     mean_random_length: f64,
 }
 

@@ -75,6 +75,8 @@ impl CartPole {
         self.clock.elapsed
     }
 
+    // Explicit comparisons as in gymnasium: a NaN state does not count as terminal there.
+    #[allow(clippy::manual_range_contains)]
     fn dynamics(&mut self, action: usize) -> bool {
         let [x, x_dot, theta, theta_dot] = self.state;
         let force = if action == 1 { FORCE_MAG } else { -FORCE_MAG };

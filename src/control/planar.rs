@@ -268,7 +268,7 @@ impl Planar {
         self.state = self.template.clone();
         let c0 = self.spec.links[0].capsule.center();
         let to_rapier = |q: &[f64], ref_x: f64, ref_z: f64| -> Vec<Real> {
-            let mut out = vec![0.0 as Real; n];
+            let mut out: Vec<Real> = vec![0.0; n];
             out[0] = (q[0] - ref_x) as Real;
             out[1] = (q[1] - ref_z) as Real;
             out[2] = -q[2] as Real;
