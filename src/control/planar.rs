@@ -100,6 +100,8 @@ pub struct Planar {
     handles: Vec<RigidBodyHandle>,
     /// Link index -> index of its first DoF in rapier's generalized vector.
     dof: Vec<usize>,
+    /// Link index -> rapier's link id inside the multibody.
+    link_ids: Vec<usize>,
     /// The reference pose, restored by every reset.
     template: PlanarState,
 }
@@ -207,6 +209,7 @@ impl Planar {
             gravity: Vector::new(0.0, -9.81),
             handles,
             dof: Vec::new(),
+            link_ids: Vec::new(),
         };
         planar.finish_multibody();
         planar.template = planar.state.clone();
@@ -222,9 +225,10 @@ impl Planar {
             .get_mut(MultibodyJointHandle(self.handles[1].0))
             .expect("multibody");
         mb.forward_kinematics(&s.bodies, true);
-        let mut dof = Vec::new();
+        let (mut dof, mut link_ids) = (Vec::new(), Vec::new());
         for (i, &h) in self.handles.iter().enumerate() {
             let id = s.multibody_joints.rigid_body_link(h).expect("link").id;
+            link_ids.push(id);
             let (mb, _) = s
                 .multibody_joints
                 .get_mut(MultibodyJointHandle(self.handles[1].0))
@@ -245,6 +249,7 @@ impl Planar {
             mb.armature_mut()[dof[i]] = link.armature as Real;
         }
         self.dof = dof;
+        self.link_ids = link_ids;
     }
 
     pub fn spec(&self) -> &RobotSpec {
@@ -288,8 +293,7 @@ impl Planar {
         mb.update_rigid_bodies(&mut s.bodies, true);
         mb.generalized_velocity_mut().copy_from_slice(&vel);
         // The step reads the links' rigid-body velocities too: make them agree.
-        for &h in &self.handles {
-            let id = s.multibody_joints.rigid_body_link(h).expect("link").id;
+        for (&h, &id) in self.handles.iter().zip(&self.link_ids) {
             let (mb, _) = s.multibody_joints.get(root).expect("multibody");
             let body_vel = mb.body_jacobian(id) * mb.generalized_velocity();
             let rb = &mut s.bodies[h];
@@ -304,14 +308,8 @@ impl Planar {
         let torso = &self.state.bodies[self.handles[0]];
         let t = torso.translation();
         let mut q = vec![t.x as f64, t.y as f64, -(torso.rotation().angle() as f64)];
-        for i in 1..self.spec.links.len() {
-            let id = self
-                .state
-                .multibody_joints
-                .rigid_body_link(self.handles[i])
-                .unwrap()
-                .id;
-            q.push(mb.link(id).unwrap().joint().coords()[2] as f64);
+        for &id in &self.link_ids[1..] {
+            q.push(mb.link(id).expect("link").joint().coords()[2] as f64);
         }
         q
     }

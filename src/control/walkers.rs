@@ -153,6 +153,14 @@ struct Health {
     state: Option<f64>,
 }
 
+/// gymnasium's observation: `qpos[1..]` then `qvel` clipped to ±10.
+fn observe(qpos: &[f64], qvel: &[f64]) -> Vec<f64> {
+    let mut o = Vec::with_capacity(qpos.len() + qvel.len() - 1);
+    o.extend_from_slice(&qpos[1..]);
+    o.extend(qvel.iter().map(|v| v.clamp(-10.0, 10.0)));
+    o
+}
+
 /// Shared implementation of both robots.
 struct Locomotion {
     name: &'static str,
@@ -229,23 +237,16 @@ impl Locomotion {
     }
 
     fn observation(&self) -> Vec<f64> {
-        let mut o = self.sim.qpos();
-        o.remove(0);
-        o.extend(self.sim.qvel().iter().map(|v| v.clamp(-10.0, 10.0)));
-        o
+        observe(&self.sim.qpos(), &self.sim.qvel())
     }
 
-    fn is_healthy(&self) -> bool {
-        let qpos = self.sim.qpos();
+    fn is_healthy(&self, qpos: &[f64], qvel: &[f64]) -> bool {
         let (z, angle) = (qpos[1], qpos[2]);
         let h = self.health;
         let open = |x: f64, (lo, hi): (f64, f64)| lo < x && x < hi;
         let state_ok = match h.state {
             None => true,
-            Some(b) => qpos[2..]
-                .iter()
-                .chain(self.sim.qvel().iter())
-                .all(|&v| -b < v && v < b),
+            Some(b) => qpos[2..].iter().chain(qvel).all(|&v| -b < v && v < b),
         };
         state_ok && open(z, h.z) && open(angle, h.angle)
     }
@@ -255,14 +256,14 @@ impl Locomotion {
         let a = continuous_action(self.name, action, self.n_act())?;
         let x_before = self.sim.qpos()[0];
         self.sim.step(a);
-        let x_after = self.sim.qpos()[0];
-        let x_velocity = (x_after - x_before) / DT;
+        let (qpos, qvel) = (self.sim.qpos(), self.sim.qvel());
+        let x_velocity = (qpos[0] - x_before) / DT;
         let ctrl_cost = CTRL_COST_WEIGHT * a.iter().map(|v| v * v).sum::<f64>();
         let reward = x_velocity + HEALTHY_REWARD - ctrl_cost;
-        let terminated = !self.is_healthy();
+        let terminated = !self.is_healthy(&qpos, &qvel);
         let truncated = self.clock.tick(terminated);
         Ok(Step {
-            observation: self.observation(),
+            observation: observe(&qpos, &qvel),
             cost: -reward,
             terminated,
             truncated,
