@@ -367,3 +367,81 @@ impl Planar {
         self.state = state.clone();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::walkers::{hopper_spec, walker_spec};
+
+    #[test]
+    fn dof_damping_and_armature_are_the_models_root_included() {
+        for spec in [hopper_spec(), walker_spec()] {
+            let p = Planar::new(spec.clone());
+            let mb = p.multibody();
+            assert_eq!(mb.ndofs(), spec.links.len() + 2);
+            for k in 0..3 {
+                assert_eq!(
+                    (mb.damping()[k], mb.armature()[k]),
+                    (0.0, 0.0),
+                    "root DoF {k}"
+                );
+            }
+            for (i, link) in spec.links.iter().enumerate().skip(1) {
+                assert_eq!(mb.damping()[p.dof[i]], link.damping as Real);
+                assert_eq!(mb.armature()[p.dof[i]], link.armature as Real);
+            }
+        }
+    }
+
+    #[test]
+    fn qpos_qvel_round_trip_through_rapier() {
+        let mut p = Planar::new(walker_spec());
+        let qpos = [0.1, 1.2, 0.05, -0.3, -0.2, 0.1, -0.4, -0.1, 0.2];
+        let qvel = [0.5, -0.2, 1.0, -2.0, 0.3, 0.7, -0.1, 0.4, -0.6];
+        p.set_qpos_qvel(&qpos, &qvel);
+        for (a, b) in p.qpos().iter().zip(qpos) {
+            assert!((a - b).abs() < 1e-5, "{:?}", p.qpos());
+        }
+        for (a, b) in p.qvel().iter().zip(qvel) {
+            assert!((a - b).abs() < 1e-5, "{:?}", p.qvel());
+        }
+    }
+
+    #[test]
+    fn hinge_torques_are_internal() {
+        // In free flight gravity exerts no torque about the centre of mass, so the motor
+        // couples must leave the angular momentum about it at zero. A torque on the child
+        // alone would add 200 N·m × 0.008 s = 1.6 kg·m²/s per unit control.
+        let spec = hopper_spec();
+        let mut p = Planar::new(spec.clone());
+        let mut qpos = vec![0.0; 6];
+        qpos[1] = 3.0;
+        p.set_qpos_qvel(&qpos, &[0.0; 6]);
+        p.step(&[1.0, -1.0, 1.0]);
+        let mut b = Vec::new();
+        for (i, &h) in p.handles.iter().enumerate() {
+            let (m, inertia) = spec.links[i].capsule.mass_inertia();
+            let rb = &p.state.bodies[h];
+            let (c, v) = (rb.center_of_mass(), rb.linvel());
+            let w = rb.angvel() as f64;
+            b.push((
+                m, inertia, c.x as f64, c.y as f64, v.x as f64, v.y as f64, w,
+            ));
+        }
+        let mt: f64 = b.iter().map(|t| t.0).sum();
+        let avg = |f: fn(&(f64, f64, f64, f64, f64, f64, f64)) -> f64| {
+            b.iter().map(|t| t.0 * f(t)).sum::<f64>() / mt
+        };
+        let (cx, cy, vx, vy) = (avg(|t| t.2), avg(|t| t.3), avg(|t| t.4), avg(|t| t.5));
+        let l: f64 = b
+            .iter()
+            .map(|&(m, i, x, y, u, v, w)| i * w + m * ((x - cx) * (v - vy) - (y - cy) * (u - vx)))
+            .sum();
+        let spin: f64 = b.iter().map(|t| (t.1 * t.6).abs()).sum();
+        assert!(spin > 0.1, "the torques did act: {spin}");
+        assert!(
+            l.abs() < 1e-2,
+            "angular momentum about the COM: {l} (spin {spin})"
+        );
+    }
+}
