@@ -317,9 +317,7 @@ impl Planar {
     /// MuJoCo-convention generalized velocities `[vx, vz, rooty rate, hinge rates...]`.
     pub fn qvel(&self) -> Vec<f64> {
         let gv = self.multibody().generalized_velocity();
-        let torso = &self.state.bodies[self.handles[0]];
-        let lv = torso.linvel();
-        let mut q = vec![lv.x as f64, lv.y as f64, -(torso.angvel() as f64)];
+        let mut q = vec![gv[0] as f64, gv[1] as f64, -(gv[2] as f64)];
         for i in 1..self.spec.links.len() {
             q.push(gv[self.dof[i]] as f64);
         }
