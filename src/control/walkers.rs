@@ -17,13 +17,15 @@ pub const DT: f64 = TIMESTEP * FRAME_SKIP as f64;
 /// Torso centre height at the reference pose (MuJoCo's `init_qpos[1]`).
 pub const INIT_Z: f64 = 1.25;
 
-/// Contact and joint-limit springs (Hz, damping ratio). rapier's soft constraints are not
-/// MuJoCo's `solref` / `solimp`; among the values tried against the MuJoCo fixtures (1–1e6 Hz,
-/// ratios 1–10) rapier's contact default fitted best or as well as any.
+/// Contact and joint-limit springs (Hz, damping ratio): rapier's contact default. rapier's soft
+/// constraints are not MuJoCo's `solref` / `solimp`; against the MuJoCo fixtures, contacts of
+/// 8–60 Hz and limits of 15 Hz–1 MHz (ratios 1–10) changed the Hopper's 26-step error by under 15 %
+/// and none improved both robots.
 const CONTACT: (f64, f64) = (30.0, 10.0);
 const LIMIT: (f64, f64) = (30.0, 10.0);
-/// Solver substeps per 0.002 s step; 8–64 shrink the free-flight error of the torso's rates
-/// but not the trajectory error, which contacts and limits dominate.
+/// Solver substeps per 0.002 s step. rapier's velocities trail its positions by one substep;
+/// 8–64 substeps shrink that free-flight velocity error but not the trajectory error, which
+/// contacts and limits dominate, at 2–8× the cost.
 const SUBSTEPS: usize = 4;
 
 fn hinge(
