@@ -427,9 +427,8 @@ mod tests {
             ));
         }
         let mt: f64 = b.iter().map(|t| t.0).sum();
-        let avg = |f: fn(&(f64, f64, f64, f64, f64, f64, f64)) -> f64| {
-            b.iter().map(|t| t.0 * f(t)).sum::<f64>() / mt
-        };
+        type Body = (f64, f64, f64, f64, f64, f64, f64);
+        let avg = |f: fn(&Body) -> f64| b.iter().map(|t| t.0 * f(t)).sum::<f64>() / mt;
         let (cx, cy, vx, vy) = (avg(|t| t.2), avg(|t| t.3), avg(|t| t.4), avg(|t| t.5));
         let l: f64 = b
             .iter()
