@@ -98,6 +98,8 @@ pub struct Planar {
     params: IntegrationParameters,
     gravity: Vector,
     handles: Vec<RigidBodyHandle>,
+    /// Any joint of the robot's multibody (all links share one), to look the multibody up.
+    joint: MultibodyJointHandle,
     /// Link index -> index of its first DoF in rapier's generalized vector.
     dof: Vec<usize>,
     /// Link index -> rapier's link id inside the multibody.
@@ -166,6 +168,7 @@ impl Planar {
             );
             handles.push(h);
         }
+        let mut first_joint = None;
         for (i, link) in spec.links.iter().enumerate() {
             let Some((parent, at)) = link.hinge else {
                 continue;
@@ -185,10 +188,11 @@ impl Planar {
                     spec.limit.1 as Real,
                 ))
                 .contacts_enabled(false);
-            state
+            let h = state
                 .multibody_joints
                 .insert(handles[parent], handles[i], joint, true)
                 .expect("a tree of links");
+            first_joint.get_or_insert(h);
         }
 
         let mut params = IntegrationParameters {
@@ -204,6 +208,7 @@ impl Planar {
             spec,
             template: state.clone(),
             state,
+            joint: first_joint.expect("a robot with joints"),
             pipeline: PhysicsPipeline::new(),
             params,
             gravity: Vector::new(0.0, -9.81),
@@ -220,27 +225,18 @@ impl Planar {
     /// the root's included) and armature with the model's.
     fn finish_multibody(&mut self) {
         let s = &mut self.state;
-        let (mb, _) = s
-            .multibody_joints
-            .get_mut(MultibodyJointHandle(self.handles[1].0))
-            .expect("multibody");
+        let (mb, _) = s.multibody_joints.get_mut(self.joint).expect("multibody");
         mb.forward_kinematics(&s.bodies, true);
         let (mut dof, mut link_ids) = (Vec::new(), Vec::new());
         for (i, &h) in self.handles.iter().enumerate() {
             let id = s.multibody_joints.rigid_body_link(h).expect("link").id;
             link_ids.push(id);
-            let (mb, _) = s
-                .multibody_joints
-                .get_mut(MultibodyJointHandle(self.handles[1].0))
-                .unwrap();
+            let (mb, _) = s.multibody_joints.get(self.joint).expect("multibody");
             let link = mb.link(id).expect("link");
             debug_assert_eq!(i == 0, link.is_root());
             dof.push(link.assembly_id());
         }
-        let (mb, _) = s
-            .multibody_joints
-            .get_mut(MultibodyJointHandle(self.handles[1].0))
-            .unwrap();
+        let (mb, _) = s.multibody_joints.get_mut(self.joint).expect("multibody");
         assert_eq!(mb.ndofs(), 3 + self.spec.links.len() - 1);
         mb.damping_mut().fill(0.0);
         mb.armature_mut().fill(0.0);
@@ -259,7 +255,7 @@ impl Planar {
     fn multibody(&self) -> &Multibody {
         self.state
             .multibody_joints
-            .get(MultibodyJointHandle(self.handles[1].0))
+            .get(self.joint)
             .expect("multibody")
             .0
     }
@@ -285,7 +281,7 @@ impl Planar {
             disp[self.dof[i]] = qpos[i + 2] as Real;
             vel[self.dof[i]] = qvel[i + 2] as Real;
         }
-        let root = MultibodyJointHandle(self.handles[1].0);
+        let root = self.joint;
         let s = &mut self.state;
         let (mb, _) = s.multibody_joints.get_mut(root).expect("multibody");
         mb.apply_displacements(&disp);
