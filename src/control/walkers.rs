@@ -173,7 +173,7 @@ struct Locomotion {
 
 /// A copy of a Hopper / Walker state.
 #[derive(Clone)]
-pub struct WalkerSnapshot {
+pub struct LocomotionSnapshot {
     state: PlanarState,
     clock: Clock,
 }
@@ -204,15 +204,9 @@ impl Locomotion {
 
     fn reset(&mut self, seed: u64) {
         let mut rng = rng_from_seed(seed);
-        let n = self.nq();
-        let mut noise = |_| rng.random_range(-RESET_NOISE_SCALE..RESET_NOISE_SCALE);
-        let qpos: Vec<f64> = self
-            .reference_qpos()
-            .iter()
-            .enumerate()
-            .map(|(i, q)| q + noise(i))
-            .collect();
-        let qvel: Vec<f64> = (0..n).map(&mut noise).collect();
+        let mut noise = || rng.random_range(-RESET_NOISE_SCALE..RESET_NOISE_SCALE);
+        let qpos: Vec<f64> = self.reference_qpos().iter().map(|q| q + noise()).collect();
+        let qvel: Vec<f64> = (0..self.nq()).map(|_| noise()).collect();
         self.sim.set_qpos_qvel(&qpos, &qvel);
         self.clock.start();
     }
@@ -279,14 +273,14 @@ impl Locomotion {
         }
     }
 
-    fn snapshot(&self) -> WalkerSnapshot {
-        WalkerSnapshot {
+    fn snapshot(&self) -> LocomotionSnapshot {
+        LocomotionSnapshot {
             state: self.sim.state().clone(),
             clock: self.clock,
         }
     }
 
-    fn restore(&mut self, s: &WalkerSnapshot) {
+    fn restore(&mut self, s: &LocomotionSnapshot) {
         self.sim.set_state(&s.state);
         self.clock = s.clock;
     }
@@ -353,7 +347,7 @@ macro_rules! locomotion_env {
         }
 
         impl Env for $ty {
-            type Snapshot = WalkerSnapshot;
+            type Snapshot = LocomotionSnapshot;
 
             fn name(&self) -> &'static str {
                 $name
@@ -385,11 +379,11 @@ macro_rules! locomotion_env {
                 self.inner.step(action)
             }
 
-            fn snapshot(&self) -> WalkerSnapshot {
+            fn snapshot(&self) -> LocomotionSnapshot {
                 self.inner.snapshot()
             }
 
-            fn restore(&mut self, snapshot: &WalkerSnapshot) {
+            fn restore(&mut self, snapshot: &LocomotionSnapshot) {
                 self.inner.restore(snapshot)
             }
 
