@@ -6,7 +6,7 @@ tests (tests/control_classic.rs). Run from the repository root:
 
 Format, one record per line, floats written with repr() (shortest round-trip, exact as f64):
     episode NAME
-    init S0 S1 ...                      the state after reset (env.unwrapped.state)
+    init S0 S1 ... | O0 O1 ...          the state after reset (env.unwrapped.state), observation
     step A S0 S1 ... | O0 O1 ... | REWARD TERMINATED TRUNCATED
 where S is the full internal state after the step and O the float32 observation.
 """
