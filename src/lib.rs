@@ -8,6 +8,7 @@
 pub mod algebra;
 pub mod cli;
 pub mod conllu;
+pub mod control;
 pub mod error;
 pub mod eval;
 pub mod io;

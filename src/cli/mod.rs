@@ -1,5 +1,8 @@
 //! The `aggrevated` command line: one module per subcommand; `main.rs` only dispatches.
 
+pub mod bench;
+pub mod control;
+
 use clap::{Parser, Subcommand};
 
 pub mod data;
@@ -28,6 +31,16 @@ pub enum Command {
     Train(train::Args),
     /// Handwritten algebra data: import CROHME, generate synthetic handwriting, inspect, export.
     Data(data::DataArgs),
+    /// Control environments: CartPole, Acrobot, Acrobot-POMDP, Hopper, Walker.
+    Control {
+        #[command(subcommand)]
+        cmd: control::ControlCommand,
+    },
+    /// Speed benchmarks.
+    Bench {
+        #[command(subcommand)]
+        cmd: bench::BenchCommand,
+    },
 }
 
 /// Runs one parsed command line.
@@ -37,5 +50,7 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Eval(a) => eval::run(a),
         Command::Train(a) => train::run(a),
         Command::Data(a) => data::run(a),
+        Command::Control { cmd } => control::run(cmd),
+        Command::Bench { cmd } => bench::run(cmd),
     }
 }
