@@ -94,22 +94,6 @@ pub fn xmin_order(x_min: &[f64], first_stroke: &[usize]) -> Vec<usize> {
     order
 }
 
-/// No two arcs between symbols cross (the arc from the root is not counted). This is what the
-/// reference files call `projective`; it is weaker than [`DepTree::is_projective`] (which also
-/// requires the root arc, from position 0, to cross nothing): a fraction whose numerator is
-/// headed by its first symbol, `\frac{a b}{c}` -> `a -> bar <- c`, `b -> a`, passes here and fails
-/// there. Arc-eager parsing needs the strict one.
-pub fn no_crossing_arcs(tree: &DepTree) -> bool {
-    let arcs: Vec<(usize, usize)> = (1..=tree.len())
-        .filter(|&d| tree.head(d) != 0)
-        .map(|d| (d.min(tree.head(d)), d.max(tree.head(d))))
-        .collect();
-    arcs.iter().all(|&(a, b)| {
-        arcs.iter()
-            .all(|&(c, e)| !((a < c && c < b && b < e) || (c < a && a < e && e < b)))
-    })
-}
-
 /// The result of converting one expression.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Conversion {
@@ -332,12 +316,13 @@ mod tests {
 
     #[test]
     fn crossing_vs_strict_projectivity() {
-        // \frac{a b}{c} in x-min order a bar c b: a -> bar, c -> bar, b -> a.
+        // \frac{a b}{c} in x-min order a bar c b: a -> bar, c -> bar, b -> a. No two arcs
+        // cross (the reference files' `projective`), but a -> b spans the root word.
         let t = DepTree::new(vec![2, 0, 2, 1], None).unwrap();
-        assert!(no_crossing_arcs(&t));
+        assert!(!t.has_crossing_arcs());
         assert!(!t.is_projective());
         let t = DepTree::new(vec![3, 4, 0, 3], None).unwrap();
-        assert!(!no_crossing_arcs(&t));
+        assert!(t.has_crossing_arcs());
     }
 
     #[test]

@@ -168,7 +168,9 @@ pub enum Benchmark {
     CrohmeAll,
     /// Strictly projective, contains `=`, only Right/Sup/Sub (the paper's algebra equations).
     CrohmeEquations,
-    /// Strictly projective.
+    /// Projective as the reference files count it (no crossing arcs): 1578 expressions. The 5
+    /// whose tree is not strictly projective are lifted for the oracle by the parsing task and
+    /// scored against their original trees.
     CrohmeProjective,
 }
 
@@ -202,7 +204,7 @@ impl Benchmark {
         match self {
             Benchmark::CrohmeAll => true,
             Benchmark::CrohmeEquations => e.is_algebra_equation(),
-            Benchmark::CrohmeProjective => e.tree.is_projective(),
+            Benchmark::CrohmeProjective => e.reference_projective(),
         }
     }
 }

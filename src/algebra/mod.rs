@@ -61,10 +61,11 @@ pub struct InkExpression {
 }
 
 impl InkExpression {
-    /// The reference files' `projective` flag (no crossing arcs); see
-    /// [`convert::no_crossing_arcs`]. Benchmarks select on the strict `tree.is_projective()`.
+    /// The reference files' `projective` flag: no two arcs between symbols cross
+    /// ([`DepTree::has_crossing_arcs`]), weaker than the strict `tree.is_projective()` that
+    /// arc-eager needs (5 CROHME fractions differ: an arc spans the root word).
     pub fn reference_projective(&self) -> bool {
-        convert::no_crossing_arcs(&self.tree)
+        !self.tree.has_crossing_arcs()
     }
 
     /// Projective, contains `=`, and only Right/Sup/Sub layout relations: the paper's
