@@ -251,6 +251,26 @@ fn dequantize(q: u8) -> f32 {
 
 /// Featurises ink expressions (in the given order) into a dataset; `splits[i]` is the split of
 /// `expressions[i]`.
+/// The features of one expression's symbols, as a prepared dataset stores them: HoG (at the
+/// stored 8-bit precision) followed by the geometry, the geometry alone, and the image.
+pub fn symbol_features(
+    fz: &Featurizer,
+    strokes: &[&[Vec<[f64; 2]>]],
+    boxes: &[super::convert::BBox],
+) -> Result<Vec<(Vec<f32>, [f32; GEOMETRY_DIM], GrayImage)>> {
+    let geo = geometry(boxes);
+    strokes
+        .iter()
+        .zip(geo)
+        .map(|(s, g)| {
+            let img = fz.render(s);
+            let mut features: Vec<f32> = fz.hog(&img)?.into_iter().map(|v| dequantize(quantize(v))).collect();
+            features.extend_from_slice(&g);
+            Ok((features, g, img))
+        })
+        .collect()
+}
+
 pub fn featurize(
     name: &str,
     source: &str,
@@ -276,19 +296,12 @@ pub fn featurize(
     let mut out = Vec::with_capacity(expressions.len());
     let mut images = Vec::with_capacity(expressions.len());
     for (e, &split) in expressions.iter().zip(splits) {
+        let strokes: Vec<&[Vec<[f64; 2]>]> = e.symbols.iter().map(|s| s.strokes.as_slice()).collect();
         let boxes: Vec<_> = e.symbols.iter().map(|s| s.bbox).collect();
-        let geo = geometry(&boxes);
+        let featured = symbol_features(fz, &strokes, &boxes)?;
         let mut symbols = Vec::with_capacity(e.symbols.len());
         let mut imgs = Vec::with_capacity(e.symbols.len());
-        for (s, g) in e.symbols.iter().zip(geo) {
-            let img = fz.render(&s.strokes);
-            let mut features: Vec<f32> = fz
-                .hog(&img)?
-                .into_iter()
-                .map(|v| dequantize(quantize(v)))
-                .collect();
-            features.extend_from_slice(&g);
-            let geometry = g;
+        for (s, (features, geometry, img)) in e.symbols.iter().zip(featured) {
             symbols.push(Symbol {
                 class: s.class.clone(),
                 class_id: class_index[s.class.as_str()],

@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 pub mod data;
 pub mod eval;
 pub mod oracle_check;
+pub mod parse;
 pub mod train;
 
 #[derive(Parser, Debug)]
@@ -29,6 +30,8 @@ pub enum Command {
     Eval(eval::Args),
     /// Train a parser for handwritten algebra (AggreVaTeD and the paper's baselines).
     Train(train::Args),
+    /// Parse prepared datasets or segmented InkML files with a trained parser into CoNLL-U.
+    Parse(parse::Args),
     /// Handwritten algebra data: import CROHME, generate synthetic handwriting, inspect, export.
     Data(data::DataArgs),
     /// Control environments: CartPole, Acrobot, Acrobot-POMDP, Hopper, Walker.
@@ -49,6 +52,7 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::OracleCheck(a) => oracle_check::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Train(a) => train::run(a),
+        Command::Parse(a) => parse::run(a),
         Command::Data(a) => data::run(a),
         Command::Control { cmd } => control::run(cmd),
         Command::Bench { cmd } => bench::run(cmd),

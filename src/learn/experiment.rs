@@ -2,7 +2,7 @@
 //! trained policy to a self-describing model file, and a model back to parses.
 
 use super::config::CheckedConfig;
-use super::parsing::{instances, FeatureSet, ParsingTask};
+use super::parsing::{instances, FeatureSet, ParseInstance, ParsingTask};
 use super::policy::{NnActor, PolicyKind};
 use super::rollout::{rollout, Record, RollIn};
 use super::task::Task;
@@ -158,6 +158,21 @@ impl ParsingModel {
                 )));
             }
         }
+        Ok(task)
+    }
+
+    /// A task over sentences given as instances (e.g. [`ParseInstance::to_parse`]).
+    pub fn task_for(&self, instances: Vec<ParseInstance>) -> Result<ParsingTask> {
+        if let Some(i) = instances.iter().find(|i| i.appearance.ncols() != self.training.appearance_dim) {
+            return Err(Error::invalid(format!(
+                "{}: {} appearance features per token, the model was trained on {}",
+                i.id,
+                i.appearance.ncols(),
+                self.training.appearance_dim
+            )));
+        }
+        let task = ParsingTask::new(ArcEager::unlabelled(), instances, self.training.features)?;
+        self.model.check_dims(task.obs_dim(), task.num_actions())?;
         Ok(task)
     }
 

@@ -85,6 +85,18 @@ impl ParseInstance {
         self.gold.is_empty()
     }
 
+    /// A sentence to parse that has no gold tree. The task needs one for its expert, so a
+    /// chain (each token headed by the one before) stands in: parses of it are real, its
+    /// costs and scores are meaningless.
+    pub fn to_parse(id: impl Into<String>, appearance: Array2<f32>, geometry: Option<Array2<f32>>) -> Result<Self> {
+        let n = appearance.nrows();
+        if n == 0 {
+            return Err(Error::invalid(format!("{}: nothing to parse", id.into())));
+        }
+        let chain = DepTree::new((0..n).collect(), None).expect("a chain is a tree");
+        ParseInstance::new(id, appearance, geometry, chain)
+    }
+
     /// An expression of a prepared algebra dataset: HoG as appearance, its box geometry.
     pub fn from_expression(e: &Expression, hog_dim: usize) -> Result<Self> {
         let n = e.len();

@@ -1,0 +1,156 @@
+//! `aggrevated parse --model M INPUT... --out FILE.conllu`: parse prepared datasets, or raw
+//! InkML files whose symbols are segmented, into CoNLL-U (FORM = symbol class).
+
+use crate::algebra::convert::{xmin_order, BBox};
+use crate::algebra::dataset::{symbol_features, Dataset, Split};
+use crate::algebra::features::Featurizer;
+use crate::algebra::inkml::read_inkml;
+use crate::conllu::{self, Row, Sentence, Token};
+use crate::error::{Error, Result};
+use crate::learn::experiment::ParsingModel;
+use crate::learn::parsing::{ParseInstance, GEOMETRY_DIM};
+use crate::tree::DepTree;
+use ndarray::Array2;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A trained parser (`aggrevated train`).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Prepared dataset directories (or `synthetic`), or `.inkml` files with a symbol
+    /// segmentation.
+    #[arg(required = true)]
+    pub inputs: Vec<String>,
+    /// Only this split of prepared datasets (default: every expression).
+    #[arg(long)]
+    pub split: Option<String>,
+    /// The CoNLL-U file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+}
+
+/// One expression to parse: its id, symbol classes (FORM) and features.
+struct Item {
+    id: String,
+    comment: Option<String>,
+    forms: Vec<String>,
+    instance: ParseInstance,
+}
+
+fn from_dataset(name: &str, split: Option<Split>) -> Result<Vec<Item>> {
+    let ds = Dataset::open(name)?;
+    ds.expressions
+        .iter()
+        .filter(|e| split.is_none_or(|s| e.split == s))
+        .map(|e| {
+            let gold_free = ParseInstance::from_expression(e, ds.meta.hog_dim)?;
+            Ok(Item {
+                id: e.id.clone(),
+                comment: Some(format!("# latex = {}", e.latex)),
+                forms: e.symbols.iter().map(|s| s.class.clone()).collect(),
+                instance: ParseInstance::to_parse(e.id.clone(), gold_free.appearance, Some(gold_free.geometry))?,
+            })
+        })
+        .collect()
+}
+
+fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
+    let ink = read_inkml(path)?;
+    let name = path.display().to_string();
+    if ink.symbols.is_empty() {
+        return Err(Error::invalid(format!("{name}: no symbol segmentation (traceGroup) to parse")));
+    }
+    let mut strokes = Vec::with_capacity(ink.symbols.len());
+    let mut boxes = Vec::with_capacity(ink.symbols.len());
+    let mut first = Vec::with_capacity(ink.symbols.len());
+    for (k, s) in ink.symbols.iter().enumerate() {
+        let mut pts: Vec<Vec<[f64; 2]>> = Vec::new();
+        let mut order = usize::MAX;
+        for t in &s.trace_ids {
+            let tr = ink
+                .trace(t)
+                .ok_or_else(|| Error::invalid(format!("{name}: symbol {} uses trace {t}, which is not in the file", k + 1)))?;
+            order = order.min(ink.trace_order(t).unwrap_or(usize::MAX));
+            pts.push(tr.points.clone());
+        }
+        let bbox = BBox::of_points(pts.iter().flatten())
+            .ok_or_else(|| Error::invalid(format!("{name}: symbol {} has no ink", k + 1)))?;
+        strokes.push(pts);
+        boxes.push(bbox);
+        first.push(order);
+    }
+    let order = xmin_order(&boxes.iter().map(|b| b.x_min).collect::<Vec<_>>(), &first);
+    let strokes: Vec<&[Vec<[f64; 2]>]> = order.iter().map(|&i| strokes[i].as_slice()).collect();
+    let boxes: Vec<BBox> = order.iter().map(|&i| boxes[i]).collect();
+    let feats = symbol_features(fz, &strokes, &boxes)?;
+    let n = feats.len();
+    let hog = fz.hog_dim();
+    let mut appearance = Array2::zeros((n, hog));
+    let mut geometry = Array2::zeros((n, GEOMETRY_DIM));
+    for (i, (f, g, _)) in feats.iter().enumerate() {
+        appearance.row_mut(i).assign(&ndarray::ArrayView1::from(&f[..hog]));
+        geometry.row_mut(i).assign(&ndarray::ArrayView1::from(&g[..]));
+    }
+    let id = ink.ui.clone().unwrap_or_else(|| name.clone());
+    Ok(Item {
+        id: id.clone(),
+        comment: ink.latex.as_ref().map(|l| format!("# latex = {l}")),
+        forms: order.iter().map(|&i| ink.symbols[i].class.clone()).collect(),
+        instance: ParseInstance::to_parse(id, appearance, Some(geometry))?,
+    })
+}
+
+fn sentence(item: &Item, tree: &DepTree) -> Sentence {
+    let mut comments = vec![format!("# sent_id = {}", item.id)];
+    comments.extend(item.comment.clone());
+    let rows = item
+        .forms
+        .iter()
+        .enumerate()
+        .map(|(i, form)| {
+            Row::Word(Token {
+                id: i + 1,
+                form: form.replace(char::is_whitespace, "_"),
+                lemma: "_".into(),
+                upos: "_".into(),
+                xpos: "_".into(),
+                feats: "_".into(),
+                head: tree.head(i + 1),
+                deprel: "_".into(),
+                deps: "_".into(),
+                misc: "_".into(),
+                line: 0,
+            })
+        })
+        .collect();
+    Sentence { comments, rows, line: 0 }
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let split = match &args.split {
+        Some(s) => Some(Split::from_name(s).ok_or_else(|| Error::invalid(format!("unknown split '{s}'")))?),
+        None => None,
+    };
+    let model = ParsingModel::load(&args.model)?;
+    let fz = Featurizer::default();
+    let mut items = Vec::new();
+    for input in &args.inputs {
+        if input.ends_with(".inkml") {
+            items.push(from_inkml(Path::new(input), &fz)?);
+        } else {
+            items.extend(from_dataset(input, split)?);
+        }
+    }
+    if items.is_empty() {
+        return Err(Error::invalid("nothing to parse"));
+    }
+    let task = model.task_for(items.iter().map(|i| i.instance.clone()).collect())?;
+    let trees = model.parse(&task, args.threads)?;
+    let sentences: Vec<Sentence> = items.iter().zip(&trees).map(|(i, t)| sentence(i, t)).collect();
+    conllu::write_file(&args.out, &sentences)?;
+    println!("parsed {} expressions into {}", sentences.len(), args.out.display());
+    Ok(())
+}
