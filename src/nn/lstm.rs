@@ -331,6 +331,13 @@ pub struct LstmPolicy {
     head: Head,
 }
 
+impl LstmPolicy {
+    /// The parameter layout (same as [`Policy::layout`], without naming the float type).
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+}
+
 impl<F: Real> Policy<F> for LstmPolicy {
     fn architecture(&self) -> Architecture {
         Architecture::Lstm(self.config.clone())

@@ -179,6 +179,13 @@ pub struct MlpPolicy {
 /// Gain of the output layer: small, so that a fresh policy is close to uniform / zero-mean.
 pub(crate) const OUT_GAIN: f64 = 0.1;
 
+impl MlpPolicy {
+    /// The parameter layout (same as [`Policy::layout`], without naming the float type).
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+}
+
 impl<F: Real> Policy<F> for MlpPolicy {
     fn architecture(&self) -> Architecture {
         Architecture::Mlp(self.config.clone())

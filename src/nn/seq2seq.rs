@@ -64,6 +64,13 @@ pub struct Seq2SeqPolicy {
     head: Head,
 }
 
+impl Seq2SeqPolicy {
+    /// The parameter layout (same as [`Policy::layout`], without naming the float type).
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+}
+
 impl<F: Real> Policy<F> for Seq2SeqPolicy {
     fn architecture(&self) -> Architecture {
         Architecture::Seq2Seq(self.config.clone())

@@ -1,0 +1,284 @@
+//! Natural-gradient solves: CG and Woodbury against dense solves, the exact inverse as
+//! lambda -> 0, invariance to a scaled layer, and the KL step size.
+
+mod nn_common;
+
+use aggrevated::nn::natural::{cholesky_solve, kl_step_size};
+use aggrevated::nn::*;
+use ndarray::Array2;
+use nn_common::*;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+
+fn random(k: usize, d: usize, seed: u64) -> (Array2<f64>, Vec<f64>) {
+    let mut r = StdRng::seed_from_u64(seed);
+    let s = Array2::from_shape_fn((k, d), |_| r.random_range(-1.0..1.0));
+    let g = (0..d).map(|_| r.random_range(-1.0..1.0)).collect();
+    (s, g)
+}
+
+fn dense(s: &Array2<f64>, scale: f64, lambda: f64, g: &[f64]) -> Vec<f64> {
+    let d = s.ncols();
+    let mut a = s.t().dot(s) * (scale * scale);
+    for i in 0..d {
+        a[[i, i]] += lambda;
+    }
+    cholesky_solve(&a, g).unwrap()
+}
+
+fn rel(a: &[f64], b: &[f64]) -> f64 {
+    let n: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+        / n
+}
+
+#[test]
+fn cg_and_woodbury_agree_with_dense_solve() {
+    for (k, d, lambda) in [(5, 12, 0.1), (12, 5, 0.01), (8, 8, 1.0)] {
+        let (s, g) = random(k, d, (k * d) as u64);
+        let f = Fisher::new(s.view(), 0.7).unwrap();
+        let want = dense(&s, 0.7, lambda, &g);
+        let w = woodbury(&f, lambda, &g).unwrap();
+        assert!(
+            rel(&w, &want) < 1e-10,
+            "woodbury K={k} d={d}: {}",
+            rel(&w, &want)
+        );
+        // CG in exact arithmetic converges in at most d iterations; 2d absorbs rounding.
+        let cg = conjugate_gradient(&f, lambda, &g, 2 * d).unwrap();
+        assert!(
+            rel(&cg.x, &want) < 1e-8,
+            "cg K={k} d={d}: {}",
+            rel(&cg.x, &want)
+        );
+        // A few iterations are a worse solution: the test would notice a CG that does nothing.
+        let cg1 = conjugate_gradient(&f, lambda, &g, 1).unwrap();
+        assert!(rel(&cg1.x, &want) > 1e-3);
+    }
+}
+
+#[test]
+fn small_lambda_and_enough_scores_give_the_exact_inverse() {
+    let (k, d) = (40, 8);
+    let (s, g) = random(k, d, 99);
+    let scale = Fisher::<f64>::paper_scale(3, k);
+    let f = Fisher::new(s.view(), scale).unwrap();
+    let exact = dense(&s, scale, 0.0, &g);
+    let w = woodbury(&f, 1e-10, &g).unwrap();
+    let cg = conjugate_gradient(&f, 1e-10, &g, 3 * d).unwrap();
+    assert!(rel(&w, &exact) < 1e-6, "woodbury {}", rel(&w, &exact));
+    assert!(rel(&cg.x, &exact) < 1e-6, "cg {}", rel(&cg.x, &exact));
+}
+
+const K: usize = 200;
+const LAM: f64 = 1e-10;
+
+/// Gaussian MLP scores and Eq. 8 gradient for `obs_scale * x` inputs.
+fn grads(pol: &MlpPolicy, p: &[f64], obs_scale: f64, seed: u64) -> (Vec<f64>, Array2<f64>) {
+    let mut eps = episodes(seed, 2, &vec![2; K], None, None);
+    for e in &mut eps {
+        e.obs *= obs_scale;
+    }
+    let batch = EpisodeBatch::new(&eps).unwrap();
+    let mut r = StdRng::seed_from_u64(seed + 1);
+    let acts = Actions::Continuous(ndarray::Array3::from_shape_fn((2, K, 1), |_| {
+        r.random_range(-1.0..1.0)
+    }));
+    let adv = Array2::from_shape_fn((2, K), |_| r.random_range(-1.0..1.0));
+    let g = pol
+        .gradients(
+            p,
+            &batch,
+            &Objective::LogProbAdvantage {
+                actions: &acts,
+                advantages: &adv,
+            },
+            Some(&acts),
+        )
+        .unwrap();
+    (g.grad, g.scores.unwrap())
+}
+
+#[test]
+fn natural_step_is_invariant_to_a_scaled_layer_and_the_plain_gradient_is_not() {
+    // Network B reads c*x with first-layer weights W/c: the same function of x, another
+    // parametrisation (W_A = c W_B). B's steps mapped to A's coordinates (first layer times c)
+    // must equal A's natural step; the plain gradient maps to c^2 times A's on that layer.
+    let pol = MlpPolicyConfig {
+        obs_dim: 2,
+        hidden: vec![3],
+        activation: Activation::Tanh,
+        head: HeadConfig::Gaussian {
+            dim: 1,
+            init_log_std: -0.2,
+        },
+    }
+    .build()
+    .unwrap();
+    let c = 5.0;
+    // Output weights of order 1 (not the small initial ones) and first-layer weights of order 2
+    // (tanh units out of their common linear regime) keep the Fisher well conditioned.
+    let mut pa = Policy::<f64>::init_params(&pol, 1);
+    pa[pol.layout().block("mlp.1.w").unwrap().offset..][..3].copy_from_slice(&[1.2, -0.9, 0.7]);
+    pol.layout()
+        .block("mlp.0.w")
+        .unwrap()
+        .slice_mut(&mut pa)
+        .copy_from_slice(&[2.0, -1.5, 0.5, 1.0, 2.5, -2.0]);
+    pol.layout()
+        .block("mlp.0.b")
+        .unwrap()
+        .slice_mut(&mut pa)
+        .copy_from_slice(&[0.3, -0.6, 1.0]);
+    let w = pol.layout().block("mlp.0.w").unwrap().clone();
+    let mut pb = pa.clone();
+    w.slice_mut(&mut pb).iter_mut().for_each(|v| *v /= c);
+    let (ga, sa) = grads(&pol, &pa, 1.0, 3);
+    let (gb, sb) = grads(&pol, &pb, c, 3);
+    let d = pa.len();
+    assert!(sa.nrows() >= d);
+    let ng = NaturalConfig {
+        lambda: LAM,
+        max_kl: 0.01,
+        solver: Solver::Woodbury,
+    }
+    .build()
+    .unwrap();
+    let sc = Fisher::<f64>::paper_scale(2, K);
+    let na = ng.step(&Fisher::new(sa.view(), sc).unwrap(), &ga).unwrap();
+    let nb = ng.step(&Fisher::new(sb.view(), sc).unwrap(), &gb).unwrap();
+    let to_a = |v: &[f64]| -> Vec<f64> {
+        let mut out = v.to_vec();
+        w.slice_mut(&mut out).iter_mut().for_each(|x| *x *= c);
+        out
+    };
+    let nat_b_in_a = to_a(&nb.direction);
+    // Reference: the undamped dense solve is invariant to rounding (scores and gradient
+    // transform exactly by the chain rule).
+    let da = dense(&sa, sc, 0.0, &ga);
+    assert!(rel(&to_a(&dense(&sb, sc, 0.0, &gb)), &da) < 1e-8);
+    // The solvers' damping moves each solution from the undamped one by O(lambda / sigma_min)
+    // (measured ~1e-6 here, differently in the two parametrisations), hence 1e-5.
+    assert!(
+        rel(&nat_b_in_a, &na.direction) < 1e-5,
+        "natural: {}",
+        rel(&nat_b_in_a, &na.direction)
+    );
+    assert!((na.eta - nb.eta).abs() < 1e-5 * na.eta);
+    let cg = |s: &Array2<f64>, g: &[f64]| {
+        conjugate_gradient(&Fisher::new(s.view(), sc).unwrap(), LAM, g, 10 * d)
+            .unwrap()
+            .x
+    };
+    let (ca, cb) = (cg(&sa, &ga), to_a(&cg(&sb, &gb)));
+    assert!(rel(&cb, &ca) < 1e-5, "natural (CG): {}", rel(&cb, &ca));
+    let plain_b_in_a = to_a(&gb);
+    assert!(
+        rel(&plain_b_in_a, &ga) > 0.5,
+        "plain gradient unexpectedly invariant"
+    );
+}
+
+#[test]
+fn kl_step_size_and_measured_kl() {
+    // One-step episodes from a linear Gaussian policy: its empirical Fisher with scale
+    // 1/sqrt(K) estimates the per-step Fisher, so the KL actually taken (mean per step) must be
+    // close to the predicted 0.5 eta^2 x^T I x for a small delta.
+    let pol = MlpPolicyConfig {
+        obs_dim: 2,
+        hidden: vec![],
+        activation: Activation::Tanh,
+        head: HeadConfig::Gaussian {
+            dim: 1,
+            init_log_std: 0.0,
+        },
+    }
+    .build()
+    .unwrap();
+    let k = 4000;
+    let batch = EpisodeBatch::new(&episodes(5, 2, &vec![1; k], None, None)).unwrap();
+    let p = Policy::<f64>::init_params(&pol, 2);
+    let tr = pol.forward(&p, &batch).unwrap();
+    let mut rng = StdRng::seed_from_u64(6);
+    let acts: Vec<Vec<Action<f64>>> = (0..k)
+        .map(|b| vec![tr.dist.sample(0, b, &mut rng)])
+        .collect();
+    let acts = Actions::from_episodes(&acts, 1).unwrap();
+    let adv = Array2::from_shape_fn((1, k), |(_, b)| batch.obs[[0, b, 0]]);
+    let g = pol
+        .gradients(
+            &p,
+            &batch,
+            &Objective::LogProbAdvantage {
+                actions: &acts,
+                advantages: &adv,
+            },
+            Some(&acts),
+        )
+        .unwrap();
+    let scores = g.scores.unwrap();
+    let f = Fisher::new(scores.view(), 1.0 / (k as f64).sqrt()).unwrap();
+    let delta = 1e-3;
+    let ng = NaturalConfig {
+        lambda: 1e-8,
+        max_kl: delta,
+        solver: Solver::Cg { iters: 20 },
+    }
+    .build()
+    .unwrap();
+    let step = ng.step(&f, &g.grad).unwrap();
+    let gx: f64 = g.grad.iter().zip(&step.direction).map(|(a, b)| a * b).sum();
+    assert!((step.eta - (delta / gx).sqrt()).abs() < 1e-12);
+    let (eta2, pk) = kl_step_size(&f, &g.grad, &step.direction, delta).unwrap();
+    assert_eq!((eta2, pk), (step.eta, step.predicted_kl));
+    let mut q = p.clone();
+    step.apply(&mut q);
+    let measured = pol.kl(&p, &q, &batch).unwrap();
+    assert!(
+        (measured - step.predicted_kl).abs() < 0.15 * step.predicted_kl,
+        "measured {measured} predicted {}",
+        step.predicted_kl
+    );
+}
+
+#[test]
+fn invalid_natural_settings_are_errors() {
+    let (s, g) = random(3, 4, 1);
+    assert!(Fisher::new(s.view(), 0.0).is_err());
+    let f = Fisher::new(s.view(), 1.0).unwrap();
+    assert!(woodbury(&f, 0.0, &g).is_err());
+    assert!(conjugate_gradient(&f, 0.1, &g[..3], 4).is_err());
+    assert!(NaturalConfig {
+        lambda: -1.0,
+        max_kl: 0.01,
+        solver: Solver::Woodbury
+    }
+    .build()
+    .is_err());
+    assert!(NaturalConfig {
+        lambda: 0.1,
+        max_kl: 0.0,
+        solver: Solver::Woodbury
+    }
+    .build()
+    .is_err());
+    assert!(NaturalConfig {
+        lambda: 0.1,
+        max_kl: 0.01,
+        solver: Solver::Cg { iters: 0 }
+    }
+    .build()
+    .is_err());
+    let ng = NaturalConfig {
+        lambda: 0.1,
+        max_kl: 0.01,
+        solver: Solver::Woodbury,
+    }
+    .build()
+    .unwrap();
+    assert!(ng.step(&f, &[0.0; 4]).is_err(), "zero gradient has no step");
+}

@@ -1,0 +1,297 @@
+//! Rollout stepping, determinism, entropy/KL and error handling of the policies.
+
+mod nn_common;
+
+use aggrevated::nn::*;
+use ndarray::{s, Array2, Array3};
+use nn_common::*;
+
+fn seq2seq() -> Seq2SeqPolicy {
+    Seq2SeqConfig {
+        context_dim: 3,
+        obs_dim: 2,
+        hidden: 5,
+        head: HeadConfig::Categorical { actions: 4 },
+    }
+    .build()
+    .unwrap()
+}
+
+fn probs(d: &DistBatch<f64>) -> &Array3<f64> {
+    match d {
+        DistBatch::Categorical { probs, .. } => probs,
+        _ => panic!("categorical expected"),
+    }
+}
+
+#[test]
+fn stepping_matches_batched_forward() {
+    let pol = seq2seq();
+    let batch =
+        EpisodeBatch::new(&episodes(1, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
+    let p = Policy::<f64>::init_params(&pol, 5);
+    let full = pol.forward(&p, &batch).unwrap();
+    let mut st = pol.start(&p, 3, batch.context.as_ref()).unwrap();
+    for t in 0..batch.steps() {
+        let obs = batch.obs.slice(s![t, .., ..]);
+        // Rows past their episode's end get an all-legal mask; their output is ignored.
+        let mut legal = batch
+            .legal
+            .as_ref()
+            .unwrap()
+            .slice(s![t, .., ..])
+            .to_owned();
+        for b in 0..3 {
+            if t >= batch.lengths[b] {
+                legal.row_mut(b).fill(true);
+            }
+        }
+        let d = pol.step(&p, &mut st, obs, Some(legal.view())).unwrap();
+        for b in 0..3 {
+            if t < batch.lengths[b] {
+                for k in 0..4 {
+                    let (a, f) = (probs(&d)[[0, b, k]], probs(&full.dist)[[t, b, k]]);
+                    assert!(
+                        (a - f).abs() < 1e-12,
+                        "step {t} episode {b} action {k}: {a} vs {f}"
+                    );
+                }
+            }
+        }
+    }
+
+    let lp = LstmPolicyConfig {
+        obs_dim: 2,
+        hidden: 3,
+        head: HeadConfig::Gaussian {
+            dim: 2,
+            init_log_std: 0.0,
+        },
+    }
+    .build()
+    .unwrap();
+    let batch = EpisodeBatch::new(&episodes(2, 2, &[3, 3], None, None)).unwrap();
+    let p = Policy::<f64>::init_params(&lp, 6);
+    let full = lp.forward(&p, &batch).unwrap();
+    let mut st = lp.start(&p, 2, None).unwrap();
+    for t in 0..3 {
+        let d = lp
+            .step(&p, &mut st, batch.obs.slice(s![t, .., ..]), None)
+            .unwrap();
+        let (DistBatch::Gaussian { mean: m1, .. }, DistBatch::Gaussian { mean: m2, .. }) =
+            (&d, &full.dist)
+        else {
+            panic!()
+        };
+        for b in 0..2 {
+            for k in 0..2 {
+                assert!((m1[[0, b, k]] - m2[[t, b, k]]).abs() < 1e-12);
+            }
+        }
+    }
+}
+
+#[test]
+fn per_episode_rows_are_bit_identical_across_thread_counts() {
+    let pol = Seq2SeqConfig {
+        context_dim: 20,
+        obs_dim: 10,
+        hidden: 16,
+        head: HeadConfig::Categorical { actions: 4 },
+    }
+    .build()
+    .unwrap();
+    let eps64 = episodes(
+        3,
+        10,
+        &[7, 9, 3, 8, 5, 6],
+        Some((20, &[4, 5, 2, 4, 3, 3])),
+        Some(4),
+    );
+    let eps: Vec<Episode<f32>> = eps64
+        .iter()
+        .map(|e| Episode {
+            context: e.context.as_ref().map(|c| c.mapv(|v| v as f32)),
+            obs: e.obs.mapv(|v| v as f32),
+            legal: e.legal.clone(),
+        })
+        .collect();
+    let batch = EpisodeBatch::new(&eps).unwrap();
+    let p: Vec<f32> = pol.init_params(7);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let tr = pol.forward(&p, &batch).unwrap();
+            let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(11);
+            let acts: Vec<Vec<Action<f32>>> = batch
+                .lengths
+                .iter()
+                .enumerate()
+                .map(|(b, &l)| (0..l).map(|t| tr.dist.sample(t, b, &mut rng)).collect())
+                .collect();
+            let acts = Actions::from_episodes(&acts, batch.steps()).unwrap();
+            pol.gradients(
+                &p,
+                &batch,
+                &Objective::LogProbAdvantage {
+                    actions: &acts,
+                    advantages: &Array2::ones((batch.steps(), 6)),
+                },
+                Some(&acts),
+            )
+            .unwrap()
+        })
+    };
+    let (a, b) = (run(1), run(3));
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.grad), bits(&b.grad));
+    assert_eq!(
+        bits(a.scores.as_ref().unwrap().as_slice().unwrap()),
+        bits(b.scores.as_ref().unwrap().as_slice().unwrap())
+    );
+    // With unit advantages the loss gradient is the sum of the score vectors.
+    let sum = a.scores.unwrap().sum_axis(ndarray::Axis(0));
+    for (g, s) in a.grad.iter().zip(sum.iter()) {
+        assert!((g - s).abs() <= 1e-4 * (1.0 + g.abs()));
+    }
+}
+
+#[test]
+fn init_is_seeded_and_forget_bias_is_one() {
+    let pol = seq2seq();
+    let a: Vec<f32> = pol.init_params(1);
+    let b: Vec<f32> = pol.init_params(1);
+    let c: Vec<f32> = pol.init_params(2);
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    let blk = pol.layout().block("enc.b").unwrap();
+    let bias = blk.slice(&a);
+    assert!(bias[..5].iter().all(|v| *v == 0.0));
+    assert!(bias[5..10].iter().all(|v| *v == 1.0));
+    assert!(bias[10..].iter().all(|v| *v == 0.0));
+}
+
+#[test]
+fn entropy_and_kl() {
+    let pol = seq2seq();
+    let batch = EpisodeBatch::new(&episodes(4, 2, &[3, 2], Some((3, &[2, 2])), None)).unwrap();
+    let p = Policy::<f64>::init_params(&pol, 1);
+    // Zero output weights give the uniform distribution: entropy = steps * ln 4.
+    let mut u = p.clone();
+    for name in ["out.w", "out.b"] {
+        pol.layout()
+            .block(name)
+            .unwrap()
+            .slice_mut(&mut u)
+            .iter_mut()
+            .for_each(|v| *v = 0.0);
+    }
+    let h = pol.entropy(&u, &batch).unwrap();
+    assert!((h - 5.0 * 4f64.ln()).abs() < 1e-12);
+    assert_eq!(pol.kl(&p, &p, &batch).unwrap(), 0.0);
+    let q = Policy::<f64>::init_params(&pol, 2);
+    let k = pol.kl(&p, &q, &batch).unwrap();
+    assert!(k > 0.0);
+    // Gaussian KL against the closed form for equal means.
+    let g = MlpPolicyConfig {
+        obs_dim: 2,
+        hidden: vec![],
+        activation: Activation::Tanh,
+        head: HeadConfig::Gaussian {
+            dim: 1,
+            init_log_std: 0.0,
+        },
+    }
+    .build()
+    .unwrap();
+    let b2 = EpisodeBatch::new(&episodes(5, 2, &[2], None, None)).unwrap();
+    let p1 = Policy::<f64>::init_params(&g, 3);
+    let mut p2 = p1.clone();
+    g.layout().block("head.log_std").unwrap().slice_mut(&mut p2)[0] = 0.5;
+    let want = 0.5 - 0.0 + (1.0f64) / (2.0 * 1f64.exp()) - 0.5;
+    assert!((g.kl(&p1, &p2, &b2).unwrap() - want).abs() < 1e-12);
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    let pol = seq2seq();
+    let p = Policy::<f64>::init_params(&pol, 1);
+    let batch = EpisodeBatch::new(&episodes(1, 2, &[2], Some((3, &[2])), Some(4))).unwrap();
+    // Wrong parameter length.
+    assert!(pol.forward(&p[1..], &batch).is_err());
+    // Wrong observation width.
+    let wrong = EpisodeBatch::new(&episodes(1, 3, &[2], Some((3, &[2])), Some(4))).unwrap();
+    assert!(pol.forward(&p, &wrong).is_err());
+    // Missing context.
+    let noctx = EpisodeBatch::new(&episodes(1, 2, &[2], None, Some(4))).unwrap();
+    assert!(pol.forward(&p, &noctx).is_err());
+    assert!(pol.start(&p, 1, None).is_err());
+    // A step with no legal action.
+    let mut eps = episodes(1, 2, &[2], Some((3, &[2])), Some(4));
+    eps[0].legal.as_mut().unwrap().row_mut(1).fill(false);
+    let b = EpisodeBatch::new(&eps).unwrap();
+    let e = pol.forward(&p, &b).unwrap_err().to_string();
+    assert!(e.contains("no legal action"), "{e}");
+    // An illegal action in a log-probability.
+    let tr = pol.forward(&p, &batch).unwrap();
+    let m = batch.legal.as_ref().unwrap();
+    let illegal = (0..4).find(|&k| !m[[0, 0, k]]);
+    if let Some(k) = illegal {
+        let acts = Actions::Discrete(Array2::from_elem((2, 1), k));
+        assert!(tr.dist.log_prob(&acts, &tr.lengths).is_err());
+    }
+    // Continuous actions for a categorical head, advantages of the wrong shape.
+    let acts = Actions::Continuous(Array3::zeros((2, 1, 1)));
+    assert!(tr.dist.log_prob(&acts, &tr.lengths).is_err());
+    assert!(tr
+        .dist
+        .expected_advantage(&Array3::zeros((2, 1, 3)), &tr.lengths)
+        .is_err());
+    // Mismatched episodes.
+    let mut mixed = episodes(1, 2, &[2, 2], Some((3, &[2, 2])), Some(4));
+    mixed[1].legal = None;
+    assert!(EpisodeBatch::new(&mixed).is_err());
+    mixed[1].obs = Array2::zeros((0, 2));
+    assert!(EpisodeBatch::new(&mixed).is_err());
+    // Invalid configs.
+    let bad = [
+        Seq2SeqConfig {
+            context_dim: 0,
+            obs_dim: 2,
+            hidden: 3,
+            head: HeadConfig::Categorical { actions: 2 },
+        }
+        .build()
+        .err(),
+        Seq2SeqConfig {
+            context_dim: 2,
+            obs_dim: 2,
+            hidden: 3,
+            head: HeadConfig::Categorical { actions: 0 },
+        }
+        .build()
+        .err(),
+    ];
+    assert!(bad.iter().all(|e| e.is_some()));
+    assert!(MlpPolicyConfig {
+        obs_dim: 2,
+        hidden: vec![0],
+        activation: Activation::Relu,
+        head: HeadConfig::Categorical { actions: 2 }
+    }
+    .build()
+    .is_err());
+    assert!(LstmPolicyConfig {
+        obs_dim: 2,
+        hidden: 2,
+        head: HeadConfig::Gaussian {
+            dim: 1,
+            init_log_std: f64::NAN
+        }
+    }
+    .build()
+    .is_err());
+}
