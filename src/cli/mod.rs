@@ -2,6 +2,8 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod bench;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "aggrevated",
@@ -14,9 +16,14 @@ pub struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
-pub enum Command {}
+pub enum Command {
+    /// Speed benchmarks (`bench nn`).
+    Bench(bench::BenchArgs),
+}
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> crate::Result<()> {
-    match cli.command {}
+    match cli.command {
+        Command::Bench(a) => bench::run(a),
+    }
 }

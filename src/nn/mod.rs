@@ -12,7 +12,7 @@
 //!
 //! Networks are generic over [`Real`] (`f32` for training, `f64` for gradient checks).
 
-//BENCH pub mod bench;
+pub mod bench;
 mod common;
 pub mod gradcheck;
 pub mod heads;
