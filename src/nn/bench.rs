@@ -15,7 +15,7 @@ use super::layers::Activation;
 use super::mlp::MlpPolicyConfig;
 use super::natural::{conjugate_gradient, woodbury, Fisher, NaturalConfig, Solver};
 use super::params::Reduce;
-use super::policy::{Channel, Context, Episode, EpisodeBatch, Objective, Policy};
+use super::policy::{Channel, Context, Episode, EpisodeBatch, GradOut, Objective, Policy};
 use super::seq2seq::Seq2SeqConfig;
 use crate::{Error, Result};
 
@@ -309,34 +309,33 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
     let k = cfg.k;
     let eps = seq2seq_episodes(&mut rng, cfg, k, |_| cfg.symbols);
     let batch = EpisodeBatch::new(&eps)?;
-    let scores_of =
-        |pol: &dyn Policy<f32>, p: &[f32], batch: &EpisodeBatch<f32>| -> Result<Array2<f32>> {
-            let tr = pol.forward(p, batch)?;
-            let acts = Actions::Discrete(Array2::from_shape_fn(
-                (batch.steps(), batch.episodes()),
-                |(t, e)| match tr.dist.mode(t, e) {
-                    Action::Discrete(a) => a,
-                    Action::Continuous(_) => 0,
-                },
-            ));
-            let (_, g) = tr.dist.score(&acts, &tr.lengths)?;
-            let out = pol.backward(
-                p,
-                batch,
-                &tr,
-                &[Channel {
-                    grad: &g,
-                    reduce: Reduce::PerEpisode,
-                }],
-            )?;
-            Ok(out
-                .into_iter()
-                .next()
-                .and_then(|o| o.into_rows())
-                .expect("rows"))
-        };
-    let seq2seq_scores_ms = time_ms(cfg.repeats, || scores_of(&s2s, &ps, &batch))?;
-    let s_s2s = scores_of(&s2s, &ps, &batch)?;
+    // Steady state: the K x d buffer is reused from one call to the next, as a learner would.
+    let scores_of = |pol: &dyn Policy<f32>,
+                     p: &[f32],
+                     batch: &EpisodeBatch<f32>,
+                     buf: &mut Option<Array2<f32>>|
+     -> Result<()> {
+        let tr = pol.forward(p, batch)?;
+        let acts = Actions::Discrete(Array2::from_shape_fn(
+            (batch.steps(), batch.episodes()),
+            |(t, e)| match tr.dist.mode(t, e) {
+                Action::Discrete(a) => a,
+                Action::Continuous(_) => 0,
+            },
+        ));
+        let (_, g) = tr.dist.score(&acts, &tr.lengths)?;
+        let mut outs: Vec<GradOut<f32>> = buf.take().map(GradOut::PerEpisode).into_iter().collect();
+        let ch = [Channel {
+            grad: &g,
+            reduce: Reduce::PerEpisode,
+        }];
+        pol.backward_into(p, batch, &tr, &ch, &mut outs)?;
+        *buf = outs.into_iter().next().and_then(|o| o.into_rows());
+        Ok(())
+    };
+    let mut s_s2s = None;
+    let seq2seq_scores_ms = time_ms(cfg.repeats, || scores_of(&s2s, &ps, &batch, &mut s_s2s))?;
+    let s_s2s = s_s2s.expect("scores computed");
     let mlp_eps: Vec<Episode<f32>> = eps
         .iter()
         .map(|e| Episode {
@@ -345,8 +344,9 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         })
         .collect();
     let mlp_batch = EpisodeBatch::new(&mlp_eps)?;
-    let mlp_scores_ms = time_ms(cfg.repeats, || scores_of(&mlp, &pm, &mlp_batch))?;
-    let s_mlp = scores_of(&mlp, &pm, &mlp_batch)?;
+    let mut s_mlp = None;
+    let mlp_scores_ms = time_ms(cfg.repeats, || scores_of(&mlp, &pm, &mlp_batch, &mut s_mlp))?;
+    let s_mlp = s_mlp.expect("scores computed");
     let solve_times = |s: &Array2<f32>| -> Result<(f64, f64)> {
         let g: Vec<f32> = s.sum_axis(ndarray::Axis(0)).to_vec();
         let f = Fisher::new(s.view(), Fisher::<f32>::paper_scale(2 * cfg.symbols, k))?;
@@ -370,8 +370,9 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         }
         .build()?;
         let mut rng = StdRng::seed_from_u64(seed);
+        let mut buf = None;
         time_ms(cfg.repeats, || {
-            training_iteration(cfg, &s2s, &mut params, &ng, &mut rng)
+            training_iteration(cfg, &s2s, &mut params, &ng, &mut rng, &mut buf)
         })
     };
     let seq2seq_iteration_ms = iteration(Solver::Woodbury, cfg.seed)?;
@@ -413,6 +414,7 @@ fn training_iteration(
     params: &mut [f32],
     ng: &super::natural::NaturalGradient,
     rng: &mut StdRng,
+    scores_buf: &mut Option<Array2<f32>>,
 ) -> Result<f32> {
     let k = cfg.k;
     let lens: Vec<usize> = (0..k)
@@ -458,16 +460,18 @@ fn training_iteration(
     let batch = EpisodeBatch::new(&eps)?;
     let actions = Actions::from_episodes(&acts, t_max)?;
     let adv = advantages(rng, t_max, k, cfg.actions);
-    let g = pol.gradients(
+    let g = pol.gradients_reusing(
         params,
         &batch,
         &Objective::ExpectedAdvantage(&adv),
         Some(&actions),
+        scores_buf.take(),
     )?;
-    let scores = g.scores.as_ref().expect("scores requested");
+    let scores = g.scores.expect("scores requested");
     let fisher = Fisher::new(scores.view(), Fisher::<f32>::paper_scale(t_max, k))?;
     let step = ng.step(&fisher, &g.grad)?;
     step.apply(params);
+    *scores_buf = Some(scores);
     Ok(step.predicted_kl)
 }
 

@@ -47,16 +47,34 @@ pub(crate) fn head_ops<'a, F: Real>(
     }
 }
 
-/// Runs a channel's deferred ops.
+/// Runs channel `i`'s deferred ops into `outs[i]`, reusing its buffer when it has one.
 pub(crate) fn reduce<F: Real>(
     layout: &Layout,
     episodes: usize,
     how: Reduce,
     ops: &[GradOp<'_, F>],
-) -> GradOut<F> {
-    match how {
-        Reduce::Sum => GradOut::Sum(reduce_sum(layout.len(), ops)),
-        Reduce::PerEpisode => GradOut::PerEpisode(reduce_per_episode(layout.len(), episodes, ops)),
+    outs: &mut Vec<GradOut<F>>,
+    i: usize,
+) {
+    let prev = if i < outs.len() {
+        Some(std::mem::replace(&mut outs[i], GradOut::Sum(Vec::new())))
+    } else {
+        None
+    };
+    let r = match (how, prev) {
+        (Reduce::Sum, Some(GradOut::Sum(v))) => GradOut::Sum(reduce_sum(layout, ops, v)),
+        (Reduce::Sum, _) => GradOut::Sum(reduce_sum(layout, ops, Vec::new())),
+        (Reduce::PerEpisode, Some(GradOut::PerEpisode(a))) => {
+            GradOut::PerEpisode(reduce_per_episode(layout, episodes, ops, Some(a)))
+        }
+        (Reduce::PerEpisode, _) => {
+            GradOut::PerEpisode(reduce_per_episode(layout, episodes, ops, None))
+        }
+    };
+    if i < outs.len() {
+        outs[i] = r;
+    } else {
+        outs.push(r);
     }
 }
 

@@ -410,20 +410,20 @@ impl<F: Real> Policy<F> for LstmPolicy {
         })
     }
 
-    fn backward(
+    fn backward_into(
         &self,
         params: &[F],
         batch: &EpisodeBatch<F>,
         trace: &Trace<F>,
         channels: &[Channel<F>],
-    ) -> Result<Vec<GradOut<F>>> {
+        outs: &mut Vec<GradOut<F>>,
+    ) -> Result<()> {
         check_backward(&self.layout, params, trace, channels)?;
         let Cache::Lstm(cache) = &trace.cache else {
             return Err(Error::invalid("trace is not from an LSTM policy"));
         };
         let lengths = &batch.lengths;
-        let mut outs = Vec::with_capacity(channels.len());
-        for ch in channels {
+        for (i, ch) in channels.iter().enumerate() {
             let d_out = masked_d_out(ch.grad, lengths);
             let dh = self.out.backward_input(params, d_out.view());
             let deltas = self
@@ -435,9 +435,10 @@ impl<F: Real> Policy<F> for LstmPolicy {
             self.lstm
                 .grad_ops(batch.obs.view(), cache, &deltas, lengths, &mut ops);
             head_ops(&self.head, ch.grad, lengths, &mut ops)?;
-            outs.push(reduce(&self.layout, lengths.len(), ch.reduce, &ops));
+            reduce(&self.layout, lengths.len(), ch.reduce, &ops, outs, i);
         }
-        Ok(outs)
+        outs.truncate(channels.len());
+        Ok(())
     }
 }
 

@@ -253,20 +253,20 @@ impl<F: Real> Policy<F> for MlpPolicy {
         })
     }
 
-    fn backward(
+    fn backward_into(
         &self,
         params: &[F],
         batch: &EpisodeBatch<F>,
         trace: &Trace<F>,
         channels: &[Channel<F>],
-    ) -> Result<Vec<GradOut<F>>> {
+        outs: &mut Vec<GradOut<F>>,
+    ) -> Result<()> {
         check_backward(&self.layout, params, trace, channels)?;
         let Cache::Mlp(cache) = &trace.cache else {
             return Err(Error::invalid("trace is not from an MLP policy"));
         };
         let lengths = &batch.lengths;
-        let mut outs = Vec::with_capacity(channels.len());
-        for ch in channels {
+        for (i, ch) in channels.iter().enumerate() {
             let deltas = self
                 .mlp
                 .backward_deltas(params, cache, masked_d_out(ch.grad, lengths));
@@ -274,8 +274,9 @@ impl<F: Real> Policy<F> for MlpPolicy {
             self.mlp
                 .grad_ops(batch.obs.view(), cache, &deltas, lengths, &mut ops);
             head_ops(&self.head, ch.grad, lengths, &mut ops)?;
-            outs.push(reduce(&self.layout, lengths.len(), ch.reduce, &ops));
+            reduce(&self.layout, lengths.len(), ch.reduce, &ops, outs, i);
         }
-        Ok(outs)
+        outs.truncate(channels.len());
+        Ok(())
     }
 }

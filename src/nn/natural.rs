@@ -5,11 +5,15 @@
 //! Scores are stored as the rows of a `K x d` array (each contiguous), i.e. the transpose of
 //! the paper's d x K matrix S; `scale` multiplies every score (the paper: `1 / (H sqrt K)`).
 
-use ndarray::{linalg::general_mat_mul, Array1, Array2, ArrayView1, ArrayView2};
+use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView1, ArrayView2, ArrayViewMut1};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::real::Real;
 use crate::{Error, Result};
+
+/// Column chunk of the parallel Fisher products (fixed, so results do not depend on threads).
+const CHUNK: usize = 1 << 14;
 
 /// The Fisher estimate `scale^2 * sum_k s_k s_k^T` over the rows `s_k` of `scores`.
 #[derive(Debug, Clone, Copy)]
@@ -47,10 +51,63 @@ impl<'a, F: Real> Fisher<'a, F> {
 
     /// `I v` in O(K d), as `scale^2 * S^T (S v)`.
     pub fn apply(&self, v: ArrayView1<F>) -> Array1<F> {
-        let sv = self.scores.dot(&v);
-        let mut out = self.scores.t().dot(&sv);
+        let sv = self.s_times(v);
+        let mut out = self.st_times(sv.view());
         out *= self.scale * self.scale;
         out
+    }
+
+    /// `S v` (length K), rows in parallel.
+    pub fn s_times(&self, v: ArrayView1<F>) -> Array1<F> {
+        let s = &self.scores;
+        let out: Vec<F> = (0..s.nrows())
+            .into_par_iter()
+            .map(|i| s.row(i).dot(&v))
+            .collect();
+        Array1::from(out)
+    }
+
+    /// `S^T u` (length d), in fixed column chunks in parallel; every entry is summed in the
+    /// same order whatever the thread count.
+    pub fn st_times(&self, u: ArrayView1<F>) -> Array1<F> {
+        let s = &self.scores;
+        let mut out = Array1::<F>::zeros(s.ncols());
+        out.as_slice_mut()
+            .expect("fresh array")
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(c, o)| {
+                let lo = c * CHUNK;
+                let hi = lo + o.len();
+                let mut ov = ArrayViewMut1::from(o);
+                for i in 0..s.nrows() {
+                    ov.scaled_add(u[i], &s.slice(s![i, lo..hi]));
+                }
+            });
+        out
+    }
+
+    /// The K x K Gram matrix `scale^2 S S^T`: partial products over fixed column chunks in
+    /// parallel, summed in chunk order (deterministic).
+    pub fn gram(&self) -> Array2<F> {
+        let s = &self.scores;
+        let (k, d) = s.dim();
+        let chunks = d.div_ceil(CHUNK);
+        let parts: Vec<Array2<F>> = (0..chunks)
+            .into_par_iter()
+            .map(|c| {
+                let blk = s.slice(s![.., c * CHUNK..((c + 1) * CHUNK).min(d)]);
+                let mut g = Array2::<F>::zeros((k, k));
+                general_mat_mul(F::one(), &blk, &blk.t(), F::zero(), &mut g);
+                g
+            })
+            .collect();
+        let mut g = Array2::<F>::zeros((k, k));
+        for p in &parts {
+            g += p;
+        }
+        g *= self.scale * self.scale;
+        g
     }
 }
 

@@ -149,25 +149,28 @@ impl<F: Real> GradOp<'_, F> {
         }
     }
 
-    /// Adds this op's summed contribution into `out` (the block's own slice).
-    fn apply_sum(&self, out: &mut [F]) {
+    /// Adds (or with `overwrite`, writes) this op's summed contribution into `out`, the
+    /// block's own slice.
+    fn apply_sum(&self, out: &mut [F], overwrite: bool) {
+        let beta = if overwrite { F::zero() } else { F::one() };
         match self {
             GradOp::Weight { block, x, dy, .. } => {
                 let mut w =
                     ArrayViewMut2::from_shape((block.rows, block.cols), out).expect("block");
-                general_mat_mul(F::one(), &flat2(x).t(), &flat2(dy), F::one(), &mut w);
+                general_mat_mul(F::one(), &flat2(x).t(), &flat2(dy), beta, &mut w);
             }
             GradOp::Bias { dy, .. } => {
                 let s = flat2(dy).sum_axis(Axis(0));
                 for (o, v) in out.iter_mut().zip(s.iter()) {
-                    *o += *v;
+                    *o = beta * *o + *v;
                 }
             }
         }
     }
 
-    /// Adds episode `e`'s contribution (its valid steps) into `out`.
-    fn apply_episode(&self, e: usize, out: &mut [F]) {
+    /// Adds (or with `overwrite`, writes) episode `e`'s contribution (its valid steps).
+    fn apply_episode(&self, e: usize, out: &mut [F], overwrite: bool) {
+        let beta = if overwrite { F::zero() } else { F::one() };
         match self {
             GradOp::Weight {
                 block,
@@ -180,9 +183,12 @@ impl<F: Real> GradOp<'_, F> {
                     ArrayViewMut2::from_shape((block.rows, block.cols), out).expect("block");
                 let xe = x.slice(s![..len, e, ..]);
                 let de = dy.slice(s![..len, e, ..]);
-                general_mat_mul(F::one(), &xe.t(), &de, F::one(), &mut w);
+                general_mat_mul(F::one(), &xe.t(), &de, beta, &mut w);
             }
             GradOp::Bias { dy, lengths, .. } => {
+                if overwrite {
+                    out.iter_mut().for_each(|o| *o = F::zero());
+                }
                 for t in 0..lengths[e] {
                     for (o, v) in out.iter_mut().zip(dy.slice(s![t, e, ..]).iter()) {
                         *o += *v;
@@ -193,31 +199,78 @@ impl<F: Real> GradOp<'_, F> {
     }
 }
 
-/// Runs the deferred ops into a summed gradient of length `d`.
-pub(crate) fn reduce_sum<F: Real>(d: usize, ops: &[GradOp<'_, F>]) -> Vec<F> {
-    let mut g = vec![F::zero(); d];
-    // Blocks are disjoint, so ops on distinct blocks could run in parallel; several ops may
-    // share a block (they then run in order) which keeps the result deterministic.
-    for op in ops {
-        let b = op.block();
-        op.apply_sum(&mut g[b.offset..b.offset + b.len()]);
-    }
-    g
+/// For each op, whether it is the first on its block (it then overwrites instead of adding,
+/// which saves reading the output); and the blocks no op touches (they are zeroed).
+fn plan<'b, F>(layout: &'b Layout, ops: &[GradOp<'_, F>]) -> (Vec<bool>, Vec<&'b Block>) {
+    let mut seen: Vec<usize> = Vec::new();
+    let first = ops
+        .iter()
+        .map(|op| {
+            let off = match op {
+                GradOp::Weight { block, .. } | GradOp::Bias { block, .. } => block.offset,
+            };
+            if seen.contains(&off) {
+                false
+            } else {
+                seen.push(off);
+                true
+            }
+        })
+        .collect();
+    let untouched = layout
+        .blocks()
+        .iter()
+        .filter(|b| !seen.contains(&b.offset))
+        .collect();
+    (first, untouched)
 }
 
-/// Runs the deferred ops into one row per episode (`B x d`), episodes in parallel; each row is
-/// computed by the same sequence of operations whatever the thread count, so the result is
-/// bit-identical to a single-thread run.
-pub(crate) fn reduce_per_episode<F: Real>(d: usize, k: usize, ops: &[GradOp<'_, F>]) -> Array2<F> {
-    let mut s = Array2::<F>::zeros((k, d));
+/// Runs the deferred ops into a summed gradient, reusing `out`'s allocation.
+pub(crate) fn reduce_sum<F: Real>(
+    layout: &Layout,
+    ops: &[GradOp<'_, F>],
+    mut out: Vec<F>,
+) -> Vec<F> {
+    out.resize(layout.len(), F::zero());
+    let (first, untouched) = plan(layout, ops);
+    for b in untouched {
+        b.slice_mut(&mut out)
+            .iter_mut()
+            .for_each(|v| *v = F::zero());
+    }
+    for (op, &fst) in ops.iter().zip(&first) {
+        let b = op.block();
+        op.apply_sum(&mut out[b.offset..b.offset + b.len()], fst);
+    }
+    out
+}
+
+/// Runs the deferred ops into one row per episode (`k x d`), reusing `out` when its shape
+/// fits. Episodes run in parallel; each row is computed by the same sequence of operations
+/// whatever the thread count, so the result is bit-identical to a single-thread run.
+pub(crate) fn reduce_per_episode<F: Real>(
+    layout: &Layout,
+    k: usize,
+    ops: &[GradOp<'_, F>],
+    out: Option<Array2<F>>,
+) -> Array2<F> {
+    let d = layout.len();
+    let mut s = match out {
+        Some(a) if a.dim() == (k, d) && a.is_standard_layout() => a,
+        _ => Array2::<F>::zeros((k, d)),
+    };
+    let (first, untouched) = plan(layout, ops);
     s.as_slice_mut()
-        .expect("fresh array is contiguous")
+        .expect("standard layout")
         .par_chunks_mut(d.max(1))
         .enumerate()
         .for_each(|(e, row)| {
-            for op in ops {
+            for b in &untouched {
+                b.slice_mut(row).iter_mut().for_each(|v| *v = F::zero());
+            }
+            for (op, &fst) in ops.iter().zip(&first) {
                 let b = op.block();
-                op.apply_episode(e, &mut row[b.offset..b.offset + b.len()]);
+                op.apply_episode(e, &mut row[b.offset..b.offset + b.len()], fst);
             }
         });
     s

@@ -320,14 +320,30 @@ pub trait Policy<F: Real>: Send + Sync {
 
     /// Batched forward over recorded episodes, keeping what backward needs.
     fn forward(&self, params: &[F], batch: &EpisodeBatch<F>) -> Result<Trace<F>>;
-    /// One backward pass computing every channel's parameter gradient.
+    /// One backward pass computing every channel's parameter gradient into `outs[i]`,
+    /// reusing the buffers already there when their kind and shape fit (a `K x d` score matrix
+    /// is large: reusing it saves the page faults of a fresh allocation every iteration).
+    fn backward_into(
+        &self,
+        params: &[F],
+        batch: &EpisodeBatch<F>,
+        trace: &Trace<F>,
+        channels: &[Channel<F>],
+        outs: &mut Vec<GradOut<F>>,
+    ) -> Result<()>;
+
+    /// [`Policy::backward_into`] with fresh buffers.
     fn backward(
         &self,
         params: &[F],
         batch: &EpisodeBatch<F>,
         trace: &Trace<F>,
         channels: &[Channel<F>],
-    ) -> Result<Vec<GradOut<F>>>;
+    ) -> Result<Vec<GradOut<F>>> {
+        let mut outs = Vec::with_capacity(channels.len());
+        self.backward_into(params, batch, trace, channels, &mut outs)?;
+        Ok(outs)
+    }
 
     fn num_params(&self) -> usize {
         self.layout().len()
@@ -341,6 +357,19 @@ pub trait Policy<F: Real>: Send + Sync {
         batch: &EpisodeBatch<F>,
         objective: &Objective<F>,
         score_actions: Option<&Actions<F>>,
+    ) -> Result<Gradients<F>> {
+        self.gradients_reusing(params, batch, objective, score_actions, None)
+    }
+
+    /// [`Policy::gradients`], writing the score vectors into `scores_buffer` (e.g. the
+    /// previous iteration's `scores`) when its shape fits.
+    fn gradients_reusing(
+        &self,
+        params: &[F],
+        batch: &EpisodeBatch<F>,
+        objective: &Objective<F>,
+        score_actions: Option<&Actions<F>>,
+        scores_buffer: Option<Array2<F>>,
     ) -> Result<Gradients<F>> {
         let trace = self.forward(params, batch)?;
         let (loss, g) = objective.eval(&trace.dist, &trace.lengths)?;
@@ -358,7 +387,12 @@ pub trait Policy<F: Real>: Send + Sync {
                 reduce: Reduce::PerEpisode,
             });
         }
-        let mut out = self.backward(params, batch, &trace, &channels)?.into_iter();
+        let mut outs = vec![GradOut::Sum(Vec::new())];
+        if let Some(buf) = scores_buffer {
+            outs.push(GradOut::PerEpisode(buf));
+        }
+        self.backward_into(params, batch, &trace, &channels, &mut outs)?;
+        let mut out = outs.into_iter();
         let grad = out.next().and_then(GradOut::into_sum).expect("sum channel");
         let scores = out.next().and_then(GradOut::into_rows);
         Ok(Gradients {

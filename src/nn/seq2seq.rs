@@ -175,13 +175,14 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         })
     }
 
-    fn backward(
+    fn backward_into(
         &self,
         params: &[F],
         batch: &EpisodeBatch<F>,
         trace: &Trace<F>,
         channels: &[Channel<F>],
-    ) -> Result<Vec<GradOut<F>>> {
+        outs: &mut Vec<GradOut<F>>,
+    ) -> Result<()> {
         check_backward(&self.layout, params, trace, channels)?;
         let Cache::Seq2Seq { enc, dec } = &trace.cache else {
             return Err(Error::invalid("trace is not from a seq2seq policy"));
@@ -191,8 +192,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             .as_ref()
             .ok_or_else(|| Error::invalid("a seq2seq backward pass needs the batch's context"))?;
         let lengths = &batch.lengths;
-        let mut outs = Vec::with_capacity(channels.len());
-        for ch in channels {
+        for (i, ch) in channels.iter().enumerate() {
             let d_out = masked_d_out(ch.grad, lengths);
             let dh = self.out.backward_input(params, d_out.view());
             let ddec = self
@@ -213,8 +213,9 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             self.encoder
                 .grad_ops(ctx.seq.view(), enc, &denc, &ctx.lengths, &mut ops);
             head_ops(&self.head, ch.grad, lengths, &mut ops)?;
-            outs.push(reduce(&self.layout, lengths.len(), ch.reduce, &ops));
+            reduce(&self.layout, lengths.len(), ch.reduce, &ops, outs, i);
         }
-        Ok(outs)
+        outs.truncate(channels.len());
+        Ok(())
     }
 }
