@@ -282,3 +282,28 @@ fn invalid_natural_settings_are_errors() {
     .unwrap();
     assert!(ng.step(&f, &[0.0; 4]).is_err(), "zero gradient has no step");
 }
+
+#[test]
+fn parallel_solves_are_bit_identical_across_thread_counts() {
+    // d spans several of the fixed column chunks, so the chunked products are exercised.
+    let (k, d) = (7, 40_000);
+    let mut r = StdRng::seed_from_u64(5);
+    let s = Array2::from_shape_fn((k, d), |_| r.random_range(-1.0f32..1.0));
+    let g: Vec<f32> = (0..d).map(|_| r.random_range(-1.0f32..1.0)).collect();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let f = Fisher::new(s.view(), 0.3).unwrap();
+            let w = woodbury(&f, 0.1, &g).unwrap();
+            let c = conjugate_gradient(&f, 0.1, &g, 5).unwrap().x;
+            (w, c)
+        })
+    };
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let (a, b) = (run(1), run(3));
+    assert_eq!(bits(&a.0), bits(&b.0));
+    assert_eq!(bits(&a.1), bits(&b.1));
+}

@@ -2,6 +2,8 @@
 
 mod nn_common;
 
+#[allow(unused_imports)]
+use aggrevated::nn::HeadGrad;
 use aggrevated::nn::*;
 use ndarray::{s, Array2, Array3};
 use nn_common::*;
@@ -294,4 +296,112 @@ fn bad_input_is_an_error_not_a_panic() {
     }
     .build()
     .is_err());
+}
+
+#[test]
+fn reused_buffers_are_overwritten_not_added_to() {
+    let pol = seq2seq();
+    let batch =
+        EpisodeBatch::new(&episodes(9, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
+    let p = Policy::<f64>::init_params(&pol, 2);
+    let tr = pol.forward(&p, &batch).unwrap();
+    let adv = advantages3(3, &batch, 4);
+    let (_, g) = tr.dist.expected_advantage(&adv, &tr.lengths).unwrap();
+    let ch = [
+        Channel {
+            grad: &g,
+            reduce: Reduce::Sum,
+        },
+        Channel {
+            grad: &g,
+            reduce: Reduce::PerEpisode,
+        },
+    ];
+    let fresh = pol.backward(&p, &batch, &tr, &ch).unwrap();
+    let d = pol.layout().len();
+    // Buffers full of garbage (NaN) of the right shapes must come back equal to fresh ones.
+    let mut outs = vec![
+        GradOut::Sum(vec![f64::NAN; d]),
+        GradOut::PerEpisode(Array2::from_elem((3, d), f64::NAN)),
+    ];
+    pol.backward_into(&p, &batch, &tr, &ch, &mut outs).unwrap();
+    assert_eq!(
+        outs[0].clone().into_sum().unwrap(),
+        fresh[0].clone().into_sum().unwrap()
+    );
+    assert_eq!(
+        outs[1].clone().into_rows().unwrap(),
+        fresh[1].clone().into_rows().unwrap()
+    );
+    // Wrong-shaped buffers are replaced, extra ones dropped.
+    let mut outs = vec![
+        GradOut::PerEpisode(Array2::zeros((1, 1))),
+        GradOut::Sum(vec![1.0; 3]),
+        GradOut::Sum(vec![]),
+    ];
+    pol.backward_into(&p, &batch, &tr, &ch, &mut outs).unwrap();
+    assert_eq!(outs.len(), 2);
+    assert_eq!(
+        outs[0].clone().into_sum().unwrap(),
+        fresh[0].clone().into_sum().unwrap()
+    );
+    assert_eq!(
+        outs[1].clone().into_rows().unwrap(),
+        fresh[1].clone().into_rows().unwrap()
+    );
+    // gradients_reusing with a garbage buffer gives the same scores as gradients.
+    let acts = Actions::from_episodes(&sample_actions(4, &tr.dist, &batch.lengths), batch.steps())
+        .unwrap();
+    let obj = Objective::ExpectedAdvantage(&adv);
+    let a = pol.gradients(&p, &batch, &obj, Some(&acts)).unwrap();
+    let b = pol
+        .gradients_reusing(
+            &p,
+            &batch,
+            &obj,
+            Some(&acts),
+            Some(Array2::from_elem((3, d), f64::NAN)),
+        )
+        .unwrap();
+    assert_eq!(a.scores, b.scores);
+    assert_eq!(a.grad, b.grad);
+}
+
+#[test]
+fn gaussian_head_reused_buffers_zero_untouched_blocks() {
+    // The log-std block gets no op when a channel has no log-std gradient (Eq. 7-style
+    // hand-made head gradient): a reused buffer must still come back zero there.
+    let pol = LstmPolicyConfig {
+        obs_dim: 2,
+        hidden: 3,
+        head: HeadConfig::Gaussian {
+            dim: 2,
+            init_log_std: 0.0,
+        },
+    }
+    .build()
+    .unwrap();
+    let batch = EpisodeBatch::new(&episodes(2, 2, &[3, 2], None, None)).unwrap();
+    let p = Policy::<f64>::init_params(&pol, 1);
+    let tr = pol.forward(&p, &batch).unwrap();
+    let g = HeadGrad {
+        d_out: Array3::from_elem((3, 2, 2), 0.5),
+        d_log_std: None,
+    };
+    let ch = [Channel {
+        grad: &g,
+        reduce: Reduce::PerEpisode,
+    }];
+    let d = pol.layout().len();
+    let mut outs = vec![GradOut::PerEpisode(Array2::from_elem((2, d), f64::NAN))];
+    pol.backward_into(&p, &batch, &tr, &ch, &mut outs).unwrap();
+    let rows = outs[0].clone().into_rows().unwrap();
+    let ls = pol.layout().block("head.log_std").unwrap();
+    for r in 0..2 {
+        assert!(ls
+            .slice(rows.row(r).as_slice().unwrap())
+            .iter()
+            .all(|v| *v == 0.0));
+        assert!(rows.row(r).iter().all(|v| v.is_finite()));
+    }
 }

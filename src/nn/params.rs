@@ -152,6 +152,7 @@ impl<F: Real> GradOp<'_, F> {
     /// Adds (or with `overwrite`, writes) this op's summed contribution into `out`, the
     /// block's own slice.
     fn apply_sum(&self, out: &mut [F], overwrite: bool) {
+        // gemm with beta = 0 does not read the output (matrixmultiply's contract).
         let beta = if overwrite { F::zero() } else { F::one() };
         match self {
             GradOp::Weight { block, x, dy, .. } => {
@@ -162,7 +163,8 @@ impl<F: Real> GradOp<'_, F> {
             GradOp::Bias { dy, .. } => {
                 let s = flat2(dy).sum_axis(Axis(0));
                 for (o, v) in out.iter_mut().zip(s.iter()) {
-                    *o = beta * *o + *v;
+                    // Not `beta * o + v`: 0 * NaN left in a reused buffer would stay NaN.
+                    *o = if overwrite { *v } else { *o + *v };
                 }
             }
         }

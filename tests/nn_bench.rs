@@ -1,0 +1,26 @@
+//! The benchmark code runs end to end (at tiny sizes) and reports the keys the CLI promises.
+
+use aggrevated::nn::bench::{run, BenchConfig};
+
+#[test]
+fn smoke_benchmark_reports_every_figure() {
+    let r = run(&BenchConfig::smoke()).unwrap();
+    let v = serde_json::to_value(&r).unwrap();
+    for key in [
+        "seq2seq_iteration_ms",
+        "gflops",
+        "seq2seq_scores_ms",
+        "seq2seq_cg_ms",
+        "seq2seq_woodbury_ms",
+        "peak_gflops_measured",
+    ] {
+        let x = v[key].as_f64().unwrap_or_else(|| panic!("{key} missing"));
+        assert!(x.is_finite() && x > 0.0, "{key} = {x}");
+    }
+    // One seq2seq row per (length, batch) and one MLP row per batch.
+    assert_eq!(r.passes.len(), 2 + 2);
+    assert!(r.text().contains("training iteration"));
+    let mut bad = BenchConfig::smoke();
+    bad.k = 0;
+    assert!(run(&bad).is_err());
+}
