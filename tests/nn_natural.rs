@@ -307,3 +307,77 @@ fn parallel_solves_are_bit_identical_across_thread_counts() {
     assert_eq!(bits(&a.0), bits(&b.0));
     assert_eq!(bits(&a.1), bits(&b.1));
 }
+
+#[test]
+fn gram_space_cg_has_the_iterates_of_plain_cg() {
+    for (k, d, lambda) in [(5, 30, 0.05), (20, 6, 0.01), (8, 8, 1.0)] {
+        let (s, g) = random(k, d, (7 * k + d) as u64);
+        let f = Fisher::new(s.view(), 0.4).unwrap();
+        // Up to convergence (at most min(d, K + 1) iterations); beyond, both iterate on noise.
+        for iters in [1, 2, 4, 8].into_iter().filter(|&i| i <= d.min(k + 1)) {
+            let a = conjugate_gradient(&f, lambda, &g, iters).unwrap();
+            let b = conjugate_gradient_gram(&f, lambda, &g, iters).unwrap();
+            assert_eq!(a.iterations, b.iterations);
+            assert!(
+                rel(&b.x, &a.x) < 1e-9,
+                "K={k} d={d} iters={iters}: {}",
+                rel(&b.x, &a.x)
+            );
+            assert!((a.residual_norm - b.residual_norm).abs() < 1e-6 * (1.0 + a.residual_norm));
+        }
+    }
+    assert!(NaturalConfig {
+        lambda: 0.1,
+        max_kl: 0.01,
+        solver: Solver::CgGram { iters: 0 }
+    }
+    .build()
+    .is_err());
+}
+
+#[test]
+fn predicted_kl_from_the_solvers_shortcuts_matches_a_direct_pass() {
+    let (s, g) = random(6, 25, 17);
+    let f = Fisher::new(s.view(), 0.5).unwrap();
+    for solver in [
+        Solver::Woodbury,
+        Solver::CgGram { iters: 4 },
+        Solver::Cg { iters: 4 },
+    ] {
+        let st = NaturalConfig {
+            lambda: 0.05,
+            max_kl: 0.02,
+            solver,
+        }
+        .build()
+        .unwrap()
+        .step(&f, &g)
+        .unwrap();
+        let (eta, pk) = kl_step_size(&f, &g, &st.direction, 0.02).unwrap();
+        assert!((eta - st.eta).abs() < 1e-12 * eta, "{solver:?}");
+        assert!(
+            (pk - st.predicted_kl).abs() < 1e-10 * pk,
+            "{solver:?}: {pk} vs {}",
+            st.predicted_kl
+        );
+        // 0.5 eta^2 x^T I x against the dense Fisher.
+        let fd = s.t().dot(&s) * 0.25;
+        let x = ndarray::Array1::from(st.direction.clone());
+        let want = 0.5 * st.eta * st.eta * x.dot(&fd.dot(&x));
+        assert!((want - st.predicted_kl).abs() < 1e-10 * want);
+    }
+}
+
+#[test]
+fn non_finite_scores_are_an_error_for_every_solver() {
+    let (mut s, g) = random(4, 10, 3);
+    s[[2, 7]] = f64::NAN;
+    let f = Fisher::new(s.view(), 1.0).unwrap();
+    assert!(woodbury(&f, 0.1, &g).is_err());
+    assert!(conjugate_gradient(&f, 0.1, &g, 3).is_err());
+    assert!(conjugate_gradient_gram(&f, 0.1, &g, 3).is_err());
+    s[[2, 7]] = f64::INFINITY;
+    let f = Fisher::new(s.view(), 1.0).unwrap();
+    assert!(woodbury(&f, 0.1, &g).is_err());
+    assert!(conjugate_gradient_gram(&f, 0.1, &g, 3).is_err());
+}

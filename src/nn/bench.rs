@@ -13,7 +13,9 @@ use serde::Serialize;
 use super::heads::{Action, Actions, HeadConfig};
 use super::layers::Activation;
 use super::mlp::MlpPolicyConfig;
-use super::natural::{conjugate_gradient, woodbury, Fisher, NaturalConfig, Solver};
+use super::natural::{
+    conjugate_gradient, conjugate_gradient_gram, woodbury, Fisher, NaturalConfig, Solver,
+};
 use super::params::Reduce;
 use super::policy::{Channel, Context, Episode, EpisodeBatch, GradOut, Objective, Policy};
 use super::seq2seq::Seq2SeqConfig;
@@ -127,15 +129,26 @@ pub struct BenchReport {
     /// Per-trajectory score vectors for K trajectories (forward + one per-episode backward).
     pub seq2seq_scores_ms: f64,
     pub mlp_scores_ms: f64,
+    /// Plain CG (`cg_iters` iterations, two passes over S each).
     pub seq2seq_cg_ms: f64,
+    /// CG's iterates in the span of g and the scores (one Gram product, then O(K^2) per iteration).
+    pub seq2seq_cg_gram_ms: f64,
     pub seq2seq_woodbury_ms: f64,
     pub mlp_cg_ms: f64,
+    pub mlp_cg_gram_ms: f64,
     pub mlp_woodbury_ms: f64,
     /// One parsing training iteration (K rollouts stepped synchronously, batched forward,
     /// one backward for the Eq. 7 gradient and the K score vectors, Woodbury natural step).
     pub seq2seq_iteration_ms: f64,
-    /// The same with the paper's CG solve (`cg_iters` iterations) instead of Woodbury.
+    /// Medians of its phases: rollouts (encoder + stepped decoder + sampling), one forward and
+    /// one backward for the gradient and the score vectors, the natural-gradient solve.
+    pub iteration_rollout_ms: f64,
+    pub iteration_gradients_ms: f64,
+    pub iteration_solve_ms: f64,
+    /// The same iteration with the paper's plain CG solve (`cg_iters` iterations).
     pub seq2seq_iteration_cg_ms: f64,
+    /// The same with CG in the span of the scores (same iterates as plain CG).
+    pub seq2seq_iteration_cg_gram_ms: f64,
     /// LSTM matrix-product GFLOP/s in the seq2seq forward+backward at batch K.
     pub gflops: f64,
     /// Measured single-thread sgemm rate on 1024^3 (same kernel): the practical peak of one core.
@@ -347,21 +360,24 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
     let mut s_mlp = None;
     let mlp_scores_ms = time_ms(cfg.repeats, || scores_of(&mlp, &pm, &mlp_batch, &mut s_mlp))?;
     let s_mlp = s_mlp.expect("scores computed");
-    let solve_times = |s: &Array2<f32>| -> Result<(f64, f64)> {
+    let solve_times = |s: &Array2<f32>| -> Result<(f64, f64, f64)> {
         let g: Vec<f32> = s.sum_axis(ndarray::Axis(0)).to_vec();
         let f = Fisher::new(s.view(), Fisher::<f32>::paper_scale(2 * cfg.symbols, k))?;
         let cg = time_ms(cfg.repeats, || {
             conjugate_gradient(&f, 1e-3, &g, cfg.cg_iters)
         })?;
+        let cgg = time_ms(cfg.repeats, || {
+            conjugate_gradient_gram(&f, 1e-3, &g, cfg.cg_iters)
+        })?;
         let wb = time_ms(cfg.repeats, || woodbury(&f, 1e-3, &g))?;
-        Ok((cg, wb))
+        Ok((cg, cgg, wb))
     };
-    let (seq2seq_cg_ms, seq2seq_woodbury_ms) = solve_times(&s_s2s)?;
-    let (mlp_cg_ms, mlp_woodbury_ms) = solve_times(&s_mlp)?;
+    let (seq2seq_cg_ms, seq2seq_cg_gram_ms, seq2seq_woodbury_ms) = solve_times(&s_s2s)?;
+    let (mlp_cg_ms, mlp_cg_gram_ms, mlp_woodbury_ms) = solve_times(&s_mlp)?;
     drop((s_s2s, s_mlp));
 
     // Full training iterations.
-    let iteration = |solver: Solver, seed: u64| -> Result<f64> {
+    let iteration = |solver: Solver, seed: u64| -> Result<(f64, [f64; 3])> {
         let mut params = ps.clone();
         let ng = NaturalConfig {
             lambda: 1e-3,
@@ -371,17 +387,17 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         .build()?;
         let mut rng = StdRng::seed_from_u64(seed);
         let mut buf = None;
-        time_ms(cfg.repeats, || {
-            training_iteration(cfg, &s2s, &mut params, &ng, &mut rng, &mut buf)
-        })
+        let mut phases = Vec::new();
+        let total = time_ms(cfg.repeats, || {
+            training_iteration(cfg, &s2s, &mut params, &ng, &mut rng, &mut buf, &mut phases)
+        })?;
+        let ph = |i: usize| median(phases[1..].iter().map(|p: &[f64; 3]| p[i]).collect());
+        Ok((total, [ph(0), ph(1), ph(2)]))
     };
-    let seq2seq_iteration_ms = iteration(Solver::Woodbury, cfg.seed)?;
-    let seq2seq_iteration_cg_ms = iteration(
-        Solver::Cg {
-            iters: cfg.cg_iters,
-        },
-        cfg.seed,
-    )?;
+    let (seq2seq_iteration_ms, phases) = iteration(Solver::Woodbury, cfg.seed)?;
+    let iters = cfg.cg_iters;
+    let (seq2seq_iteration_cg_ms, _) = iteration(Solver::Cg { iters }, cfg.seed)?;
+    let (seq2seq_iteration_cg_gram_ms, _) = iteration(Solver::CgGram { iters }, cfg.seed)?;
 
     let (peak_gflops_measured, peak_gflops_theoretical, peak_note) = peak(cfg.repeats)?;
     Ok(BenchReport {
@@ -393,11 +409,17 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         seq2seq_scores_ms,
         mlp_scores_ms,
         seq2seq_cg_ms,
+        seq2seq_cg_gram_ms,
         seq2seq_woodbury_ms,
         mlp_cg_ms,
+        mlp_cg_gram_ms,
         mlp_woodbury_ms,
         seq2seq_iteration_ms,
+        iteration_rollout_ms: phases[0],
+        iteration_gradients_ms: phases[1],
+        iteration_solve_ms: phases[2],
         seq2seq_iteration_cg_ms,
+        seq2seq_iteration_cg_gram_ms,
         gflops: gflops_k,
         peak_gflops_measured,
         peak_gflops_theoretical,
@@ -407,7 +429,8 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
 
 /// One AggreVaTeD parsing iteration at the paper's scale: K equations of about `symbols`
 /// symbols, rolled out step-synchronously with sampled actions, then one batched forward,
-/// one backward (Eq. 7 gradient + K score vectors), and the natural-gradient step.
+/// one backward (Eq. 7 gradient + K score vectors), and the natural-gradient step. Pushes
+/// the phase times (rollout, gradients, solve) in ms onto `phases`.
 fn training_iteration(
     cfg: &BenchConfig,
     pol: &dyn Policy<f32>,
@@ -415,7 +438,9 @@ fn training_iteration(
     ng: &super::natural::NaturalGradient,
     rng: &mut StdRng,
     scores_buf: &mut Option<Array2<f32>>,
+    phases: &mut Vec<[f64; 3]>,
 ) -> Result<f32> {
+    let t0 = Instant::now();
     let k = cfg.k;
     let lens: Vec<usize> = (0..k)
         .map(|_| rng.random_range(cfg.symbols.saturating_sub(2).max(1)..=cfg.symbols + 2))
@@ -460,6 +485,7 @@ fn training_iteration(
     let batch = EpisodeBatch::new(&eps)?;
     let actions = Actions::from_episodes(&acts, t_max)?;
     let adv = advantages(rng, t_max, k, cfg.actions);
+    let t1 = Instant::now();
     let g = pol.gradients_reusing(
         params,
         &batch,
@@ -468,9 +494,13 @@ fn training_iteration(
         scores_buf.take(),
     )?;
     let scores = g.scores.expect("scores requested");
+    let t2 = Instant::now();
     let fisher = Fisher::new(scores.view(), Fisher::<f32>::paper_scale(t_max, k))?;
     let step = ng.step(&fisher, &g.grad)?;
     step.apply(params);
+    let t3 = Instant::now();
+    let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
+    phases.push([ms(t0, t1), ms(t1, t2), ms(t2, t3)]);
     *scores_buf = Some(scores);
     Ok(step.predicted_kl)
 }
@@ -531,15 +561,30 @@ impl BenchReport {
             );
         }
         s += &format!(
-            "\nK = {} score vectors: seq2seq {:.1} ms, mlp {:.1} ms\nCG ({} it): seq2seq {:.1} ms, mlp {:.1} ms; Woodbury: seq2seq {:.1} ms, mlp {:.1} ms\n",
-            self.config.k, self.seq2seq_scores_ms, self.mlp_scores_ms, self.config.cg_iters, self.seq2seq_cg_ms, self.mlp_cg_ms, self.seq2seq_woodbury_ms, self.mlp_woodbury_ms
+            "\nK = {} score vectors: seq2seq {:.1} ms, mlp {:.1} ms\n\
+             solves, seq2seq / mlp: CG ({} it) {:.1} / {:.1} ms, CG in the score span {:.1} / {:.1} ms, Woodbury {:.1} / {:.1} ms\n",
+            self.config.k,
+            self.seq2seq_scores_ms,
+            self.mlp_scores_ms,
+            self.config.cg_iters,
+            self.seq2seq_cg_ms,
+            self.mlp_cg_ms,
+            self.seq2seq_cg_gram_ms,
+            self.mlp_cg_gram_ms,
+            self.seq2seq_woodbury_ms,
+            self.mlp_woodbury_ms
         );
         s += &format!(
-            "training iteration (K = {}, ~{} symbols): {:.1} ms with Woodbury, {:.1} ms with CG\n",
+            "training iteration (K = {}, ~{} symbols): {:.1} ms with Woodbury \
+             (rollouts {:.1}, gradients + scores {:.1}, solve {:.1}); {:.1} ms with plain CG, {:.1} ms with CG in the score span\n",
             self.config.k,
             self.config.symbols,
             self.seq2seq_iteration_ms,
-            self.seq2seq_iteration_cg_ms
+            self.iteration_rollout_ms,
+            self.iteration_gradients_ms,
+            self.iteration_solve_ms,
+            self.seq2seq_iteration_cg_ms,
+            self.seq2seq_iteration_cg_gram_ms
         );
         s += &format!(
             "LSTM products: {:.1} GFLOP/s; peak of one core: {:.1} GFLOP/s measured, {} theoretical\n({})\n",

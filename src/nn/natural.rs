@@ -34,9 +34,8 @@ impl<'a, F: Real> Fisher<'a, F> {
                 "the Fisher estimate needs at least one score vector",
             ));
         }
-        if scores.iter().any(|v| !v.is_finite()) {
-            return Err(Error::invalid("a score vector has a non-finite entry"));
-        }
+        // Non-finite scores are caught by the solvers (Gram diagonal, or the CG result), which
+        // saves a pass over the K x d matrix here.
         Ok(Fisher { scores, scale })
     }
 
@@ -87,6 +86,34 @@ impl<'a, F: Real> Fisher<'a, F> {
         out
     }
 
+    /// The unscaled Gram matrix `S S^T` and `S g` in one pass over S: per fixed column chunk
+    /// (in parallel, while the chunk is in cache), summed in chunk order (deterministic).
+    /// Errors if S has a non-finite entry (it shows on the Gram diagonal).
+    pub fn gram_and_project(&self, g: ArrayView1<F>) -> Result<(Array2<F>, Array1<F>)> {
+        let s = &self.scores;
+        let (k, d) = s.dim();
+        let parts: Vec<(Array2<F>, Array1<F>)> = (0..d.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let r = c * CHUNK..((c + 1) * CHUNK).min(d);
+                let blk = s.slice(s![.., r.clone()]);
+                let mut gm = Array2::<F>::zeros((k, k));
+                general_mat_mul(F::one(), &blk, &blk.t(), F::zero(), &mut gm);
+                (gm, blk.dot(&g.slice(s![r])))
+            })
+            .collect();
+        let mut gm = Array2::<F>::zeros((k, k));
+        let mut h = Array1::<F>::zeros(k);
+        for (pg, ph) in &parts {
+            gm += pg;
+            h += ph;
+        }
+        if gm.diag().iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid("a score vector has a non-finite entry"));
+        }
+        Ok((gm, h))
+    }
+
     /// The K x K Gram matrix `scale^2 S S^T`: partial products over fixed column chunks in
     /// parallel, summed in chunk order (deterministic).
     pub fn gram(&self) -> Array2<F> {
@@ -130,7 +157,7 @@ fn check_g<F: Real>(fisher: &Fisher<F>, g: &[F], lambda: F) -> Result<()> {
     Ok(())
 }
 
-/// Result of [`conjugate_gradient`].
+/// Result of a CG solve.
 #[derive(Debug, Clone)]
 pub struct CgSolution<F> {
     pub x: Vec<F>,
@@ -140,7 +167,8 @@ pub struct CgSolution<F> {
 }
 
 /// Solves `(I + lambda) x = g` with `iters` conjugate-gradient iterations from `x = 0`
-/// (stopping early only at an exact zero residual). O(K d) per iteration.
+/// (stopping early only once the residual is below `eps |g|`). O(K d) per iteration: two
+/// passes over S. The paper's method.
 pub fn conjugate_gradient<F: Real>(
     fisher: &Fisher<F>,
     lambda: F,
@@ -153,15 +181,20 @@ pub fn conjugate_gradient<F: Real>(
     let mut r = b.to_owned();
     let mut p = r.clone();
     let mut rr = r.dot(&r);
+    // Residuals below eps |g| are rounding noise: stop there.
+    let floor = rr * F::epsilon() * F::epsilon();
     let mut done = 0;
     for _ in 0..iters {
-        if rr == F::zero() {
+        if rr <= floor {
             break;
         }
         let mut ap = fisher.apply(p.view());
         ap.scaled_add(lambda, &p);
         let pap = p.dot(&ap);
         if !(pap > F::zero()) {
+            if rr <= floor / F::epsilon() {
+                break; // converged to rounding; the curvature estimate is noise
+            }
             return Err(Error::invalid(
                 "conjugate gradient: the damped Fisher is not positive definite (use lambda > 0)",
             ));
@@ -176,6 +209,11 @@ pub fn conjugate_gradient<F: Real>(
         rr = rr_new;
         done += 1;
     }
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(
+            "conjugate gradient: non-finite result (non-finite score vectors?)",
+        ));
+    }
     Ok(CgSolution {
         x: x.to_vec(),
         residual_norm: rr.sqrt(),
@@ -183,36 +221,131 @@ pub fn conjugate_gradient<F: Real>(
     })
 }
 
+/// The same iterates as [`conjugate_gradient`] (in exact arithmetic), computed in the
+/// (K+1)-dimensional space `span{g, rows of S}` that holds every CG vector: each vector is
+/// `a g + S^T b`, so after one fused pass for the K x K Gram matrix and `S g` (O(K^2 d)) an
+/// iteration costs O(K^2) instead of two passes over S, and one final pass forms x. Never
+/// forms the d x d Fisher.
+pub fn conjugate_gradient_gram<F: Real>(
+    fisher: &Fisher<F>,
+    lambda: F,
+    g: &[F],
+    iters: usize,
+) -> Result<CgSolution<F>> {
+    Ok(cg_gram(fisher, lambda, g, iters)?.0)
+}
+
+/// [`conjugate_gradient_gram`] and `S x`.
+fn cg_gram<F: Real>(
+    fisher: &Fisher<F>,
+    lambda: F,
+    g: &[F],
+    iters: usize,
+) -> Result<(CgSolution<F>, Array1<F>)> {
+    check_g(fisher, g, lambda)?;
+    let k = fisher.scores.nrows();
+    let c2 = (fisher.scale * fisher.scale).f64();
+    let lam = lambda.f64();
+    let (gram, hf) = fisher.gram_and_project(ArrayView1::from(g))?;
+    let gm = gram.mapv(|v| v.f64());
+    let h: Array1<f64> = hf.mapv(|v| v.f64());
+    let gg: f64 = g.iter().map(|v| v.f64() * v.f64()).sum();
+    // <a1 g + S^T b1, a2 g + S^T b2>
+    let dot = |a1: f64, b1: &Array1<f64>, a2: f64, b2: &Array1<f64>| -> f64 {
+        a1 * a2 * gg + a1 * h.dot(b2) + a2 * h.dot(b1) + b1.dot(&gm.dot(b2))
+    };
+    // (lambda + c^2 S^T S)(a g + S^T b) = (lambda a) g + S^T (lambda b + c^2 (a h + G b)).
+    let apply = |a: f64, b: &Array1<f64>| -> (f64, Array1<f64>) {
+        let sv = &h * a + gm.dot(b);
+        (lam * a, b * lam + sv * c2)
+    };
+    let (mut xa, mut xb) = (0.0, Array1::<f64>::zeros(k));
+    let (mut ra, mut rb) = (1.0, Array1::<f64>::zeros(k));
+    let (mut pa, mut pb) = (ra, rb.clone());
+    let mut rr = gg;
+    let eps = F::epsilon().f64();
+    let floor = gg * eps * eps;
+    let mut done = 0;
+    for _ in 0..iters {
+        if rr <= floor {
+            break;
+        }
+        let (qa, qb) = apply(pa, &pb);
+        let pap = dot(pa, &pb, qa, &qb);
+        if !(pap > 0.0) {
+            if rr <= gg * eps {
+                break; // converged to the rounding of the representation
+            }
+            return Err(Error::invalid(
+                "conjugate gradient: the damped Fisher is not positive definite (use lambda > 0)",
+            ));
+        }
+        let alpha = rr / pap;
+        xa += alpha * pa;
+        xb.scaled_add(alpha, &pb);
+        ra -= alpha * qa;
+        rb.scaled_add(-alpha, &qb);
+        let rr_new = dot(ra, &rb, ra, &rb).max(0.0);
+        let beta = rr_new / rr;
+        pa = ra + beta * pa;
+        pb = &rb + &(pb * beta);
+        rr = rr_new;
+        done += 1;
+    }
+    let xbf = xb.mapv(F::c);
+    let stx = fisher.st_times(xbf.view());
+    let xaf = F::c(xa);
+    let x: Vec<F> = g
+        .iter()
+        .zip(stx.iter())
+        .map(|(gi, s)| xaf * *gi + *s)
+        .collect();
+    // S x = a S g + G b: the step's predicted KL needs no further pass.
+    let sx = (&h * xa + gm.dot(&xb)).mapv(F::c);
+    Ok((
+        CgSolution {
+            x,
+            residual_norm: F::c(rr.sqrt()),
+            iterations: done,
+        },
+        sx,
+    ))
+}
+
 /// Solves `(I + lambda) x = g` exactly with the Woodbury identity:
-/// `x = (g - U (lambda I_K + U^T U)^{-1} U^T g) / lambda` with `U = scale S^T`; a K x K
-/// Cholesky solve, O(K^2 d + K^3). Needs `lambda > 0`.
+/// `x = (g - U (lambda I_K + U^T U)^{-1} U^T g) / lambda` with `U = scale S^T`; one fused
+/// pass for the Gram matrix and `S g`, a K x K Cholesky solve, one pass for `S^T y`:
+/// O(K^2 d + K^3). Needs `lambda > 0`.
 pub fn woodbury<F: Real>(fisher: &Fisher<F>, lambda: F, g: &[F]) -> Result<Vec<F>> {
+    Ok(woodbury_sx(fisher, lambda, g)?.0)
+}
+
+/// [`woodbury`] and `S x`.
+fn woodbury_sx<F: Real>(fisher: &Fisher<F>, lambda: F, g: &[F]) -> Result<(Vec<F>, Array1<F>)> {
     check_g(fisher, g, lambda)?;
     if lambda <= F::zero() {
         return Err(Error::invalid("the Woodbury solve needs lambda > 0"));
     }
-    let s = &fisher.scores;
-    let k = s.nrows();
-    let sc = fisher.scale;
-    let mut gram = Array2::<F>::zeros((k, k));
-    general_mat_mul(sc * sc, s, &s.t(), F::zero(), &mut gram);
+    let k = fisher.scores.nrows();
+    let c = fisher.scale.f64();
+    let (gram, h) = fisher.gram_and_project(ArrayView1::from(g))?;
     let lam = lambda.f64();
+    let gm = gram.mapv(|v| v.f64());
     let a = Array2::from_shape_fn((k, k), |(i, j)| {
-        gram[[i, j]].f64() + if i == j { lam } else { 0.0 }
+        c * c * gm[[i, j]] + if i == j { lam } else { 0.0 }
     });
-    let ug: Vec<f64> = s
-        .dot(&ArrayView1::from(g))
+    let ug: Vec<f64> = h.iter().map(|v| v.f64() * c).collect();
+    let y = Array1::from(cholesky_solve(&a, &ug)?);
+    let uy = fisher.st_times(y.mapv(F::c).view());
+    let (sc, inv) = (fisher.scale, F::one() / lambda);
+    let x = g
         .iter()
-        .map(|v| v.f64() * sc.f64())
-        .collect();
-    let y = cholesky_solve(&a, &ug)?;
-    let yf = Array1::from_iter(y.iter().map(|v| F::c(*v)));
-    let uy = s.t().dot(&yf);
-    let inv = F::one() / lambda;
-    Ok(g.iter()
         .zip(uy.iter())
         .map(|(gi, u)| (*gi - sc * *u) * inv)
-        .collect())
+        .collect();
+    // S x = (S g - c G y) / lambda.
+    let sx = ((h.mapv(|v| v.f64()) - gm.dot(&y) * c) / lam).mapv(F::c);
+    Ok((x, sx))
 }
 
 /// Solves the symmetric positive definite system `a x = b` by Cholesky factorisation.
@@ -264,6 +397,8 @@ pub fn cholesky_solve(a: &Array2<f64>, b: &[f64]) -> Result<Vec<f64>> {
 pub enum Solver {
     /// Conjugate gradient with a fixed number of iterations (the paper's method).
     Cg { iters: usize },
+    /// CG's iterates computed in the span of g and the scores ([`conjugate_gradient_gram`]).
+    CgGram { iters: usize },
     /// Exact solve by the Woodbury identity (cheaper when K is small).
     Woodbury,
 }
@@ -294,7 +429,7 @@ impl NaturalConfig {
             )));
         }
         match self.solver {
-            Solver::Cg { iters: 0 } => {
+            Solver::Cg { iters: 0 } | Solver::CgGram { iters: 0 } => {
                 return Err(Error::invalid("CG needs at least one iteration"))
             }
             Solver::Woodbury if self.lambda == 0.0 => {
@@ -337,11 +472,19 @@ impl NaturalGradient {
     /// The natural direction for gradient `g` and its KL-bounded step size.
     pub fn step<F: Real>(&self, fisher: &Fisher<F>, g: &[F]) -> Result<NaturalStep<F>> {
         let lambda = F::c(self.config.lambda);
-        let x = match self.config.solver {
-            Solver::Cg { iters } => conjugate_gradient(fisher, lambda, g, iters)?.x,
-            Solver::Woodbury => woodbury(fisher, lambda, g)?,
+        let (x, sx) = match self.config.solver {
+            Solver::Cg { iters } => {
+                let x = conjugate_gradient(fisher, lambda, g, iters)?.x;
+                let sx = fisher.s_times(ArrayView1::from(&x[..]));
+                (x, sx)
+            }
+            Solver::CgGram { iters } => {
+                let (sol, sx) = cg_gram(fisher, lambda, g, iters)?;
+                (sol.x, sx)
+            }
+            Solver::Woodbury => woodbury_sx(fisher, lambda, g)?,
         };
-        let (eta, predicted_kl) = kl_step_size(fisher, g, &x, F::c(self.config.max_kl))?;
+        let (eta, predicted_kl) = step_from(fisher, g, &x, &sx, F::c(self.config.max_kl))?;
         Ok(NaturalStep {
             direction: x,
             eta,
@@ -350,8 +493,19 @@ impl NaturalGradient {
     }
 }
 
-/// `eta = sqrt(delta / g^T x)` and the predicted KL `0.5 eta^2 x^T I x`.
+/// `eta = sqrt(delta / g^T x)` and the predicted KL `0.5 eta^2 x^T I x` (one pass for `S x`).
 pub fn kl_step_size<F: Real>(fisher: &Fisher<F>, g: &[F], x: &[F], delta: F) -> Result<(F, F)> {
+    let sx = fisher.s_times(ArrayView1::from(x));
+    step_from(fisher, g, x, &sx, delta)
+}
+
+fn step_from<F: Real>(
+    fisher: &Fisher<F>,
+    g: &[F],
+    x: &[F],
+    sx: &Array1<F>,
+    delta: F,
+) -> Result<(F, F)> {
     let gx: F = g.iter().zip(x).map(|(a, b)| *a * *b).sum();
     if !(gx > F::zero() && gx.is_finite()) {
         return Err(Error::invalid(format!(
@@ -359,7 +513,8 @@ pub fn kl_step_size<F: Real>(fisher: &Fisher<F>, g: &[F], x: &[F], delta: F) -> 
         )));
     }
     let eta = (delta / gx).sqrt();
-    let xv = ArrayView1::from(x);
-    let xfx = xv.dot(&fisher.apply(xv));
+    // x^T I x = scale^2 |S x|^2.
+    let c = fisher.scale;
+    let xfx = c * c * sx.dot(sx);
     Ok((eta, F::c(0.5) * eta * eta * xfx))
 }
