@@ -405,3 +405,94 @@ fn gaussian_head_reused_buffers_zero_untouched_blocks() {
         assert!(rows.row(r).iter().all(|v| v.is_finite()));
     }
 }
+
+#[test]
+fn padding_in_hand_made_head_gradients_is_ignored_and_shapes_are_checked() {
+    let pol = MlpPolicyConfig {
+        obs_dim: 2,
+        hidden: vec![3],
+        activation: Activation::Tanh,
+        head: HeadConfig::Gaussian {
+            dim: 2,
+            init_log_std: 0.0,
+        },
+    }
+    .build()
+    .unwrap();
+    let batch = EpisodeBatch::new(&episodes(3, 2, &[3, 1], None, None)).unwrap();
+    let p = Policy::<f64>::init_params(&pol, 1);
+    let tr = pol.forward(&p, &batch).unwrap();
+    let clean = HeadGrad {
+        d_out: Array3::from_shape_fn(
+            (3, 2, 2),
+            |(t, b, _)| if t < batch.lengths[b] { 0.3 } else { 0.0 },
+        ),
+        d_log_std: Some(Array3::from_shape_fn((3, 2, 2), |(t, b, _)| {
+            if t < batch.lengths[b] {
+                -0.2
+            } else {
+                0.0
+            }
+        })),
+    };
+    let dirty = HeadGrad {
+        d_out: Array3::from_elem((3, 2, 2), 0.3),
+        d_log_std: Some(Array3::from_elem((3, 2, 2), -0.2)),
+    };
+    for reduce in [Reduce::Sum, Reduce::PerEpisode] {
+        let a = pol
+            .backward(
+                &p,
+                &batch,
+                &tr,
+                &[Channel {
+                    grad: &clean,
+                    reduce,
+                }],
+            )
+            .unwrap();
+        let b = pol
+            .backward(
+                &p,
+                &batch,
+                &tr,
+                &[Channel {
+                    grad: &dirty,
+                    reduce,
+                }],
+            )
+            .unwrap();
+        match (&a[0], &b[0]) {
+            (GradOut::Sum(x), GradOut::Sum(y)) => assert_eq!(x, y),
+            (GradOut::PerEpisode(x), GradOut::PerEpisode(y)) => assert_eq!(x, y),
+            _ => panic!("kinds differ"),
+        }
+    }
+    let wrong = HeadGrad {
+        d_out: Array3::zeros((3, 2, 3)),
+        d_log_std: None,
+    };
+    assert!(pol
+        .backward(
+            &p,
+            &batch,
+            &tr,
+            &[Channel {
+                grad: &wrong,
+                reduce: Reduce::Sum
+            }]
+        )
+        .is_err());
+    let other = EpisodeBatch::new(&episodes(3, 2, &[2, 2], None, None)).unwrap();
+    assert!(pol
+        .backward(
+            &p,
+            &other,
+            &tr,
+            &[Channel {
+                grad: &clean,
+                reduce: Reduce::Sum
+            }]
+        )
+        .is_err());
+}

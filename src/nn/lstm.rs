@@ -418,7 +418,7 @@ impl<F: Real> Policy<F> for LstmPolicy {
         channels: &[Channel<F>],
         outs: &mut Vec<GradOut<F>>,
     ) -> Result<()> {
-        check_backward(&self.layout, params, trace, channels)?;
+        check_backward(&self.layout, &self.head, params, batch, trace, channels)?;
         let Cache::Lstm(cache) = &trace.cache else {
             return Err(Error::invalid("trace is not from an LSTM policy"));
         };

@@ -261,7 +261,7 @@ impl<F: Real> Policy<F> for MlpPolicy {
         channels: &[Channel<F>],
         outs: &mut Vec<GradOut<F>>,
     ) -> Result<()> {
-        check_backward(&self.layout, params, trace, channels)?;
+        check_backward(&self.layout, &self.head, params, batch, trace, channels)?;
         let Cache::Mlp(cache) = &trace.cache else {
             return Err(Error::invalid("trace is not from an MLP policy"));
         };

@@ -2,7 +2,7 @@
 //! a backward pass writes into (one summed vector, or one contiguous row per episode).
 
 use ndarray::{
-    linalg::general_mat_mul, s, Array2, ArrayView1, ArrayView2, ArrayView3, ArrayViewMut2, Axis,
+    linalg::general_mat_mul, s, Array2, ArrayView1, ArrayView2, ArrayView3, ArrayViewMut2,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -160,11 +160,18 @@ impl<F: Real> GradOp<'_, F> {
                     ArrayViewMut2::from_shape((block.rows, block.cols), out).expect("block");
                 general_mat_mul(F::one(), &flat2(x).t(), &flat2(dy), beta, &mut w);
             }
-            GradOp::Bias { dy, .. } => {
-                let s = flat2(dy).sum_axis(Axis(0));
-                for (o, v) in out.iter_mut().zip(s.iter()) {
-                    // Not `beta * o + v`: 0 * NaN left in a reused buffer would stay NaN.
-                    *o = if overwrite { *v } else { *o + *v };
+            GradOp::Bias { dy, lengths, .. } => {
+                // Valid steps only, so that nothing at padded steps can leak in. Not
+                // `beta * o + v`: 0 * NaN left in a reused buffer would stay NaN.
+                if overwrite {
+                    out.iter_mut().for_each(|o| *o = F::zero());
+                }
+                for (e, &len) in lengths.iter().enumerate() {
+                    for t in 0..len {
+                        for (o, v) in out.iter_mut().zip(dy.slice(s![t, e, ..]).iter()) {
+                            *o += *v;
+                        }
+                    }
                 }
             }
         }

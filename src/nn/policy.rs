@@ -421,17 +421,24 @@ pub trait Policy<F: Real>: Send + Sync {
 /// Checks a parameter vector and a channel list against a trace; shared by the policies.
 pub(crate) fn check_backward<F: Real>(
     layout: &Layout,
+    head: &Head,
     params: &[F],
+    batch: &EpisodeBatch<F>,
     trace: &Trace<F>,
     channels: &[Channel<F>],
 ) -> Result<()> {
     layout.check(params.len(), "parameter vector")?;
+    if batch.lengths != trace.lengths {
+        return Err(Error::invalid("the trace was computed on another batch"));
+    }
     let (t, b) = trace.dist.dims();
+    let out = head.config.out_dim();
     for (i, c) in channels.iter().enumerate() {
-        let (gt, gb, _) = c.grad.d_out.dim();
-        if (gt, gb) != (t, b) {
+        if c.grad.d_out.dim() != (t, b, out) {
             return Err(Error::invalid(format!(
-                "channel {i}: head gradient covers {gt} steps x {gb} episodes, the trace {t} x {b}"
+                "channel {i}: head gradient has shape {:?}, expected {:?}",
+                c.grad.d_out.dim(),
+                (t, b, out)
             )));
         }
     }

@@ -183,7 +183,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         channels: &[Channel<F>],
         outs: &mut Vec<GradOut<F>>,
     ) -> Result<()> {
-        check_backward(&self.layout, params, trace, channels)?;
+        check_backward(&self.layout, &self.head, params, batch, trace, channels)?;
         let Cache::Seq2Seq { enc, dec } = &trace.cache else {
             return Err(Error::invalid("trace is not from a seq2seq policy"));
         };
