@@ -12,6 +12,7 @@ use serde::Serialize;
 
 use super::heads::{Action, Actions, HeadConfig};
 use super::layers::Activation;
+use super::lstm::LstmPolicyConfig;
 use super::mlp::MlpPolicyConfig;
 use super::natural::{
     conjugate_gradient, conjugate_gradient_gram, woodbury, Fisher, NaturalConfig, Solver,
@@ -126,6 +127,10 @@ pub struct BenchReport {
     pub seq2seq_params: usize,
     pub mlp_params: usize,
     pub passes: Vec<PassTiming>,
+    /// STACK.md's reference LSTM (input 300, hidden 64, 20 steps, batch 16): forward+backward
+    /// of the summed gradient, and of the 16 per-example gradients (rows of S) in one pass.
+    pub reference_lstm_ms: f64,
+    pub reference_lstm_per_example_ms: f64,
     /// Per-trajectory score vectors for K trajectories (forward + one per-episode backward).
     pub seq2seq_scores_ms: f64,
     pub mlp_scores_ms: f64,
@@ -290,6 +295,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
             });
         }
     }
+    let (reference_lstm_ms, reference_lstm_per_example_ms) = reference_lstm(cfg, &mut rng)?;
     let mlp_steps = 2 * cfg.enc_lens[0];
     for &b in &cfg.batches {
         let eps: Vec<Episode<f32>> = (0..b)
@@ -406,6 +412,8 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         seq2seq_params: Policy::<f32>::num_params(&s2s),
         mlp_params: Policy::<f32>::num_params(&mlp),
         passes,
+        reference_lstm_ms,
+        reference_lstm_per_example_ms,
         seq2seq_scores_ms,
         mlp_scores_ms,
         seq2seq_cg_ms,
@@ -505,6 +513,47 @@ fn training_iteration(
     Ok(step.predicted_kl)
 }
 
+/// The LSTM of STACK.md's measurement (sizes scaled down for the smoke configuration).
+fn reference_lstm(cfg: &BenchConfig, rng: &mut StdRng) -> Result<(f64, f64)> {
+    let small = cfg.input_dim < 300;
+    let (inp, hid, steps, b) = if small {
+        (cfg.input_dim, cfg.hidden, 4, 3)
+    } else {
+        (300, 64, 20, 16)
+    };
+    let pol = LstmPolicyConfig {
+        obs_dim: inp,
+        hidden: hid,
+        head: HeadConfig::Categorical {
+            actions: cfg.actions,
+        },
+    }
+    .build()?;
+    let p: Vec<f32> = pol.init_params(cfg.seed);
+    let eps: Vec<Episode<f32>> = (0..b)
+        .map(|_| Episode {
+            context: None,
+            obs: Array2::from_shape_fn((steps, inp), |_| rng.random_range(0.0..1.0f32)),
+            legal: None,
+        })
+        .collect();
+    let batch = EpisodeBatch::new(&eps)?;
+    let tr = pol.forward(&p, &batch)?;
+    let acts = Actions::Discrete(Array2::from_shape_fn((steps, b), |(t, e)| {
+        (t + e) % cfg.actions
+    }));
+    let (_, g) = tr.dist.score(&acts, &tr.lengths)?;
+    let run = |reduce: Reduce, outs: &mut Vec<GradOut<f32>>| -> Result<()> {
+        let tr = pol.forward(&p, &batch)?;
+        pol.backward_into(&p, &batch, &tr, &[Channel { grad: &g, reduce }], outs)
+    };
+    let mut o1 = Vec::new();
+    let sum = time_ms(cfg.repeats, || run(Reduce::Sum, &mut o1))?;
+    let mut o2 = Vec::new();
+    let rows = time_ms(cfg.repeats, || run(Reduce::PerEpisode, &mut o2))?;
+    Ok((sum, rows))
+}
+
 /// Measured and theoretical f32 peak of one core.
 fn peak(repeats: usize) -> Result<(f64, Option<f64>, String)> {
     let n = 1024;
@@ -561,7 +610,11 @@ impl BenchReport {
             );
         }
         s += &format!(
-            "\nK = {} score vectors: seq2seq {:.1} ms, mlp {:.1} ms\n\
+            "\nreference LSTM (input 300, hidden 64, 20 steps, batch 16): fwd+bwd {:.2} ms, with the 16 per-example gradients {:.2} ms\n",
+            self.reference_lstm_ms, self.reference_lstm_per_example_ms
+        );
+        s += &format!(
+            "K = {} score vectors: seq2seq {:.1} ms, mlp {:.1} ms\n\
              solves, seq2seq / mlp: CG ({} it) {:.1} / {:.1} ms, CG in the score span {:.1} / {:.1} ms, Woodbury {:.1} / {:.1} ms\n",
             self.config.k,
             self.seq2seq_scores_ms,

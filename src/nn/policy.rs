@@ -4,7 +4,52 @@
 //! lengths), runs [`Policy::forward`] once, turns its objective into a [`HeadGrad`] per
 //! gradient it wants, and calls [`Policy::backward`] once with one [`Channel`] per gradient:
 //! e.g. the summed gradient of Eq. 7 and the K score vectors `grad log rho(tau_i)` as rows of
-//! S. [`Policy::gradients`] does exactly that in one call.
+//! S. [`Policy::gradients`] does exactly that in one call:
+//!
+//! ```
+//! use aggrevated::nn::*;
+//! use ndarray::{Array2, Array3};
+//!
+//! // The paper's parsing policy, tiny: 2 episodes with 3- and 2-symbol inputs.
+//! let pol = Seq2SeqConfig { context_dim: 4, obs_dim: 3, hidden: 8,
+//!     head: HeadConfig::Categorical { actions: 4 } }.build()?;
+//! let params: Vec<f32> = pol.init_params(42);
+//! let episodes: Vec<Episode<f32>> = [3usize, 2].iter().map(|&n| Episode {
+//!     context: Some(Array2::from_elem((n, 4), 0.5)),      // one vector per input symbol
+//!     obs: Array2::from_elem((2 * n, 3), 0.1),            // one observation per parser step
+//!     legal: Some(Array2::from_elem((2 * n, 4), true)),   // legal-action mask per step
+//! }).collect();
+//! let batch = EpisodeBatch::new(&episodes)?;
+//!
+//! // Rollouts step all episodes synchronously and sample with an explicit seed.
+//! let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(7);
+//! let mut state = pol.start(&params, 2, batch.context.as_ref())?;
+//! let mut taken = vec![Vec::new(), Vec::new()];
+//! for t in 0..batch.steps() {
+//!     let obs = batch.obs.index_axis(ndarray::Axis(0), t);
+//!     let d = pol.step(&params, &mut state, obs, None)?;
+//!     for e in 0..2 {
+//!         if t < batch.lengths[e] { taken[e].push(d.sample(0, e, &mut rng)); }
+//!     }
+//! }
+//! let actions = Actions::from_episodes(&taken, batch.steps())?;
+//!
+//! // Expert advantages A(s, a) for every action (Eq. 7); one forward, one backward pass.
+//! let adv = Array3::<f32>::from_elem((batch.steps(), 2, 4), 1.0);
+//! let g = pol.gradients(&params, &batch, &Objective::ExpectedAdvantage(&adv), Some(&actions))?;
+//! let scores = g.scores.unwrap();                   // K x d, one contiguous row per episode
+//! assert_eq!(scores.dim(), (2, pol.layout().len()));
+//!
+//! // Natural-gradient step with the paper's Fisher scaling and a KL bound.
+//! let fisher = Fisher::new(scores.view(), Fisher::<f32>::paper_scale(batch.steps(), 2))?;
+//! let ng = NaturalConfig { lambda: 1e-3, max_kl: 0.01, solver: Solver::Woodbury }.build()?;
+//! let step = ng.step(&fisher, &g.grad)?;
+//! let mut new_params = params.clone();
+//! step.apply(&mut new_params);
+//! let kl = pol.kl(&params, &new_params, &batch)?;  // the KL actually taken
+//! assert!(kl >= 0.0);
+//! # Ok::<(), aggrevated::Error>(())
+//! ```
 
 use ndarray::{s, Array2, Array3, ArrayView2};
 
