@@ -28,10 +28,10 @@ pub enum HeadConfig {
 impl HeadConfig {
     pub fn validate(&self) -> Result<()> {
         match *self {
-            HeadConfig::Categorical { actions } if actions == 0 => {
+            HeadConfig::Categorical { actions: 0 } => {
                 Err(Error::invalid("categorical head needs at least one action"))
             }
-            HeadConfig::Gaussian { dim, .. } if dim == 0 => Err(Error::invalid(
+            HeadConfig::Gaussian { dim: 0, .. } => Err(Error::invalid(
                 "Gaussian head needs at least one action dimension",
             )),
             HeadConfig::Gaussian { init_log_std, .. } if !init_log_std.is_finite() => {

@@ -114,7 +114,7 @@ impl Linear {
         ops.push(GradOp::Weight {
             block: &self.w,
             x,
-            dy: dy.clone(),
+            dy,
             lengths,
         });
         ops.push(GradOp::Bias {

@@ -237,8 +237,8 @@ impl Lstm {
                 F::zero(),
                 &mut dh_prev,
             );
-            for r in 0..b {
-                if t < lengths[r] {
+            for (r, &len) in lengths.iter().enumerate() {
+                if t < len {
                     dh.row_mut(r).assign(&dh_prev.row(r));
                 }
             }

@@ -109,7 +109,7 @@ impl Mlp {
     ) {
         for (l, layer) in self.layers.iter().enumerate() {
             let input = if l == 0 {
-                x.clone()
+                x
             } else {
                 cache.hidden[l - 1].view()
             };

@@ -5,6 +5,9 @@
 //! Scores are stored as the rows of a `K x d` array (each contiguous), i.e. the transpose of
 //! the paper's d x K matrix S; `scale` multiplies every score (the paper: `1 / (H sqrt K)`).
 
+// `!(x > 0)` on purpose: NaN must fail these positivity checks.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView1, ArrayView2, ArrayViewMut1};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};

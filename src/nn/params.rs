@@ -137,8 +137,7 @@ pub(crate) enum GradOp<'a, F> {
 
 fn flat2<'a, F>(a: &ArrayView3<'a, F>) -> ArrayView2<'a, F> {
     let (t, b, n) = a.dim();
-    a.clone()
-        .into_shape_with_order((t * b, n))
+    (*a).into_shape_with_order((t * b, n))
         .expect("time-major arrays are contiguous")
 }
 

@@ -244,6 +244,8 @@ pub struct Trace<F> {
     pub(crate) cache: Cache<F>,
 }
 
+// Boxing would add an indirection per trace for no gain: traces are few and short-lived.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub(crate) enum Cache<F> {
     Mlp(MlpCache<F>),
