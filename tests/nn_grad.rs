@@ -339,3 +339,72 @@ fn episode_gradient_does_not_depend_on_padding_or_batch_mates() {
         assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()));
     }
 }
+
+#[test]
+fn entropy_gradient_through_the_policy() {
+    let pol = LstmPolicyConfig {
+        obs_dim: 3,
+        hidden: 4,
+        head: HeadConfig::Categorical { actions: 4 },
+    }
+    .build()
+    .unwrap();
+    let batch = EpisodeBatch::new(&episodes(12, 3, &[3, 2], None, Some(4))).unwrap();
+    // Larger output weights than at init, so the entropy is far from its maximum.
+    let mut p = Policy::<f64>::init_params(&pol, 5);
+    pol.layout()
+        .block("out.w")
+        .unwrap()
+        .slice_mut(&mut p)
+        .iter_mut()
+        .for_each(|v| *v *= 20.0);
+    let tr = pol.forward(&p, &batch).unwrap();
+    let (h, g) = tr.dist.entropy_grad(&tr.lengths);
+    assert_eq!(h, tr.dist.entropy(&tr.lengths));
+    let grad = pol
+        .backward(
+            &p,
+            &batch,
+            &tr,
+            &[Channel {
+                grad: &g,
+                reduce: Reduce::Sum,
+            }],
+        )
+        .unwrap();
+    let grad = grad[0].clone().into_sum().unwrap();
+    let mut f = |q: &[f64]| pol.entropy(q, &batch).unwrap();
+    let err = check_all(&mut f, &p, &grad, 1e-5);
+    assert!(err < TOL, "entropy gradient relative error {err}");
+
+    let gp = MlpPolicyConfig {
+        obs_dim: 3,
+        hidden: vec![2],
+        activation: Activation::Tanh,
+        head: HeadConfig::Gaussian {
+            dim: 2,
+            init_log_std: 0.4,
+        },
+    }
+    .build()
+    .unwrap();
+    let b2 = EpisodeBatch::new(&episodes(13, 3, &[3, 2], None, None)).unwrap();
+    let p = Policy::<f64>::init_params(&gp, 1);
+    let tr = gp.forward(&p, &b2).unwrap();
+    let (_, g) = tr.dist.entropy_grad(&tr.lengths);
+    let grad = gp
+        .backward(
+            &p,
+            &b2,
+            &tr,
+            &[Channel {
+                grad: &g,
+                reduce: Reduce::Sum,
+            }],
+        )
+        .unwrap();
+    let grad = grad[0].clone().into_sum().unwrap();
+    let mut f = |q: &[f64]| gp.entropy(q, &b2).unwrap();
+    let err = check_all(&mut f, &p, &grad, 1e-5);
+    assert!(err < TOL, "Gaussian entropy gradient relative error {err}");
+}

@@ -388,6 +388,54 @@ impl<F: Real> DistBatch<F> {
         s
     }
 
+    /// The summed entropy (as [`DistBatch::entropy`]) and its gradient w.r.t. the head, for
+    /// an entropy bonus: `dH/dl_k = -p_k (log p_k + H_t)` over legal actions; for a Gaussian
+    /// `dH/dlog_std = 1` per dimension and step.
+    pub fn entropy_grad(&self, lengths: &[usize]) -> (F, HeadGrad<F>) {
+        let h = self.entropy(lengths);
+        match self {
+            DistBatch::Categorical { probs, log_probs } => {
+                let mut d = Array3::zeros(probs.raw_dim());
+                for (e, &len) in lengths.iter().enumerate() {
+                    for t in 0..len {
+                        let mut ht = F::zero();
+                        for k in 0..probs.dim().2 {
+                            if probs[[t, e, k]] > F::zero() {
+                                ht -= probs[[t, e, k]] * log_probs[[t, e, k]];
+                            }
+                        }
+                        for k in 0..probs.dim().2 {
+                            let p = probs[[t, e, k]];
+                            if p > F::zero() {
+                                d[[t, e, k]] = -p * (log_probs[[t, e, k]] + ht);
+                            }
+                        }
+                    }
+                }
+                (
+                    h,
+                    HeadGrad {
+                        d_out: d,
+                        d_log_std: None,
+                    },
+                )
+            }
+            DistBatch::Gaussian { mean, .. } => {
+                let mut ds = Array3::zeros(mean.raw_dim());
+                for (e, &len) in lengths.iter().enumerate() {
+                    ds.slice_mut(ndarray::s![..len, e, ..]).fill(F::one());
+                }
+                (
+                    h,
+                    HeadGrad {
+                        d_out: Array3::zeros(mean.raw_dim()),
+                        d_log_std: Some(ds),
+                    },
+                )
+            }
+        }
+    }
+
     /// Sum over valid steps of KL(self || other); both must come from the same batch.
     pub fn kl(&self, other: &DistBatch<F>, lengths: &[usize]) -> Result<F> {
         let mut s = F::zero();
