@@ -26,6 +26,7 @@ fn model() -> Model {
     Model::new(
         &pol,
         p,
+        "parse-crohme",
         actions,
         serde_json::json!({"learner": "aggrevated", "seed": 1}),
     )
@@ -41,6 +42,7 @@ fn round_trips_in_json_and_binary() {
         m.save(&path).unwrap();
         let back = Model::load(&path).unwrap();
         assert_eq!(back, m);
+        assert_eq!(back.header.task, "parse-crohme");
         let pol = back.policy().unwrap();
         assert_eq!(pol.num_params(), m.params.len());
         back.check_dims(4, 4).unwrap();
@@ -98,13 +100,14 @@ fn other_versions_and_mismatched_dimensions_are_errors() {
     assert!(Model::new(
         pol.as_ref(),
         m.params.clone(),
+        "t",
         vec!["a".into()],
         serde_json::Value::Null
     )
     .is_err());
     let mut p = m.params.clone();
     p[0] = f32::NAN;
-    assert!(Model::new(pol.as_ref(), p, vec![], serde_json::Value::Null).is_err());
+    assert!(Model::new(pol.as_ref(), p, "t", vec![], serde_json::Value::Null).is_err());
     assert!(Model::load(&d.join("missing.bin")).is_err());
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -49,6 +49,8 @@ pub struct ModelHeader {
     pub version: u32,
     pub architecture: Architecture,
     pub num_params: usize,
+    /// The task the policy was trained for (e.g. "parse-crohme", "cartpole").
+    pub task: String,
     /// Names of the discrete actions (or of the continuous action dimensions).
     pub actions: Vec<String>,
     /// The config that produced the model (free-form, owned by the learner).
@@ -70,10 +72,12 @@ struct JsonModel {
 }
 
 impl Model {
-    /// Packs a policy's parameters with its architecture, action table and training config.
+    /// Packs a policy's parameters with its architecture, task, action table and training
+    /// config.
     pub fn new(
         policy: &dyn Policy<f32>,
         params: Vec<f32>,
+        task: &str,
         actions: Vec<String>,
         training: serde_json::Value,
     ) -> Result<Self> {
@@ -83,6 +87,7 @@ impl Model {
                 version: MODEL_VERSION,
                 architecture: policy.architecture(),
                 num_params: policy.num_params(),
+                task: task.into(),
                 actions,
                 training,
             },
