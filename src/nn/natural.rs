@@ -16,7 +16,7 @@ use super::real::Real;
 use crate::{Error, Result};
 
 /// Column chunk of the parallel Fisher products (fixed, so results do not depend on threads).
-const CHUNK: usize = 1 << 14;
+const CHUNK: usize = 1 << 12;
 
 /// The Fisher estimate `scale^2 * sum_k s_k s_k^T` over the rows `s_k` of `scores`.
 #[derive(Debug, Clone, Copy)]
