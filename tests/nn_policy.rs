@@ -231,6 +231,19 @@ fn bad_input_is_an_error_not_a_panic() {
     let noctx = EpisodeBatch::new(&episodes(1, 2, &[2], None, Some(4))).unwrap();
     assert!(pol.forward(&p, &noctx).is_err());
     assert!(pol.start(&p, 1, None).is_err());
+    // Context lengths past the padded sequence (hand-edited batch).
+    let mut badctx = batch.clone();
+    badctx.context.as_mut().unwrap().lengths[0] = 9;
+    assert!(pol.forward(&p, &badctx).is_err());
+    assert!(pol.start(&p, 1, badctx.context.as_ref()).is_err());
+    // Step observations of the wrong shape, a state for another batch size.
+    let mut st = pol.start(&p, 1, batch.context.as_ref()).unwrap();
+    assert!(pol
+        .step(&p, &mut st, Array2::zeros((1, 5)).view(), None)
+        .is_err());
+    assert!(pol
+        .step(&p, &mut st, Array2::zeros((2, 2)).view(), None)
+        .is_err());
     // A step with no legal action.
     let mut eps = episodes(1, 2, &[2], Some((3, &[2])), Some(4));
     eps[0].legal.as_mut().unwrap().row_mut(1).fill(false);

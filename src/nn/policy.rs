@@ -220,7 +220,12 @@ impl<F: Real> EpisodeBatch<F> {
         match (context_dim, &self.context) {
             (None, None) => Ok(()),
             (Some(cd), Some(c)) => {
-                let (_, cb, w) = c.seq.dim();
+                let (te, cb, w) = c.seq.dim();
+                if c.lengths.iter().any(|&l| l == 0 || l > te) {
+                    return Err(Error::invalid(format!(
+                        "context lengths must be in 1..={te}"
+                    )));
+                }
                 if cb != b || w != cd || c.lengths.len() != b {
                     return Err(Error::invalid(format!(
                         "context has {cb} sequences of width {w}, expected {b} of width {cd}"

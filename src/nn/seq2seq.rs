@@ -106,11 +106,16 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         self.layout.check(params.len(), "parameter vector")?;
         let ctx = context
             .ok_or_else(|| Error::invalid("a seq2seq policy needs the input sequences to start"))?;
-        let (_, b, w) = ctx.seq.dim();
+        let (te, b, w) = ctx.seq.dim();
         if b != batch || w != self.config.context_dim || ctx.lengths.len() != b {
             return Err(Error::invalid(format!(
                 "context has {b} sequences of width {w}, expected {batch} of width {}",
                 self.config.context_dim
+            )));
+        }
+        if ctx.lengths.iter().any(|&l| l == 0 || l > te) {
+            return Err(Error::invalid(format!(
+                "context lengths must be in 1..={te}"
             )));
         }
         let enc = self
