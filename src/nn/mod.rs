@@ -6,9 +6,10 @@
 //! - [`heads`]: masked categorical and diagonal Gaussian distributions and the AggreVaTeD
 //!   objectives (Eq. 7, Eq. 8/9).
 //! - [`policy`]: the [`Policy`] trait (reactive MLP, recurrent LSTM, dual-LSTM seq2seq).
-//! - [`optim`]: SGD, Adam, clipping. [`natural`]: CG / Woodbury Fisher solves, KL step.
+//! - [`optim`]: SGD, Adam, clipping. [`natural`]: Fisher solves (plain CG, CG in the span of
+//!   the scores, Woodbury), KL-bounded step size.
 //! - [`model`]: versioned model files. [`gradcheck`]: central finite differences.
-//! - [`bench`]: the speed benchmark behind `aggrevated bench nn`.
+//! - [`bench`](mod@bench): the speed benchmark behind `aggrevated bench nn`.
 //!
 //! Networks are generic over [`Real`] (`f32` for training, `f64` for gradient checks).
 
