@@ -241,7 +241,9 @@ fn mlp_flops(cfg: &BenchConfig, batch: &EpisodeBatch<f32>) -> f64 {
         cfg.actions as f64,
     );
     let fwd = 2.0 * n * (i * h + h * a);
-    fwd + 2.0 * fwd // weight gradients and input gradient of the output layer (~ twice forward)
+    // Backward: both weight gradients (as many FLOPs as the forward) and the input gradient
+    // of the output layer; none for the observations.
+    fwd + fwd + 2.0 * n * h * a
 }
 
 /// Runs the whole benchmark.
