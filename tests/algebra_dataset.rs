@@ -43,15 +43,20 @@ fn benchmarks_round_trip_and_load_fast() {
     let imp = read_crohme(&d, false).unwrap();
     let fz = Featurizer::default();
     let tmp = std::env::temp_dir().join(format!("aggrevated-ds-{}", std::process::id()));
-    for (b, n) in [
-        (Benchmark::CrohmeEquations, 410),
-        (Benchmark::CrohmeProjective, 1573),
+    // (benchmark, expressions, strictly projective ones: arc-eager builds them unlifted)
+    for (b, n, strict) in [
+        (Benchmark::CrohmeEquations, 410, 410),
+        (Benchmark::CrohmeProjective, 1578, 1573),
     ] {
         let t = Instant::now();
         let ds = from_crohme(&imp, b, "crohme", 1, &fz, false).unwrap();
         let built = t.elapsed();
         assert_eq!(ds.expressions.len(), n);
-        assert!(ds.expressions.iter().all(|e| e.is_projective()));
+        assert!(ds.expressions.iter().all(|e| !e.tree.has_crossing_arcs()));
+        assert_eq!(
+            ds.expressions.iter().filter(|e| e.is_projective()).count(),
+            strict
+        );
         assert!(ds
             .expressions
             .iter()

@@ -264,7 +264,11 @@ pub fn symbol_features(
         .zip(geo)
         .map(|(s, g)| {
             let img = fz.render(s);
-            let mut features: Vec<f32> = fz.hog(&img)?.into_iter().map(|v| dequantize(quantize(v))).collect();
+            let mut features: Vec<f32> = fz
+                .hog(&img)?
+                .into_iter()
+                .map(|v| dequantize(quantize(v)))
+                .collect();
             features.extend_from_slice(&g);
             Ok((features, g, img))
         })
@@ -296,7 +300,8 @@ pub fn featurize(
     let mut out = Vec::with_capacity(expressions.len());
     let mut images = Vec::with_capacity(expressions.len());
     for (e, &split) in expressions.iter().zip(splits) {
-        let strokes: Vec<&[Vec<[f64; 2]>]> = e.symbols.iter().map(|s| s.strokes.as_slice()).collect();
+        let strokes: Vec<&[Vec<[f64; 2]>]> =
+            e.symbols.iter().map(|s| s.strokes.as_slice()).collect();
         let boxes: Vec<_> = e.symbols.iter().map(|s| s.bbox).collect();
         let featured = symbol_features(fz, &strokes, &boxes)?;
         let mut symbols = Vec::with_capacity(e.symbols.len());

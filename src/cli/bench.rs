@@ -1,6 +1,8 @@
-//! `aggrevated bench`: speed measurements. `bench envs` times the control environments.
+//! `aggrevated bench`: speed measurements. `bench envs` times the control environments,
+//! `bench nn` the neural core (passes, score vectors, natural-gradient solves).
 
 use crate::control::{self, EnvId, EnvVisitor};
+use crate::nn::bench::{self as nn_bench, BenchConfig};
 use crate::{Error, Result};
 use clap::Subcommand;
 
@@ -23,6 +25,19 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The neural core: seq2seq and MLP passes, K score vectors, natural-gradient solves, one
+    /// training iteration.
+    Nn {
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Timed repetitions per figure (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Tiny sizes, for checking that the benchmark runs.
+        #[arg(long)]
+        smoke: bool,
+    },
 }
 
 struct Time {
@@ -38,6 +53,28 @@ impl EnvVisitor<Result<f64>> for Time {
 
 pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
+        BenchCommand::Nn {
+            json,
+            repeats,
+            smoke,
+        } => {
+            let mut cfg = if smoke {
+                BenchConfig::smoke()
+            } else {
+                BenchConfig::default()
+            };
+            cfg.repeats = repeats;
+            let r = nn_bench::run(&cfg)?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&r).map_err(|e| Error::invalid(e.to_string()))?
+                );
+            } else {
+                print!("{}", r.text());
+            }
+            Ok(())
+        }
         BenchCommand::Envs {
             steps,
             repeats,

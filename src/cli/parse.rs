@@ -51,7 +51,11 @@ fn from_dataset(name: &str, split: Option<Split>) -> Result<Vec<Item>> {
                 id: e.id.clone(),
                 comment: Some(format!("# latex = {}", e.latex)),
                 forms: e.symbols.iter().map(|s| s.class.clone()).collect(),
-                instance: ParseInstance::to_parse(e.id.clone(), gold_free.appearance, Some(gold_free.geometry))?,
+                instance: ParseInstance::to_parse(
+                    e.id.clone(),
+                    gold_free.appearance,
+                    Some(gold_free.geometry),
+                )?,
             })
         })
         .collect()
@@ -61,7 +65,9 @@ fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
     let ink = read_inkml(path)?;
     let name = path.display().to_string();
     if ink.symbols.is_empty() {
-        return Err(Error::invalid(format!("{name}: no symbol segmentation (traceGroup) to parse")));
+        return Err(Error::invalid(format!(
+            "{name}: no symbol segmentation (traceGroup) to parse"
+        )));
     }
     let mut strokes = Vec::with_capacity(ink.symbols.len());
     let mut boxes = Vec::with_capacity(ink.symbols.len());
@@ -70,9 +76,12 @@ fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
         let mut pts: Vec<Vec<[f64; 2]>> = Vec::new();
         let mut order = usize::MAX;
         for t in &s.trace_ids {
-            let tr = ink
-                .trace(t)
-                .ok_or_else(|| Error::invalid(format!("{name}: symbol {} uses trace {t}, which is not in the file", k + 1)))?;
+            let tr = ink.trace(t).ok_or_else(|| {
+                Error::invalid(format!(
+                    "{name}: symbol {} uses trace {t}, which is not in the file",
+                    k + 1
+                ))
+            })?;
             order = order.min(ink.trace_order(t).unwrap_or(usize::MAX));
             pts.push(tr.points.clone());
         }
@@ -91,14 +100,21 @@ fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
     let mut appearance = Array2::zeros((n, hog));
     let mut geometry = Array2::zeros((n, GEOMETRY_DIM));
     for (i, (f, g, _)) in feats.iter().enumerate() {
-        appearance.row_mut(i).assign(&ndarray::ArrayView1::from(&f[..hog]));
-        geometry.row_mut(i).assign(&ndarray::ArrayView1::from(&g[..]));
+        appearance
+            .row_mut(i)
+            .assign(&ndarray::ArrayView1::from(&f[..hog]));
+        geometry
+            .row_mut(i)
+            .assign(&ndarray::ArrayView1::from(&g[..]));
     }
     let id = ink.ui.clone().unwrap_or_else(|| name.clone());
     Ok(Item {
         id: id.clone(),
         comment: ink.latex.as_ref().map(|l| format!("# latex = {l}")),
-        forms: order.iter().map(|&i| ink.symbols[i].class.clone()).collect(),
+        forms: order
+            .iter()
+            .map(|&i| ink.symbols[i].class.clone())
+            .collect(),
         instance: ParseInstance::to_parse(id, appearance, Some(geometry))?,
     })
 }
@@ -126,12 +142,18 @@ fn sentence(item: &Item, tree: &DepTree) -> Sentence {
             })
         })
         .collect();
-    Sentence { comments, rows, line: 0 }
+    Sentence {
+        comments,
+        rows,
+        line: 0,
+    }
 }
 
 pub fn run(args: Args) -> Result<()> {
     let split = match &args.split {
-        Some(s) => Some(Split::from_name(s).ok_or_else(|| Error::invalid(format!("unknown split '{s}'")))?),
+        Some(s) => Some(
+            Split::from_name(s).ok_or_else(|| Error::invalid(format!("unknown split '{s}'")))?,
+        ),
         None => None,
     };
     let model = ParsingModel::load(&args.model)?;
@@ -149,8 +171,16 @@ pub fn run(args: Args) -> Result<()> {
     }
     let task = model.task_for(items.iter().map(|i| i.instance.clone()).collect())?;
     let trees = model.parse(&task, args.threads)?;
-    let sentences: Vec<Sentence> = items.iter().zip(&trees).map(|(i, t)| sentence(i, t)).collect();
+    let sentences: Vec<Sentence> = items
+        .iter()
+        .zip(&trees)
+        .map(|(i, t)| sentence(i, t))
+        .collect();
     conllu::write_file(&args.out, &sentences)?;
-    println!("parsed {} expressions into {}", sentences.len(), args.out.display());
+    println!(
+        "parsed {} expressions into {}",
+        sentences.len(),
+        args.out.display()
+    );
     Ok(())
 }

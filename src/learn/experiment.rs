@@ -68,10 +68,12 @@ pub fn parsing_splits(ds: &Dataset, features: FeatureSet) -> Result<ParsingSplit
     })
 }
 
+/// The task name in parsing model files.
+pub const PARSING_TASK: &str = "arc-eager";
+
 /// What a parsing model file records about its training, beside the architecture.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ParsingTraining {
-    pub task: String,
     pub dataset: String,
     pub features: FeatureSet,
     pub appearance_dim: usize,
@@ -101,7 +103,6 @@ pub fn parsing_model(
         .map(|a| format!("{:?}", system.transition(a).expect("in the table")))
         .collect();
     let training = ParsingTraining {
-        task: "arc-eager".into(),
         dataset: ds.meta.name.clone(),
         features,
         appearance_dim: ds.meta.hog_dim,
@@ -115,7 +116,13 @@ pub fn parsing_model(
         seconds: outcome.seconds,
     };
     let json = serde_json::to_value(&training).map_err(|e| Error::invalid(e.to_string()))?;
-    Model::new(policy, outcome.best_params.clone(), actions, json)
+    Model::new(
+        policy,
+        outcome.best_params.clone(),
+        PARSING_TASK,
+        actions,
+        json,
+    )
 }
 
 /// A parsing model loaded back: its policy, parameters and feature set.
@@ -128,6 +135,13 @@ pub struct ParsingModel {
 impl ParsingModel {
     pub fn load(path: &std::path::Path) -> Result<ParsingModel> {
         let model = Model::load(path)?;
+        if model.header.task != PARSING_TASK {
+            return Err(Error::invalid(format!(
+                "{}: a model of task '{}', not a parser ({PARSING_TASK})",
+                path.display(),
+                model.header.task
+            )));
+        }
         let training: ParsingTraining = serde_json::from_value(model.header.training.clone())
             .map_err(|e| {
                 Error::invalid(format!("{}: not a parsing model ({e})", path.display()))
@@ -163,7 +177,10 @@ impl ParsingModel {
 
     /// A task over sentences given as instances (e.g. [`ParseInstance::to_parse`]).
     pub fn task_for(&self, instances: Vec<ParseInstance>) -> Result<ParsingTask> {
-        if let Some(i) = instances.iter().find(|i| i.appearance.ncols() != self.training.appearance_dim) {
+        if let Some(i) = instances
+            .iter()
+            .find(|i| i.appearance.ncols() != self.training.appearance_dim)
+        {
             return Err(Error::invalid(format!(
                 "{}: {} appearance features per token, the model was trained on {}",
                 i.id,

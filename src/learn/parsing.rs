@@ -88,7 +88,11 @@ impl ParseInstance {
     /// A sentence to parse that has no gold tree. The task needs one for its expert, so a
     /// chain (each token headed by the one before) stands in: parses of it are real, its
     /// costs and scores are meaningless.
-    pub fn to_parse(id: impl Into<String>, appearance: Array2<f32>, geometry: Option<Array2<f32>>) -> Result<Self> {
+    pub fn to_parse(
+        id: impl Into<String>,
+        appearance: Array2<f32>,
+        geometry: Option<Array2<f32>>,
+    ) -> Result<Self> {
         let n = appearance.nrows();
         if n == 0 {
             return Err(Error::invalid(format!("{}: nothing to parse", id.into())));

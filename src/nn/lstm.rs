@@ -237,8 +237,8 @@ impl Lstm {
                 F::zero(),
                 &mut dh_prev,
             );
-            for r in 0..b {
-                if t < lengths[r] {
+            for (r, &len) in lengths.iter().enumerate() {
+                if t < len {
                     dh.row_mut(r).assign(&dh_prev.row(r));
                 }
             }
@@ -331,6 +331,13 @@ pub struct LstmPolicy {
     head: Head,
 }
 
+impl LstmPolicy {
+    /// The parameter layout (same as [`Policy::layout`], without naming the float type).
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+}
+
 impl<F: Real> Policy<F> for LstmPolicy {
     fn architecture(&self) -> Architecture {
         Architecture::Lstm(self.config.clone())
@@ -403,20 +410,20 @@ impl<F: Real> Policy<F> for LstmPolicy {
         })
     }
 
-    fn backward(
+    fn backward_into(
         &self,
         params: &[F],
         batch: &EpisodeBatch<F>,
         trace: &Trace<F>,
         channels: &[Channel<F>],
-    ) -> Result<Vec<GradOut<F>>> {
-        check_backward(&self.layout, params, trace, channels)?;
+        outs: &mut Vec<GradOut<F>>,
+    ) -> Result<()> {
+        check_backward(&self.layout, &self.head, params, batch, trace, channels)?;
         let Cache::Lstm(cache) = &trace.cache else {
             return Err(Error::invalid("trace is not from an LSTM policy"));
         };
         let lengths = &batch.lengths;
-        let mut outs = Vec::with_capacity(channels.len());
-        for ch in channels {
+        for (i, ch) in channels.iter().enumerate() {
             let d_out = masked_d_out(ch.grad, lengths);
             let dh = self.out.backward_input(params, d_out.view());
             let deltas = self
@@ -428,9 +435,10 @@ impl<F: Real> Policy<F> for LstmPolicy {
             self.lstm
                 .grad_ops(batch.obs.view(), cache, &deltas, lengths, &mut ops);
             head_ops(&self.head, ch.grad, lengths, &mut ops)?;
-            outs.push(reduce(&self.layout, lengths.len(), ch.reduce, &ops));
+            reduce(&self.layout, lengths.len(), ch.reduce, &ops, outs, i);
         }
-        Ok(outs)
+        outs.truncate(channels.len());
+        Ok(())
     }
 }
 

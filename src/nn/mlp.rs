@@ -109,7 +109,7 @@ impl Mlp {
     ) {
         for (l, layer) in self.layers.iter().enumerate() {
             let input = if l == 0 {
-                x.clone()
+                x
             } else {
                 cache.hidden[l - 1].view()
             };
@@ -179,6 +179,13 @@ pub struct MlpPolicy {
 /// Gain of the output layer: small, so that a fresh policy is close to uniform / zero-mean.
 pub(crate) const OUT_GAIN: f64 = 0.1;
 
+impl MlpPolicy {
+    /// The parameter layout (same as [`Policy::layout`], without naming the float type).
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+}
+
 impl<F: Real> Policy<F> for MlpPolicy {
     fn architecture(&self) -> Architecture {
         Architecture::Mlp(self.config.clone())
@@ -246,20 +253,20 @@ impl<F: Real> Policy<F> for MlpPolicy {
         })
     }
 
-    fn backward(
+    fn backward_into(
         &self,
         params: &[F],
         batch: &EpisodeBatch<F>,
         trace: &Trace<F>,
         channels: &[Channel<F>],
-    ) -> Result<Vec<GradOut<F>>> {
-        check_backward(&self.layout, params, trace, channels)?;
+        outs: &mut Vec<GradOut<F>>,
+    ) -> Result<()> {
+        check_backward(&self.layout, &self.head, params, batch, trace, channels)?;
         let Cache::Mlp(cache) = &trace.cache else {
             return Err(Error::invalid("trace is not from an MLP policy"));
         };
         let lengths = &batch.lengths;
-        let mut outs = Vec::with_capacity(channels.len());
-        for ch in channels {
+        for (i, ch) in channels.iter().enumerate() {
             let deltas = self
                 .mlp
                 .backward_deltas(params, cache, masked_d_out(ch.grad, lengths));
@@ -267,8 +274,9 @@ impl<F: Real> Policy<F> for MlpPolicy {
             self.mlp
                 .grad_ops(batch.obs.view(), cache, &deltas, lengths, &mut ops);
             head_ops(&self.head, ch.grad, lengths, &mut ops)?;
-            outs.push(reduce(&self.layout, lengths.len(), ch.reduce, &ops));
+            reduce(&self.layout, lengths.len(), ch.reduce, &ops, outs, i);
         }
-        Ok(outs)
+        outs.truncate(channels.len());
+        Ok(())
     }
 }

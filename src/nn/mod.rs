@@ -6,13 +6,14 @@
 //! - [`heads`]: masked categorical and diagonal Gaussian distributions and the AggreVaTeD
 //!   objectives (Eq. 7, Eq. 8/9).
 //! - [`policy`]: the [`Policy`] trait (reactive MLP, recurrent LSTM, dual-LSTM seq2seq).
-//! - [`optim`]: SGD, Adam, clipping. [`natural`]: CG / Woodbury Fisher solves, KL step.
+//! - [`optim`]: SGD, Adam, clipping. [`natural`]: Fisher solves (plain CG, CG in the span of
+//!   the scores, Woodbury), KL-bounded step size.
 //! - [`model`]: versioned model files. [`gradcheck`]: central finite differences.
-//! - [`bench`]: the speed benchmark behind `aggrevated bench nn`.
+//! - [`bench`](mod@bench): the speed benchmark behind `aggrevated bench nn`.
 //!
 //! Networks are generic over [`Real`] (`f32` for training, `f64` for gradient checks).
 
-//BENCH pub mod bench;
+pub mod bench;
 mod common;
 pub mod gradcheck;
 pub mod heads;
@@ -33,7 +34,8 @@ pub use lstm::{Lstm, LstmPolicy, LstmPolicyConfig};
 pub use mlp::{Mlp, MlpPolicy, MlpPolicyConfig};
 pub use model::{Architecture, Model, ModelHeader, MODEL_FORMAT, MODEL_VERSION};
 pub use natural::{
-    conjugate_gradient, woodbury, Fisher, NaturalConfig, NaturalGradient, NaturalStep, Solver,
+    conjugate_gradient, conjugate_gradient_gram, woodbury, Fisher, NaturalConfig, NaturalGradient,
+    NaturalStep, Solver,
 };
 pub use optim::{Adam, AdamConfig, Sgd, SgdConfig, StepInfo};
 pub use params::{Block, Layout, Reduce};

@@ -4,7 +4,52 @@
 //! lengths), runs [`Policy::forward`] once, turns its objective into a [`HeadGrad`] per
 //! gradient it wants, and calls [`Policy::backward`] once with one [`Channel`] per gradient:
 //! e.g. the summed gradient of Eq. 7 and the K score vectors `grad log rho(tau_i)` as rows of
-//! S. [`Policy::gradients`] does exactly that in one call.
+//! S. [`Policy::gradients`] does exactly that in one call:
+//!
+//! ```
+//! use aggrevated::nn::*;
+//! use ndarray::{Array2, Array3};
+//!
+//! // The paper's parsing policy, tiny: 2 episodes with 3- and 2-symbol inputs.
+//! let pol = Seq2SeqConfig { context_dim: 4, obs_dim: 3, hidden: 8,
+//!     head: HeadConfig::Categorical { actions: 4 } }.build()?;
+//! let params: Vec<f32> = pol.init_params(42);
+//! let episodes: Vec<Episode<f32>> = [3usize, 2].iter().map(|&n| Episode {
+//!     context: Some(Array2::from_elem((n, 4), 0.5)),      // one vector per input symbol
+//!     obs: Array2::from_elem((2 * n, 3), 0.1),            // one observation per parser step
+//!     legal: Some(Array2::from_elem((2 * n, 4), true)),   // legal-action mask per step
+//! }).collect();
+//! let batch = EpisodeBatch::new(&episodes)?;
+//!
+//! // Rollouts step all episodes synchronously and sample with an explicit seed.
+//! let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(7);
+//! let mut state = pol.start(&params, 2, batch.context.as_ref())?;
+//! let mut taken = vec![Vec::new(), Vec::new()];
+//! for t in 0..batch.steps() {
+//!     let obs = batch.obs.index_axis(ndarray::Axis(0), t);
+//!     let d = pol.step(&params, &mut state, obs, None)?;
+//!     for e in 0..2 {
+//!         if t < batch.lengths[e] { taken[e].push(d.sample(0, e, &mut rng)); }
+//!     }
+//! }
+//! let actions = Actions::from_episodes(&taken, batch.steps())?;
+//!
+//! // Expert advantages A(s, a) for every action (Eq. 7); one forward, one backward pass.
+//! let adv = Array3::<f32>::from_elem((batch.steps(), 2, 4), 1.0);
+//! let g = pol.gradients(&params, &batch, &Objective::ExpectedAdvantage(&adv), Some(&actions))?;
+//! let scores = g.scores.unwrap();                   // K x d, one contiguous row per episode
+//! assert_eq!(scores.dim(), (2, pol.layout().len()));
+//!
+//! // Natural-gradient step with the paper's Fisher scaling and a KL bound.
+//! let fisher = Fisher::new(scores.view(), Fisher::<f32>::paper_scale(batch.steps(), 2))?;
+//! let ng = NaturalConfig { lambda: 1e-3, max_kl: 0.01, solver: Solver::Woodbury }.build()?;
+//! let step = ng.step(&fisher, &g.grad)?;
+//! let mut new_params = params.clone();
+//! step.apply(&mut new_params);
+//! let kl = pol.kl(&params, &new_params, &batch)?;  // the KL actually taken
+//! assert!(kl >= 0.0);
+//! # Ok::<(), aggrevated::Error>(())
+//! ```
 
 use ndarray::{s, Array2, Array3, ArrayView2};
 
@@ -175,7 +220,12 @@ impl<F: Real> EpisodeBatch<F> {
         match (context_dim, &self.context) {
             (None, None) => Ok(()),
             (Some(cd), Some(c)) => {
-                let (_, cb, w) = c.seq.dim();
+                let (te, cb, w) = c.seq.dim();
+                if c.lengths.iter().any(|&l| l == 0 || l > te) {
+                    return Err(Error::invalid(format!(
+                        "context lengths must be in 1..={te}"
+                    )));
+                }
                 if cb != b || w != cd || c.lengths.len() != b {
                     return Err(Error::invalid(format!(
                         "context has {cb} sequences of width {w}, expected {b} of width {cd}"
@@ -199,6 +249,8 @@ pub struct Trace<F> {
     pub(crate) cache: Cache<F>,
 }
 
+// Boxing would add an indirection per trace for no gain: traces are few and short-lived.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub(crate) enum Cache<F> {
     Mlp(MlpCache<F>),
@@ -320,14 +372,30 @@ pub trait Policy<F: Real>: Send + Sync {
 
     /// Batched forward over recorded episodes, keeping what backward needs.
     fn forward(&self, params: &[F], batch: &EpisodeBatch<F>) -> Result<Trace<F>>;
-    /// One backward pass computing every channel's parameter gradient.
+    /// One backward pass computing every channel's parameter gradient into `outs[i]`,
+    /// reusing the buffers already there when their kind and shape fit (a `K x d` score matrix
+    /// is large: reusing it saves the page faults of a fresh allocation every iteration).
+    fn backward_into(
+        &self,
+        params: &[F],
+        batch: &EpisodeBatch<F>,
+        trace: &Trace<F>,
+        channels: &[Channel<F>],
+        outs: &mut Vec<GradOut<F>>,
+    ) -> Result<()>;
+
+    /// [`Policy::backward_into`] with fresh buffers.
     fn backward(
         &self,
         params: &[F],
         batch: &EpisodeBatch<F>,
         trace: &Trace<F>,
         channels: &[Channel<F>],
-    ) -> Result<Vec<GradOut<F>>>;
+    ) -> Result<Vec<GradOut<F>>> {
+        let mut outs = Vec::with_capacity(channels.len());
+        self.backward_into(params, batch, trace, channels, &mut outs)?;
+        Ok(outs)
+    }
 
     fn num_params(&self) -> usize {
         self.layout().len()
@@ -341,6 +409,19 @@ pub trait Policy<F: Real>: Send + Sync {
         batch: &EpisodeBatch<F>,
         objective: &Objective<F>,
         score_actions: Option<&Actions<F>>,
+    ) -> Result<Gradients<F>> {
+        self.gradients_reusing(params, batch, objective, score_actions, None)
+    }
+
+    /// [`Policy::gradients`], writing the score vectors into `scores_buffer` (e.g. the
+    /// previous iteration's `scores`) when its shape fits.
+    fn gradients_reusing(
+        &self,
+        params: &[F],
+        batch: &EpisodeBatch<F>,
+        objective: &Objective<F>,
+        score_actions: Option<&Actions<F>>,
+        scores_buffer: Option<Array2<F>>,
     ) -> Result<Gradients<F>> {
         let trace = self.forward(params, batch)?;
         let (loss, g) = objective.eval(&trace.dist, &trace.lengths)?;
@@ -358,7 +439,12 @@ pub trait Policy<F: Real>: Send + Sync {
                 reduce: Reduce::PerEpisode,
             });
         }
-        let mut out = self.backward(params, batch, &trace, &channels)?.into_iter();
+        let mut outs = vec![GradOut::Sum(Vec::new())];
+        if let Some(buf) = scores_buffer {
+            outs.push(GradOut::PerEpisode(buf));
+        }
+        self.backward_into(params, batch, &trace, &channels, &mut outs)?;
+        let mut out = outs.into_iter();
         let grad = out.next().and_then(GradOut::into_sum).expect("sum channel");
         let scores = out.next().and_then(GradOut::into_rows);
         Ok(Gradients {
@@ -387,17 +473,24 @@ pub trait Policy<F: Real>: Send + Sync {
 /// Checks a parameter vector and a channel list against a trace; shared by the policies.
 pub(crate) fn check_backward<F: Real>(
     layout: &Layout,
+    head: &Head,
     params: &[F],
+    batch: &EpisodeBatch<F>,
     trace: &Trace<F>,
     channels: &[Channel<F>],
 ) -> Result<()> {
     layout.check(params.len(), "parameter vector")?;
+    if batch.lengths != trace.lengths {
+        return Err(Error::invalid("the trace was computed on another batch"));
+    }
     let (t, b) = trace.dist.dims();
+    let out = head.config.out_dim();
     for (i, c) in channels.iter().enumerate() {
-        let (gt, gb, _) = c.grad.d_out.dim();
-        if (gt, gb) != (t, b) {
+        if c.grad.d_out.dim() != (t, b, out) {
             return Err(Error::invalid(format!(
-                "channel {i}: head gradient covers {gt} steps x {gb} episodes, the trace {t} x {b}"
+                "channel {i}: head gradient has shape {:?}, expected {:?}",
+                c.grad.d_out.dim(),
+                (t, b, out)
             )));
         }
     }

@@ -64,6 +64,13 @@ pub struct Seq2SeqPolicy {
     head: Head,
 }
 
+impl Seq2SeqPolicy {
+    /// The parameter layout (same as [`Policy::layout`], without naming the float type).
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+}
+
 impl<F: Real> Policy<F> for Seq2SeqPolicy {
     fn architecture(&self) -> Architecture {
         Architecture::Seq2Seq(self.config.clone())
@@ -99,11 +106,16 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         self.layout.check(params.len(), "parameter vector")?;
         let ctx = context
             .ok_or_else(|| Error::invalid("a seq2seq policy needs the input sequences to start"))?;
-        let (_, b, w) = ctx.seq.dim();
+        let (te, b, w) = ctx.seq.dim();
         if b != batch || w != self.config.context_dim || ctx.lengths.len() != b {
             return Err(Error::invalid(format!(
                 "context has {b} sequences of width {w}, expected {batch} of width {}",
                 self.config.context_dim
+            )));
+        }
+        if ctx.lengths.iter().any(|&l| l == 0 || l > te) {
+            return Err(Error::invalid(format!(
+                "context lengths must be in 1..={te}"
             )));
         }
         let enc = self
@@ -168,14 +180,15 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         })
     }
 
-    fn backward(
+    fn backward_into(
         &self,
         params: &[F],
         batch: &EpisodeBatch<F>,
         trace: &Trace<F>,
         channels: &[Channel<F>],
-    ) -> Result<Vec<GradOut<F>>> {
-        check_backward(&self.layout, params, trace, channels)?;
+        outs: &mut Vec<GradOut<F>>,
+    ) -> Result<()> {
+        check_backward(&self.layout, &self.head, params, batch, trace, channels)?;
         let Cache::Seq2Seq { enc, dec } = &trace.cache else {
             return Err(Error::invalid("trace is not from a seq2seq policy"));
         };
@@ -184,8 +197,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             .as_ref()
             .ok_or_else(|| Error::invalid("a seq2seq backward pass needs the batch's context"))?;
         let lengths = &batch.lengths;
-        let mut outs = Vec::with_capacity(channels.len());
-        for ch in channels {
+        for (i, ch) in channels.iter().enumerate() {
             let d_out = masked_d_out(ch.grad, lengths);
             let dh = self.out.backward_input(params, d_out.view());
             let ddec = self
@@ -206,8 +218,9 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             self.encoder
                 .grad_ops(ctx.seq.view(), enc, &denc, &ctx.lengths, &mut ops);
             head_ops(&self.head, ch.grad, lengths, &mut ops)?;
-            outs.push(reduce(&self.layout, lengths.len(), ch.reduce, &ops));
+            reduce(&self.layout, lengths.len(), ch.reduce, &ops, outs, i);
         }
-        Ok(outs)
+        outs.truncate(channels.len());
+        Ok(())
     }
 }
