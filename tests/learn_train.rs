@@ -127,6 +127,9 @@ fn run(cfg: TrainConfig) -> aggrevated::learn::TrainOutcome {
     .unwrap()
 }
 
+/// Each imitation learner, over five seeds: single runs vary with the seed (natural gradient:
+/// 0.966, 0.994, 0.922, 0.992, 0.992 validation UAS when this was written), so the test
+/// bounds the mean and the worst run.
 #[test]
 fn imitation_learners_learn_to_parse() {
     let mlp = PolicyKind::Mlp { hidden: vec![32] };
@@ -136,27 +139,36 @@ fn imitation_learners_learn_to_parse() {
         Algo::Sl,
         Algo::Dagger,
     ] {
-        let mut cfg = config(algo, mlp.clone(), 80);
-        // See `plain_eq7_with_adam_stalls`: the regular gradient needs the entropy bonus here.
-        cfg.entropy = if algo == Algo::Aggrevated { 0.2 } else { 0.0 };
-        let out = run(cfg);
-        println!(
-            "{}: validation {:.3} test {:.3} train {:.3} (best iteration {}, {:.1} s)",
-            algo.name(),
-            out.validation,
-            out.test,
-            out.train,
-            out.best_iteration,
-            out.seconds
+        let runs: Vec<_> = (1..=5)
+            .map(|seed| {
+                let mut cfg = config(algo, mlp.clone(), 80);
+                cfg.seed = seed;
+                // See `plain_eq7_with_adam_stalls`: the regular gradient needs the entropy bonus.
+                cfg.entropy = if algo == Algo::Aggrevated { 0.2 } else { 0.0 };
+                run(cfg)
+            })
+            .collect();
+        let val: Vec<f64> = runs.iter().map(|o| o.validation).collect();
+        let test: Vec<f64> = runs.iter().map(|o| o.test).collect();
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+        println!("{}: validation {val:.3?} test {test:.3?}", algo.name());
+        assert!(
+            mean(&val) > 0.95,
+            "{}: mean validation UAS {val:?}",
+            algo.name()
         );
         assert!(
-            out.validation > 0.95,
-            "{}: validation UAS {}",
-            algo.name(),
-            out.validation
+            mean(&test) > 0.93,
+            "{}: mean test UAS {test:?}",
+            algo.name()
         );
-        assert!(out.test > 0.9, "{}: test UAS {}", algo.name(), out.test);
-        assert_eq!(out.history.len(), 81);
+        assert!(
+            min(&val) > 0.9,
+            "{}: worst validation UAS {val:?}",
+            algo.name()
+        );
+        assert!(runs.iter().all(|o| o.history.len() == 81));
     }
 }
 
