@@ -7,7 +7,7 @@
 use super::policy::{actions, advantages, episode_batch, NnActor};
 use super::rollout::{rollout, Record, RollIn};
 use super::task::Task;
-use super::train::{decode, encode, guarded_step, Ctx, Learner, UpdateStats};
+use super::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::error::Result;
 use crate::nn::{Adam, Fisher, Objective};
 
@@ -110,12 +110,5 @@ impl<T: Task> Learner<T> for AggreVaTeD {
         Ok(stats)
     }
 
-    fn state(&self) -> Result<serde_json::Value> {
-        encode(&self.adam)
-    }
-
-    fn restore(&mut self, state: serde_json::Value, _task: &T) -> Result<()> {
-        self.adam = decode(state, "optimizer")?;
-        Ok(())
-    }
+    optimizer_state!();
 }

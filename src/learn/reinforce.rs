@@ -5,7 +5,7 @@
 use super::policy::{actions, episode_batch, per_step, NnActor};
 use super::rollout::{rollout, Record, RollIn};
 use super::task::Task;
-use super::train::{decode, encode, guarded_step, Ctx, Learner, UpdateStats};
+use super::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::error::Result;
 use crate::nn::{Adam, Objective};
 
@@ -91,12 +91,5 @@ impl<T: Task> Learner<T> for Reinforce {
         Ok(stats)
     }
 
-    fn state(&self) -> Result<serde_json::Value> {
-        encode(&self.adam)
-    }
-
-    fn restore(&mut self, state: serde_json::Value, _task: &T) -> Result<()> {
-        self.adam = decode(state, "optimizer")?;
-        Ok(())
-    }
+    optimizer_state!();
 }

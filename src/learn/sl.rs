@@ -4,7 +4,7 @@
 use super::policy::{actions, episode_batch, per_step};
 use super::rollout::{rollout, Record, RollIn, Trajectory};
 use super::task::Task;
-use super::train::{decode, encode, guarded_step, Ctx, Learner, UpdateStats};
+use super::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::error::Result;
 use crate::nn::{Adam, Objective, Policy};
 
@@ -85,12 +85,5 @@ impl<T: Task> Learner<T> for Sl {
         Ok(stats)
     }
 
-    fn state(&self) -> Result<serde_json::Value> {
-        encode(&self.adam)
-    }
-
-    fn restore(&mut self, state: serde_json::Value, _task: &T) -> Result<()> {
-        self.adam = decode(state, "optimizer")?;
-        Ok(())
-    }
+    optimizer_state!();
 }

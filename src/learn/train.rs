@@ -97,6 +97,21 @@ pub trait Learner<T: Task> {
     fn restore(&mut self, state: serde_json::Value, task: &T) -> Result<()>;
 }
 
+/// `state` and `restore` of a learner whose only state is its optimizer, field `adam`.
+macro_rules! optimizer_state {
+    () => {
+        fn state(&self) -> crate::error::Result<serde_json::Value> {
+            crate::learn::train::encode(&self.adam)
+        }
+
+        fn restore(&mut self, state: serde_json::Value, _task: &T) -> crate::error::Result<()> {
+            self.adam = crate::learn::train::decode(state, "optimizer")?;
+            Ok(())
+        }
+    };
+}
+pub(crate) use optimizer_state;
+
 /// Decodes a learner's checkpointed state.
 pub(crate) fn decode<S: serde::de::DeserializeOwned>(
     v: serde_json::Value,
