@@ -6,7 +6,6 @@
 //! the JSON header (everything but the parameters), then the parameters as f32 LE. Writes go
 //! to a temporary file in the same directory that is then renamed over the target.
 
-use std::io::Write;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -174,24 +173,7 @@ impl Model {
             }
             b
         };
-        let name = path
-            .file_name()
-            .ok_or_else(|| Error::invalid(format!("{}: not a file path", path.display())))?;
-        let tmp = path.with_file_name(format!(
-            ".{}.tmp-{}",
-            name.to_string_lossy(),
-            std::process::id()
-        ));
-        let write = || -> std::io::Result<()> {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(&bytes)?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, path)
-        };
-        write().map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            Error::io(path, e)
-        })
+        crate::io::write_atomic(path, &bytes)
     }
 
     /// Reads and validates a model file (either form).
