@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 /// that readers never see a half-written file and a failed write leaves the old one intact.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     if path.file_name().is_none() {
-        return Err(Error::invalid(format!("{}: not a file path", path.display())));
+        return Err(Error::invalid(format!(
+            "{}: not a file path",
+            path.display()
+        )));
     }
     let tmp = temporary_name(path);
     let result = (|| {

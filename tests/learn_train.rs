@@ -178,11 +178,9 @@ fn imitation_learners_learn_to_parse() {
 /// tried; the natural gradient (0.989) and an entropy bonus of 0.2 (0.992) do not.
 #[test]
 fn plain_eq7_with_adam_stalls() {
-    let out = run(config(
-        Algo::Aggrevated,
-        PolicyKind::Mlp { hidden: vec![32] },
-        80,
-    ));
+    let mut cfg = config(Algo::Aggrevated, PolicyKind::Mlp { hidden: vec![32] }, 80);
+    cfg.entropy = 0.0;
+    let out = run(cfg);
     println!(
         "aggrevated without entropy: validation {:.3}",
         out.validation

@@ -472,13 +472,14 @@ impl Task for ParsingTask {
     }
 
     fn metric(&self, outcomes: &[Outcome]) -> f64 {
+        // Correct heads over tokens, computed as `eval` computes UAS (the same float).
         let (wrong, n) = outcomes
             .iter()
             .fold((0.0, 0.0), |(w, n), o| (w + o.cost, n + o.size));
         if n == 0.0 {
             0.0
         } else {
-            1.0 - wrong / n
+            (n - wrong) / n
         }
     }
 }
