@@ -283,6 +283,11 @@ fn configs_are_checked_once() {
     let mut lr = ok.clone();
     lr.adam.lr = -1.0;
     assert!(lr.check().unwrap_err().to_string().contains("adam"));
+    let wd = TrainConfig {
+        weight_decay: -1.0,
+        ..ok.clone()
+    };
+    assert!(wd.check().unwrap_err().to_string().contains("weight_decay"));
     let mut kl = ok;
     kl.natural.max_kl = 0.0;
     assert!(kl.check().unwrap_err().to_string().contains("natural"));
@@ -412,4 +417,33 @@ fn resume_gives_the_uninterrupted_run() {
         .unwrap_err()
         .to_string()
         .contains("bad.ckpt:1"));
+}
+
+#[test]
+fn weight_decay_shrinks_the_parameters() {
+    let norm = |wd: f64| {
+        let mut cfg = config(Algo::Sl, PolicyKind::Mlp { hidden: vec![16] }, 10);
+        cfg.weight_decay = wd;
+        cfg.eval_every = 10;
+        let out = run(cfg);
+        // The last iteration's parameters are not returned; the best ones are. Compare the
+        // best, which both runs pick from the same iterations (0 and 10).
+        (
+            out.best_iteration,
+            out.best_params
+                .iter()
+                .map(|p| (*p as f64).powi(2))
+                .sum::<f64>()
+                .sqrt(),
+        )
+    };
+    let (it0, plain) = norm(0.0);
+    let (it1, decayed) = norm(5.0);
+    assert_eq!(
+        (it0, it1),
+        (10, 10),
+        "both runs must select the trained policy"
+    );
+    println!("parameter norm: {plain:.3} without decay, {decayed:.3} with");
+    assert!(decayed < 0.9 * plain, "{decayed} vs {plain}");
 }

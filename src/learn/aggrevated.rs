@@ -74,7 +74,13 @@ impl<T: Task> Learner<T> for AggreVaTeD {
         match &mut self.adam {
             Some(adam) => {
                 let grad: Vec<f32> = g.grad.iter().map(|v| v / k).collect();
-                match guarded_step(adam, params, &grad, stats.loss)? {
+                match guarded_step(
+                    adam,
+                    params,
+                    &grad,
+                    stats.loss,
+                    ctx.cfg.decay(&ctx.cfg.adam),
+                )? {
                     Ok(info) => stats.grad_norm = info.grad_norm,
                     Err(why) => stats.skipped = Some(why),
                 }

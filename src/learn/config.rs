@@ -73,6 +73,9 @@ pub struct TrainConfig {
     /// on the synthetic set, 200 iterations: test UAS 0.693 without, 0.832 with).
     pub entropy: f64,
     pub adam: AdamConfig,
+    /// Decoupled weight decay (AdamW): after each Adam step every parameter shrinks by
+    /// `lr * weight_decay`. 0: none.
+    pub weight_decay: f64,
     /// Adam of the REINFORCE phase (RL, SL-RL), usually with a smaller step.
     pub rl_adam: AdamConfig,
     pub natural: NaturalConfig,
@@ -103,6 +106,7 @@ impl Default for TrainConfig {
                 clip_norm: Some(10.0),
                 ..AdamConfig::default()
             },
+            weight_decay: 0.0,
             rl_adam: AdamConfig {
                 lr: 1e-3,
                 clip_norm: Some(10.0),
@@ -130,6 +134,11 @@ pub struct CheckedConfig {
 impl CheckedConfig {
     pub fn get(&self) -> &TrainConfig {
         &self.config
+    }
+
+    /// The per-step weight decay fraction for an optimizer with `adam`'s learning rate.
+    pub fn decay(&self, adam: &AdamConfig) -> f64 {
+        self.config.weight_decay * adam.lr
     }
 }
 
@@ -161,6 +170,18 @@ impl TrainConfig {
             return bad(format!(
                 "alpha initial {} and decay {} must be in [0, 1]",
                 a.initial, a.decay
+            ));
+        }
+        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
+            return bad(format!(
+                "weight_decay must be finite and >= 0, got {}",
+                self.weight_decay
+            ));
+        }
+        if self.weight_decay * self.adam.lr.max(self.rl_adam.lr) >= 1.0 {
+            return bad(format!(
+                "weight_decay {} times the learning rate must stay below 1",
+                self.weight_decay
             ));
         }
         if !(self.entropy.is_finite() && self.entropy >= 0.0) {

@@ -62,7 +62,13 @@ impl<T: Task> Learner<T> for Dagger {
                 ctx.seed ^ (s as u64 + 1),
             );
             let batch: Vec<&Trajectory> = pick.iter().map(|&i| &self.data[i]).collect();
-            last = likelihood_step(&mut self.adam, ctx.policy, params, &batch)?;
+            last = likelihood_step(
+                &mut self.adam,
+                ctx.policy,
+                params,
+                &batch,
+                ctx.cfg.decay(&ctx.cfg.adam),
+            )?;
             if last.skipped.is_some() {
                 break;
             }

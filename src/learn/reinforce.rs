@@ -84,7 +84,13 @@ impl<T: Task> Learner<T> for Reinforce {
             alpha: 0.0,
             ..UpdateStats::default()
         };
-        match guarded_step(&mut self.adam, params, &g.grad, stats.loss)? {
+        match guarded_step(
+            &mut self.adam,
+            params,
+            &g.grad,
+            stats.loss,
+            ctx.cfg.decay(&ctx.cfg.rl_adam),
+        )? {
             Ok(info) => stats.grad_norm = info.grad_norm,
             Err(why) => stats.skipped = Some(why),
         }

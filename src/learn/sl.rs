@@ -26,6 +26,7 @@ pub(crate) fn likelihood_step(
     policy: &dyn Policy<f32>,
     params: &mut [f32],
     batch: &[&Trajectory],
+    decay: f64,
 ) -> Result<UpdateStats> {
     let k = batch.len() as f32;
     let eb = episode_batch(batch, policy.context_dim().is_some())?;
@@ -48,7 +49,7 @@ pub(crate) fn likelihood_step(
         alpha: f64::NAN,
         ..UpdateStats::default()
     };
-    match guarded_step(adam, params, &g.grad, stats.loss)? {
+    match guarded_step(adam, params, &g.grad, stats.loss, decay)? {
         Ok(info) => stats.grad_norm = info.grad_norm,
         Err(why) => stats.skipped = Some(why),
     }
@@ -80,7 +81,13 @@ impl<T: Task> Learner<T> for Sl {
             .into_iter()
             .map(|i| &expert[i])
             .collect();
-        let mut stats = likelihood_step(&mut self.adam, ctx.policy, params, &batch)?;
+        let mut stats = likelihood_step(
+            &mut self.adam,
+            ctx.policy,
+            params,
+            &batch,
+            ctx.cfg.decay(&ctx.cfg.adam),
+        )?;
         stats.alpha = 1.0;
         Ok(stats)
     }

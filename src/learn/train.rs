@@ -127,11 +127,13 @@ pub(crate) fn encode<S: Serialize>(s: &S) -> Result<serde_json::Value> {
 }
 
 /// An Adam step unless the loss or gradient is non-finite; then the reason, and no change.
+/// `decay` > 0 then shrinks every parameter by that fraction (decoupled weight decay, AdamW).
 pub fn guarded_step(
     adam: &mut Adam,
     params: &mut [f32],
     grad: &[f32],
     loss: f64,
+    decay: f64,
 ) -> Result<std::result::Result<StepInfo, String>> {
     if !loss.is_finite() {
         return Ok(Err(format!("loss is {loss}")));
@@ -139,7 +141,12 @@ pub fn guarded_step(
     if let Some(i) = grad.iter().position(|g| !g.is_finite()) {
         return Ok(Err(format!("gradient entry {i} is {}", grad[i])));
     }
-    adam.step(params, grad).map(Ok)
+    let info = adam.step(params, grad)?;
+    if decay > 0.0 {
+        let keep = (1.0 - decay) as f32;
+        params.iter_mut().for_each(|p| *p *= keep);
+    }
+    Ok(Ok(info))
 }
 
 /// The result of a training run.
