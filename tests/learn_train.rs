@@ -2,7 +2,7 @@
 //! operator, relation): the imitation learners must learn to parse it, the random baseline
 //! must not, and runs are reproducible from the config and seed.
 
-use aggrevated::learn::train::{Checkpoint, TrainOptions};
+use aggrevated::learn::train::{Checkpoint, Splits, TrainOptions};
 use aggrevated::learn::{
     train, Algo, AlphaSchedule, FeatureSet, ParseInstance, ParsingTask, PolicyKind, TrainConfig,
 };
@@ -53,8 +53,8 @@ fn head_of(c: &[usize], lo: usize, hi: usize, heads: &mut [usize]) -> usize {
             return op;
         }
     }
-    for i in lo + 1..hi {
-        heads[i] = lo + 1;
+    for h in &mut heads[lo + 1..hi] {
+        *h = lo + 1;
     }
     lo
 }
@@ -118,9 +118,11 @@ fn run(cfg: TrainConfig) -> aggrevated::learn::TrainOutcome {
         &cfg,
         policy.as_ref(),
         init,
-        &tr,
-        &va,
-        &te,
+        Splits {
+            train: &tr,
+            validation: &va,
+            test: &te,
+        },
         &TrainOptions::default(),
         |_| {},
     )
@@ -319,9 +321,11 @@ fn resume_gives_the_uninterrupted_run() {
             &checked,
             policy.as_ref(),
             init.clone(),
-            &tr,
-            &va,
-            &te,
+            Splits {
+                train: &tr,
+                validation: &va,
+                test: &te,
+            },
             &TrainOptions::default(),
             |_| {},
         )
@@ -343,9 +347,11 @@ fn resume_gives_the_uninterrupted_run() {
             &first,
             policy.as_ref(),
             init.clone(),
-            &tr,
-            &va,
-            &te,
+            Splits {
+                train: &tr,
+                validation: &va,
+                test: &te,
+            },
             &opts,
             |_| {},
         )
@@ -361,9 +367,11 @@ fn resume_gives_the_uninterrupted_run() {
             &checked,
             policy.as_ref(),
             init,
-            &tr,
-            &va,
-            &te,
+            Splits {
+                train: &tr,
+                validation: &va,
+                test: &te,
+            },
             &resume,
             |_| {},
         )
@@ -404,9 +412,11 @@ fn resume_gives_the_uninterrupted_run() {
         &other,
         policy.as_ref(),
         policy.init_params(1),
-        &tr,
-        &va,
-        &te,
+        Splits {
+            train: &tr,
+            validation: &va,
+            test: &te,
+        },
         &opts,
         |_| {},
     )

@@ -251,13 +251,16 @@ fn dequantize(q: u8) -> f32 {
 
 /// Featurises ink expressions (in the given order) into a dataset; `splits[i]` is the split of
 /// `expressions[i]`.
+/// One symbol's stored features (HoG + geometry), its geometry, and its image.
+pub type SymbolFeatures = (Vec<f32>, [f32; GEOMETRY_DIM], GrayImage);
+
 /// The features of one expression's symbols, as a prepared dataset stores them: HoG (at the
 /// stored 8-bit precision) followed by the geometry, the geometry alone, and the image.
 pub fn symbol_features(
     fz: &Featurizer,
     strokes: &[&[Vec<[f64; 2]>]],
     boxes: &[super::convert::BBox],
-) -> Result<Vec<(Vec<f32>, [f32; GEOMETRY_DIM], GrayImage)>> {
+) -> Result<Vec<SymbolFeatures>> {
     let geo = geometry(boxes);
     strokes
         .iter()

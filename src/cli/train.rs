@@ -3,7 +3,7 @@
 use crate::algebra::dataset::Dataset;
 use crate::error::{Error, Result};
 use crate::learn::experiment::{parsing_model, parsing_splits, Features};
-use crate::learn::train::{train, Checkpoint, IterationRecord, TrainOptions};
+use crate::learn::train::{train, Checkpoint, IterationRecord, Splits, TrainOptions};
 use crate::learn::{Algo, PolicyKind, TrainConfig};
 use std::path::{Path, PathBuf};
 
@@ -175,9 +175,11 @@ pub fn run(args: Args) -> Result<()> {
         &cfg,
         policy.as_ref(),
         init,
-        &splits.train,
-        &splits.validation,
-        &splits.test,
+        Splits {
+            train: &splits.train,
+            validation: &splits.validation,
+            test: &splits.test,
+        },
         &options,
         |r| {
             if let Some(v) = r.validation {

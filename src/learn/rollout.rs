@@ -411,7 +411,7 @@ pub fn sample(probs: &[f32], legal: &[bool], u: f64) -> Option<usize> {
         .filter(|(_, &l)| l)
         .map(|(&p, _)| p as f64)
         .sum();
-    if !(total > 0.0) || !total.is_finite() {
+    if total.is_nan() || total <= 0.0 || total.is_infinite() {
         return None;
     }
     let target = u * total;

@@ -295,18 +295,30 @@ pub struct TrainOptions {
     pub resume: Option<Checkpoint>,
 }
 
+/// The tasks of one experiment: trained on `train`, selected on `validation`, reported on
+/// `test`.
+#[derive(Clone, Copy)]
+pub struct Splits<'a, T> {
+    pub train: &'a T,
+    pub validation: &'a T,
+    pub test: &'a T,
+}
+
 /// Trains `policy` on `train` from `init` parameters, selecting on `validation`; calls
 /// `observe` after every logged iteration (iteration 0 is the initial policy).
 pub fn train<T: Task>(
     cfg: &CheckedConfig,
     policy: &dyn Policy<f32>,
     init: Vec<f32>,
-    train: &T,
-    validation: &T,
-    test: &T,
+    tasks: Splits<'_, T>,
     options: &TrainOptions,
     mut observe: impl FnMut(&IterationRecord),
 ) -> Result<TrainOutcome> {
+    let Splits {
+        train,
+        validation,
+        test,
+    } = tasks;
     if init.len() != policy.num_params() {
         return Err(Error::invalid(format!(
             "initial parameters have {} entries, the policy {}",

@@ -6,8 +6,9 @@
 //! it (+1 for a wrong label on a gold arc it creates, in a labelled system). A gold arc `h -> d`
 //! is reachable while it is built, or while `d` has no head and `h`, `d` are not both on the
 //! stack and neither has been popped; a root arc `0 -> r` while `r` has no head. Arc-eager is
-//! arc-decomposable for projective gold trees, so Q*(c, a) = [`lost`](DynamicOracle::lost)(c)
-//! + cost(a), the best completion loses nothing more, and the advantage is cost(a) - min cost.
+//! arc-decomposable for projective gold trees, so Q*(c, a) equals
+//! [`lost`](DynamicOracle::lost)(c) plus cost(a), the best completion loses nothing more, and
+//! the advantage is cost(a) - min cost.
 //! The exhaustive test in `tests/oracle_brute_force.rs` checks exactly this.
 
 use super::arc_eager::{ArcEager, Config, Guide, Kind, Label, Transition};
