@@ -56,6 +56,16 @@ fn train_then_eval_the_model() {
     let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(e["uas"].as_f64().unwrap(), test_uas);
     assert_eq!(e["expressions"], 40);
+    let per_class = e["per_class"].as_object().unwrap();
+    let n: u64 = per_class
+        .values()
+        .map(|c| c["symbols"].as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        n,
+        e["symbols"].as_u64().unwrap(),
+        "every symbol is in one class"
+    );
 
     // Resuming a finished run with more iterations continues it.
     let o = bin()

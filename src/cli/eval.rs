@@ -83,13 +83,32 @@ fn eval_model(model: &std::path::Path, data: &str, args: &Args) -> Result<()> {
     let task = m.task(&ds, split)?;
     let parses = m.parse(&task, args.threads)?;
     let s = score_parses(&task, &parses);
+    // Head accuracy per symbol class (instances follow the split's expression order).
+    let mut per_class: std::collections::BTreeMap<&str, (usize, usize)> = Default::default();
+    for (e, p) in ds.split(split).zip(&parses) {
+        for (i, sym) in e.symbols.iter().enumerate() {
+            let c = per_class.entry(sym.class.as_str()).or_default();
+            c.0 += 1;
+            c.1 += (p.head(i + 1) == e.tree.head(i + 1)) as usize;
+        }
+    }
     if args.json {
+        let classes: serde_json::Map<String, serde_json::Value> = per_class
+            .iter()
+            .map(|(k, &(n, ok))| {
+                (
+                    k.to_string(),
+                    serde_json::json!({"symbols": n, "uas": ok as f64 / n as f64}),
+                )
+            })
+            .collect();
         let v = serde_json::json!({
             "uas": s.uas,
             "exact_match": s.exact_match,
             "symbols": s.tokens,
             "expressions": s.sentences,
             "split": split.as_str(),
+            "per_class": classes,
         });
         println!("{v}");
     } else {
@@ -103,6 +122,10 @@ fn eval_model(model: &std::path::Path, data: &str, args: &Args) -> Result<()> {
             s.uas,
             s.exact_match
         );
+        println!("  head accuracy per symbol class (symbols):");
+        for (class, (n, ok)) in &per_class {
+            println!("    {class:<12} {:.3} ({n})", *ok as f64 / *n as f64);
+        }
     }
     Ok(())
 }
