@@ -15,6 +15,7 @@ pub mod io;
 pub mod learn;
 pub mod nn;
 pub mod parse;
+pub mod report;
 pub mod tree;
 
 pub use error::{Error, Result};

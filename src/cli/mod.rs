@@ -9,6 +9,7 @@ pub mod data;
 pub mod eval;
 pub mod oracle_check;
 pub mod parse;
+pub mod report;
 pub mod train;
 
 #[derive(Parser, Debug)]
@@ -32,6 +33,8 @@ pub enum Command {
     Train(train::Args),
     /// Parse prepared datasets or segmented InkML files with a trained parser into CoNLL-U.
     Parse(parse::Args),
+    /// Table 1 (markdown, CSV) and Figure 3 (PNG) from the logs and summaries of training runs.
+    Report(report::Args),
     /// Handwritten algebra data: import CROHME, generate synthetic handwriting, inspect, export.
     Data(data::DataArgs),
     /// Control environments: CartPole, Acrobot, Acrobot-POMDP, Hopper, Walker.
@@ -53,6 +56,7 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Eval(a) => eval::run(a),
         Command::Train(a) => train::run(a),
         Command::Parse(a) => parse::run(a),
+        Command::Report(a) => report::run(a),
         Command::Data(a) => data::run(a),
         Command::Control { cmd } => control::run(cmd),
         Command::Bench { cmd } => bench::run(cmd),

@@ -1,0 +1,100 @@
+//! Reading the per-iteration CSV log that `train` writes ([`IterationRecord`] rows).
+
+use crate::error::{Error, Result};
+use crate::learn::IterationRecord;
+use std::path::Path;
+
+/// The header `train` writes, in order.
+pub const LOG_COLUMNS: [&str; 10] = [
+    "iteration",
+    "alpha",
+    "train_cost",
+    "loss",
+    "grad_norm",
+    "kl",
+    "validation",
+    "test",
+    "seconds",
+    "skipped",
+];
+
+/// Reads and checks a training log: the exact header, iterations 0, 1, 2, ... in order, UAS in
+/// [0, 1], finite non-negative times. Every error names the file and line.
+pub fn read_log(path: &Path) -> Result<Vec<IterationRecord>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_log(&path.display().to_string(), &text)
+}
+
+/// [`read_log`] on text already read; `file` is the name errors carry.
+pub fn parse_log(file: &str, text: &str) -> Result<Vec<IterationRecord>> {
+    let at = |line: u64, msg: String| Error::parse(file, line as usize, msg);
+    let csv_line = |e: &csv::Error| e.position().map_or(1, |p| p.line());
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .from_reader(text.as_bytes());
+    let headers = rdr
+        .headers()
+        .map_err(|e| at(csv_line(&e), format!("unreadable header: {e}")))?
+        .clone();
+    if headers.iter().ne(LOG_COLUMNS.iter().copied()) {
+        return Err(at(
+            1,
+            format!(
+                "header is {:?}, expected {:?} (a `train` log)",
+                headers.iter().collect::<Vec<_>>().join(","),
+                LOG_COLUMNS.join(",")
+            ),
+        ));
+    }
+    let mut out: Vec<IterationRecord> = Vec::new();
+    for row in rdr.records() {
+        let row = row.map_err(|e| at(csv_line(&e), csv_message(&e)))?;
+        let line = row.position().map_or(1, |p| p.line());
+        let r: IterationRecord = row
+            .deserialize(Some(&headers))
+            .map_err(|e| at(line, csv_message(&e)))?;
+        if r.iteration != out.len() {
+            return Err(at(
+                line,
+                format!("iteration {}, expected {}", r.iteration, out.len()),
+            ));
+        }
+        for (name, v) in [("validation", r.validation), ("test", r.test)] {
+            if let Some(v) = v {
+                if !(0.0..=1.0).contains(&v) {
+                    return Err(at(line, format!("{name} UAS {v} is not in [0, 1]")));
+                }
+            }
+        }
+        if !(r.seconds.is_finite() && r.seconds >= 0.0) {
+            return Err(at(line, format!("seconds {} is not a time", r.seconds)));
+        }
+        out.push(r);
+    }
+    if out.is_empty() {
+        return Err(at(1, "no iterations after the header".into()));
+    }
+    if out.iter().all(|r| r.validation.is_none()) {
+        return Err(at(1, "no iteration was evaluated on validation".into()));
+    }
+    Ok(out)
+}
+
+/// The csv crate's message without its own position prefix (we print file:line ourselves).
+fn csv_message(e: &csv::Error) -> String {
+    match e.kind() {
+        csv::ErrorKind::Deserialize { err, .. } => match err.field() {
+            Some(i) => format!(
+                "column {}: {}",
+                LOG_COLUMNS.get(i as usize).copied().unwrap_or("?"),
+                err.kind()
+            ),
+            None => err.kind().to_string(),
+        },
+        csv::ErrorKind::UnequalLengths {
+            expected_len, len, ..
+        } => format!("{len} fields, expected {expected_len}"),
+        csv::ErrorKind::Utf8 { err, .. } => format!("not UTF-8: {err}"),
+        _ => e.to_string(),
+    }
+}

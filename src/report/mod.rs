@@ -1,0 +1,68 @@
+//! Experiment reports: Table 1 (markdown and CSV, with the paper's numbers, the features
+//! ablation and the paper's row order) and Figure 3 (PNG) from the logs and summaries that
+//! `train` writes, one pair per run.
+//!
+//! Input: a folder with one subfolder per dataset holding `<algo>-<policy>-<features>-s<seed>.csv`
+//! (the `train` log) and `.json` (the `train --json` summary) per run ([`runs`]).
+
+pub mod aggregate;
+pub mod figure;
+pub mod log;
+pub mod paper;
+pub mod runs;
+pub mod summary;
+pub mod table;
+
+use crate::error::Result;
+use crate::learn::experiment::Features;
+use std::path::PathBuf;
+
+/// What to report and where.
+#[derive(Clone, Debug)]
+pub struct ReportOptions {
+    pub runs: PathBuf,
+    pub out: PathBuf,
+    /// Figure 3's policy and feature set.
+    pub figure_policy: String,
+    pub figure_features: Features,
+    /// Wall time of the experiment script, printed in the table when given.
+    pub wall_seconds: Option<f64>,
+}
+
+/// What [`write_report`] wrote.
+#[derive(Clone, Debug)]
+pub struct ReportFiles {
+    pub runs: usize,
+    pub rows: usize,
+    pub files: Vec<PathBuf>,
+}
+
+/// Reads every run, writes `table1.md`, `table1.csv`, `figure3.png` and `figure3.csv` into
+/// `out`. The tables are written before the figure, so they survive a figure error.
+pub fn write_report(o: &ReportOptions) -> Result<ReportFiles> {
+    let all = runs::discover(&o.runs)?;
+    let rows = aggregate::rows(&all);
+    std::fs::create_dir_all(&o.out).map_err(|e| crate::Error::io(&o.out, e))?;
+    let notes = table::TableNotes {
+        runs: o.runs.display().to_string(),
+        wall_seconds: o.wall_seconds,
+    };
+    let mut files = Vec::new();
+    let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
+        let p = o.out.join(name);
+        crate::io::write_atomic(&p, bytes)?;
+        files.push(p);
+        Ok(())
+    };
+    put("table1.md", table::markdown(&rows, &notes).as_bytes())?;
+    put("table1.csv", &table::csv(&rows)?)?;
+    let panels = figure::panels(&all, &o.figure_policy, o.figure_features);
+    put("figure3.csv", &figure::csv(&panels))?;
+    let png = figure::render_png(&panels, &o.figure_policy, o.figure_features)?;
+    put("figure3.png", &png)?;
+    Ok(ReportFiles {
+        runs: all.len(),
+        rows: rows.len(),
+        files,
+    })
+}

@@ -1,0 +1,214 @@
+//! Which runs a results folder holds: `<dataset>/<algo>-<policy>-<features>-s<seed>.csv` (the
+//! `train` log) with `<same stem>.json` (the `train --json` summary) beside it.
+
+use super::log::read_log;
+use super::summary::{read_summary, Summary};
+use crate::error::{Error, Result};
+use crate::learn::experiment::Features;
+use crate::learn::{Algo, IterationRecord};
+use clap::ValueEnum;
+use std::path::{Path, PathBuf};
+
+/// Policies a run name may carry (the names `train` gives them).
+pub const POLICIES: [&str; 3] = ["seq2seq", "mlp", "linear"];
+
+/// What a run's file name says about it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RunKey {
+    pub dataset: String,
+    pub algo: Algo,
+    pub policy: String,
+    pub features: Features,
+    pub seed: u64,
+}
+
+/// `algo-policy-features-sSEED` to its parts (the algorithm name may itself contain dashes).
+pub fn parse_run_name(dataset: &str, stem: &str) -> Option<RunKey> {
+    let parts: Vec<&str> = stem.split('-').collect();
+    if parts.len() < 4 {
+        return None;
+    }
+    let n = parts.len();
+    let seed = parts[n - 1].strip_prefix('s')?;
+    if seed.is_empty() || !seed.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    let seed = seed.parse().ok()?;
+    let features = <Features as ValueEnum>::from_str(parts[n - 2], false).ok()?;
+    let policy = parts[n - 3];
+    if !POLICIES.contains(&policy) {
+        return None;
+    }
+    let algo = <Algo as ValueEnum>::from_str(&parts[..n - 3].join("-"), false).ok()?;
+    Some(RunKey {
+        dataset: dataset.to_string(),
+        algo,
+        policy: policy.to_string(),
+        features,
+        seed,
+    })
+}
+
+/// The file stem a run of `key` is saved under.
+pub fn run_name(key: &RunKey) -> String {
+    format!(
+        "{}-{}-{}-s{}",
+        key.algo.name(),
+        key.policy,
+        features_name(key.features),
+        key.seed
+    )
+}
+
+pub fn features_name(f: Features) -> &'static str {
+    match f {
+        Features::Paper => "paper",
+        Features::Geometry => "geometry",
+    }
+}
+
+/// One finished training run: its log and its summary, checked against each other.
+#[derive(Clone, Debug)]
+pub struct Run {
+    pub key: RunKey,
+    pub csv: PathBuf,
+    pub json: PathBuf,
+    pub history: Vec<IterationRecord>,
+    pub summary: Summary,
+}
+
+impl Run {
+    /// Reads both files and checks that they describe the same run and the same chosen policy.
+    pub fn load(key: RunKey, csv: PathBuf, json: PathBuf) -> Result<Run> {
+        let history = read_log(&csv)?;
+        let summary = read_summary(&json)?;
+        let at = |what: &str| Error::parse(json.display(), 1, what.to_string());
+        if summary.algo != key.algo.name() {
+            return Err(at(&format!(
+                "algo is {:?} but the file name says {:?}",
+                summary.algo,
+                key.algo.name()
+            )));
+        }
+        if summary.policy != key.policy {
+            return Err(at(&format!(
+                "policy is {:?} but the file name says {:?}",
+                summary.policy, key.policy
+            )));
+        }
+        let best = history
+            .iter()
+            .find(|r| r.iteration == summary.best_iteration)
+            .ok_or_else(|| {
+                at(&format!(
+                    "best_iteration {} is not in {} (iterations 0..={})",
+                    summary.best_iteration,
+                    csv.display(),
+                    history.len() - 1
+                ))
+            })?;
+        // The summary's scores are those logged at the chosen iteration (same f64, printed
+        // round-trip by both writers); a mismatch means the two files are from different runs.
+        let same = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() <= 1e-9);
+        if !same(best.validation, summary.validation) || !same(best.test, summary.test) {
+            return Err(at(&format!(
+                "validation {} / test {} at best_iteration {} differ from {} ({:?} / {:?}): not the same run",
+                summary.validation,
+                summary.test,
+                summary.best_iteration,
+                csv.display(),
+                best.validation,
+                best.test
+            )));
+        }
+        Ok(Run {
+            key,
+            csv,
+            json,
+            history,
+            summary,
+        })
+    }
+}
+
+/// Every run under `dir`: log files directly in it form a dataset named after `dir`, those in
+/// each subfolder a dataset named after the subfolder. Sorted by dataset, then file name.
+pub fn discover(dir: &Path) -> Result<Vec<Run>> {
+    let meta = std::fs::metadata(dir).map_err(|e| Error::io(dir, e))?;
+    if !meta.is_dir() {
+        return Err(Error::invalid(format!("{}: not a folder", dir.display())));
+    }
+    let top_name = dir
+        .canonicalize()
+        .ok()
+        .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "runs".to_string());
+    let mut runs = runs_in(dir, &top_name)?;
+    for sub in sorted_entries(dir)? {
+        if sub.is_dir() {
+            let name = sub
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            runs.extend(runs_in(&sub, &name)?);
+        }
+    }
+    if runs.is_empty() {
+        return Err(Error::invalid(format!(
+            "{}: no run logs (expected <dataset>/<algo>-<policy>-<features>-s<seed>.csv with a .json summary beside each)",
+            dir.display()
+        )));
+    }
+    Ok(runs)
+}
+
+fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        out.push(e.map_err(|e| Error::io(dir, e))?.path());
+    }
+    out.sort();
+    Ok(out)
+}
+
+fn runs_in(dir: &Path, dataset: &str) -> Result<Vec<Run>> {
+    let mut runs = Vec::new();
+    let files = sorted_entries(dir)?;
+    for path in &files {
+        if !path.is_file() {
+            continue;
+        }
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+        if ext != "csv" && ext != "json" {
+            continue;
+        }
+        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+        let key = parse_run_name(dataset, stem).ok_or_else(|| {
+            Error::invalid(format!(
+                "{}: the name does not read <algo>-<policy>-<features>-s<seed> (algo one of aggrevated, aggrevated-natural, sl, sl-rl, rl, dagger, random; policy seq2seq, mlp or linear; features paper or geometry)",
+                path.display()
+            ))
+        })?;
+        let csv = path.with_extension("csv");
+        let json = path.with_extension("json");
+        if ext == "json" {
+            if !csv.is_file() {
+                return Err(Error::invalid(format!(
+                    "{}: summary without its log {}",
+                    path.display(),
+                    csv.display()
+                )));
+            }
+            continue;
+        }
+        if !json.is_file() {
+            return Err(Error::invalid(format!(
+                "{}: log without its summary {} (the output of `train --json`)",
+                path.display(),
+                json.display()
+            )));
+        }
+        runs.push(Run::load(key, csv, json)?);
+    }
+    Ok(runs)
+}

@@ -1,0 +1,264 @@
+//! Table 1 as markdown (for people) and CSV (for programs), with the ablation and the paper's
+//! orderings.
+
+use super::aggregate::{Row, Stat};
+use super::paper::{algo_label, ORDER_CLAIMS};
+use super::runs::features_name;
+use crate::error::{Error, Result};
+use crate::learn::experiment::Features;
+use std::fmt::Write;
+
+/// `0.912 ± 0.004` (or just the mean for one seed).
+pub fn format_stat(s: &Stat) -> String {
+    match s.std {
+        Some(sd) => format!("{:.3} ± {:.3}", s.mean, sd),
+        None => format!("{:.3}", s.mean),
+    }
+}
+
+fn seeds(r: &Row) -> String {
+    r.seeds
+        .iter()
+        .map(|s| s.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn iterations(r: &Row) -> String {
+    r.iterations
+        .iter()
+        .map(|s| s.to_string())
+        .collect::<Vec<_>>()
+        .join("/")
+}
+
+fn features_label(f: Features) -> &'static str {
+    match f {
+        Features::Paper => "HoG (paper)",
+        Features::Geometry => "HoG + geometry",
+    }
+}
+
+fn datasets(rows: &[Row]) -> Vec<&str> {
+    let mut d: Vec<&str> = rows.iter().map(|r| r.dataset.as_str()).collect();
+    d.dedup();
+    d
+}
+
+/// What the markdown says besides the rows.
+#[derive(Clone, Debug, Default)]
+pub struct TableNotes {
+    /// Where the runs were read from.
+    pub runs: String,
+    /// Wall time of the whole experiment script, when it says so.
+    pub wall_seconds: Option<f64>,
+}
+
+pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
+    let mut s = String::new();
+    let runs: usize = rows.iter().map(|r| r.seeds.len()).sum();
+    let train_seconds: f64 = rows.iter().map(|r| r.seconds_total).sum();
+    let _ = writeln!(
+        s,
+        "# Table 1: test UAS of the policy chosen on validation\n"
+    );
+    let _ = writeln!(
+        s,
+        "{runs} runs from `{}`. Each cell: mean ± sample standard deviation over seeds of the \
+         test UAS of the iteration with the best validation UAS (the paper's Algorithm 1, \
+         line 9). *paper*: Sun et al. (ICML 2017), Table 1, on the paper's handwritten-algebra \
+         set with HoG features (LSTM = seq2seq, NN = MLP). *s / run*: mean wall time of one \
+         training run.\n",
+        notes.runs
+    );
+    for d in datasets(rows) {
+        let ds: Vec<&Row> = rows.iter().filter(|r| r.dataset == d).collect();
+        let _ = writeln!(s, "## {d}\n");
+        let _ = writeln!(
+            s,
+            "| algorithm | policy | features | test UAS | paper | ours − paper | validation UAS | train UAS | seeds | iterations | best iteration | s / run |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+        for r in &ds {
+            let (paper, diff) = match r.paper {
+                Some(p) => (format!("{p:.3}"), format!("{:+.3}", r.test.mean - p)),
+                None => ("–".into(), "–".into()),
+            };
+            let best = r
+                .best_iterations
+                .iter()
+                .map(|b| b.to_string())
+                .collect::<Vec<_>>()
+                .join(", ");
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} |",
+                algo_label(r.algo),
+                r.policy,
+                features_label(r.features),
+                format_stat(&r.test),
+                paper,
+                diff,
+                format_stat(&r.validation),
+                format_stat(&r.train),
+                seeds(r),
+                iterations(r),
+                best,
+                r.seconds_mean
+            );
+        }
+        s.push('\n');
+        ablation(&mut s, &ds);
+        ordering(&mut s, &ds);
+    }
+    let _ = writeln!(
+        s,
+        "Training time: {train_seconds:.1} s summed over the {runs} runs."
+    );
+    if let Some(w) = notes.wall_seconds {
+        let _ = writeln!(
+            s,
+            "Wall time of the whole script (data import, build, every run, this report): {w:.0} s ({:.1} min).",
+            w / 60.0
+        );
+    }
+    s
+}
+
+/// HoG only against HoG + geometry, for each (algorithm, policy) run with both.
+fn ablation(s: &mut String, ds: &[&Row]) {
+    let pairs: Vec<(&Row, &Row)> = ds
+        .iter()
+        .filter(|r| r.features == Features::Paper)
+        .filter_map(|p| {
+            ds.iter()
+                .find(|g| {
+                    g.features == Features::Geometry && g.algo == p.algo && g.policy == p.policy
+                })
+                .map(|g| (*p, *g))
+        })
+        .collect();
+    if pairs.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "### Ablation: HoG only (`--features paper`) against HoG + geometry (`--features geometry`)\n"
+    );
+    let _ = writeln!(
+        s,
+        "| algorithm | policy | HoG only | HoG + geometry | gain | seeds |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for (p, g) in pairs {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:+.3} | {} / {} |",
+            algo_label(p.algo),
+            p.policy,
+            format_stat(&p.test),
+            format_stat(&g.test),
+            g.test.mean - p.test.mean,
+            seeds(p),
+            seeds(g)
+        );
+    }
+    s.push('\n');
+}
+
+/// Whether our rows keep the paper's order, per feature set.
+fn ordering(s: &mut String, ds: &[&Row]) {
+    let mut lines = Vec::new();
+    for features in [Features::Geometry, Features::Paper] {
+        let find = |(algo, policy): (crate::learn::Algo, &str)| {
+            ds.iter()
+                .find(|r| r.algo == algo && r.policy == policy && r.features == features)
+        };
+        for (hi, lo) in ORDER_CLAIMS {
+            let (Some(h), Some(l)) = (find(hi), find(lo)) else {
+                continue;
+            };
+            let d = h.test.mean - l.test.mean;
+            let verdict = if d > 0.0 {
+                format!("holds by {d:.3}")
+            } else {
+                format!("**does not hold**: short by {:.3}", -d)
+            };
+            lines.push(format!(
+                "- {} {} > {} {} ({}): {:.3} vs {:.3}, {verdict}",
+                algo_label(h.algo),
+                h.policy,
+                algo_label(l.algo),
+                l.policy,
+                features_name(features),
+                h.test.mean,
+                l.test.mean
+            ));
+        }
+    }
+    if lines.is_empty() {
+        return;
+    }
+    let _ = writeln!(s, "### The paper's ordering (mean test UAS)\n");
+    for l in lines {
+        let _ = writeln!(s, "{l}");
+    }
+    s.push('\n');
+}
+
+/// The CSV header of `table1.csv`.
+pub const TABLE_COLUMNS: [&str; 18] = [
+    "dataset",
+    "algo",
+    "policy",
+    "features",
+    "runs",
+    "seeds",
+    "test_mean",
+    "test_std",
+    "validation_mean",
+    "validation_std",
+    "train_mean",
+    "train_std",
+    "paper_test",
+    "iterations",
+    "best_iterations",
+    "seconds_mean",
+    "seconds_total",
+    "label",
+];
+
+/// One line per row; seeds, iterations and best iterations joined by `;`; an empty std for a
+/// single seed, an empty paper value where the paper has none.
+pub fn csv(rows: &[Row]) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let err = |e: csv::Error| Error::invalid(format!("table1.csv: {e}"));
+    w.write_record(TABLE_COLUMNS).map_err(err)?;
+    let join = |v: Vec<String>| v.join(";");
+    let opt = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
+    for r in rows {
+        w.write_record([
+            r.dataset.clone(),
+            r.algo.name().to_string(),
+            r.policy.clone(),
+            features_name(r.features).to_string(),
+            r.seeds.len().to_string(),
+            join(r.seeds.iter().map(|s| s.to_string()).collect()),
+            r.test.mean.to_string(),
+            opt(r.test.std),
+            r.validation.mean.to_string(),
+            opt(r.validation.std),
+            r.train.mean.to_string(),
+            opt(r.train.std),
+            opt(r.paper),
+            join(r.iterations.iter().map(|s| s.to_string()).collect()),
+            join(r.best_iterations.iter().map(|s| s.to_string()).collect()),
+            r.seconds_mean.to_string(),
+            r.seconds_total.to_string(),
+            algo_label(r.algo).to_string(),
+        ])
+        .map_err(err)?;
+    }
+    w.into_inner()
+        .map_err(|e| Error::invalid(format!("table1.csv: {e}")))
+}
