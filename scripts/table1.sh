@@ -1,0 +1,127 @@
+#!/usr/bin/env bash
+# Table 1 and Figure 3 of Deeply AggreVaTeD (Sun et al., ICML 2017) on handwritten algebra:
+# every row, 3 seeds, on crohme-equations and the shipped synthetic set, then `aggrevated report`.
+#
+#   scripts/table1.sh [--quick] [--data synthetic|crohme|DIR]... [--out DIR]
+#                     [--iterations N] [--mlp-iterations N] [--seeds "1 2 3"]
+#
+# --data (repeatable; default: crohme and synthetic): `synthetic` is the shipped set, `crohme`
+# imports crohme-equations from ../shared/data/crohme (skipped with a message when absent), and
+# DIR is either a prepared dataset (has dataset.json) or a CROHME folder to import.
+# --quick: 1 seed, a few iterations, out results/quick (a few minutes; checks the pipeline only).
+# Output: OUT/table1.md, table1.csv, figure3.png, figure3.csv; runs in OUT/runs/<dataset>/.
+set -euo pipefail
+
+cd "$(dirname "$0")/.."
+quick=0
+data=()
+out=""
+iterations=""
+mlp_iterations=""
+seeds=""
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --quick) quick=1 ;;
+        --data) data+=("${2:?--data needs a value}"); shift ;;
+        --out) out="${2:?--out needs a folder}"; shift ;;
+        --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
+        --mlp-iterations) mlp_iterations="${2:?--mlp-iterations needs a number}"; shift ;;
+        --seeds) seeds="${2:?--seeds needs a list}"; shift ;;
+        -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        *) echo "table1.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
+    esac
+    shift
+done
+[ ${#data[@]} -gt 0 ] || data=(crohme synthetic)
+# Iteration budgets from measured per-iteration times on 2 cores (crohme-equations, K = 50):
+# seq2seq 0.2 s (natural ~1 s, DAgger ~1.3 s), MLP 1-2.6 s; MLP rows get fewer iterations
+# so that the full script stays near an hour.
+if [ $quick = 1 ]; then
+    out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
+    seeds="${seeds:-1}"; sl_iterations=3
+else
+    out="${out:-results}"; iterations="${iterations:-100}"; mlp_iterations="${mlp_iterations:-40}"
+    seeds="${seeds:-1 2 3}"; sl_iterations=20
+fi
+for n in "$iterations" "$mlp_iterations"; do
+    case "$n" in ''|*[!0-9]*) echo "table1.sh: iterations must be a number, got '$n'" >&2; exit 2 ;; esac
+done
+if [ "$sl_iterations" -ge "$iterations" ]; then
+    sl_iterations=$((iterations / 2))
+fi
+
+echo "== building (cargo build --release)"
+cargo build --release
+bin="${CARGO_TARGET_DIR:-target}/release/aggrevated"
+[ -x "$bin" ] || { echo "table1.sh: no binary at $bin after the build" >&2; exit 1; }
+
+runs="$out/runs"
+mkdir -p "$runs"
+# SL-RL switches from SL to REINFORCE after sl_iterations; must stay below the iterations.
+config="$runs/config.toml"
+printf '# written by scripts/table1.sh\nsl_iterations = %d\n' "$sl_iterations" > "$config"
+
+# Resolve each --data value to "name path" (importing CROHME as needed).
+datasets=()
+for d in "${data[@]}"; do
+    case "$d" in
+        synthetic) datasets+=("synthetic synthetic") ;;
+        *)
+            src="$d"
+            [ "$d" = crohme ] && src=../shared/data/crohme
+            if [ -f "$src/dataset.json" ]; then
+                datasets+=("$(basename "$src") $src")
+            elif [ -f "$src/manifest.tsv" ]; then
+                prepared="$out/data/crohme-equations"
+                echo "== importing crohme-equations from $src"
+                "$bin" data import-crohme "$src" --benchmark crohme-equations --out "$prepared"
+                datasets+=("crohme-equations $prepared")
+            elif [ "$d" = crohme ]; then
+                echo "skipped crohme-equations: $src not found (pass --data DIR)"
+            else
+                echo "table1.sh: $d is neither a prepared dataset (dataset.json) nor a CROHME folder (manifest.tsv)" >&2
+                exit 2
+            fi
+            ;;
+    esac
+done
+[ ${#datasets[@]} -gt 0 ] || { echo "table1.sh: no dataset to run" >&2; exit 1; }
+
+# Table 1's rows (algo policy features), then the ablation's HoG-only rows.
+rows=(
+    "aggrevated seq2seq geometry" "aggrevated-natural seq2seq geometry"
+    "aggrevated mlp geometry" "aggrevated-natural mlp geometry"
+    "sl-rl seq2seq geometry" "rl seq2seq geometry" "dagger seq2seq geometry"
+    "sl seq2seq geometry" "sl mlp geometry" "random seq2seq geometry"
+    "aggrevated seq2seq paper" "sl seq2seq paper"
+)
+total=$(( ${#datasets[@]} * ${#rows[@]} * $(echo $seeds | wc -w) ))
+k=0
+for ds in "${datasets[@]}"; do
+    name="${ds%% *}"; path="${ds#* }"
+    dir="$runs/$name"
+    mkdir -p "$dir"
+    # Only this script's own outputs: an earlier run must not leak into the table.
+    find "$dir" -maxdepth 1 -type f \( -name '*.csv' -o -name '*.json' -o -name '*.model' -o -name '*.ckpt' \) -delete
+    for row in "${rows[@]}"; do
+        read -r algo policy features <<< "$row"
+        n="$iterations"; [ "$policy" = mlp ] && n="$mlp_iterations"
+        for seed in $seeds; do
+            k=$((k + 1))
+            run="$dir/$algo-$policy-$features-s$seed"
+            t0=$SECONDS
+            if ! "$bin" train --data "$path" --config "$config" --algo "$algo" --policy "$policy" \
+                --features "$features" --seed "$seed" --iterations "$n" --json \
+                --out "$run.model" > "$run.json.tmp"; then
+                echo "table1.sh: training failed: $run (log $run.csv)" >&2
+                exit 1
+            fi
+            mv "$run.json.tmp" "$run.json"
+            echo "[$k/$total] $name $algo $policy $features seed $seed, $n iterations: $((SECONDS - t0)) s"
+        done
+    done
+done
+
+echo "== report"
+"$bin" report --runs "$runs" --out "$out" --wall-seconds "$SECONDS"
+echo "table1.sh: done in $SECONDS s; see $out/table1.md and $out/figure3.png"
