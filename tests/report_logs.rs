@@ -1,0 +1,159 @@
+//! Reading `train` logs, `--json` summaries and run names, and every way they can be wrong.
+
+mod report_common;
+
+use aggrevated::learn::experiment::Features;
+use aggrevated::learn::Algo;
+use aggrevated::report::log::{parse_log, LOG_COLUMNS};
+use aggrevated::report::runs::{parse_run_name, run_name};
+use aggrevated::report::summary::parse_summary;
+use report_common::{log_text, records};
+
+#[test]
+fn the_header_train_writes_is_the_one_the_report_reads() {
+    let text = log_text(&records(&[(Some(0.2), Some(0.1))]));
+    assert_eq!(text.lines().next().unwrap(), LOG_COLUMNS.join(","));
+}
+
+#[test]
+fn a_log_round_trips_with_its_gaps() {
+    let recs = records(&[
+        (Some(0.2), Some(0.1)),
+        (None, None),
+        (Some(0.5), Some(0.45)),
+    ]);
+    let back = parse_log("run.csv", &log_text(&recs)).unwrap();
+    assert_eq!(back, recs);
+    assert_eq!(back[1].validation, None);
+    assert_eq!(back[0].loss, None, "iteration 0 has no update");
+    assert_eq!(back[2].loss, Some(1.5));
+}
+
+fn err(text: &str) -> String {
+    parse_log("dir/run.csv", text).unwrap_err().to_string()
+}
+
+fn good_text() -> String {
+    log_text(&records(&[
+        (Some(0.2), Some(0.1)),
+        (Some(0.3), Some(0.2)),
+        (Some(0.4), Some(0.3)),
+    ]))
+}
+
+#[test]
+fn a_wrong_header_is_an_error_on_line_1() {
+    let text = good_text().replacen("validation", "valid", 1);
+    let e = err(&text);
+    assert!(e.starts_with("dir/run.csv:1: header is"), "{e}");
+}
+
+#[test]
+fn a_bad_number_names_the_line_and_column() {
+    let mut lines: Vec<String> = good_text().lines().map(String::from).collect();
+    lines[2] = lines[2].replacen("0.3", "zero.three", 1);
+    let e = err(&(lines.join("\n") + "\n"));
+    assert!(e.starts_with("dir/run.csv:3: column validation"), "{e}");
+}
+
+#[test]
+fn a_short_row_names_its_line() {
+    let mut lines: Vec<String> = good_text().lines().map(String::from).collect();
+    lines[3] = "2,0.5,1".into();
+    let e = err(&(lines.join("\n") + "\n"));
+    assert!(e.starts_with("dir/run.csv:4: 3 fields, expected 10"), "{e}");
+}
+
+#[test]
+fn iterations_must_count_up_from_zero() {
+    let mut lines: Vec<String> = good_text().lines().map(String::from).collect();
+    lines.remove(2);
+    let e = err(&(lines.join("\n") + "\n"));
+    assert!(
+        e.starts_with("dir/run.csv:3: iteration 2, expected 1"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_uas_outside_0_1_is_an_error() {
+    let text = log_text(&records(&[(Some(0.2), Some(0.1)), (Some(1.5), Some(0.2))]));
+    let e = err(&text);
+    assert!(
+        e.starts_with("dir/run.csv:3: validation UAS 1.5 is not in [0, 1]"),
+        "{e}"
+    );
+}
+
+#[test]
+fn an_empty_or_unevaluated_log_is_an_error() {
+    let header = LOG_COLUMNS.join(",") + "\n";
+    assert!(err(&header).contains("no iterations"), "{}", err(&header));
+    assert!(err("").starts_with("dir/run.csv:1:"), "{}", err(""));
+    let text = log_text(&records(&[(None, None), (None, None)]));
+    assert!(
+        err(&text).contains("no iteration was evaluated"),
+        "{}",
+        err(&text)
+    );
+}
+
+const SUMMARY: &str = r#"{"algo":"aggrevated","best_iteration":3,"iterations":5,"policy":"seq2seq","seconds":1.5,"uas":{"test":0.28,"train":0.27,"validation":0.31}}"#;
+
+#[test]
+fn a_summary_parses() {
+    let s = parse_summary("r.json", SUMMARY).unwrap();
+    assert_eq!(
+        (s.algo.as_str(), s.policy.as_str()),
+        ("aggrevated", "seq2seq")
+    );
+    assert_eq!((s.iterations, s.best_iteration), (5, 3));
+    assert_eq!((s.train, s.validation, s.test), (0.27, 0.31, 0.28));
+    assert_eq!(s.seconds, 1.5);
+}
+
+#[test]
+fn bad_summaries_are_errors_with_file_and_line() {
+    let null_test = SUMMARY.replace("\"test\":0.28", "\"test\":null");
+    let e = parse_summary("r.json", &null_test).unwrap_err().to_string();
+    assert_eq!(e, "r.json:1: uas.test is null");
+    let e = parse_summary("r.json", "{\n\"algo\": 3\n}")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("r.json:2: not a `train --json` summary"),
+        "{e}"
+    );
+    let e = parse_summary("r.json", "").unwrap_err().to_string();
+    assert!(e.starts_with("r.json:1:"), "{e}");
+    let e = parse_summary("r.json", &SUMMARY.replace("0.31", "31"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("uas.validation 31 is not in [0, 1]"), "{e}");
+}
+
+#[test]
+fn run_names_split_from_the_right() {
+    let k = parse_run_name("crohme", "aggrevated-natural-seq2seq-geometry-s3").unwrap();
+    assert_eq!(k.algo, Algo::AggrevatedNatural);
+    assert_eq!(k.policy, "seq2seq");
+    assert_eq!(k.features, Features::Geometry);
+    assert_eq!((k.seed, k.dataset.as_str()), (3, "crohme"));
+    assert_eq!(run_name(&k), "aggrevated-natural-seq2seq-geometry-s3");
+    let k = parse_run_name("d", "sl-rl-mlp-paper-s10").unwrap();
+    assert_eq!(
+        (k.algo, k.features, k.seed),
+        (Algo::SlRl, Features::Paper, 10)
+    );
+    for bad in [
+        "boosting-seq2seq-geometry-s1",
+        "aggrevated-seq2seq-geometry-1",
+        "aggrevated-cnn-geometry-s1",
+        "aggrevated-seq2seq-hog-s1",
+        "aggrevated-seq2seq-geometry-s",
+        "aggrevated-seq2seq-geometry-s-1",
+        "seq2seq-geometry-s1",
+    ] {
+        assert_eq!(parse_run_name("d", bad), None, "{bad}");
+    }
+}
