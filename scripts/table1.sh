@@ -27,7 +27,7 @@ while [ $# -gt 0 ]; do
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
         --mlp-iterations) mlp_iterations="${2:?--mlp-iterations needs a number}"; shift ;;
         --seeds) seeds="${2:?--seeds needs a list}"; shift ;;
-        -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "table1.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
     shift

@@ -185,7 +185,7 @@ fn runs_in(dir: &Path, dataset: &str) -> Result<Vec<Run>> {
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
         let key = parse_run_name(dataset, stem).ok_or_else(|| {
             Error::invalid(format!(
-                "{}: the name does not read <algo>-<policy>-<features>-s<seed> (algo one of aggrevated, aggrevated-natural, sl, sl-rl, rl, dagger, random; policy seq2seq, mlp or linear; features paper or geometry)",
+                "{}: the name does not read <algo>-<policy>-<features>-s<seed> (algo one of aggrevated, aggrevated-natural, sl, sl-rl, rl, dagger, random; policy seq2seq, mlp or linear; features paper or geometry; --runs is the folder of run logs, e.g. results/runs)",
                 path.display()
             ))
         })?;
