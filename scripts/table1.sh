@@ -35,7 +35,8 @@ done
 [ ${#data[@]} -gt 0 ] || data=(crohme synthetic)
 # Iteration budgets from measured per-iteration times on 2 cores (crohme-equations, K = 50):
 # seq2seq 0.2 s (natural ~1 s, DAgger ~1.3 s), MLP 1-2.6 s; MLP rows get fewer iterations
-# so that the full script stays near an hour.
+# so that the full script stays under an hour: all 12 runs of one seed on synthetic took 404 s,
+# so 2 datasets x 3 seeds should take about 40 minutes.
 if [ $quick = 1 ]; then
     out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
     seeds="${seeds:-1}"; sl_iterations=3
