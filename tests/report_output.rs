@@ -231,3 +231,21 @@ fn write_report_writes_every_file() {
     let v: f64 = last.split(',').nth(4).unwrap().parse().unwrap();
     assert!((v - 0.6).abs() < 1e-12, "{last}");
 }
+
+#[test]
+fn an_exact_tie_does_not_hold_and_says_so() {
+    let dir = temp_dir("report-tie");
+    write_run(
+        &dir,
+        "d",
+        "sl-seq2seq-geometry-s1",
+        &flat(2, 0.7, 0.66),
+        1.0,
+    );
+    write_run(&dir, "d", "sl-mlp-geometry-s1", &flat(2, 0.6, 0.66), 1.0);
+    let md = markdown(&rows(&discover(&dir).unwrap()), &TableNotes::default());
+    assert!(
+        md.contains("- SL seq2seq > SL mlp (geometry): 0.660 vs 0.660, **does not hold**: a tie"),
+        "{md}"
+    );
+}

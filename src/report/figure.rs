@@ -8,7 +8,7 @@ use crate::learn::experiment::Features;
 use crate::learn::Algo;
 use plotters::prelude::*;
 use std::path::Path;
-use std::sync::Once;
+use std::sync::OnceLock;
 
 /// One averaged curve pair of one algorithm.
 #[derive(Clone, Debug, PartialEq)]
@@ -85,11 +85,9 @@ const FONT: &str = "sans-serif";
 
 /// DejaVu Sans, embedded: the figure needs no font installed on the machine.
 fn register_font() -> Result<()> {
-    static ONCE: Once = Once::new();
-    let mut ok = true;
-    ONCE.call_once(|| {
-        ok = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
-            .is_ok();
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()
     });
     if ok {
         Ok(())
@@ -119,7 +117,7 @@ pub fn render_png(panels: &[Panel], policy: &str, features: Features) -> Result<
     }
     register_font()?;
     let (w, h) = (PANEL_SIZE.0 * panels.len() as u32, PANEL_SIZE.1);
-    let mut buf = vec![255u8; (w * h * 3) as usize];
+    let mut buf = vec![255u8; w as usize * h as usize * 3];
     draw(&mut buf, (w, h), panels, policy, features)
         .map_err(|e| Error::invalid(format!("figure 3: drawing failed: {e}")))?;
     let img = image::RgbImage::from_raw(w, h, buf)

@@ -179,8 +179,11 @@ fn ordering(s: &mut String, ds: &[&Row]) {
                 continue;
             };
             let d = h.test.mean - l.test.mean;
+            // Test sets are small (tens of expressions): exact ties happen.
             let verdict = if d > 0.0 {
                 format!("holds by {d:.3}")
+            } else if d == 0.0 {
+                "**does not hold**: a tie".to_string()
             } else {
                 format!("**does not hold**: short by {:.3}", -d)
             };
