@@ -8,9 +8,8 @@ use crate::algebra::inkml::read_inkml;
 use crate::conllu::{self, Row, Sentence, Token};
 use crate::error::{Error, Result};
 use crate::learn::experiment::ParsingModel;
-use crate::learn::parsing::{ParseInstance, GEOMETRY_DIM};
+use crate::learn::parsing::{feature_arrays, ParseInstance};
 use crate::tree::DepTree;
-use ndarray::Array2;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -95,18 +94,8 @@ fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
     let strokes: Vec<&[Vec<[f64; 2]>]> = order.iter().map(|&i| strokes[i].as_slice()).collect();
     let boxes: Vec<BBox> = order.iter().map(|&i| boxes[i]).collect();
     let feats = symbol_features(fz, &strokes, &boxes)?;
-    let n = feats.len();
-    let hog = fz.hog_dim();
-    let mut appearance = Array2::zeros((n, hog));
-    let mut geometry = Array2::zeros((n, GEOMETRY_DIM));
-    for (i, (f, g, _)) in feats.iter().enumerate() {
-        appearance
-            .row_mut(i)
-            .assign(&ndarray::ArrayView1::from(&f[..hog]));
-        geometry
-            .row_mut(i)
-            .assign(&ndarray::ArrayView1::from(&g[..]));
-    }
+    let rows = feats.iter().map(|(f, g, _)| (f.as_slice(), g));
+    let (appearance, geometry) = feature_arrays(&name, rows, fz.hog_dim())?;
     let id = ink.ui.clone().unwrap_or_else(|| name.clone());
     Ok(Item {
         id: id.clone(),

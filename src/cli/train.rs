@@ -97,11 +97,6 @@ fn config(args: &Args) -> Result<TrainConfig> {
     Ok(c)
 }
 
-/// `path` with its extension replaced.
-fn beside(path: &Path, ext: &str) -> PathBuf {
-    path.with_extension(ext)
-}
-
 /// Appends rows to the CSV log, flushing each so that a crash keeps what was logged.
 struct CsvLog {
     writer: csv::Writer<std::fs::File>,
@@ -139,7 +134,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
-    let ckpt = beside(&out, "ckpt");
+    let ckpt = out.with_extension("ckpt");
     let resume = if args.resume {
         Some(Checkpoint::load(&ckpt)?)
     } else {
@@ -147,7 +142,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     let policy = cfg.policy.architecture(&splits.train)?.build::<f32>()?;
     let init = policy.init_params(cfg.seed);
-    let mut log = CsvLog::create(&beside(&out, "csv"))?;
+    let mut log = CsvLog::create(&out.with_extension("csv"))?;
     let bar = if args.json {
         indicatif::ProgressBar::hidden()
     } else {

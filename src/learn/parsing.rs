@@ -10,7 +10,7 @@ use crate::algebra::dataset::{Dataset, Expression, Split};
 use crate::error::{Error, Result};
 use crate::parse::{ArcEager, Config, DynamicOracle, Transition};
 use crate::tree::DepTree;
-use ndarray::{Array2, ArrayView2};
+use ndarray::{Array2, ArrayView1, ArrayView2, ArrayViewMut1};
 
 /// Columns of a token's geometry row, as the algebra data provides it: x-min, y-min, width,
 /// height, vertical centre, in units of the expression's median symbol height.
@@ -103,31 +103,39 @@ impl ParseInstance {
 
     /// An expression of a prepared algebra dataset: HoG as appearance, its box geometry.
     pub fn from_expression(e: &Expression, hog_dim: usize) -> Result<Self> {
-        let n = e.len();
-        let mut appearance = Array2::zeros((n, hog_dim));
-        let mut geometry = Array2::zeros((n, GEOMETRY_DIM));
-        for (i, sym) in e.symbols.iter().enumerate() {
-            if sym.features.len() < hog_dim {
-                return Err(Error::invalid(format!(
-                    "{}: symbol {} has {} features, fewer than the {hog_dim} HoG values",
-                    e.id,
-                    i + 1,
-                    sym.features.len()
-                )));
-            }
-            for (o, &v) in appearance
-                .row_mut(i)
-                .iter_mut()
-                .zip(&sym.features[..hog_dim])
-            {
-                *o = v;
-            }
-            for (o, &v) in geometry.row_mut(i).iter_mut().zip(&sym.geometry) {
-                *o = v;
-            }
-        }
+        let rows = e
+            .symbols
+            .iter()
+            .map(|s| (s.features.as_slice(), &s.geometry));
+        let (appearance, geometry) = feature_arrays(&e.id, rows, hog_dim)?;
         ParseInstance::new(e.id.clone(), appearance, Some(geometry), e.tree.clone())
     }
+}
+
+/// Appearance (the first `hog_dim` stored features) and geometry matrices from per-symbol
+/// rows, as both prepared datasets and raw ink provide them.
+pub fn feature_arrays<'a>(
+    id: &str,
+    rows: impl ExactSizeIterator<Item = (&'a [f32], &'a [f32; GEOMETRY_DIM])>,
+    hog_dim: usize,
+) -> Result<(Array2<f32>, Array2<f32>)> {
+    let n = rows.len();
+    let mut appearance = Array2::zeros((n, hog_dim));
+    let mut geometry = Array2::zeros((n, GEOMETRY_DIM));
+    for (i, (features, geo)) in rows.enumerate() {
+        if features.len() < hog_dim {
+            return Err(Error::invalid(format!(
+                "{id}: symbol {} has {} features, fewer than the {hog_dim} HoG values",
+                i + 1,
+                features.len()
+            )));
+        }
+        appearance
+            .row_mut(i)
+            .assign(&ArrayView1::from(&features[..hog_dim]));
+        geometry.row_mut(i).assign(&ArrayView1::from(&geo[..]));
+    }
+    Ok((appearance, geometry))
 }
 
 /// The sentences of one split of a prepared algebra dataset.
@@ -314,22 +322,10 @@ impl ParsingTask {
         let row = t as usize - 1;
         out[0] = 1.0;
         let a = self.appearance_dim;
-        out[1..1 + a].assign_from(inst.appearance.row(row));
+        ArrayViewMut1::from(&mut out[1..1 + a]).assign(&inst.appearance.row(row));
         if self.features.geometry {
-            out[1 + a..1 + a + GEOMETRY_DIM].assign_from(inst.geometry.row(row));
-        }
-    }
-}
-
-/// Copying a row view into a slice.
-trait AssignFrom {
-    fn assign_from(&mut self, row: ndarray::ArrayView1<'_, f32>);
-}
-
-impl AssignFrom for [f32] {
-    fn assign_from(&mut self, row: ndarray::ArrayView1<'_, f32>) {
-        for (o, &v) in self.iter_mut().zip(row.iter()) {
-            *o = v;
+            ArrayViewMut1::from(&mut out[1 + a..1 + a + GEOMETRY_DIM])
+                .assign(&inst.geometry.row(row));
         }
     }
 }
