@@ -67,6 +67,44 @@ fn train_then_eval_the_model() {
         "every symbol is in one class"
     );
 
+    // `parse` writes the test split as CoNLL-U; scored against the exported gold trees of the
+    // same split it gives the UAS of `eval --model`.
+    let pred = dir.join("pred.conllu");
+    let o = bin()
+        .args(["parse", "--model"])
+        .arg(&model)
+        .args(["synthetic", "--split", "test", "--out"])
+        .arg(&pred)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let all_gold = dir.join("gold.conllu");
+    let o = bin()
+        .args(["data", "export", "synthetic", "--out"])
+        .arg(&all_gold)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let gold_text = std::fs::read_to_string(&all_gold).unwrap();
+    let test_gold: String = gold_text
+        .split_inclusive("\n\n")
+        .filter(|s| s.contains("# split = test"))
+        .collect();
+    let gold = dir.join("gold-test.conllu");
+    std::fs::write(&gold, test_gold).unwrap();
+    let o = bin()
+        .args(["eval", "--gold"])
+        .arg(&gold)
+        .arg("--pred")
+        .arg(&pred)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
+    assert_eq!(p["sentences"], 40);
+
     // Resuming a finished run with more iterations continues it.
     let o = bin()
         .args([
