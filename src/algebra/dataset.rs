@@ -480,6 +480,17 @@ pub struct Stats {
     pub labels: BTreeMap<String, usize>,
     /// Nearest-centroid symbol classification on HoG, train centroids, test accuracy.
     pub nearest_centroid_test_accuracy: f64,
+    /// The parser's symbol recognizer trained on the training split, when asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recognizer: Option<RecognizerStats>,
+}
+
+/// Accuracy of `recognize::SymbolClassifier` (default settings) trained on the training split.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RecognizerStats {
+    pub validation: f64,
+    pub test: f64,
+    pub seconds: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -527,6 +538,7 @@ pub fn stats(ds: &Dataset) -> Stats {
             m
         },
         nearest_centroid_test_accuracy: nearest_centroid_accuracy(ds, Split::Test, true).0,
+        recognizer: None,
     }
 }
 

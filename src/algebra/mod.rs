@@ -20,6 +20,7 @@ pub mod dataset;
 pub mod features;
 pub mod inkml;
 pub mod lg;
+pub mod recognize;
 pub mod render;
 pub mod show;
 pub mod synth;

@@ -6,7 +6,7 @@ use std::time::Instant;
 use clap::{Args, Subcommand};
 
 use crate::algebra::crohme::read_crohme;
-use crate::algebra::dataset::{self, from_crohme, Benchmark, Dataset};
+use crate::algebra::dataset::{self, from_crohme, Benchmark, Dataset, Split};
 use crate::algebra::features::{Featurizer, HogConfig};
 use crate::algebra::render::RenderOptions;
 use crate::algebra::show::expression_picture;
@@ -55,6 +55,12 @@ pub enum DataCommand {
         dataset: String,
         #[arg(long)]
         json: bool,
+        /// Also train the parser's symbol recognizer (default settings) on the training split
+        /// and report its accuracy on validation and test.
+        #[arg(long)]
+        recognizer: bool,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
     /// Write the symbol trees as CoNLL-U.
     Export {
@@ -175,9 +181,14 @@ pub fn run(args: DataArgs) -> Result<()> {
         DataCommand::Stats {
             dataset: name,
             json,
+            recognizer,
+            seed,
         } => {
             let ds = Dataset::open(&name)?;
-            let s = dataset::stats(&ds);
+            let mut s = dataset::stats(&ds);
+            if recognizer {
+                s.recognizer = Some(recognizer_accuracy(&ds, seed)?);
+            }
             if json {
                 println!(
                     "{}",
@@ -206,6 +217,12 @@ pub fn run(args: DataArgs) -> Result<()> {
                     "nearest-centroid symbol accuracy (HoG, test) {:.3}",
                     s.nearest_centroid_test_accuracy
                 );
+                if let Some(r) = &s.recognizer {
+                    println!(
+                        "recognizer symbol accuracy     validation {:.3} / test {:.3} ({:.1} s)",
+                        r.validation, r.test, r.seconds
+                    );
+                }
             }
         }
         DataCommand::Export { dataset: name, out } => {
@@ -236,4 +253,21 @@ pub fn run(args: DataArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+fn recognizer_accuracy(ds: &Dataset, seed: u64) -> Result<dataset::RecognizerStats> {
+    use crate::algebra::recognize::{accuracy, split_rows, RecognizerConfig, SymbolClassifier};
+    let t0 = std::time::Instant::now();
+    let (x, y) = split_rows(ds, Split::Train)?;
+    let cfg = RecognizerConfig::default();
+    let clf = SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), &cfg, seed)?;
+    let score = |split| -> Result<f64> {
+        let (x, y) = split_rows(ds, split)?;
+        accuracy(&clf, x.view(), &y)
+    };
+    Ok(dataset::RecognizerStats {
+        validation: score(Split::Validation)?,
+        test: score(Split::Test)?,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
 }

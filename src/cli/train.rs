@@ -2,7 +2,7 @@
 
 use crate::algebra::dataset::Dataset;
 use crate::error::{Error, Result};
-use crate::learn::experiment::{parsing_model, parsing_splits, Features};
+use crate::learn::experiment::{parsing_model, parsing_splits, Appearance, Features, Recognition};
 use crate::learn::train::{train, Checkpoint, IterationRecord, Splits, TrainOptions};
 use crate::learn::{Algo, PolicyKind, TrainConfig};
 use std::path::{Path, PathBuf};
@@ -41,6 +41,11 @@ pub struct Args {
     /// Observation features: the paper's, or the paper's plus geometry and structure.
     #[arg(long, value_enum, default_value_t = Features::Geometry)]
     pub features: Features,
+    /// Each symbol's appearance: its HoG (the paper's), the class posterior of a symbol
+    /// recognizer trained on the training split (config key `recognizer`), or both; `gold` is
+    /// the perfect-recognition diagnostic (one-hot gold class).
+    #[arg(long, value_enum, default_value_t = Appearance::Hog)]
+    pub appearance: Appearance,
     /// The model file (default `models/<algo>-<policy>.model`); the CSV log and the checkpoint
     /// are written beside it.
     #[arg(long)]
@@ -123,7 +128,11 @@ pub fn run(args: Args) -> Result<()> {
     let cfg = config(&args)?.check()?;
     let ds = Dataset::open(&args.data)?;
     let features = args.features.set(&cfg.policy);
-    let splits = parsing_splits(&ds, features)?;
+    let recognition = match args.appearance {
+        Appearance::Hog | Appearance::Gold => None,
+        _ => Some(Recognition::fit(&ds, &cfg.recognizer, cfg.seed)?),
+    };
+    let splits = parsing_splits(&ds, features, args.appearance, recognition.as_ref())?;
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
             "models/{}-{}.model",
@@ -197,7 +206,16 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(e) = log_error {
         return Err(e);
     }
-    parsing_model(policy.as_ref(), &outcome, &cfg, &ds, features)?.save(&out)?;
+    parsing_model(
+        policy.as_ref(),
+        &outcome,
+        &cfg,
+        &ds,
+        features,
+        args.appearance,
+        recognition.as_ref(),
+    )?
+    .save(&out)?;
     if args.json {
         let v = serde_json::json!({
             "algo": cfg.algo.name(),

@@ -1,6 +1,7 @@
 //! Training hyperparameters, validated once before training into a [`CheckedConfig`].
 
 use super::policy::PolicyKind;
+use crate::algebra::recognize::RecognizerConfig;
 use crate::error::{Error, Result};
 use crate::nn::{AdamConfig, NaturalConfig, NaturalGradient, Solver};
 use serde::{Deserialize, Serialize};
@@ -85,6 +86,8 @@ pub struct TrainConfig {
     pub dagger_steps: usize,
     /// Evaluate on validation and test every this many iterations (and at the end).
     pub eval_every: usize,
+    /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
+    pub recognizer: RecognizerConfig,
 }
 
 impl Default for TrainConfig {
@@ -120,6 +123,7 @@ impl Default for TrainConfig {
             sl_iterations: 20,
             dagger_steps: 20,
             eval_every: 1,
+            recognizer: RecognizerConfig::default(),
         }
     }
 }
@@ -208,6 +212,9 @@ impl TrainConfig {
         if self.algo == Algo::Dagger && self.dagger_steps == 0 {
             return bad("dagger_steps must be at least 1".into());
         }
+        self.recognizer
+            .validate()
+            .map_err(|e| Error::invalid(format!("config: {e}")))?;
         self.adam
             .build(1)
             .map_err(|e| Error::invalid(format!("config: adam: {e}")))?;

@@ -7,7 +7,11 @@ use super::policy::{NnActor, PolicyKind};
 use super::rollout::{rollout, Record, RollIn};
 use super::task::Task;
 use super::train::TrainOutcome;
-use crate::algebra::dataset::{Dataset, Split};
+use super::train::sample_indices;
+use crate::algebra::dataset::{Dataset, Expression, Split};
+use crate::algebra::recognize::{self, RecognizerConfig, SymbolClassifier};
+use ndarray::{Array2, ArrayView2, Axis};
+use std::collections::HashMap;
 use crate::error::{Error, Result};
 use crate::eval::{Scores, Tally};
 use crate::nn::{Model, Policy};
@@ -23,6 +27,9 @@ pub enum Features {
     Paper,
     /// The paper's plus per-item geometry, relative geometry of s and b, structure.
     Geometry,
+    /// Geometry plus the partial tree around the decision: head and outermost dependents of
+    /// the stack top, leftmost dependent of the buffer front.
+    Tree,
 }
 
 impl Features {
@@ -36,8 +43,144 @@ impl Features {
         match self {
             Features::Paper => base,
             Features::Geometry => base.with_geometry(),
+            Features::Tree => base.with_geometry().with_tree(),
         }
     }
+}
+
+/// What a token's appearance vector is. Orthogonal to [`Features`], which picks the items.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Appearance {
+    /// The paper's: the symbol's HoG.
+    #[default]
+    Hog,
+    /// The class posterior of a symbol recognizer trained on the training split.
+    Posterior,
+    /// HoG followed by the class posterior.
+    Both,
+    /// One-hot gold class: a diagnostic upper bound (perfect recognition), not a parser: it
+    /// reads the labels of the split it parses, and cannot parse raw ink.
+    Gold,
+}
+
+/// A symbol recognizer for a dataset, and the out-of-fold posteriors of its training split.
+///
+/// The parser trains on out-of-fold posteriors (each writer's from a recognizer that never saw
+/// that writer), so that it learns how much to trust posteriors as wrong as the ones it will
+/// get on new writers; in-sample posteriors of the training split are near-perfect.
+pub struct Recognition {
+    pub classifier: SymbolClassifier,
+    train_posteriors: HashMap<String, Array2<f32>>,
+}
+
+impl Recognition {
+    /// Fits `cfg.folds` recognizers on writer folds of the training split, and one on all of it.
+    pub fn fit(ds: &Dataset, cfg: &RecognizerConfig, seed: u64) -> Result<Recognition> {
+        cfg.validate()?;
+        let train: Vec<&Expression> = ds.split(Split::Train).collect();
+        let mut writers: Vec<&str> = train.iter().map(|e| e.writer.as_str()).collect();
+        writers.sort();
+        writers.dedup();
+        if writers.len() < cfg.folds {
+            return Err(Error::invalid(format!(
+                "recognizer: {} training writers for {} folds",
+                writers.len(),
+                cfg.folds
+            )));
+        }
+        let order = sample_indices(writers.len(), writers.len(), seed ^ 0xf01d);
+        let fold: HashMap<&str, usize> = order
+            .iter()
+            .enumerate()
+            .map(|(k, &w)| (writers[w], k % cfg.folds))
+            .collect();
+        let rows = |es: &[&Expression]| symbol_rows(es, ds.meta.hog_dim);
+        let classes = ds.meta.classes.clone();
+        let fit = |es: &[&Expression], salt: u64| -> Result<SymbolClassifier> {
+            let (x, y) = rows(es)?;
+            SymbolClassifier::fit(x.view(), &y, classes.clone(), cfg, seed ^ salt)
+        };
+        let mut train_posteriors = HashMap::new();
+        for f in 0..cfg.folds {
+            let (inside, outside): (Vec<&Expression>, Vec<&Expression>) =
+                train.iter().partition(|e| fold[e.writer.as_str()] == f);
+            let clf = fit(&outside, 1 + f as u64)?;
+            for e in inside {
+                let (x, _) = rows(&[e])?;
+                train_posteriors.insert(e.id.clone(), clf.posteriors(x.view())?);
+            }
+        }
+        Ok(Recognition {
+            classifier: fit(&train, 0)?,
+            train_posteriors,
+        })
+    }
+}
+
+fn symbol_rows(es: &[&Expression], hog_dim: usize) -> Result<(Array2<f32>, Vec<usize>)> {
+    recognize::symbol_rows(es.iter().flat_map(|e| &e.symbols), hog_dim)
+}
+
+/// Replaces or extends an instance's appearance (HoG) with class posteriors.
+fn with_posteriors(
+    mut inst: ParseInstance,
+    posteriors: ArrayView2<f32>,
+    appearance: Appearance,
+) -> Result<ParseInstance> {
+    inst.appearance = match appearance {
+        Appearance::Hog | Appearance::Gold => return Ok(inst),
+        Appearance::Posterior => posteriors.to_owned(),
+        Appearance::Both => ndarray::concatenate(Axis(1), &[inst.appearance.view(), posteriors])
+            .map_err(|e| Error::invalid(format!("{}: {e}", inst.id)))?,
+    };
+    Ok(inst)
+}
+
+/// The instances of `split` with the appearance a run asks for: HoG, or posteriors from
+/// `recognition` (out-of-fold ones for the training split when `out_of_fold`).
+fn split_instances(
+    ds: &Dataset,
+    split: Split,
+    appearance: Appearance,
+    recognition: Option<&Recognition>,
+    classifier: Option<&SymbolClassifier>,
+) -> Result<Vec<ParseInstance>> {
+    let plain = instances(ds, split)?;
+    match appearance {
+        Appearance::Hog => return Ok(plain),
+        Appearance::Gold => {
+            let c = ds.meta.classes.len();
+            return plain
+                .into_iter()
+                .zip(ds.split(split))
+                .map(|(mut inst, e)| {
+                    inst.appearance = Array2::zeros((e.len(), c));
+                    for (i, s) in e.symbols.iter().enumerate() {
+                        inst.appearance[[i, s.class_id]] = 1.0;
+                    }
+                    Ok(inst)
+                })
+                .collect();
+        }
+        Appearance::Posterior | Appearance::Both => {}
+    }
+    let clf = recognition
+        .map(|r| &r.classifier)
+        .or(classifier)
+        .ok_or_else(|| Error::invalid("posterior appearance needs a symbol recognizer"))?;
+    plain
+        .into_iter()
+        .map(|inst| {
+            let post = match recognition.and_then(|r| r.train_posteriors.get(&inst.id)) {
+                Some(p) if split == Split::Train => p.clone(),
+                _ => clf.posteriors(recognize::inputs(inst.appearance.view(), inst.geometry.view())?.view())?,
+            };
+            with_posteriors(inst, post.view(), appearance)
+        })
+        .collect()
 }
 
 /// The parsing tasks of the three splits.
@@ -49,7 +192,18 @@ pub struct ParsingSplits {
 
 /// The task of one split (unlabelled arc-eager: the experiments score heads).
 pub fn split_task(ds: &Dataset, split: Split, features: FeatureSet) -> Result<ParsingTask> {
-    let inst = instances(ds, split)?;
+    split_task_with(ds, split, features, Appearance::Hog, None, None)
+}
+
+fn split_task_with(
+    ds: &Dataset,
+    split: Split,
+    features: FeatureSet,
+    appearance: Appearance,
+    recognition: Option<&Recognition>,
+    classifier: Option<&SymbolClassifier>,
+) -> Result<ParsingTask> {
+    let inst = split_instances(ds, split, appearance, recognition, classifier)?;
     if inst.is_empty() {
         return Err(Error::invalid(format!(
             "dataset {}: the {} split is empty",
@@ -60,11 +214,18 @@ pub fn split_task(ds: &Dataset, split: Split, features: FeatureSet) -> Result<Pa
     ParsingTask::new(ArcEager::unlabelled(), inst, features)
 }
 
-pub fn parsing_splits(ds: &Dataset, features: FeatureSet) -> Result<ParsingSplits> {
+/// The three tasks; with posterior appearance, `recognition` must be given.
+pub fn parsing_splits(
+    ds: &Dataset,
+    features: FeatureSet,
+    appearance: Appearance,
+    recognition: Option<&Recognition>,
+) -> Result<ParsingSplits> {
+    let task = |split| split_task_with(ds, split, features, appearance, recognition, None);
     Ok(ParsingSplits {
-        train: split_task(ds, Split::Train, features)?,
-        validation: split_task(ds, Split::Validation, features)?,
-        test: split_task(ds, Split::Test, features)?,
+        train: task(Split::Train)?,
+        validation: task(Split::Validation)?,
+        test: task(Split::Test)?,
     })
 }
 
@@ -76,7 +237,13 @@ pub const PARSING_TASK: &str = "arc-eager";
 pub struct ParsingTraining {
     pub dataset: String,
     pub features: FeatureSet,
+    /// HoG values per symbol in the data (the recognizer's input, with geometry).
     pub appearance_dim: usize,
+    #[serde(default)]
+    pub appearance: Appearance,
+    /// The recognizer behind posterior appearance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recognizer: Option<SymbolClassifier>,
     pub config: super::config::TrainConfig,
     pub best_iteration: usize,
     pub uas: UasTriple,
@@ -97,6 +264,8 @@ pub fn parsing_model(
     cfg: &CheckedConfig,
     ds: &Dataset,
     features: FeatureSet,
+    appearance: Appearance,
+    recognition: Option<&Recognition>,
 ) -> Result<Model> {
     let system = ArcEager::unlabelled();
     let actions = (0..system.num_actions())
@@ -106,6 +275,11 @@ pub fn parsing_model(
         dataset: ds.meta.name.clone(),
         features,
         appearance_dim: ds.meta.hog_dim,
+        appearance,
+        recognizer: match appearance {
+            Appearance::Hog | Appearance::Gold => None,
+            _ => recognition.map(|r| r.classifier.clone()),
+        },
         config: cfg.get().clone(),
         best_iteration: outcome.best_iteration,
         uas: UasTriple {
@@ -162,7 +336,15 @@ impl ParsingModel {
                 ds.meta.name, ds.meta.hog_dim, self.training.appearance_dim
             )));
         }
-        let task = split_task(ds, split, self.training.features)?;
+        let t = &self.training;
+        let task = split_task_with(
+            ds,
+            split,
+            t.features,
+            t.appearance,
+            None,
+            t.recognizer.as_ref(),
+        )?;
         self.model.check_dims(task.obs_dim(), task.num_actions())?;
         if let Some(c) = self.policy.context_dim() {
             if c != task.context_dim() {
@@ -188,7 +370,29 @@ impl ParsingModel {
                 self.training.appearance_dim
             )));
         }
-        let task = ParsingTask::new(ArcEager::unlabelled(), instances, self.training.features)?;
+        let t = &self.training;
+        let instances = match (t.appearance, &t.recognizer) {
+            (Appearance::Hog, _) => instances,
+            (Appearance::Gold, _) => {
+                return Err(Error::invalid(
+                    "a gold-class diagnostic model cannot parse: it needs the gold symbol classes",
+                ))
+            }
+            (a, Some(clf)) => instances
+                .into_iter()
+                .map(|inst| {
+                    let x = recognize::inputs(inst.appearance.view(), inst.geometry.view())?;
+                    let post = clf.posteriors(x.view())?;
+                    with_posteriors(inst, post.view(), a)
+                })
+                .collect::<Result<_>>()?,
+            (_, None) => {
+                return Err(Error::invalid(
+                    "the model reads symbol posteriors and holds no recognizer",
+                ))
+            }
+        };
+        let task = ParsingTask::new(ArcEager::unlabelled(), instances, t.features)?;
         self.model.check_dims(task.obs_dim(), task.num_actions())?;
         Ok(task)
     }

@@ -26,6 +26,8 @@ const Y_CENTRE: usize = 4;
 const RELATIVE_DIM: usize = 5;
 /// Stack size / n, buffer size / n, stack top has a head, stack has a second item.
 const STRUCTURAL_DIM: usize = 4;
+/// Head of s0, leftmost and rightmost dependents of s0, leftmost dependent of b0.
+const TREE_SLOTS: usize = 4;
 
 /// One sentence: per-token appearance features, optional geometry, and the gold tree.
 #[derive(Clone, Debug)]
@@ -154,6 +156,13 @@ pub struct FeatureSet {
     pub arcs: usize,
     /// Per-item geometry, relative geometry of stack top and buffer front, structure.
     pub geometry: bool,
+    /// The partial tree around the decision (beyond the paper): the head of the stack top, its
+    /// leftmost and rightmost dependents, the leftmost dependent of the buffer front, and (with
+    /// geometry) the relative geometry of (second stack item, buffer front) and of (head of the
+    /// stack top, buffer front). Closing brackets and operator arguments need to know which
+    /// subtree the stack top belongs to.
+    #[serde(default)]
+    pub tree: bool,
 }
 
 impl FeatureSet {
@@ -164,6 +173,7 @@ impl FeatureSet {
             buffer: 3,
             arcs: 3,
             geometry: false,
+            tree: false,
         }
     }
 
@@ -174,6 +184,7 @@ impl FeatureSet {
             buffer: 1,
             arcs: 1,
             geometry: false,
+            tree: false,
         }
     }
 
@@ -182,6 +193,10 @@ impl FeatureSet {
             geometry: true,
             ..self
         }
+    }
+
+    pub fn with_tree(self) -> Self {
+        FeatureSet { tree: true, ..self }
     }
 
     fn slots(&self) -> usize {
@@ -264,6 +279,12 @@ impl ParsingTask {
         if features.geometry {
             obs_dim += RELATIVE_DIM + STRUCTURAL_DIM;
         }
+        if features.tree {
+            obs_dim += TREE_SLOTS * slot_dim;
+            if features.geometry {
+                obs_dim += 2 * RELATIVE_DIM;
+            }
+        }
         let contexts = instances
             .iter()
             .map(|inst| {
@@ -330,6 +351,22 @@ impl ParsingTask {
     }
 }
 
+/// Relative geometry of a left item and a right item: horizontal gap, vertical offset of the
+/// centres and of the tops, log height ratio, presence flag (all zero when either is absent).
+fn relative(inst: &ParseInstance, left: Option<u32>, right: Option<u32>, rel: &mut [f32]) {
+    rel.fill(0.0);
+    let (Some(l), Some(r)) = (left, right) else {
+        return;
+    };
+    let g = &inst.geometry;
+    let (lr, rr) = (l as usize - 1, r as usize - 1);
+    rel[0] = g[[rr, X_MIN]] - (g[[lr, X_MIN]] + g[[lr, WIDTH]]);
+    rel[1] = g[[rr, Y_CENTRE]] - g[[lr, Y_CENTRE]];
+    rel[2] = g[[rr, Y_MIN]] - g[[lr, Y_MIN]];
+    rel[3] = ((g[[rr, HEIGHT]] + 1e-3) / (g[[lr, HEIGHT]] + 1e-3)).ln();
+    rel[4] = 1.0;
+}
+
 impl Task for ParsingTask {
     type State = ParseState;
 
@@ -393,17 +430,7 @@ impl Task for ParsingTask {
             at += 1;
         }
         if f.geometry {
-            let rel = &mut out[at..at + RELATIVE_DIM];
-            rel.fill(0.0);
-            if let (Some(s_), Some(b)) = (c.top(), c.front()) {
-                let g = &inst.geometry;
-                let (sr, br) = (s_ as usize - 1, b as usize - 1);
-                rel[0] = g[[br, X_MIN]] - (g[[sr, X_MIN]] + g[[sr, WIDTH]]);
-                rel[1] = g[[br, Y_CENTRE]] - g[[sr, Y_CENTRE]];
-                rel[2] = g[[br, Y_MIN]] - g[[sr, Y_MIN]];
-                rel[3] = ((g[[br, HEIGHT]] + 1e-3) / (g[[sr, HEIGHT]] + 1e-3)).ln();
-                rel[4] = 1.0;
-            }
+            relative(inst, c.top(), c.front(), &mut out[at..at + RELATIVE_DIM]);
             at += RELATIVE_DIM;
             let n = c.len().max(1) as f32;
             out[at] = stack.len() as f32 / n;
@@ -411,6 +438,32 @@ impl Task for ParsingTask {
             out[at + 2] = c.top().is_some_and(|t| c.has_head(t)) as u8 as f32;
             out[at + 3] = (stack.len() >= 2) as u8 as f32;
             at += STRUCTURAL_DIM;
+        }
+        if f.tree {
+            let s0 = c.top();
+            let (mut s0_left, mut s0_right, mut b0_left) = (None, None, None);
+            for &dep in c.arcs() {
+                let h = c.head(dep);
+                if h.is_some() && h == s0 {
+                    s0_left = Some(s0_left.map_or(dep, |l: u32| l.min(dep)));
+                    s0_right = Some(s0_right.map_or(dep, |r: u32| r.max(dep)));
+                }
+                if h.is_some() && h == c.front() {
+                    b0_left = Some(b0_left.map_or(dep, |l: u32| l.min(dep)));
+                }
+            }
+            let s0_head = s0.and_then(|t| c.head(t)).filter(|&h| h > 0);
+            for tok in [s0_head, s0_left, s0_right, b0_left] {
+                self.write_slot(inst, tok, &mut out[at..at + d]);
+                at += d;
+            }
+            if f.geometry {
+                let s1 = stack.len().checked_sub(2).map(|i| stack[i]);
+                relative(inst, s1, c.front(), &mut out[at..at + RELATIVE_DIM]);
+                at += RELATIVE_DIM;
+                relative(inst, s0_head, c.front(), &mut out[at..at + RELATIVE_DIM]);
+                at += RELATIVE_DIM;
+            }
         }
         debug_assert_eq!(at, self.obs_dim);
     }

@@ -52,8 +52,9 @@ pub struct Row {
 
 fn features_rank(f: Features) -> usize {
     match f {
-        Features::Geometry => 0,
-        Features::Paper => 1,
+        Features::Tree => 0,
+        Features::Geometry => 1,
+        Features::Paper => 2,
     }
 }
 

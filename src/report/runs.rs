@@ -64,6 +64,7 @@ pub fn features_name(f: Features) -> &'static str {
     match f {
         Features::Paper => "paper",
         Features::Geometry => "geometry",
+        Features::Tree => "tree",
     }
 }
 

@@ -36,6 +36,7 @@ fn features_label(f: Features) -> &'static str {
     match f {
         Features::Paper => "HoG (paper)",
         Features::Geometry => "HoG + geometry",
+        Features::Tree => "HoG + geometry + tree",
     }
 }
 
@@ -169,7 +170,7 @@ fn ablation(s: &mut String, ds: &[&Row]) {
 /// Whether our rows keep the paper's order, per feature set.
 fn ordering(s: &mut String, ds: &[&Row]) {
     let mut lines = Vec::new();
-    for features in [Features::Geometry, Features::Paper] {
+    for features in [Features::Tree, Features::Geometry, Features::Paper] {
         let find = |(algo, policy): (crate::learn::Algo, &str)| {
             ds.iter()
                 .find(|r| r.algo == algo && r.policy == policy && r.features == features)

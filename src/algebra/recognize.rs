@@ -1,0 +1,309 @@
+//! A symbol classifier whose class posteriors a parser can read beside (or instead of) HoG.
+//!
+//! Why: with the gold class of every symbol as its appearance, AggreVaTeD's MLP parser reaches
+//! 0.914 test UAS on crohme-equations, against 0.819 from HoG; recognising the symbol is most
+//! of what the parser's network has to learn from 321 training equations. A classifier trained
+//! on every training symbol at once learns it from ten times more examples than the parser's
+//! per-decision gradient sees.
+//!
+//! Input per symbol: HoG, box width and height and log aspect ratio (in median symbol heights),
+//! standardised with the training mean and spread. Network: ReLU MLP, softmax over the classes,
+//! cross-entropy, Adam with decoupled weight decay, seeded minibatches.
+
+use ndarray::{s, Array2, Array3, ArrayView2, Axis};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+use super::dataset::{Dataset, Split, Symbol};
+use super::features::GEOMETRY_DIM;
+use crate::error::{Error, Result};
+use crate::nn::{
+    Actions, Activation, AdamConfig, DistBatch, EpisodeBatch, HeadConfig, MlpPolicy,
+    MlpPolicyConfig, Objective, Policy,
+};
+
+/// Width, height, log aspect ratio.
+pub const SHAPE_DIM: usize = 3;
+/// Columns of the geometry rows the classifier reads (see `dataset::GEOMETRY_NAMES`).
+const WIDTH: usize = 2;
+const HEIGHT: usize = 3;
+
+/// Hyperparameters of [`SymbolClassifier::fit`], validated there.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecognizerConfig {
+    pub hidden: Vec<usize>,
+    pub epochs: usize,
+    pub batch: usize,
+    pub lr: f64,
+    /// Decoupled weight decay per step, times `lr`.
+    pub weight_decay: f64,
+    /// Writer folds for the out-of-fold posteriors of the training split.
+    pub folds: usize,
+}
+
+impl Default for RecognizerConfig {
+    fn default() -> Self {
+        RecognizerConfig {
+            hidden: vec![256],
+            epochs: 60,
+            batch: 64,
+            lr: 1e-3,
+            weight_decay: 1e-2,
+            folds: 5,
+        }
+    }
+}
+
+impl RecognizerConfig {
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::invalid(format!("recognizer: {m}")));
+        if self.hidden.contains(&0) {
+            return bad("hidden layer widths must be positive".into());
+        }
+        if self.epochs == 0 || self.batch == 0 {
+            return bad("epochs and batch must be positive".into());
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return bad(format!("lr must be finite and > 0, got {}", self.lr));
+        }
+        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
+            return bad(format!(
+                "weight_decay must be finite and >= 0, got {}",
+                self.weight_decay
+            ));
+        }
+        if self.folds < 2 {
+            return bad(format!("folds must be at least 2, got {}", self.folds));
+        }
+        Ok(())
+    }
+}
+
+/// A trained classifier: input standardisation, network, parameters, class names.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SymbolClassifier {
+    pub classes: Vec<String>,
+    pub hog_dim: usize,
+    mean: Vec<f32>,
+    scale: Vec<f32>,
+    network: MlpPolicyConfig,
+    params: Vec<f32>,
+}
+
+/// Classifier inputs: HoG row followed by width, height, log aspect ratio.
+pub fn inputs(hog: ArrayView2<f32>, geometry: ArrayView2<f32>) -> Result<Array2<f32>> {
+    if hog.nrows() != geometry.nrows() || geometry.ncols() <= HEIGHT {
+        return Err(Error::invalid(format!(
+            "recognizer: {} HoG rows against a geometry of shape {:?}",
+            hog.nrows(),
+            geometry.dim()
+        )));
+    }
+    let (n, h) = hog.dim();
+    let mut x = Array2::zeros((n, h + SHAPE_DIM));
+    x.slice_mut(s![.., ..h]).assign(&hog);
+    for i in 0..n {
+        let (w, ht) = (geometry[[i, WIDTH]], geometry[[i, HEIGHT]]);
+        x[[i, h]] = w;
+        x[[i, h + 1]] = ht;
+        x[[i, h + 2]] = ((w + 1e-2) / (ht + 1e-2)).ln();
+    }
+    Ok(x)
+}
+
+impl SymbolClassifier {
+    /// Trains on rows `x` (from [`inputs`]) labelled `y` (indices into `classes`).
+    pub fn fit(
+        x: ArrayView2<f32>,
+        y: &[usize],
+        classes: Vec<String>,
+        cfg: &RecognizerConfig,
+        seed: u64,
+    ) -> Result<SymbolClassifier> {
+        cfg.validate()?;
+        let (n, d) = x.dim();
+        if n == 0 || y.len() != n {
+            return Err(Error::invalid(format!(
+                "recognizer: {n} training rows, {} labels",
+                y.len()
+            )));
+        }
+        if let Some(&bad) = y.iter().find(|&&c| c >= classes.len()) {
+            return Err(Error::invalid(format!(
+                "recognizer: label {bad} of {} classes",
+                classes.len()
+            )));
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid("recognizer: a training input is not finite"));
+        }
+        let mean = x.mean_axis(Axis(0)).expect("n > 0");
+        let std = x.std_axis(Axis(0), 0.0);
+        let scale: Vec<f32> = std.iter().map(|&s| 1.0 / s.max(1e-3)).collect();
+        let network = MlpPolicyConfig {
+            obs_dim: d,
+            hidden: cfg.hidden.clone(),
+            activation: Activation::Relu,
+            head: HeadConfig::Categorical {
+                actions: classes.len(),
+            },
+        };
+        let policy = network.build()?;
+        let mut clf = SymbolClassifier {
+            hog_dim: d - SHAPE_DIM,
+            classes,
+            mean: mean.to_vec(),
+            scale,
+            params: Policy::<f32>::init_params(&policy, seed),
+            network,
+        };
+        let z = clf.standardise(x);
+        let adam_cfg = AdamConfig {
+            lr: cfg.lr,
+            clip_norm: Some(10.0),
+            ..AdamConfig::default()
+        };
+        let mut adam = adam_cfg.build(clf.params.len())?;
+        let mut rng = StdRng::seed_from_u64(seed ^ 0x5ec0_91e5);
+        let mut order: Vec<usize> = (0..n).collect();
+        let decay = (cfg.lr * cfg.weight_decay) as f32;
+        for epoch in 0..cfg.epochs {
+            for i in (1..n).rev() {
+                order.swap(i, rng.random_range(0..=i));
+            }
+            for chunk in order.chunks(cfg.batch) {
+                let b = chunk.len();
+                let mut obs = Array3::zeros((1, b, d));
+                let mut labels = Array2::zeros((1, b));
+                for (k, &i) in chunk.iter().enumerate() {
+                    obs.slice_mut(s![0, k, ..]).assign(&z.row(i));
+                    labels[[0, k]] = y[i];
+                }
+                let batch = EpisodeBatch {
+                    obs,
+                    lengths: vec![1; b],
+                    legal: None,
+                    context: None,
+                };
+                let adv = Array2::from_elem((1, b), -1.0 / b as f32);
+                let g = policy.gradients(
+                    &clf.params,
+                    &batch,
+                    &Objective::LogProbAdvantage {
+                        actions: &Actions::Discrete(labels),
+                        advantages: &adv,
+                    },
+                    None,
+                )?;
+                if !g.loss.is_finite() || g.grad.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::invalid(format!(
+                        "recognizer: non-finite loss or gradient in epoch {epoch}"
+                    )));
+                }
+                adam.step(&mut clf.params, &g.grad)?;
+                if decay > 0.0 {
+                    for p in clf.params.iter_mut() {
+                        *p -= decay * *p;
+                    }
+                }
+            }
+        }
+        Ok(clf)
+    }
+
+    fn standardise(&self, x: ArrayView2<f32>) -> Array2<f32> {
+        let mut z = x.to_owned();
+        for mut row in z.rows_mut() {
+            for ((v, m), s) in row.iter_mut().zip(&self.mean).zip(&self.scale) {
+                *v = (*v - m) * s;
+            }
+        }
+        z
+    }
+
+    pub fn input_dim(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// Class posteriors, one row per input row.
+    pub fn posteriors(&self, x: ArrayView2<f32>) -> Result<Array2<f32>> {
+        if x.ncols() != self.input_dim() {
+            return Err(Error::invalid(format!(
+                "recognizer reads {} inputs per symbol, got {}",
+                self.input_dim(),
+                x.ncols()
+            )));
+        }
+        let n = x.nrows();
+        let c = self.classes.len();
+        if n == 0 {
+            return Ok(Array2::zeros((0, c)));
+        }
+        let policy: MlpPolicy = self.network.build()?;
+        if Policy::<f32>::num_params(&policy) != self.params.len() {
+            return Err(Error::invalid(format!(
+                "recognizer has {} parameters, its network needs {}",
+                self.params.len(),
+                Policy::<f32>::num_params(&policy)
+            )));
+        }
+        let z = self.standardise(x);
+        let batch = EpisodeBatch {
+            obs: z.insert_axis(Axis(0)),
+            lengths: vec![1; n],
+            legal: None,
+            context: None,
+        };
+        let trace = policy.forward(&self.params, &batch)?;
+        match trace.dist {
+            DistBatch::Categorical { probs, .. } => Ok(probs.index_axis_move(Axis(0), 0)),
+            DistBatch::Gaussian { .. } => unreachable!("a categorical head"),
+        }
+    }
+
+    /// The most probable class of each row.
+    pub fn predict(&self, x: ArrayView2<f32>) -> Result<Vec<usize>> {
+        let p = self.posteriors(x)?;
+        Ok(p.rows()
+            .into_iter()
+            .map(|r| {
+                r.iter()
+                    .enumerate()
+                    .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
+                    .0
+            })
+            .collect())
+    }
+}
+
+/// Classifier inputs and class ids of `symbols`, in order.
+pub fn symbol_rows<'a>(
+    symbols: impl IntoIterator<Item = &'a Symbol>,
+    hog_dim: usize,
+) -> Result<(Array2<f32>, Vec<usize>)> {
+    let symbols: Vec<&Symbol> = symbols.into_iter().collect();
+    let mut hog = Array2::zeros((symbols.len(), hog_dim));
+    let mut geo = Array2::zeros((symbols.len(), GEOMETRY_DIM));
+    for (i, s) in symbols.iter().enumerate() {
+        hog.row_mut(i)
+            .assign(&ndarray::ArrayView1::from(&s.features[..hog_dim]));
+        geo.row_mut(i).assign(&ndarray::ArrayView1::from(&s.geometry[..]));
+    }
+    let y = symbols.iter().map(|s| s.class_id).collect();
+    Ok((inputs(hog.view(), geo.view())?, y))
+}
+
+/// [`symbol_rows`] of every symbol of `split`.
+pub fn split_rows(ds: &Dataset, split: Split) -> Result<(Array2<f32>, Vec<usize>)> {
+    symbol_rows(ds.split(split).flat_map(|e| &e.symbols), ds.meta.hog_dim)
+}
+
+/// Fraction of `x`'s rows classified as `y`.
+pub fn accuracy(clf: &SymbolClassifier, x: ArrayView2<f32>, y: &[usize]) -> Result<f64> {
+    let pred = clf.predict(x)?;
+    let right = pred.iter().zip(y).filter(|(p, y)| p == y).count();
+    Ok(right as f64 / y.len().max(1) as f64)
+}
+
