@@ -184,7 +184,8 @@ fn masses_and_inertias_match_mujoco() {
 
 /// Stated tolerances (max abs error against MuJoCo): the 26 steps before MuJoCo's Hopper
 /// terminates: torso 0.03, joints 0.03 rad, per-step reward 0.2; all 60 steps: torso and joints
-/// 0.05. The termination step must agree within one step.
+/// 0.05 (measured: 0.0053 / 0.0051 and 0.017 / 0.018). The termination step must agree within
+/// one step.
 #[test]
 fn hopper_follows_mujoco_trajectory() {
     let fx = load("tests/fixtures/hopper_v4.txt");
@@ -203,25 +204,37 @@ fn hopper_follows_mujoco_trajectory() {
     );
 }
 
-/// Stated tolerance (max abs error against MuJoCo) over the first 10 steps: torso 0.05 (x, z
-/// in m, angle in rad), joints 0.15 rad. Beyond that the Walker diverges from MuJoCo (this
-/// rapier model falls at step 26 of the fixture, MuJoCo's is still up at step 60): rapier's
-/// contacts and joint limits are stiffer than MuJoCo's soft constraints, and the Walker is
-/// sensitive: MuJoCo's own trajectory moves by 0.29 over these 60 steps when only its
-/// integrator is switched from RK4 to Euler.
+/// Stated tolerances (max abs error against MuJoCo; torso x, z in m and angle in rad, joints in
+/// rad): the first 50 steps: torso 0.05, joints 0.1, per-step reward 0.25; all 60 steps: torso
+/// 0.15, joints 0.3. Measured: 10 / 20 / 30 / 50 / 60 steps torso 0.0025 / 0.013 / 0.030 /
+/// 0.035 / 0.099, joints 0.024 / 0.037 / 0.046 / 0.068 / 0.19 (the rapier limits and contacts
+/// before MuJoCo's soft constraints were reproduced: 0.034 / 0.10 / 0.13 / - / 0.81 and
+/// 0.11 / 0.54 / 0.54 / - / 0.79, falling at step 26). Past step 52 the right foot joint
+/// (up to 0.19 rad at step 54) and then the torso angle (0.10 at step 60) drift: MuJoCo's
+/// Walker is that sensitive there on its own: switching only its integrator from RK4 to Euler
+/// moves its trajectory by torso 0.013 / 0.11 and joints 0.14 / 0.29 over 30 / 60 steps, and our
+/// constraint forces are evaluated once per 0.002 s timestep where RK4 evaluates them four times.
 #[test]
-fn walker_follows_mujoco_trajectory_for_10_steps() {
+fn walker_follows_mujoco_trajectory() {
     let fx = load("tests/fixtures/walker2d_v4.txt");
     let mut env = Walker::new();
-    let e10 = compare(&mut env, &fx, 10);
-    println!("Walker vs MuJoCo, 10 steps: {e10:?}");
-    for n in [20, 60] {
+    for n in [10, 20, 30] {
         println!(
             "Walker vs MuJoCo, {n} steps: {:?}",
             compare(&mut env, &fx, n)
         );
     }
-    assert!(e10.torso < 0.05 && e10.joints < 0.15, "{e10:?}");
+    let e50 = compare(&mut env, &fx, 50);
+    let e60 = compare(&mut env, &fx, 60);
+    println!("Walker vs MuJoCo, 50 steps: {e50:?}\nWalker vs MuJoCo, 60 steps: {e60:?}");
+    assert!(e50.torso < 0.05 && e50.joints < 0.1, "{e50:?}");
+    assert!(e50.reward < 0.25, "{e50:?}");
+    assert!(e60.torso < 0.15 && e60.joints < 0.3, "{e60:?}");
+    assert_eq!(
+        e60.terminated_at,
+        (None, None),
+        "neither falls within 60 steps"
+    );
 }
 
 /// MuJoCo (1000 episodes): Hopper 22.51, Walker 21.38 steps. The standard error of a 1000-episode

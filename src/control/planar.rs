@@ -4,6 +4,16 @@
 //! torso: MuJoCo's rootx / rootz slides and rooty hinge) and revolute children. MuJoCo's hinges
 //! turn about −y, which is rapier's counter-clockwise positive angle, so joint angles carry over
 //! unchanged; rooty turns about +y and is the negated rapier angle of the torso.
+//!
+//! rapier only integrates the multibody (motor couples, gravity, damping, armature). Joint
+//! limits and floor contacts are MuJoCo's soft constraints, solved here once per 0.002 s
+//! timestep and applied as forces: MuJoCo's Walker violates its limits by up to 0.24 rad and
+//! sinks its feet 3 cm into the floor (its constraint accelerations leak 5–10 % of the
+//! unconstrained ones and relax at 8 Hz), which rapier's near-rigid limits and contacts did not
+//! follow (the Walker fell at step 26 of the fixture, MuJoCo's did not). Each constraint row has
+//! MuJoCo's reference acceleration `aref = −B v − K d(r) r` (solref, solimp), regulariser
+//! `R = (1 − d)/d × diagApprox` (dof_invweight0 for limits, 2μ²(1 + μ²) body_invweight0 for the
+//! edges of a pyramidal friction cone), and `(A + R) f = aref − a0`, `f ≥ 0`.
 
 use rapier2d::prelude::*;
 
@@ -13,6 +23,10 @@ pub const DENSITY: f64 = 1000.0;
 pub const TIMESTEP: f64 = 0.002;
 /// MuJoCo steps per environment step.
 pub const FRAME_SKIP: usize = 4;
+/// Projected Gauss-Seidel sweeps over the constraint rows (at most) and the stopping
+/// tolerance on the largest acceleration change of a sweep (m/s² or rad/s²).
+const PGS_ITERATIONS: usize = 200;
+const PGS_TOLERANCE: f64 = 1e-9;
 
 /// A capsule geom in world coordinates at the reference pose (MuJoCo's `qpos0`).
 #[derive(Clone, Copy, Debug)]
@@ -67,12 +81,61 @@ pub struct RobotSpec {
     /// Links in parent-before-child order; link 0 is the torso (the free root).
     pub links: Vec<LinkSpec>,
     pub floor_friction: f64,
-    /// Contact spring (natural frequency in Hz, damping ratio) against the floor.
-    pub contact: (f64, f64),
-    /// Joint-limit spring (natural frequency in Hz, damping ratio).
-    pub limit: (f64, f64),
-    /// rapier solver substeps per MuJoCo timestep.
+    /// Contacts of the geoms with the floor (MuJoCo's mixed `solref` / `solimp` of the pair).
+    pub contact: Soft,
+    /// MuJoCo's contact margin of a geom-floor pair (the sum of the two geoms' margins): a
+    /// contact exists, and its impedance is measured, from that distance on.
+    pub contact_margin: f64,
+    /// Joint limits (the joints' `solref` / `solimp`; margin 0).
+    pub limit: Soft,
+    /// rapier integration substeps per MuJoCo timestep.
     pub substeps: usize,
+}
+
+/// MuJoCo's soft-constraint parameters: `solref = (timeconst, dampratio)` and
+/// `solimp = (dmin, dmax, width, midpoint, power)` (standard, positive format).
+#[derive(Clone, Copy, Debug)]
+pub struct Soft {
+    pub solref: (f64, f64),
+    pub solimp: [f64; 5],
+}
+
+impl Soft {
+    /// MuJoCo's defaults: `solref = (0.02, 1)`, `solimp = (0.9, 0.95, 0.001, 0.5, 2)`.
+    pub const MUJOCO_DEFAULT: Soft = Soft {
+        solref: (0.02, 1.0),
+        solimp: [0.9, 0.95, 0.001, 0.5, 2.0],
+    };
+
+    /// Impedance `d(r)` at constraint violation `r = dist − margin` (MuJoCo's `getimpedance`).
+    pub fn impedance(&self, r: f64) -> f64 {
+        let [d0, d1, width, mid, power] = self.solimp;
+        if d0 == d1 || width <= 1e-15 {
+            return 0.5 * (d0 + d1);
+        }
+        let x = (r / width).abs();
+        if x >= 1.0 {
+            return d1;
+        }
+        let y = if power == 1.0 {
+            x
+        } else if x <= mid {
+            x.powf(power) / mid.powf(power - 1.0)
+        } else {
+            1.0 - (1.0 - x).powf(power) / (1.0 - mid).powf(power - 1.0)
+        };
+        d0 + y * (d1 - d0)
+    }
+
+    /// Reference-acceleration stiffness and damping `(K, B)`: `aref = −B v − K d(r) r`.
+    pub fn stiffness_damping(&self) -> (f64, f64) {
+        let (tc, ratio) = self.solref;
+        let dmax = self.solimp[1];
+        (
+            1.0 / (dmax * dmax * tc * tc * ratio * ratio),
+            2.0 / (dmax * tc),
+        )
+    }
 }
 
 /// The simulated state: every rapier set that a step reads or writes. Cloning it and stepping
@@ -88,6 +151,23 @@ pub struct PlanarState {
     multibody_joints: MultibodyJointSet,
     soft_bodies: SoftBodySet,
     ccd: CCDSolver,
+    /// Generalized force applied in the last timestep (motors and constraints), to turn the
+    /// multibody's last free acceleration into the current one; `None` right after a reset.
+    applied: Option<Vec<f64>>,
+}
+
+/// One scalar soft constraint row (a joint limit or a pyramid edge of a contact), MuJoCo's
+/// `efc_*` arrays.
+struct Row {
+    /// Jacobian over rapier's generalized velocities.
+    jac: Vec<f64>,
+    /// Reference acceleration `−B v − K d r`.
+    aref: f64,
+    /// Regulariser `R`.
+    reg: f64,
+    /// Where the force acts: `None` for a joint limit (a generalized force), else the link and
+    /// the contact point with the force direction per unit row force.
+    at: Option<(usize, [f64; 2], [f64; 2])>,
 }
 
 /// A robot in a world with a floor.
@@ -106,6 +186,11 @@ pub struct Planar {
     link_ids: Vec<usize>,
     /// The reference pose, restored by every reset.
     template: PlanarState,
+    /// MuJoCo's `dof_invweight0`: diag(M⁻¹) at the reference pose, per generalized DoF.
+    dof_invweight0: Vec<f64>,
+    /// MuJoCo's translational `body_invweight0` per link: a third of the trace of the
+    /// translational block of J M⁻¹ Jᵀ at the link's centre of mass, at the reference pose.
+    body_invweight0: Vec<f64>,
 }
 
 fn v(p: [f64; 2]) -> Vector {
@@ -124,21 +209,8 @@ impl Planar {
             multibody_joints: MultibodyJointSet::new(),
             soft_bodies: SoftBodySet::new(),
             ccd: CCDSolver::new(),
+            applied: None,
         };
-        let robot =
-            InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
-        let ground =
-            InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
-
-        let floor = state.bodies.insert(RigidBodyBuilder::fixed());
-        state.colliders.insert_with_parent(
-            ColliderBuilder::halfspace(rapier2d::na::Unit::new_unchecked(Vector::Y))
-                .friction(spec.floor_friction as Real)
-                .friction_combine_rule(CoefficientCombineRule::Max)
-                .collision_groups(ground),
-            floor,
-            &mut state.bodies,
-        );
 
         let mut handles = Vec::with_capacity(spec.links.len());
         for link in &spec.links {
@@ -155,17 +227,12 @@ impl Planar {
                 ))
                 .can_sleep(false)
                 .build();
+            // No colliders: contacts and joint limits are MuJoCo's soft constraints, solved
+            // in `constraint_forces` and applied as forces.
             let h = state.bodies.insert(body);
-            let local = |p: [f64; 2]| v([p[0] - center[0], p[1] - center[1]]);
-            state.colliders.insert_with_parent(
-                ColliderBuilder::capsule_from_endpoints(local(c.a), local(c.b), c.radius as Real)
-                    .density(0.0)
-                    .friction(c.friction as Real)
-                    .friction_combine_rule(CoefficientCombineRule::Max)
-                    .collision_groups(robot),
-                h,
-                &mut state.bodies,
-            );
+            // Make the mass effective now (rapier would at the first step): the inverse
+            // weights below are read before any step.
+            state.bodies[h].recompute_mass_properties_from_colliders(&state.colliders);
             handles.push(h);
         }
         let mut first_joint = None;
@@ -175,18 +242,9 @@ impl Planar {
             };
             let pc = spec.links[parent].capsule.center();
             let cc = link.capsule.center();
-            let deg = std::f64::consts::PI / 180.0;
             let joint = RevoluteJointBuilder::new()
                 .local_anchor1(v([at[0] - pc[0], at[1] - pc[1]]))
                 .local_anchor2(v([at[0] - cc[0], at[1] - cc[1]]))
-                .limits([
-                    (link.range_deg[0] * deg) as Real,
-                    (link.range_deg[1] * deg) as Real,
-                ])
-                .softness(SpringCoefficients::new(
-                    spec.limit.0 as Real,
-                    spec.limit.1 as Real,
-                ))
                 .contacts_enabled(false);
             let h = state
                 .multibody_joints
@@ -195,14 +253,11 @@ impl Planar {
             first_joint.get_or_insert(h);
         }
 
-        let mut params = IntegrationParameters {
+        let params = IntegrationParameters {
             dt: TIMESTEP as Real,
             num_solver_iterations: spec.substeps,
             ..IntegrationParameters::default()
         };
-        let contact = SpringCoefficients::new(spec.contact.0 as Real, spec.contact.1 as Real);
-        params.contact_softness = contact;
-        params.static_contact_softness = contact;
 
         let mut planar = Planar {
             spec,
@@ -215,10 +270,44 @@ impl Planar {
             handles,
             dof: Vec::new(),
             link_ids: Vec::new(),
+            dof_invweight0: Vec::new(),
+            body_invweight0: Vec::new(),
         };
         planar.finish_multibody();
+        planar.invweights();
         planar.template = planar.state.clone();
         planar
+    }
+
+    /// MuJoCo's `dof_invweight0` and `body_invweight0` (translational) at the reference pose:
+    /// they scale the constraint regularisers `R`.
+    fn invweights(&mut self) {
+        let s = &mut self.state;
+        let (mb, _) = s.multibody_joints.get_mut(self.joint).expect("multibody");
+        self.dof_invweight0 = mb
+            .dof_inverse_inertia(&s.bodies)
+            .iter()
+            .map(|&x| x as f64)
+            .collect();
+        let n = mb.ndofs();
+        self.body_invweight0 = self
+            .link_ids
+            .iter()
+            .map(|&id| {
+                let jac = mb.body_jacobian(id);
+                // Rows vx, vy of the link's centre of mass; MuJoCo's third, out-of-plane row is
+                // zero but still counts in the average.
+                let mut trace = 0.0;
+                for r in 0..2 {
+                    let mut w = DVector::from_fn(n, |k, _| jac[(r, k)]);
+                    mb.inv_augmented_mass().solve_mut(&mut w);
+                    trace += (0..n)
+                        .map(|k| jac[(r, k)] as f64 * w[k] as f64)
+                        .sum::<f64>();
+                }
+                trace / 3.0
+            })
+            .collect();
     }
 
     /// Makes the root free, then overwrites rapier's default damping (0.1 on every angular DoF,
@@ -323,18 +412,48 @@ impl Planar {
     /// One environment step: `FRAME_SKIP` MuJoCo timesteps with the hinge torques
     /// `gear × clip(control, −1, 1)`.
     pub fn step(&mut self, control: &[f64]) {
-        let s = &mut self.state;
-        for &h in &self.handles {
-            s.bodies[h].reset_torques(false);
-        }
+        let n = self.spec.links.len() + 2;
+        let mut motor = vec![0.0; n];
         for (i, link) in self.spec.links.iter().enumerate().skip(1) {
-            let (parent, _) = link.hinge.unwrap();
-            let tau = (link.gear * control[i - 1].clamp(-1.0, 1.0)) as Real;
-            // Equal and opposite couple: a generalized force on this hinge only.
-            s.bodies[self.handles[i]].add_torque(tau, true);
-            s.bodies[self.handles[parent]].add_torque(-tau, true);
+            motor[self.dof[i]] = link.gear * control[i - 1].clamp(-1.0, 1.0);
         }
         for _ in 0..FRAME_SKIP {
+            let (generalized, rows, forces) = self.constraint_forces(&motor);
+            let s = &mut self.state;
+            for &h in &self.handles {
+                let rb = &mut s.bodies[h];
+                rb.reset_torques(false);
+                rb.reset_forces(false);
+            }
+            let mut hinge = motor.clone();
+            for (row, &f) in rows.iter().zip(&forces) {
+                match row.at {
+                    None => {
+                        for (h, j) in hinge.iter_mut().zip(&row.jac) {
+                            *h += j * f;
+                        }
+                    }
+                    Some((link, p, dir)) => {
+                        s.bodies[self.handles[link]].add_force_at_point(
+                            Vector::new((dir[0] * f) as Real, (dir[1] * f) as Real),
+                            Vector::new(p[0] as Real, p[1] as Real),
+                            true,
+                        );
+                    }
+                }
+            }
+            for (i, link) in self.spec.links.iter().enumerate().skip(1) {
+                let (parent, _) = link.hinge.unwrap();
+                let tau = hinge[self.dof[i]] as Real;
+                // Equal and opposite couple: a generalized force on this hinge only.
+                s.bodies[self.handles[i]].add_torque(tau, true);
+                s.bodies[self.handles[parent]].add_torque(-tau, true);
+            }
+            let mut applied = motor.clone();
+            for (a, g) in applied.iter_mut().zip(&generalized) {
+                *a += g;
+            }
+            s.applied = Some(applied);
             self.pipeline.step(
                 self.gravity,
                 &self.params,
@@ -351,6 +470,153 @@ impl Planar {
                 &(),
             );
         }
+    }
+
+    /// MuJoCo's constraint forces at the current state for the hinge torques `motor`
+    /// (generalized): joint limits and pyramidal-cone floor contacts as soft constraints,
+    /// `(A + R) f = aref − a0` with `f ≥ 0` (A = J M⁻¹ Jᵀ, a0 = J × the unconstrained
+    /// acceleration), solved by projected Gauss-Seidel. Returns the generalized constraint
+    /// force, the rows and their forces.
+    fn constraint_forces(&mut self, motor: &[f64]) -> (Vec<f64>, Vec<Row>, Vec<f64>) {
+        let n = motor.len();
+        let s = &mut self.state;
+        let (mb, _) = s.multibody_joints.get(self.joint).expect("multibody");
+        let qdot: Vec<f64> = mb
+            .generalized_velocity()
+            .iter()
+            .map(|&x| x as f64)
+            .collect();
+        let mut rows = Vec::new();
+        let deg = std::f64::consts::PI / 180.0;
+        let (k_lim, b_lim) = self.spec.limit.stiffness_damping();
+        for (i, link) in self.spec.links.iter().enumerate().skip(1) {
+            let j = self.dof[i];
+            let q = mb.link(self.link_ids[i]).expect("link").joint().coords()[2] as f64;
+            for (sign, dist) in [
+                (1.0, q - link.range_deg[0] * deg),
+                (-1.0, link.range_deg[1] * deg - q),
+            ] {
+                if dist < 0.0 {
+                    let imp = self.spec.limit.impedance(dist);
+                    let mut jac = vec![0.0; n];
+                    jac[j] = sign;
+                    rows.push(Row {
+                        jac,
+                        aref: -b_lim * sign * qdot[j] - k_lim * imp * dist,
+                        reg: (1.0 - imp) / imp * self.dof_invweight0[j],
+                        at: None,
+                    });
+                }
+            }
+        }
+        let (k_con, b_con) = self.spec.contact.stiffness_damping();
+        let margin = self.spec.contact_margin;
+        for (i, link) in self.spec.links.iter().enumerate() {
+            let rb = &s.bodies[self.handles[i]];
+            let c = link.capsule;
+            let center = c.center();
+            let com = rb.translation();
+            let rot = rb.rotation();
+            for end in [c.a, c.b] {
+                let e = *rot * v([end[0] - center[0], end[1] - center[1]]) + com;
+                let (ex, ey) = (e.x as f64, e.y as f64);
+                let dist = ey - c.radius;
+                if dist >= margin {
+                    continue;
+                }
+                // MuJoCo's plane-sphere contact point: midway between the surfaces.
+                let p = [ex, ey - c.radius - dist / 2.0];
+                let (rx, ry) = (p[0] - com.x as f64, p[1] - com.y as f64);
+                let jac = mb.body_jacobian(self.link_ids[i]);
+                let jx: Vec<f64> = (0..n)
+                    .map(|k| jac[(0, k)] as f64 - ry * jac[(2, k)] as f64)
+                    .collect();
+                let jy: Vec<f64> = (0..n)
+                    .map(|k| jac[(1, k)] as f64 + rx * jac[(2, k)] as f64)
+                    .collect();
+                let mu = c.friction.max(self.spec.floor_friction);
+                let r = dist - margin;
+                let imp = self.spec.contact.impedance(r);
+                let diag = self.body_invweight0[i] * (1.0 + mu * mu);
+                let r_py = 2.0 * mu * mu * (1.0 - imp) / imp * diag;
+                // Pyramid edges n ± μ t along the plane, and the two edges n ± μ t2 across it,
+                // whose t2 part vanishes in the plane: one row with half the regulariser.
+                for (t, reg) in [(mu, r_py), (-mu, r_py), (0.0, r_py / 2.0)] {
+                    let jrow: Vec<f64> = jy.iter().zip(&jx).map(|(y, x)| y + t * x).collect();
+                    let vel: f64 = jrow.iter().zip(&qdot).map(|(a, b)| a * b).sum();
+                    rows.push(Row {
+                        jac: jrow,
+                        aref: -b_con * vel - k_con * imp * r,
+                        reg,
+                        at: Some((i, p, [t, 1.0])),
+                    });
+                }
+            }
+        }
+        if rows.is_empty() {
+            return (vec![0.0; n], rows, Vec::new());
+        }
+        // M⁻¹ at the current configuration, and the unconstrained acceleration: rapier's free
+        // acceleration of the last substep, with the last timestep's applied generalized force
+        // swapped for this one's motor torques.
+        let (mb, _) = s.multibody_joints.get_mut(self.joint).expect("multibody");
+        let acc: Vec<f64> = mb
+            .generalized_acceleration()
+            .iter()
+            .map(|&x| x as f64)
+            .collect();
+        mb.dof_inverse_inertia(&s.bodies);
+        let minv = |x: &[f64]| -> Vec<f64> {
+            let mut w = DVector::from_fn(n, |k, _| x[k] as Real);
+            mb.inv_augmented_mass().solve_mut(&mut w);
+            w.iter().map(|&x| x as f64).collect()
+        };
+        let a0 = match &s.applied {
+            Some(prev) => {
+                let delta: Vec<f64> = motor.iter().zip(prev).map(|(m, p)| m - p).collect();
+                acc.iter().zip(minv(&delta)).map(|(a, d)| a + d).collect()
+            }
+            None => {
+                // Fresh state: gravity and the motors, no velocity-dependent terms.
+                let mut force = motor.to_vec();
+                for (i, link) in self.spec.links.iter().enumerate() {
+                    let (m, _) = link.capsule.mass_inertia();
+                    let jac = mb.body_jacobian(self.link_ids[i]);
+                    for (k, f) in force.iter_mut().enumerate() {
+                        *f += m * self.gravity.y as f64 * jac[(1, k)] as f64;
+                    }
+                }
+                minv(&force)
+            }
+        };
+        let w: Vec<Vec<f64>> = rows.iter().map(|r| minv(&r.jac)).collect();
+        let m = rows.len();
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let a: Vec<Vec<f64>> = rows
+            .iter()
+            .map(|r| w.iter().map(|wk| dot(&r.jac, wk)).collect())
+            .collect();
+        let b: Vec<f64> = rows.iter().map(|r| r.aref - dot(&r.jac, &a0)).collect();
+        let mut f = vec![0.0; m];
+        for _ in 0..PGS_ITERATIONS {
+            let mut change: f64 = 0.0;
+            for i in 0..m {
+                let res = dot(&a[i], &f) + rows[i].reg * f[i] - b[i];
+                let new = (f[i] - res / (a[i][i] + rows[i].reg)).max(0.0);
+                change = change.max((new - f[i]).abs() * (a[i][i] + rows[i].reg));
+                f[i] = new;
+            }
+            if change < PGS_TOLERANCE {
+                break;
+            }
+        }
+        let mut generalized = vec![0.0; n];
+        for (r, &fi) in rows.iter().zip(&f) {
+            for (g, j) in generalized.iter_mut().zip(&r.jac) {
+                *g += j * fi;
+            }
+        }
+        (generalized, rows, f)
     }
 
     pub fn state(&self) -> &PlanarState {
@@ -384,6 +650,49 @@ mod tests {
                 assert_eq!(mb.damping()[p.dof[i]], link.damping as Real);
                 assert_eq!(mb.armature()[p.dof[i]], link.armature as Real);
             }
+        }
+    }
+
+    #[test]
+    fn soft_constraint_parameters_are_mujocos() {
+        // MuJoCo 4.0.1's efc_KBIP for solref (0.02, 1): K = 2770.08, B = 105.26 with dmax 0.95;
+        // the Hopper's contacts (dmax 0.8): 3906.25, 125.
+        let (k, b) = Soft::MUJOCO_DEFAULT.stiffness_damping();
+        assert!(
+            (k - 2770.0831).abs() < 1e-3 && (b - 105.26316).abs() < 1e-4,
+            "{k} {b}"
+        );
+        let (k, b) = hopper_spec().contact.stiffness_damping();
+        assert!(
+            (k - 3906.25).abs() < 1e-9 && (b - 125.0).abs() < 1e-9,
+            "{k} {b}"
+        );
+        let d = |r: f64| Soft::MUJOCO_DEFAULT.impedance(r);
+        assert_eq!((d(0.0), d(-0.002), d(0.5)), (0.9, 0.95, 0.95));
+        assert!((d(-0.0005) - 0.925).abs() < 1e-12 && (d(-0.00025) - 0.90625).abs() < 1e-12);
+        assert_eq!(hopper_spec().contact.impedance(-0.003), 0.8);
+    }
+
+    #[test]
+    fn inverse_weights_are_mujocos() {
+        // MuJoCo's dof_invweight0 and body_invweight0[:, 0] for Walker2d-v4 (walker2d.xml).
+        let p = Planar::new(walker_spec());
+        let dof = [
+            6.02491, 12.10615, 9.59529, 18.21142, 12.10615, 9.59529, 18.21142,
+        ];
+        // The root: MuJoCo's rootx, rootz, rooty are rapier's x, y and (negated) angle.
+        for (k, want) in [0.20743, 0.04852].into_iter().chain(dof).enumerate() {
+            let got = if k < 3 {
+                p.dof_invweight0[k]
+            } else {
+                p.dof_invweight0[p.dof[k - 2]]
+            };
+            assert!((got - want).abs() < 2e-4 * want, "dof {k}: {got} vs {want}");
+        }
+        let body = [0.08532, 0.06052, 0.063, 0.13475, 0.06052, 0.063, 0.13475];
+        for (i, want) in body.into_iter().enumerate() {
+            let got = p.body_invweight0[i];
+            assert!((got - want).abs() < 2e-4, "body {i}: {got} vs {want}");
         }
     }
 

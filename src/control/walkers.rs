@@ -3,7 +3,9 @@
 //! timestep 0.002 with frame skip 4; reward = forward velocity + 1 − 1e-3 |a|²; healthy-state
 //! termination; uniform ±0.005 reset noise on qpos and qvel) simulated with rapier2d.
 
-use super::planar::{Capsule, LinkSpec, Planar, PlanarState, RobotSpec, FRAME_SKIP, TIMESTEP};
+use super::planar::{
+    Capsule, LinkSpec, Planar, PlanarState, RobotSpec, Soft, FRAME_SKIP, TIMESTEP,
+};
 use super::{continuous_action, rng_from_seed, Action, ActionSpace, Clock, Env, Step};
 use crate::Result;
 use rand::RngExt;
@@ -17,15 +19,8 @@ pub const DT: f64 = TIMESTEP * FRAME_SKIP as f64;
 /// Torso centre height at the reference pose (MuJoCo's `init_qpos[1]`).
 pub const INIT_Z: f64 = 1.25;
 
-/// Contact and joint-limit springs (Hz, damping ratio): rapier's contact default. rapier's soft
-/// constraints are not MuJoCo's `solref` / `solimp`; against the MuJoCo fixtures, contacts of
-/// 8–60 Hz and limits of 15 Hz–1 MHz (ratios 1–10) changed the Hopper's 26-step error by under 15 %
-/// and none improved both robots.
-const CONTACT: (f64, f64) = (30.0, 10.0);
-const LIMIT: (f64, f64) = (30.0, 10.0);
-/// Solver substeps per 0.002 s step. rapier's velocities trail its positions by one substep;
-/// 8–64 substeps shrink that free-flight velocity error but not the trajectory error, which
-/// contacts and limits dominate, at 2–8× the cost.
+/// rapier integration substeps per 0.002 s step (contacts and limits are our own MuJoCo-style
+/// soft constraints, evaluated once per 0.002 s step; rapier only integrates the multibody).
 const SUBSTEPS: usize = 4;
 
 fn hinge(
@@ -118,14 +113,20 @@ pub fn hopper_spec() -> RobotSpec {
     RobotSpec {
         links,
         floor_friction: 1.0,
-        contact: CONTACT,
-        limit: LIMIT,
+        // hopper.xml: every geom has solimp (0.8, 0.8, 0.01), solref (0.02, 1), margin 0.001.
+        contact: Soft {
+            solref: (0.02, 1.0),
+            solimp: [0.8, 0.8, 0.01, 0.5, 2.0],
+        },
+        contact_margin: 0.002,
+        limit: Soft::MUJOCO_DEFAULT,
         substeps: SUBSTEPS,
     }
 }
 
 /// The Walker2d-v4 model (`walker2d.xml`): armature 0.01, damping 0.1, gear 100, floor
-/// friction 0.7, left foot friction 1.9.
+/// friction 0.7, left foot friction 1.9; MuJoCo's default `solref` / `solimp` on contacts
+/// and limits, margin 0.
 pub fn walker_spec() -> RobotSpec {
     let joint = (0.01, 0.1, 100.0);
     let mut links = vec![torso()];
@@ -140,8 +141,9 @@ pub fn walker_spec() -> RobotSpec {
     RobotSpec {
         links,
         floor_friction: 0.7,
-        contact: CONTACT,
-        limit: LIMIT,
+        contact: Soft::MUJOCO_DEFAULT,
+        contact_margin: 0.0,
+        limit: Soft::MUJOCO_DEFAULT,
         substeps: SUBSTEPS,
     }
 }
