@@ -565,7 +565,10 @@ impl Planar {
             .iter()
             .map(|&x| x as f64)
             .collect();
-        mb.dof_inverse_inertia(&s.bodies);
+        if s.applied.is_none() {
+            // Fresh state: no factorised mass matrix from a last substep yet.
+            mb.dof_inverse_inertia(&s.bodies);
+        }
         let minv = |x: &[f64]| -> Vec<f64> {
             let mut w = DVector::from_fn(n, |k, _| x[k] as Real);
             mb.inv_augmented_mass().solve_mut(&mut w);
