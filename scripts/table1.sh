@@ -33,23 +33,22 @@ while [ $# -gt 0 ]; do
     shift
 done
 [ ${#data[@]} -gt 0 ] || data=(crohme synthetic)
-# Iteration budgets from measured per-iteration times on 2 cores (crohme-equations, K = 50):
-# seq2seq 0.2 s (natural ~1 s, DAgger ~1.3 s), MLP 1-2.6 s; MLP rows get fewer iterations
-# so that the full script stays under an hour: all 12 runs of one seed on synthetic took 404 s,
-# so 2 datasets x 3 seeds should take about 40 minutes.
+# Iteration budgets from measured per-iteration times on 2 cores (crohme-equations, K = 50,
+# recognizer-posterior inputs): seq2seq ~0.1 s (natural ~0.2 s, DAgger ~0.5 s), MLP[1000]
+# ~0.37 s; MLP rows get fewer iterations so that the full script stays under an hour.
 if [ $quick = 1 ]; then
     out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
-    seeds="${seeds:-1}"; sl_iterations=3
+    seeds="${seeds:-1}"
 else
-    out="${out:-results}"; iterations="${iterations:-100}"; mlp_iterations="${mlp_iterations:-40}"
-    seeds="${seeds:-1 2 3}"; sl_iterations=20
+    out="${out:-results}"; iterations="${iterations:-250}"; mlp_iterations="${mlp_iterations:-150}"
+    seeds="${seeds:-1 2 3}"
 fi
 for n in "$iterations" "$mlp_iterations"; do
     case "$n" in ''|*[!0-9]*) echo "table1.sh: iterations must be a number, got '$n'" >&2; exit 2 ;; esac
 done
-if [ "$sl_iterations" -ge "$iterations" ]; then
-    sl_iterations=$((iterations / 2))
-fi
+# SL-RL: behaviour cloning for 4/5 of the budget (SL alone needs ~200 iterations to converge
+# here; with 20, REINFORCE started from a 0.44-UAS policy and never recovered), then REINFORCE.
+sl_iterations=$((iterations * 4 / 5))
 
 echo "== building (cargo build --release)"
 cargo build --release
@@ -88,13 +87,17 @@ for d in "${data[@]}"; do
 done
 [ ${#datasets[@]} -gt 0 ] || { echo "table1.sh: no dataset to run" >&2; exit 1; }
 
-# Table 1's rows (algo policy features), then the ablation's HoG-only rows.
+# Table 1's rows (algo policy inputs) with our inputs: the class posteriors of the symbol
+# recognizer plus geometry; then the ablation's rows with the paper's inputs (HoG of the latest
+# items), and the perfect-recognition diagnostic (gold classes) that bounds what recognition
+# costs. Inputs are spelled as in run names: features[+appearance].
 rows=(
-    "aggrevated seq2seq geometry" "aggrevated-natural seq2seq geometry"
-    "aggrevated mlp geometry" "aggrevated-natural mlp geometry"
-    "sl-rl seq2seq geometry" "rl seq2seq geometry" "dagger seq2seq geometry"
-    "sl seq2seq geometry" "sl mlp geometry" "random seq2seq geometry"
-    "aggrevated seq2seq paper" "sl seq2seq paper"
+    "aggrevated seq2seq geometry+posterior" "aggrevated-natural seq2seq geometry+posterior"
+    "aggrevated mlp geometry+posterior" "aggrevated-natural mlp geometry+posterior"
+    "sl-rl seq2seq geometry+posterior" "rl seq2seq geometry+posterior"
+    "dagger seq2seq geometry+posterior" "sl seq2seq geometry+posterior"
+    "sl mlp geometry+posterior" "random seq2seq geometry+posterior"
+    "aggrevated seq2seq paper" "sl seq2seq paper" "aggrevated seq2seq geometry+gold"
 )
 total=$(( ${#datasets[@]} * ${#rows[@]} * $(echo $seeds | wc -w) ))
 k=0
@@ -104,21 +107,27 @@ for ds in "${datasets[@]}"; do
     mkdir -p "$dir"
     # Only this script's own outputs: an earlier run must not leak into the table.
     find "$dir" -maxdepth 1 -type f \( -name '*.csv' -o -name '*.json' -o -name '*.model' -o -name '*.ckpt' \) -delete
+    rm -rf "$dir/recognizers"
+    mkdir -p "$dir/recognizers"
     for row in "${rows[@]}"; do
-        read -r algo policy features <<< "$row"
+        read -r algo policy inputs <<< "$row"
+        features="${inputs%%+*}"
+        appearance=hog
+        [ "$inputs" != "$features" ] && appearance="${inputs#*+}"
         n="$iterations"; [ "$policy" = mlp ] && n="$mlp_iterations"
         for seed in $seeds; do
             k=$((k + 1))
-            run="$dir/$algo-$policy-$features-s$seed"
+            run="$dir/$algo-$policy-$inputs-s$seed"
             t0=$SECONDS
             if ! "$bin" train --data "$path" --config "$config" --algo "$algo" --policy "$policy" \
-                --features "$features" --seed "$seed" --iterations "$n" --json \
+                --features "$features" --appearance "$appearance" --seed "$seed" \
+                --recognizer-cache "$dir/recognizers/s$seed.json" --iterations "$n" --json \
                 --out "$run.model" > "$run.json.tmp"; then
                 echo "table1.sh: training failed: $run (log $run.csv)" >&2
                 exit 1
             fi
             mv "$run.json.tmp" "$run.json"
-            echo "[$k/$total] $name $algo $policy $features seed $seed, $n iterations: $((SECONDS - t0)) s"
+            echo "[$k/$total] $name $algo $policy $inputs seed $seed, $n iterations: $((SECONDS - t0)) s"
         done
     done
 done

@@ -148,3 +148,87 @@ fn train_then_eval_the_model() {
         "{err}"
     );
 }
+
+fn ok(o: &std::process::Output) -> serde_json::Value {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null)
+}
+
+/// A parser that reads the class posteriors of its symbol recognizer stores the recognizer:
+/// `eval --model` and `parse` reproduce the test UAS of training from HoG alone.
+#[test]
+fn posterior_appearance_model_carries_its_recognizer() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-post-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("small.toml");
+    std::fs::write(
+        &cfg,
+        "[policy]\nkind = \"mlp\"\nhidden = [16]\n[recognizer]\nhidden = [32]\nepochs = 5\nfolds = 3\n",
+    )
+    .unwrap();
+    let train = |appearance: &str, model: &std::path::Path| {
+        bin()
+            .args(["train", "--algo", "aggrevated", "--policy", "mlp"])
+            .args(["--iterations", "3", "--episodes", "8", "--json"])
+            .args(["--appearance", appearance, "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(model)
+            .output()
+            .unwrap()
+    };
+    let model = dir.join("post.model");
+    let v = ok(&train("posterior", &model));
+    let test_uas = v["uas"]["test"].as_f64().unwrap();
+    let e = ok(&bin()
+        .args(["eval", "--model"])
+        .arg(&model)
+        .args(["--data", "synthetic", "--json"])
+        .output()
+        .unwrap());
+    assert_eq!(e["uas"].as_f64().unwrap(), test_uas);
+
+    let pred = dir.join("pred.conllu");
+    ok(&bin()
+        .args(["parse", "--model"])
+        .arg(&model)
+        .args(["synthetic", "--split", "test", "--out"])
+        .arg(&pred)
+        .output()
+        .unwrap());
+    let gold = dir.join("gold.conllu");
+    ok(&bin()
+        .args(["data", "export", "synthetic", "--out"])
+        .arg(&gold)
+        .output()
+        .unwrap());
+    let test_gold: String = std::fs::read_to_string(&gold)
+        .unwrap()
+        .split_inclusive("\n\n")
+        .filter(|s| s.contains("# split = test"))
+        .collect();
+    std::fs::write(&gold, test_gold).unwrap();
+    let p = ok(&bin()
+        .args(["eval", "--gold"])
+        .arg(&gold)
+        .arg("--pred")
+        .arg(&pred)
+        .arg("--json")
+        .output()
+        .unwrap());
+    assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
+
+    // The perfect-recognition diagnostic trains and evaluates, and refuses to parse.
+    let gold_model = dir.join("gold.model");
+    ok(&train("gold", &gold_model));
+    let o = bin()
+        .args(["parse", "--model"])
+        .arg(&gold_model)
+        .args(["synthetic", "--split", "test", "--out"])
+        .arg(dir.join("never.conllu"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("gold symbol classes"));
+    assert!(!dir.join("never.conllu").exists());
+}

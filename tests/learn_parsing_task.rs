@@ -114,6 +114,57 @@ fn observation_layout() {
 }
 
 #[test]
+fn tree_neighbourhood_slots() {
+    // Paper seq2seq items + tree: 3 item slots, 1 direction flag, then head(s0), leftmost and
+    // rightmost dependents of s0, leftmost dependent of b0; each slot presence + 4 appearance.
+    let t = task(FeatureSet::paper_seq2seq().with_tree());
+    assert_eq!(t.obs_dim(), 3 * 5 + 1 + 4 * 5);
+    let tree_at = 3 * 5 + 1;
+    let slot = |obs: &[f32], k: usize| obs[tree_at + 5 * k..tree_at + 5 * (k + 1)].to_vec();
+    let row = |tok: usize| {
+        let r = (tok - 1) as f32 * 10.0;
+        vec![1., r, r + 1., r + 2., r + 3.]
+    };
+    let absent = vec![0.; 5];
+    // Sentence 2: heads [2, 4, 2, 0, 4]. Expert: SHIFT 1, LEFT 1<-2, SHIFT 2, RIGHT 2->3.
+    let mut s = t.reset(2, 0);
+    let mut obs = vec![0f32; t.obs_dim()];
+    let expect = |obs: &[f32], k: [Option<usize>; 4]| {
+        for (i, tok) in k.iter().enumerate() {
+            assert_eq!(
+                slot(obs, i),
+                tok.map_or(absent.clone(), row),
+                "tree slot {i} should hold {tok:?}"
+            );
+        }
+    };
+    let step = |s: &mut _| {
+        let a = t.expert_action(s);
+        t.step(s, a);
+    };
+    step(&mut s);
+    step(&mut s);
+    t.observe(&s, &mut obs);
+    // Stack empty, b0 = 2 with left dependent 1.
+    expect(&obs, [None, None, None, Some(1)]);
+    step(&mut s);
+    step(&mut s);
+    t.observe(&s, &mut obs);
+    // Stack [2, 3]: s0 = 3 headed by 2, no dependents; b0 = 4 has none yet.
+    expect(&obs, [Some(2), None, None, None]);
+    step(&mut s); // REDUCE 3: s0 = 2, dependents 1 (left) and 3 (right).
+    t.observe(&s, &mut obs);
+    expect(&obs, [None, Some(1), Some(3), None]);
+
+    // With geometry: two more relative blocks.
+    let g = task(FeatureSet::paper_mlp().with_geometry().with_tree());
+    assert_eq!(
+        g.obs_dim(),
+        9 * (1 + 4 + 5) + 3 + 5 + 4 + 4 * (1 + 4 + 5) + 2 * 5
+    );
+}
+
+#[test]
 fn bad_instances_are_refused_and_non_projective_ones_lifted() {
     let n = 3;
     let gold = DepTree::new(vec![2, 0, 2], None).unwrap();

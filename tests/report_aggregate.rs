@@ -95,8 +95,8 @@ fn rows_group_seeds_and_follow_the_papers_order() {
     assert_eq!((a.seconds_mean, a.seconds_total), (15.0, 30.0));
     assert_eq!(a.iterations, [2]);
     assert_eq!(a.paper, Some(0.924));
-    assert_eq!(a.features, Features::Geometry);
-    assert_eq!(r[0].features, Features::Paper);
+    assert_eq!(a.features, Features::Geometry.into());
+    assert_eq!(r[0].features, Features::Paper.into());
     assert_eq!(r[2].paper, Some(0.325));
     assert_eq!(r[3].iterations, [0], "random runs no iteration");
     assert_eq!(r[3].paper, Some(0.150));

@@ -18,7 +18,7 @@ fn temp_dir(name: &str) -> std::path::PathBuf {
 fn train(dir: &Path, algo: &str, seed: u64) {
     let config = dir.join("small.toml");
     std::fs::write(&config, "[policy]\nkind = \"mlp\"\nhidden = [16]\n").unwrap();
-    let stem = format!("{algo}-mlp-geometry-s{seed}");
+    let stem = format!("{algo}-mlp-geometry+posterior-s{seed}");
     let o = bin()
         .args([
             "train",
@@ -69,7 +69,7 @@ fn report_reads_what_train_writes() {
     let md = std::fs::read_to_string(out.join("table1.md")).unwrap();
     assert!(md.contains("## synthetic"), "{md}");
     assert!(
-        md.contains("| AggreVaTeD (regular) | mlp | HoG + geometry |"),
+        md.contains("| AggreVaTeD (regular) | mlp | recognizer posterior + geometry |"),
         "{md}"
     );
     assert!(md.contains("| 0.851 |") && md.contains("| 0.800 |"), "{md}");
@@ -86,7 +86,7 @@ fn report_reads_what_train_writes() {
 
     // The test UAS in the table is that of the summary (the policy chosen on validation).
     let s: serde_json::Value = serde_json::from_slice(
-        &std::fs::read(runs.join("aggrevated-natural-mlp-geometry-s1.json")).unwrap(),
+        &std::fs::read(runs.join("aggrevated-natural-mlp-geometry+posterior-s1.json")).unwrap(),
     )
     .unwrap();
     let table = std::fs::read_to_string(out.join("table1.csv")).unwrap();
@@ -96,6 +96,29 @@ fn report_reads_what_train_writes() {
         .unwrap();
     let test: f64 = row.split(',').nth(6).unwrap().parse().unwrap();
     assert_eq!(test, s["uas"]["test"].as_f64().unwrap());
+
+    // A summary whose recorded inputs disagree with its file name is refused.
+    let lie = runs.join("aggrevated-natural-mlp-paper-s1");
+    std::fs::copy(
+        runs.join("aggrevated-natural-mlp-geometry+posterior-s1.csv"),
+        lie.with_extension("csv"),
+    )
+    .unwrap();
+    std::fs::copy(
+        runs.join("aggrevated-natural-mlp-geometry+posterior-s1.json"),
+        lie.with_extension("json"),
+    )
+    .unwrap();
+    let o = bin()
+        .args(["report", "--runs"])
+        .arg(dir.join("runs"))
+        .arg("--out")
+        .arg(dir.join("results2"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("but the file name says \"paper\""), "{err}");
 }
 
 #[test]

@@ -2,10 +2,10 @@
 
 mod report_common;
 
-use aggrevated::learn::experiment::Features;
+use aggrevated::learn::experiment::{Appearance, Features};
 use aggrevated::learn::Algo;
 use aggrevated::report::log::{parse_log, LOG_COLUMNS};
-use aggrevated::report::runs::{parse_run_name, run_name};
+use aggrevated::report::runs::{parse_run_name, run_name, Inputs};
 use aggrevated::report::summary::parse_summary;
 use report_common::{log_text, records};
 
@@ -137,14 +137,24 @@ fn run_names_split_from_the_right() {
     let k = parse_run_name("crohme", "aggrevated-natural-seq2seq-geometry-s3").unwrap();
     assert_eq!(k.algo, Algo::AggrevatedNatural);
     assert_eq!(k.policy, "seq2seq");
-    assert_eq!(k.features, Features::Geometry);
+    assert_eq!(k.features, Features::Geometry.into());
     assert_eq!((k.seed, k.dataset.as_str()), (3, "crohme"));
     assert_eq!(run_name(&k), "aggrevated-natural-seq2seq-geometry-s3");
     let k = parse_run_name("d", "sl-rl-mlp-paper-s10").unwrap();
     assert_eq!(
         (k.algo, k.features, k.seed),
-        (Algo::SlRl, Features::Paper, 10)
+        (Algo::SlRl, Inputs::PAPER, 10)
     );
+    let k = parse_run_name("d", "dagger-seq2seq-tree+posterior-s2").unwrap();
+    assert_eq!(
+        k.features,
+        Inputs {
+            features: Features::Tree,
+            appearance: Appearance::Posterior
+        }
+    );
+    assert_eq!(run_name(&k), "dagger-seq2seq-tree+posterior-s2");
+    assert_eq!(k.features.label(), "recognizer posterior + geometry + tree");
     for bad in [
         "boosting-seq2seq-geometry-s1",
         "aggrevated-seq2seq-geometry-1",
@@ -152,6 +162,7 @@ fn run_names_split_from_the_right() {
         "aggrevated-seq2seq-hog-s1",
         "aggrevated-seq2seq-geometry-s",
         "aggrevated-seq2seq-geometry-s-1",
+        "aggrevated-seq2seq-geometry+pixels-s1",
         "seq2seq-geometry-s1",
     ] {
         assert_eq!(parse_run_name("d", bad), None, "{bad}");

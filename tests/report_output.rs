@@ -109,14 +109,14 @@ fn markdown_has_rows_paper_ablation_and_ordering() {
         md.contains("| AggreVaTeD (regular) | seq2seq | HoG (paper) | 0.450 | 0.924 |"),
         "{md}"
     );
-    assert!(md.contains("### Ablation: HoG only"));
+    assert!(md.contains("### Ablation: the paper's inputs"));
     assert!(
         md.contains(
-            "| AggreVaTeD (regular) | seq2seq | 0.450 | 0.760 ± 0.134 | +0.310 | 1 / 1, 2 |"
+            "| AggreVaTeD (regular) | seq2seq | 0.450 | 0.760 ± 0.134 | HoG + geometry | +0.310 | 1 / 1, 2 |"
         ),
         "{md}"
     );
-    assert!(md.contains("SL-RL seq2seq > SL seq2seq (geometry): 0.610 vs 0.660, **does not hold**: short by 0.050"), "{md}");
+    assert!(md.contains("SL-RL seq2seq > SL seq2seq (HoG + geometry): 0.610 vs 0.660, **does not hold**: short by 0.050"), "{md}");
     assert!(
         !md.contains("SL seq2seq > RL seq2seq"),
         "no RL run, no claim"
@@ -165,13 +165,13 @@ fn the_figure_is_a_png_with_one_panel_per_dataset() {
     let dir = temp_dir("report-png");
     fixture(&dir);
     let runs = discover(&dir).unwrap();
-    let p = panels(&runs, "seq2seq", Features::Geometry);
+    let p = panels(&runs, "seq2seq", Features::Geometry.into());
     assert_eq!(p.len(), 2);
     assert_eq!(p[1].dataset, "synthetic");
     assert_eq!(p[1].series.len(), 2);
     assert_eq!(p[1].series[0].runs, 2);
     assert_eq!(p[0].series.len(), 1, "crohme has only the regular gradient");
-    let png = render_png(&p, "seq2seq", Features::Geometry).unwrap();
+    let png = render_png(&p, "seq2seq", Features::Geometry.into()).unwrap();
     let img = image::load_from_memory(&png).unwrap().to_rgb8();
     assert_eq!(img.dimensions(), (2 * PANEL_SIZE.0, PANEL_SIZE.1));
     let count = |c: [u8; 3]| img.pixels().filter(|p| p.0 == c).count();
@@ -191,7 +191,7 @@ fn no_aggrevated_runs_for_the_figure_is_an_error_after_the_tables() {
         runs: dir.clone(),
         out: out.clone(),
         figure_policy: "seq2seq".into(),
-        figure_features: Features::Geometry,
+        figure_features: Features::Geometry.into(),
         wall_seconds: None,
     })
     .unwrap_err()
@@ -213,7 +213,7 @@ fn write_report_writes_every_file() {
         runs: dir.join("runs"),
         out: out.clone(),
         figure_policy: "seq2seq".into(),
-        figure_features: Features::Geometry,
+        figure_features: Features::Geometry.into(),
         wall_seconds: None,
     })
     .unwrap();
@@ -245,7 +245,9 @@ fn an_exact_tie_does_not_hold_and_says_so() {
     write_run(&dir, "d", "sl-mlp-geometry-s1", &flat(2, 0.6, 0.66), 1.0);
     let md = markdown(&rows(&discover(&dir).unwrap()), &TableNotes::default());
     assert!(
-        md.contains("- SL seq2seq > SL mlp (geometry): 0.660 vs 0.660, **does not hold**: a tie"),
+        md.contains(
+            "- SL seq2seq > SL mlp (HoG + geometry): 0.660 vs 0.660, **does not hold**: a tie"
+        ),
         "{md}"
     );
 }

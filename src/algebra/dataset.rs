@@ -486,11 +486,13 @@ pub struct Stats {
 }
 
 /// Accuracy of `recognize::SymbolClassifier` (default settings) trained on the training split.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RecognizerStats {
     pub validation: f64,
     pub test: f64,
     pub seconds: f64,
+    /// The most frequent (gold class, predicted class, count) errors on validation.
+    pub confusions: Vec<(String, String, usize)>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

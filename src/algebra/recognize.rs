@@ -46,7 +46,7 @@ pub struct RecognizerConfig {
 impl Default for RecognizerConfig {
     fn default() -> Self {
         RecognizerConfig {
-            hidden: vec![256],
+            hidden: vec![512],
             epochs: 60,
             batch: 64,
             lr: 1e-3,
@@ -213,8 +213,9 @@ impl SymbolClassifier {
         Ok(clf)
     }
 
+    /// Standardised copy in row-major layout (the network reads rows as contiguous slices).
     fn standardise(&self, x: ArrayView2<f32>) -> Array2<f32> {
-        let mut z = x.to_owned();
+        let mut z = x.as_standard_layout().into_owned();
         for mut row in z.rows_mut() {
             for ((v, m), s) in row.iter_mut().zip(&self.mean).zip(&self.scale) {
                 *v = (*v - m) * s;
@@ -289,7 +290,8 @@ pub fn symbol_rows<'a>(
     for (i, s) in symbols.iter().enumerate() {
         hog.row_mut(i)
             .assign(&ndarray::ArrayView1::from(&s.features[..hog_dim]));
-        geo.row_mut(i).assign(&ndarray::ArrayView1::from(&s.geometry[..]));
+        geo.row_mut(i)
+            .assign(&ndarray::ArrayView1::from(&s.geometry[..]));
     }
     let y = symbols.iter().map(|s| s.class_id).collect();
     Ok((inputs(hog.view(), geo.view())?, y))
@@ -307,3 +309,88 @@ pub fn accuracy(clf: &SymbolClassifier, x: ArrayView2<f32>, y: &[usize]) -> Resu
     Ok(right as f64 / y.len().max(1) as f64)
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_distr::{Distribution, Normal};
+
+    /// Three classes of noisy prototypes in a 12-wide "HoG", with box sizes.
+    fn blobs(n: usize, seed: u64) -> (Array2<f32>, Vec<usize>) {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let noise = Normal::new(0.0f32, 0.3).unwrap();
+        let mut x = Array2::zeros((n, 12 + SHAPE_DIM));
+        let mut y = Vec::new();
+        for i in 0..n {
+            let c = i % 3;
+            for j in 0..12 {
+                let proto = if j % 3 == c { 1.0 } else { 0.0 };
+                x[[i, j]] = proto + noise.sample(&mut rng);
+            }
+            x[[i, 12]] = 1.0;
+            x[[i, 13]] = 1.0;
+            y.push(c);
+        }
+        (x, y)
+    }
+
+    fn classes() -> Vec<String> {
+        ["a", "b", "c"].map(String::from).to_vec()
+    }
+
+    fn small() -> RecognizerConfig {
+        RecognizerConfig {
+            hidden: vec![16],
+            epochs: 20,
+            ..RecognizerConfig::default()
+        }
+    }
+
+    #[test]
+    fn learns_separable_classes_and_is_seeded() {
+        let (x, y) = blobs(300, 1);
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), &small(), 7).unwrap();
+        let (xt, yt) = blobs(150, 2);
+        let acc = accuracy(&clf, xt.view(), &yt).unwrap();
+        assert!(acc > 0.95, "held-out accuracy {acc}");
+        let p = clf.posteriors(xt.view()).unwrap();
+        assert_eq!(p.dim(), (150, 3));
+        for r in p.rows() {
+            assert!((r.sum() - 1.0).abs() < 1e-5);
+        }
+        let again = SymbolClassifier::fit(x.view(), &y, classes(), &small(), 7).unwrap();
+        assert_eq!(again.params, clf.params, "same seed, same classifier");
+        let other = SymbolClassifier::fit(x.view(), &y, classes(), &small(), 8).unwrap();
+        assert_ne!(other.params, clf.params);
+        // A saved classifier predicts the same.
+        let back: SymbolClassifier =
+            serde_json::from_str(&serde_json::to_string(&clf).unwrap()).unwrap();
+        assert_eq!(back.posteriors(xt.view()).unwrap(), p);
+    }
+
+    #[test]
+    fn bad_input_is_an_error() {
+        let (x, y) = blobs(30, 1);
+        let fit = |x: ArrayView2<f32>, y: &[usize], cfg: &RecognizerConfig| {
+            SymbolClassifier::fit(x, y, classes(), cfg, 1)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(fit(x.view(), &y[..10], &small()).contains("labels"));
+        let mut wrong = y.clone();
+        wrong[4] = 3;
+        assert!(fit(x.view(), &wrong, &small()).contains("label 3"));
+        let mut nan = x.clone();
+        nan[[2, 2]] = f32::NAN;
+        assert!(fit(nan.view(), &y, &small()).contains("not finite"));
+        let zero = RecognizerConfig {
+            epochs: 0,
+            ..small()
+        };
+        assert!(fit(x.view(), &y, &zero).contains("epochs"));
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), &small(), 1).unwrap();
+        let narrow = Array2::<f32>::zeros((2, 5));
+        assert!(clf.posteriors(narrow.view()).is_err());
+        let geometry = Array2::<f32>::zeros((3, 5));
+        assert!(inputs(narrow.view(), geometry.view()).is_err());
+    }
+}

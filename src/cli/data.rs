@@ -222,6 +222,15 @@ pub fn run(args: DataArgs) -> Result<()> {
                         "recognizer symbol accuracy     validation {:.3} / test {:.3} ({:.1} s)",
                         r.validation, r.test, r.seconds
                     );
+                    let top: Vec<String> = r
+                        .confusions
+                        .iter()
+                        .map(|(t, p, n)| format!("{t}->{p} {n}"))
+                        .collect();
+                    println!(
+                        "  most frequent confusions (validation): {}",
+                        top.join(", ")
+                    );
                 }
             }
         }
@@ -265,9 +274,24 @@ fn recognizer_accuracy(ds: &Dataset, seed: u64) -> Result<dataset::RecognizerSta
         let (x, y) = split_rows(ds, split)?;
         accuracy(&clf, x.view(), &y)
     };
+    let (x, y) = split_rows(ds, Split::Validation)?;
+    let mut confusions: std::collections::BTreeMap<(usize, usize), usize> = Default::default();
+    for (p, t) in clf.predict(x.view())?.into_iter().zip(y) {
+        if p != t {
+            *confusions.entry((t, p)).or_default() += 1;
+        }
+    }
+    let mut confusions: Vec<_> = confusions.into_iter().collect();
+    confusions.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    let c = &ds.meta.classes;
     Ok(dataset::RecognizerStats {
         validation: score(Split::Validation)?,
         test: score(Split::Test)?,
         seconds: t0.elapsed().as_secs_f64(),
+        confusions: confusions
+            .into_iter()
+            .take(10)
+            .map(|((t, p), n)| (c[t].clone(), c[p].clone(), n))
+            .collect(),
     })
 }

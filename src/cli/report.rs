@@ -1,7 +1,7 @@
 //! `aggrevated report`: Table 1 and Figure 3 from a folder of training runs.
 
 use crate::error::{Error, Result};
-use crate::learn::experiment::Features;
+use crate::report::runs::Inputs;
 use crate::report::{write_report, ReportOptions};
 use std::path::PathBuf;
 
@@ -17,9 +17,10 @@ pub struct Args {
     /// Policy of the Figure 3 curves.
     #[arg(long, default_value = "seq2seq")]
     pub figure_policy: String,
-    /// Feature set of the Figure 3 curves.
-    #[arg(long, value_enum, default_value_t = Features::Geometry)]
-    pub figure_features: Features,
+    /// Inputs of the Figure 3 curves, as run names spell them: `paper`, `geometry`, `tree`,
+    /// optionally with `+posterior`, `+both` or `+gold`.
+    #[arg(long, default_value = "geometry+posterior")]
+    pub figure_features: String,
     /// Wall time of the experiment script, printed under the table.
     #[arg(long)]
     pub wall_seconds: Option<f64>,
@@ -38,11 +39,17 @@ pub fn run(args: Args) -> Result<()> {
             return Err(Error::invalid(format!("--wall-seconds {w}: not a time")));
         }
     }
+    let figure_features = Inputs::parse(&args.figure_features).ok_or_else(|| {
+        Error::invalid(format!(
+            "--figure-features {:?}: expected paper, geometry or tree, optionally +posterior, +both or +gold",
+            args.figure_features
+        ))
+    })?;
     let done = write_report(&ReportOptions {
         runs: args.runs,
         out: args.out,
         figure_policy: args.figure_policy,
-        figure_features: args.figure_features,
+        figure_features,
         wall_seconds: args.wall_seconds,
     })?;
     let files: Vec<String> = done.files.iter().map(|p| p.display().to_string()).collect();

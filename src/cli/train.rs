@@ -5,6 +5,7 @@ use crate::error::{Error, Result};
 use crate::learn::experiment::{parsing_model, parsing_splits, Appearance, Features, Recognition};
 use crate::learn::train::{train, Checkpoint, IterationRecord, Splits, TrainOptions};
 use crate::learn::{Algo, PolicyKind, TrainConfig};
+use crate::report::runs::Inputs;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -41,11 +42,15 @@ pub struct Args {
     /// Observation features: the paper's, or the paper's plus geometry and structure.
     #[arg(long, value_enum, default_value_t = Features::Geometry)]
     pub features: Features,
-    /// Each symbol's appearance: its HoG (the paper's), the class posterior of a symbol
-    /// recognizer trained on the training split (config key `recognizer`), or both; `gold` is
-    /// the perfect-recognition diagnostic (one-hot gold class).
-    #[arg(long, value_enum, default_value_t = Appearance::Hog)]
+    /// Each symbol's appearance: the class posterior of a symbol recognizer trained on the
+    /// training split (config key `recognizer`), its HoG (the paper's), or both; `gold` is the
+    /// perfect-recognition diagnostic (one-hot gold class).
+    #[arg(long, value_enum, default_value_t = Appearance::Posterior)]
     pub appearance: Appearance,
+    /// Reuse the symbol recognizer stored in this file when it was fitted on the same data
+    /// with the same settings and seed; otherwise fit it and store it there.
+    #[arg(long)]
+    pub recognizer_cache: Option<PathBuf>,
     /// The model file (default `models/<algo>-<policy>.model`); the CSV log and the checkpoint
     /// are written beside it.
     #[arg(long)]
@@ -130,7 +135,12 @@ pub fn run(args: Args) -> Result<()> {
     let features = args.features.set(&cfg.policy);
     let recognition = match args.appearance {
         Appearance::Hog | Appearance::Gold => None,
-        _ => Some(Recognition::fit(&ds, &cfg.recognizer, cfg.seed)?),
+        _ => Some(Recognition::fit_cached(
+            &ds,
+            &cfg.recognizer,
+            cfg.seed,
+            args.recognizer_cache.as_deref(),
+        )?),
     };
     let splits = parsing_splits(&ds, features, args.appearance, recognition.as_ref())?;
     let out = args.out.clone().unwrap_or_else(|| {
@@ -221,6 +231,7 @@ pub fn run(args: Args) -> Result<()> {
             "algo": cfg.algo.name(),
             "policy": cfg.policy.name(),
             "iterations": cfg.iterations,
+            "inputs": Inputs { features: args.features, appearance: args.appearance }.name(),
             "best_iteration": outcome.best_iteration,
             "uas": {"train": outcome.train, "validation": outcome.validation, "test": outcome.test},
             "seconds": outcome.seconds,

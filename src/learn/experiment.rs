@@ -6,18 +6,19 @@ use super::parsing::{instances, FeatureSet, ParseInstance, ParsingTask};
 use super::policy::{NnActor, PolicyKind};
 use super::rollout::{rollout, Record, RollIn};
 use super::task::Task;
-use super::train::TrainOutcome;
 use super::train::sample_indices;
+use super::train::TrainOutcome;
 use crate::algebra::dataset::{Dataset, Expression, Split};
 use crate::algebra::recognize::{self, RecognizerConfig, SymbolClassifier};
-use ndarray::{Array2, ArrayView2, Axis};
-use std::collections::HashMap;
 use crate::error::{Error, Result};
 use crate::eval::{Scores, Tally};
 use crate::nn::{Model, Policy};
 use crate::parse::ArcEager;
 use crate::tree::DepTree;
+use ndarray::{Array2, ArrayView2, Axis};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 
 /// Which observation features a parser reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -49,9 +50,7 @@ impl Features {
 }
 
 /// What a token's appearance vector is. Orthogonal to [`Features`], which picks the items.
-#[derive(
-    Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Appearance {
     /// The paper's: the symbol's HoG.
@@ -71,12 +70,72 @@ pub enum Appearance {
 /// The parser trains on out-of-fold posteriors (each writer's from a recognizer that never saw
 /// that writer), so that it learns how much to trust posteriors as wrong as the ones it will
 /// get on new writers; in-sample posteriors of the training split are near-perfect.
+#[derive(Serialize, Deserialize)]
 pub struct Recognition {
     pub classifier: SymbolClassifier,
     train_posteriors: HashMap<String, Array2<f32>>,
 }
 
+/// A [`Recognition`] on disk with the fingerprint of what it was fitted from.
+#[derive(Serialize, Deserialize)]
+struct RecognitionFile {
+    key: String,
+    recognition: Recognition,
+}
+
 impl Recognition {
+    /// Fingerprint of everything a fit depends on: the training split (ids, writers, classes,
+    /// features), the class list, the settings and the seed.
+    pub fn key(ds: &Dataset, cfg: &RecognizerConfig, seed: u64) -> String {
+        use sha2::{Digest, Sha256};
+        let mut h = Sha256::new();
+        h.update(serde_json::to_vec(&(cfg, seed, &ds.meta.classes)).expect("serialisable"));
+        for e in ds.split(Split::Train) {
+            h.update(e.id.as_bytes());
+            h.update(e.writer.as_bytes());
+            for s in &e.symbols {
+                h.update(s.class_id.to_le_bytes());
+                for v in s.features.iter().chain(&s.geometry) {
+                    h.update(v.to_le_bytes());
+                }
+            }
+        }
+        format!("{:x}", h.finalize())
+    }
+
+    /// [`Recognition::fit`], reusing `cache` when it holds a fit of the same data, settings
+    /// and seed, and writing it (atomically) otherwise. Runs that differ only in the learner
+    /// share one recognizer this way.
+    pub fn fit_cached(
+        ds: &Dataset,
+        cfg: &RecognizerConfig,
+        seed: u64,
+        cache: Option<&std::path::Path>,
+    ) -> Result<Recognition> {
+        let Some(path) = cache else {
+            return Recognition::fit(ds, cfg, seed);
+        };
+        let key = Recognition::key(ds, cfg, seed);
+        if path.exists() {
+            let text = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+            let file: RecognitionFile = serde_json::from_slice(&text).map_err(|e| {
+                Error::parse(
+                    path.display(),
+                    e.line().max(1),
+                    format!("not a recognizer cache: {e}"),
+                )
+            })?;
+            if file.key == key {
+                return Ok(file.recognition);
+            }
+        }
+        let recognition = Recognition::fit(ds, cfg, seed)?;
+        let file = RecognitionFile { key, recognition };
+        let bytes = serde_json::to_vec(&file).map_err(|e| Error::invalid(e.to_string()))?;
+        crate::io::write_atomic(path, &bytes)?;
+        Ok(file.recognition)
+    }
+
     /// Fits `cfg.folds` recognizers on writer folds of the training split, and one on all of it.
     pub fn fit(ds: &Dataset, cfg: &RecognizerConfig, seed: u64) -> Result<Recognition> {
         cfg.validate()?;
@@ -103,18 +162,28 @@ impl Recognition {
             let (x, y) = rows(es)?;
             SymbolClassifier::fit(x.view(), &y, classes.clone(), cfg, seed ^ salt)
         };
+        // The folds' recognizers and the full one are independent: fit them in parallel.
+        let fitted: Vec<(SymbolClassifier, Vec<&Expression>)> = (0..=cfg.folds)
+            .into_par_iter()
+            .map(|f| {
+                if f == cfg.folds {
+                    return Ok((fit(&train, 0)?, Vec::new()));
+                }
+                let (inside, outside): (Vec<&Expression>, Vec<&Expression>) =
+                    train.iter().partition(|e| fold[e.writer.as_str()] == f);
+                Ok((fit(&outside, 1 + f as u64)?, inside))
+            })
+            .collect::<Result<_>>()?;
         let mut train_posteriors = HashMap::new();
-        for f in 0..cfg.folds {
-            let (inside, outside): (Vec<&Expression>, Vec<&Expression>) =
-                train.iter().partition(|e| fold[e.writer.as_str()] == f);
-            let clf = fit(&outside, 1 + f as u64)?;
+        for (clf, inside) in &fitted {
             for e in inside {
                 let (x, _) = rows(&[e])?;
                 train_posteriors.insert(e.id.clone(), clf.posteriors(x.view())?);
             }
         }
+        let classifier = fitted.into_iter().next_back().expect("the full fit").0;
         Ok(Recognition {
-            classifier: fit(&train, 0)?,
+            classifier,
             train_posteriors,
         })
     }
@@ -176,7 +245,9 @@ fn split_instances(
         .map(|inst| {
             let post = match recognition.and_then(|r| r.train_posteriors.get(&inst.id)) {
                 Some(p) if split == Split::Train => p.clone(),
-                _ => clf.posteriors(recognize::inputs(inst.appearance.view(), inst.geometry.view())?.view())?,
+                _ => clf.posteriors(
+                    recognize::inputs(inst.appearance.view(), inst.geometry.view())?.view(),
+                )?,
             };
             with_posteriors(inst, post.view(), appearance)
         })
@@ -371,27 +442,26 @@ impl ParsingModel {
             )));
         }
         let t = &self.training;
-        let instances = match (t.appearance, &t.recognizer) {
-            (Appearance::Hog, _) => instances,
-            (Appearance::Gold, _) => {
-                return Err(Error::invalid(
+        let instances =
+            match (t.appearance, &t.recognizer) {
+                (Appearance::Hog, _) => instances,
+                (Appearance::Gold, _) => return Err(Error::invalid(
                     "a gold-class diagnostic model cannot parse: it needs the gold symbol classes",
-                ))
-            }
-            (a, Some(clf)) => instances
-                .into_iter()
-                .map(|inst| {
-                    let x = recognize::inputs(inst.appearance.view(), inst.geometry.view())?;
-                    let post = clf.posteriors(x.view())?;
-                    with_posteriors(inst, post.view(), a)
-                })
-                .collect::<Result<_>>()?,
-            (_, None) => {
-                return Err(Error::invalid(
-                    "the model reads symbol posteriors and holds no recognizer",
-                ))
-            }
-        };
+                )),
+                (a, Some(clf)) => instances
+                    .into_iter()
+                    .map(|inst| {
+                        let x = recognize::inputs(inst.appearance.view(), inst.geometry.view())?;
+                        let post = clf.posteriors(x.view())?;
+                        with_posteriors(inst, post.view(), a)
+                    })
+                    .collect::<Result<_>>()?,
+                (_, None) => {
+                    return Err(Error::invalid(
+                        "the model reads symbol posteriors and holds no recognizer",
+                    ))
+                }
+            };
         let task = ParsingTask::new(ArcEager::unlabelled(), instances, t.features)?;
         self.model.check_dims(task.obs_dim(), task.num_actions())?;
         Ok(task)

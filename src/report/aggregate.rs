@@ -2,8 +2,7 @@
 //! standard deviation over seeds of the scores of the policy chosen on validation.
 
 use super::paper::{algo_rank, paper_uas, policy_rank};
-use super::runs::Run;
-use crate::learn::experiment::Features;
+use super::runs::{Inputs, Run};
 use crate::learn::Algo;
 
 /// Mean and sample standard deviation (n - 1; `None` for a single value) of some values.
@@ -34,7 +33,7 @@ pub struct Row {
     pub dataset: String,
     pub algo: Algo,
     pub policy: String,
-    pub features: Features,
+    pub features: Inputs,
     /// Seeds, ascending.
     pub seeds: Vec<u64>,
     pub test: Stat,
@@ -48,14 +47,6 @@ pub struct Row {
     pub seconds_mean: f64,
     pub seconds_total: f64,
     pub paper: Option<f64>,
-}
-
-fn features_rank(f: Features) -> usize {
-    match f {
-        Features::Tree => 0,
-        Features::Geometry => 1,
-        Features::Paper => 2,
-    }
 }
 
 /// The rows of all runs: datasets in name order, then the paper's row order.
@@ -113,14 +104,14 @@ pub fn rows(runs: &[Run]) -> Vec<Row> {
             algo_rank(a.algo),
             policy_rank(&a.policy),
             &a.policy,
-            features_rank(a.features),
+            a.features.rank(),
         )
             .cmp(&(
                 &b.dataset,
                 algo_rank(b.algo),
                 policy_rank(&b.policy),
                 &b.policy,
-                features_rank(b.features),
+                b.features.rank(),
             ))
     });
     out

@@ -2,9 +2,8 @@
 //! AggreVaTeD, with the expert's line (UAS 1). One panel per dataset, mean over seeds.
 
 use super::aggregate::mean_curve;
-use super::runs::Run;
+use super::runs::{Inputs, Run};
 use crate::error::{Error, Result};
-use crate::learn::experiment::Features;
 use crate::learn::Algo;
 use plotters::prelude::*;
 use std::path::Path;
@@ -28,7 +27,7 @@ pub struct Panel {
 
 /// The panels of Figure 3 for one policy and feature set: every dataset with a regular or a
 /// natural AggreVaTeD run of them.
-pub fn panels(runs: &[Run], policy: &str, features: Features) -> Vec<Panel> {
+pub fn panels(runs: &[Run], policy: &str, features: Inputs) -> Vec<Panel> {
     let mut datasets: Vec<&str> = runs.iter().map(|r| r.key.dataset.as_str()).collect();
     datasets.sort_unstable();
     datasets.dedup();
@@ -102,17 +101,17 @@ fn register_font() -> Result<()> {
 pub const PANEL_SIZE: (u32, u32) = (760, 520);
 
 /// Draws the panels side by side and writes them as a PNG (atomically).
-pub fn write_png(panels: &[Panel], policy: &str, features: Features, path: &Path) -> Result<()> {
+pub fn write_png(panels: &[Panel], policy: &str, features: Inputs, path: &Path) -> Result<()> {
     let png = render_png(panels, policy, features)?;
     crate::io::write_atomic(path, &png)
 }
 
 /// The PNG bytes of the figure.
-pub fn render_png(panels: &[Panel], policy: &str, features: Features) -> Result<Vec<u8>> {
+pub fn render_png(panels: &[Panel], policy: &str, features: Inputs) -> Result<Vec<u8>> {
     if panels.is_empty() {
         return Err(Error::invalid(format!(
             "figure 3: no aggrevated or aggrevated-natural runs with policy {policy} and features {}",
-            super::runs::features_name(features)
+            features.name()
         )));
     }
     register_font()?;
@@ -135,7 +134,7 @@ fn draw(
     size: (u32, u32),
     panels: &[Panel],
     policy: &str,
-    features: Features,
+    features: Inputs,
 ) -> DrawResult {
     let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
     root.fill(&WHITE)?;
@@ -143,7 +142,7 @@ fn draw(
     let regular = RGBColor(31, 119, 180);
     let natural = RGBColor(214, 39, 40);
     let expert = RGBColor(40, 40, 40);
-    let feat = super::runs::features_name(features);
+    let feat = features.name();
     for (area, p) in areas.iter().zip(panels) {
         // The legend goes under the plot so that it never hides a curve.
         let (plot, legend) = area.split_vertically(PANEL_SIZE.1 - LEGEND_HEIGHT);

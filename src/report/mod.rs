@@ -14,7 +14,7 @@ pub mod summary;
 pub mod table;
 
 use crate::error::Result;
-use crate::learn::experiment::Features;
+use runs::Inputs;
 use std::path::PathBuf;
 
 /// What to report and where.
@@ -24,7 +24,7 @@ pub struct ReportOptions {
     pub out: PathBuf,
     /// Figure 3's policy and feature set.
     pub figure_policy: String,
-    pub figure_features: Features,
+    pub figure_features: Inputs,
     /// Wall time of the experiment script, printed in the table when given.
     pub wall_seconds: Option<f64>,
 }

@@ -4,7 +4,7 @@
 use super::log::read_log;
 use super::summary::{read_summary, Summary};
 use crate::error::{Error, Result};
-use crate::learn::experiment::Features;
+use crate::learn::experiment::{Appearance, Features};
 use crate::learn::{Algo, IterationRecord};
 use clap::ValueEnum;
 use std::path::{Path, PathBuf};
@@ -18,8 +18,90 @@ pub struct RunKey {
     pub dataset: String,
     pub algo: Algo,
     pub policy: String,
-    pub features: Features,
+    pub features: Inputs,
     pub seed: u64,
+}
+
+/// What a run's parser read: the items (`--features`) and each symbol's appearance
+/// (`--appearance`). Named `features` in run names, `+appearance` appended unless HoG.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Inputs {
+    pub features: Features,
+    pub appearance: Appearance,
+}
+
+impl From<Features> for Inputs {
+    fn from(features: Features) -> Inputs {
+        Inputs {
+            features,
+            appearance: Appearance::Hog,
+        }
+    }
+}
+
+impl Inputs {
+    /// The paper's inputs: HoG of the latest items.
+    pub const PAPER: Inputs = Inputs {
+        features: Features::Paper,
+        appearance: Appearance::Hog,
+    };
+
+    pub fn name(&self) -> String {
+        match self.appearance {
+            Appearance::Hog => features_name(self.features).to_string(),
+            a => format!(
+                "{}+{}",
+                features_name(self.features),
+                a.to_possible_value()
+                    .expect("no skipped variants")
+                    .get_name()
+            ),
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Inputs> {
+        let (f, a) = s.split_once('+').unwrap_or((s, "hog"));
+        Some(Inputs {
+            features: <Features as ValueEnum>::from_str(f, false).ok()?,
+            appearance: <Appearance as ValueEnum>::from_str(a, false).ok()?,
+        })
+    }
+
+    /// Table label, e.g. "HoG + geometry", "posterior + geometry + tree".
+    pub fn label(&self) -> String {
+        let appearance = match self.appearance {
+            Appearance::Hog => "HoG",
+            Appearance::Posterior => "recognizer posterior",
+            Appearance::Both => "HoG + recognizer posterior",
+            Appearance::Gold => "gold class (diagnostic)",
+        };
+        match self.features {
+            Features::Paper if self.appearance == Appearance::Hog => "HoG (paper)".into(),
+            Features::Paper => appearance.into(),
+            Features::Geometry => format!("{appearance} + geometry"),
+            Features::Tree => format!("{appearance} + geometry + tree"),
+        }
+    }
+
+    /// Row order within an (algorithm, policy): ours first, the paper's inputs last.
+    pub fn rank(&self) -> usize {
+        let a = match self.appearance {
+            Appearance::Posterior => 0,
+            Appearance::Both => 1,
+            Appearance::Hog => 2,
+            Appearance::Gold => 3,
+        };
+        let f = match self.features {
+            Features::Tree => 0,
+            Features::Geometry => 1,
+            Features::Paper => 2,
+        };
+        if *self == Inputs::PAPER {
+            100
+        } else {
+            a * 3 + f
+        }
+    }
 }
 
 /// `algo-policy-features-sSEED` to its parts (the algorithm name may itself contain dashes).
@@ -34,7 +116,7 @@ pub fn parse_run_name(dataset: &str, stem: &str) -> Option<RunKey> {
         return None;
     }
     let seed = seed.parse().ok()?;
-    let features = <Features as ValueEnum>::from_str(parts[n - 2], false).ok()?;
+    let features = Inputs::parse(parts[n - 2])?;
     let policy = parts[n - 3];
     if !POLICIES.contains(&policy) {
         return None;
@@ -55,7 +137,7 @@ pub fn run_name(key: &RunKey) -> String {
         "{}-{}-{}-s{}",
         key.algo.name(),
         key.policy,
-        features_name(key.features),
+        key.features.name(),
         key.seed
     )
 }
@@ -96,6 +178,14 @@ impl Run {
                 "policy is {:?} but the file name says {:?}",
                 summary.policy, key.policy
             )));
+        }
+        if let Some(inputs) = &summary.inputs {
+            if *inputs != key.features.name() {
+                return Err(at(&format!(
+                    "inputs are {inputs:?} but the file name says {:?}",
+                    key.features.name()
+                )));
+            }
         }
         let best = history
             .iter()
@@ -186,7 +276,7 @@ fn runs_in(dir: &Path, dataset: &str) -> Result<Vec<Run>> {
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
         let key = parse_run_name(dataset, stem).ok_or_else(|| {
             Error::invalid(format!(
-                "{}: the name does not read <algo>-<policy>-<features>-s<seed> (algo one of aggrevated, aggrevated-natural, sl, sl-rl, rl, dagger, random; policy seq2seq, mlp or linear; features paper or geometry; --runs is the folder of run logs, e.g. results/runs)",
+                "{}: the name does not read <algo>-<policy>-<features>-s<seed> (algo one of aggrevated, aggrevated-natural, sl, sl-rl, rl, dagger, random; policy seq2seq, mlp or linear; features paper, geometry or tree, optionally +posterior, +both or +gold; --runs is the folder of run logs, e.g. results/runs)",
                 path.display()
             ))
         })?;

@@ -15,6 +15,8 @@ pub struct Summary {
     pub validation: f64,
     pub test: f64,
     pub seconds: f64,
+    /// The parser's inputs as run names spell them (`geometry+posterior`), when recorded.
+    pub inputs: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -25,6 +27,8 @@ struct Raw {
     best_iteration: usize,
     uas: RawUas,
     seconds: f64,
+    #[serde(default)]
+    inputs: Option<String>,
 }
 
 // serde_json writes a NaN score as null: accept the null here, reject it below with a message.
@@ -74,5 +78,6 @@ pub fn parse_summary(file: &str, text: &str) -> Result<Summary> {
         iterations: raw.iterations,
         best_iteration: raw.best_iteration,
         seconds: raw.seconds,
+        inputs: raw.inputs,
     })
 }

@@ -3,9 +3,8 @@
 
 use super::aggregate::{Row, Stat};
 use super::paper::{algo_label, ORDER_CLAIMS};
-use super::runs::features_name;
+use super::runs::Inputs;
 use crate::error::{Error, Result};
-use crate::learn::experiment::Features;
 use std::fmt::Write;
 
 /// `0.912 ± 0.004` (or just the mean for one seed).
@@ -30,14 +29,6 @@ fn iterations(r: &Row) -> String {
         .map(|s| s.to_string())
         .collect::<Vec<_>>()
         .join("/")
-}
-
-fn features_label(f: Features) -> &'static str {
-    match f {
-        Features::Paper => "HoG (paper)",
-        Features::Geometry => "HoG + geometry",
-        Features::Tree => "HoG + geometry + tree",
-    }
 }
 
 fn datasets(rows: &[Row]) -> Vec<&str> {
@@ -96,7 +87,7 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
                 "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} |",
                 algo_label(r.algo),
                 r.policy,
-                features_label(r.features),
+                r.features.label(),
                 format_stat(&r.test),
                 paper,
                 diff,
@@ -126,17 +117,18 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
     s
 }
 
-/// HoG only against HoG + geometry, for each (algorithm, policy) run with both.
+/// The paper's inputs (HoG only) against each other input set, for each (algorithm, policy)
+/// run with both.
 fn ablation(s: &mut String, ds: &[&Row]) {
     let pairs: Vec<(&Row, &Row)> = ds
         .iter()
-        .filter(|r| r.features == Features::Paper)
-        .filter_map(|p| {
+        .filter(|r| r.features == Inputs::PAPER)
+        .flat_map(|p| {
             ds.iter()
-                .find(|g| {
-                    g.features == Features::Geometry && g.algo == p.algo && g.policy == p.policy
+                .filter(move |g| {
+                    g.features != Inputs::PAPER && g.algo == p.algo && g.policy == p.policy
                 })
-                .map(|g| (*p, *g))
+                .map(move |g| (*p, *g))
         })
         .collect();
     if pairs.is_empty() {
@@ -144,21 +136,22 @@ fn ablation(s: &mut String, ds: &[&Row]) {
     }
     let _ = writeln!(
         s,
-        "### Ablation: HoG only (`--features paper`) against HoG + geometry (`--features geometry`)\n"
+        "### Ablation: the paper's inputs (HoG of the latest items, `--features paper`) against ours\n"
     );
     let _ = writeln!(
         s,
-        "| algorithm | policy | HoG only | HoG + geometry | gain | seeds |"
+        "| algorithm | policy | HoG only | ours | inputs | gain | seeds |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for (p, g) in pairs {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:+.3} | {} / {} |",
+            "| {} | {} | {} | {} | {} | {:+.3} | {} / {} |",
             algo_label(p.algo),
             p.policy,
             format_stat(&p.test),
             format_stat(&g.test),
+            g.features.label(),
             g.test.mean - p.test.mean,
             seeds(p),
             seeds(g)
@@ -170,7 +163,14 @@ fn ablation(s: &mut String, ds: &[&Row]) {
 /// Whether our rows keep the paper's order, per feature set.
 fn ordering(s: &mut String, ds: &[&Row]) {
     let mut lines = Vec::new();
-    for features in [Features::Tree, Features::Geometry, Features::Paper] {
+    let mut inputs: Vec<Inputs> = Vec::new();
+    for r in ds {
+        if !inputs.contains(&r.features) {
+            inputs.push(r.features);
+        }
+    }
+    inputs.sort_by_key(|i| i.rank());
+    for features in inputs {
         let find = |(algo, policy): (crate::learn::Algo, &str)| {
             ds.iter()
                 .find(|r| r.algo == algo && r.policy == policy && r.features == features)
@@ -194,7 +194,7 @@ fn ordering(s: &mut String, ds: &[&Row]) {
                 h.policy,
                 algo_label(l.algo),
                 l.policy,
-                features_name(features),
+                features.label(),
                 h.test.mean,
                 l.test.mean
             ));
@@ -245,7 +245,7 @@ pub fn csv(rows: &[Row]) -> Result<Vec<u8>> {
             r.dataset.clone(),
             r.algo.name().to_string(),
             r.policy.clone(),
-            features_name(r.features).to_string(),
+            r.features.name(),
             r.seeds.len().to_string(),
             join(r.seeds.iter().map(|s| s.to_string()).collect()),
             r.test.mean.to_string(),
