@@ -1,9 +1,48 @@
 //! `train` and `eval --model` end to end on the shipped synthetic dataset (a few iterations).
 
+use std::path::Path;
 use std::process::Command;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+}
+
+fn ok(o: &std::process::Output) -> serde_json::Value {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null)
+}
+
+/// `parse --model` of the synthetic test split, scored by `eval --gold` against the exported
+/// gold trees of that split: the eval JSON.
+fn parse_test_split_and_score(dir: &Path, model: &Path) -> serde_json::Value {
+    let pred = dir.join("pred.conllu");
+    ok(&bin()
+        .args(["parse", "--model"])
+        .arg(model)
+        .args(["synthetic", "--split", "test", "--out"])
+        .arg(&pred)
+        .output()
+        .unwrap());
+    let gold = dir.join("gold.conllu");
+    ok(&bin()
+        .args(["data", "export", "synthetic", "--out"])
+        .arg(&gold)
+        .output()
+        .unwrap());
+    let test_gold: String = std::fs::read_to_string(&gold)
+        .unwrap()
+        .split_inclusive("\n\n")
+        .filter(|s| s.contains("# split = test"))
+        .collect();
+    std::fs::write(&gold, test_gold).unwrap();
+    ok(&bin()
+        .args(["eval", "--gold"])
+        .arg(&gold)
+        .arg("--pred")
+        .arg(&pred)
+        .arg("--json")
+        .output()
+        .unwrap())
 }
 
 #[test]
@@ -69,39 +108,7 @@ fn train_then_eval_the_model() {
 
     // `parse` writes the test split as CoNLL-U; scored against the exported gold trees of the
     // same split it gives the UAS of `eval --model`.
-    let pred = dir.join("pred.conllu");
-    let o = bin()
-        .args(["parse", "--model"])
-        .arg(&model)
-        .args(["synthetic", "--split", "test", "--out"])
-        .arg(&pred)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let all_gold = dir.join("gold.conllu");
-    let o = bin()
-        .args(["data", "export", "synthetic", "--out"])
-        .arg(&all_gold)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let gold_text = std::fs::read_to_string(&all_gold).unwrap();
-    let test_gold: String = gold_text
-        .split_inclusive("\n\n")
-        .filter(|s| s.contains("# split = test"))
-        .collect();
-    let gold = dir.join("gold-test.conllu");
-    std::fs::write(&gold, test_gold).unwrap();
-    let o = bin()
-        .args(["eval", "--gold"])
-        .arg(&gold)
-        .arg("--pred")
-        .arg(&pred)
-        .arg("--json")
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let p: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let p = parse_test_split_and_score(&dir, &model);
     assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
     assert_eq!(p["sentences"], 40);
 
@@ -149,11 +156,6 @@ fn train_then_eval_the_model() {
     );
 }
 
-fn ok(o: &std::process::Output) -> serde_json::Value {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null)
-}
-
 /// A parser that reads the class posteriors of its symbol recognizer stores the recognizer:
 /// `eval --model` and `parse` reproduce the test UAS of training from HoG alone.
 #[test]
@@ -188,34 +190,7 @@ fn posterior_appearance_model_carries_its_recognizer() {
         .unwrap());
     assert_eq!(e["uas"].as_f64().unwrap(), test_uas);
 
-    let pred = dir.join("pred.conllu");
-    ok(&bin()
-        .args(["parse", "--model"])
-        .arg(&model)
-        .args(["synthetic", "--split", "test", "--out"])
-        .arg(&pred)
-        .output()
-        .unwrap());
-    let gold = dir.join("gold.conllu");
-    ok(&bin()
-        .args(["data", "export", "synthetic", "--out"])
-        .arg(&gold)
-        .output()
-        .unwrap());
-    let test_gold: String = std::fs::read_to_string(&gold)
-        .unwrap()
-        .split_inclusive("\n\n")
-        .filter(|s| s.contains("# split = test"))
-        .collect();
-    std::fs::write(&gold, test_gold).unwrap();
-    let p = ok(&bin()
-        .args(["eval", "--gold"])
-        .arg(&gold)
-        .arg("--pred")
-        .arg(&pred)
-        .arg("--json")
-        .output()
-        .unwrap());
+    let p = parse_test_split_and_score(&dir, &model);
     assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
 
     // The perfect-recognition diagnostic trains and evaluates, and refuses to parse.

@@ -85,7 +85,6 @@ impl RecognizerConfig {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SymbolClassifier {
     pub classes: Vec<String>,
-    pub hog_dim: usize,
     mean: Vec<f32>,
     scale: Vec<f32>,
     network: MlpPolicyConfig,
@@ -152,7 +151,6 @@ impl SymbolClassifier {
         };
         let policy = network.build()?;
         let mut clf = SymbolClassifier {
-            hog_dim: d - SHAPE_DIM,
             classes,
             mean: mean.to_vec(),
             scale,
@@ -304,9 +302,13 @@ pub fn split_rows(ds: &Dataset, split: Split) -> Result<(Array2<f32>, Vec<usize>
 
 /// Fraction of `x`'s rows classified as `y`.
 pub fn accuracy(clf: &SymbolClassifier, x: ArrayView2<f32>, y: &[usize]) -> Result<f64> {
-    let pred = clf.predict(x)?;
-    let right = pred.iter().zip(y).filter(|(p, y)| p == y).count();
-    Ok(right as f64 / y.len().max(1) as f64)
+    Ok(fraction_right(&clf.predict(x)?, y))
+}
+
+/// Fraction of predictions equal to their label.
+pub fn fraction_right(predicted: &[usize], y: &[usize]) -> f64 {
+    let right = predicted.iter().zip(y).filter(|(p, y)| p == y).count();
+    right as f64 / y.len().max(1) as f64
 }
 
 #[cfg(test)]

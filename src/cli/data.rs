@@ -265,28 +265,29 @@ pub fn run(args: DataArgs) -> Result<()> {
 }
 
 fn recognizer_accuracy(ds: &Dataset, seed: u64) -> Result<dataset::RecognizerStats> {
-    use crate::algebra::recognize::{accuracy, split_rows, RecognizerConfig, SymbolClassifier};
+    use crate::algebra::recognize::{
+        accuracy, fraction_right, split_rows, RecognizerConfig, SymbolClassifier,
+    };
     let t0 = std::time::Instant::now();
     let (x, y) = split_rows(ds, Split::Train)?;
     let cfg = RecognizerConfig::default();
     let clf = SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), &cfg, seed)?;
-    let score = |split| -> Result<f64> {
-        let (x, y) = split_rows(ds, split)?;
-        accuracy(&clf, x.view(), &y)
-    };
     let (x, y) = split_rows(ds, Split::Validation)?;
+    let predicted = clf.predict(x.view())?;
+    let validation = fraction_right(&predicted, &y);
     let mut confusions: std::collections::BTreeMap<(usize, usize), usize> = Default::default();
-    for (p, t) in clf.predict(x.view())?.into_iter().zip(y) {
+    for (p, t) in predicted.into_iter().zip(y) {
         if p != t {
             *confusions.entry((t, p)).or_default() += 1;
         }
     }
+    let (x, y) = split_rows(ds, Split::Test)?;
     let mut confusions: Vec<_> = confusions.into_iter().collect();
     confusions.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
     let c = &ds.meta.classes;
     Ok(dataset::RecognizerStats {
-        validation: score(Split::Validation)?,
-        test: score(Split::Test)?,
+        validation,
+        test: accuracy(&clf, x.view(), &y)?,
         seconds: t0.elapsed().as_secs_f64(),
         confusions: confusions
             .into_iter()

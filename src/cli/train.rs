@@ -133,14 +133,15 @@ pub fn run(args: Args) -> Result<()> {
     let cfg = config(&args)?.check()?;
     let ds = Dataset::open(&args.data)?;
     let features = args.features.set(&cfg.policy);
-    let recognition = match args.appearance {
-        Appearance::Hog | Appearance::Gold => None,
-        _ => Some(Recognition::fit_cached(
+    let recognition = if args.appearance.needs_recognizer() {
+        Some(Recognition::fit_cached(
             &ds,
             &cfg.recognizer,
             cfg.seed,
             args.recognizer_cache.as_deref(),
-        )?),
+        )?)
+    } else {
+        None
     };
     let splits = parsing_splits(&ds, features, args.appearance, recognition.as_ref())?;
     let out = args.out.clone().unwrap_or_else(|| {

@@ -193,6 +193,24 @@ fn symbol_rows(es: &[&Expression], hog_dim: usize) -> Result<(Array2<f32>, Vec<u
     recognize::symbol_rows(es.iter().flat_map(|e| &e.symbols), hog_dim)
 }
 
+impl Appearance {
+    /// Whether this appearance reads a symbol recognizer's posteriors.
+    pub fn needs_recognizer(self) -> bool {
+        matches!(self, Appearance::Posterior | Appearance::Both)
+    }
+}
+
+/// `inst` with the appearance `clf`'s posteriors of its symbols (from its HoG and geometry) give.
+fn recognized(
+    inst: ParseInstance,
+    clf: &SymbolClassifier,
+    appearance: Appearance,
+) -> Result<ParseInstance> {
+    let x = recognize::inputs(inst.appearance.view(), inst.geometry.view())?;
+    let post = clf.posteriors(x.view())?;
+    with_posteriors(inst, post.view(), appearance)
+}
+
 /// Replaces or extends an instance's appearance (HoG) with class posteriors.
 fn with_posteriors(
     mut inst: ParseInstance,
@@ -208,14 +226,15 @@ fn with_posteriors(
     Ok(inst)
 }
 
-/// The instances of `split` with the appearance a run asks for: HoG, or posteriors from
-/// `recognition` (out-of-fold ones for the training split when `out_of_fold`).
+/// The instances of `split` with the appearance a run asks for: HoG, gold classes, or the
+/// posteriors of `classifier`, except for instances `out_of_fold` holds posteriors of (the
+/// training split's, from [`Recognition`]).
 fn split_instances(
     ds: &Dataset,
     split: Split,
     appearance: Appearance,
-    recognition: Option<&Recognition>,
     classifier: Option<&SymbolClassifier>,
+    out_of_fold: Option<&HashMap<String, Array2<f32>>>,
 ) -> Result<Vec<ParseInstance>> {
     let plain = instances(ds, split)?;
     match appearance {
@@ -236,20 +255,16 @@ fn split_instances(
         }
         Appearance::Posterior | Appearance::Both => {}
     }
-    let clf = recognition
-        .map(|r| &r.classifier)
-        .or(classifier)
+    let clf = classifier
         .ok_or_else(|| Error::invalid("posterior appearance needs a symbol recognizer"))?;
     plain
         .into_iter()
-        .map(|inst| {
-            let post = match recognition.and_then(|r| r.train_posteriors.get(&inst.id)) {
-                Some(p) if split == Split::Train => p.clone(),
-                _ => clf.posteriors(
-                    recognize::inputs(inst.appearance.view(), inst.geometry.view())?.view(),
-                )?,
-            };
-            with_posteriors(inst, post.view(), appearance)
+        .map(|inst| match out_of_fold.and_then(|m| m.get(&inst.id)) {
+            Some(p) if split == Split::Train => {
+                let p = p.clone();
+                with_posteriors(inst, p.view(), appearance)
+            }
+            _ => recognized(inst, clf, appearance),
         })
         .collect()
 }
@@ -271,10 +286,10 @@ fn split_task_with(
     split: Split,
     features: FeatureSet,
     appearance: Appearance,
-    recognition: Option<&Recognition>,
     classifier: Option<&SymbolClassifier>,
+    out_of_fold: Option<&HashMap<String, Array2<f32>>>,
 ) -> Result<ParsingTask> {
-    let inst = split_instances(ds, split, appearance, recognition, classifier)?;
+    let inst = split_instances(ds, split, appearance, classifier, out_of_fold)?;
     if inst.is_empty() {
         return Err(Error::invalid(format!(
             "dataset {}: the {} split is empty",
@@ -292,7 +307,16 @@ pub fn parsing_splits(
     appearance: Appearance,
     recognition: Option<&Recognition>,
 ) -> Result<ParsingSplits> {
-    let task = |split| split_task_with(ds, split, features, appearance, recognition, None);
+    let task = |split| {
+        split_task_with(
+            ds,
+            split,
+            features,
+            appearance,
+            recognition.map(|r| &r.classifier),
+            recognition.map(|r| &r.train_posteriors),
+        )
+    };
     Ok(ParsingSplits {
         train: task(Split::Train)?,
         validation: task(Split::Validation)?,
@@ -347,10 +371,9 @@ pub fn parsing_model(
         features,
         appearance_dim: ds.meta.hog_dim,
         appearance,
-        recognizer: match appearance {
-            Appearance::Hog | Appearance::Gold => None,
-            _ => recognition.map(|r| r.classifier.clone()),
-        },
+        recognizer: recognition
+            .filter(|_| appearance.needs_recognizer())
+            .map(|r| r.classifier.clone()),
         config: cfg.get().clone(),
         best_iteration: outcome.best_iteration,
         uas: UasTriple {
@@ -413,8 +436,8 @@ impl ParsingModel {
             split,
             t.features,
             t.appearance,
-            None,
             t.recognizer.as_ref(),
+            None,
         )?;
         self.model.check_dims(task.obs_dim(), task.num_actions())?;
         if let Some(c) = self.policy.context_dim() {
@@ -450,11 +473,7 @@ impl ParsingModel {
                 )),
                 (a, Some(clf)) => instances
                     .into_iter()
-                    .map(|inst| {
-                        let x = recognize::inputs(inst.appearance.view(), inst.geometry.view())?;
-                        let post = clf.posteriors(x.view())?;
-                        with_posteriors(inst, post.view(), a)
-                    })
+                    .map(|inst| recognized(inst, clf, a))
                     .collect::<Result<_>>()?,
                 (_, None) => {
                     return Err(Error::invalid(
