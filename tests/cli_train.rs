@@ -68,7 +68,7 @@ fn train_then_eval_the_model() {
         .args(["--config"])
         .arg({
             let p = dir.join("small.toml");
-            std::fs::write(&p, "[policy]\nkind = \"mlp\"\nhidden = [16]\n").unwrap();
+            std::fs::write(&p, "[policy]\nkind = \"mlp\"\nhidden = [16]\n[recognizer]\nhidden = [32]\nepochs = 5\nfolds = 3\n").unwrap();
             p
         })
         .output()

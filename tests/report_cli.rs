@@ -17,7 +17,7 @@ fn temp_dir(name: &str) -> std::path::PathBuf {
 /// One small MLP run saved as the script saves it: `stem.csv` by `train`, `stem.json` its stdout.
 fn train(dir: &Path, algo: &str, seed: u64) {
     let config = dir.join("small.toml");
-    std::fs::write(&config, "[policy]\nkind = \"mlp\"\nhidden = [16]\n").unwrap();
+    std::fs::write(&config, "[policy]\nkind = \"mlp\"\nhidden = [16]\n[recognizer]\nhidden = [32]\nepochs = 5\nfolds = 3\n").unwrap();
     let stem = format!("{algo}-mlp-geometry+posterior-s{seed}");
     let o = bin()
         .args([
