@@ -145,6 +145,8 @@ fn natural_step_is_invariant_to_a_scaled_layer_and_the_plain_gradient_is_not() {
         lambda: LAM,
         max_kl: 0.01,
         solver: Solver::Woodbury,
+        line_search: 0,
+        damping: Default::default(),
     }
     .build()
     .unwrap();
@@ -227,6 +229,8 @@ fn kl_step_size_and_measured_kl() {
         lambda: 1e-8,
         max_kl: delta,
         solver: Solver::Cg { iters: 20 },
+        line_search: 0,
+        damping: Default::default(),
     }
     .build()
     .unwrap();
@@ -255,21 +259,27 @@ fn invalid_natural_settings_are_errors() {
     assert!(NaturalConfig {
         lambda: -1.0,
         max_kl: 0.01,
-        solver: Solver::Woodbury
+        solver: Solver::Woodbury,
+        line_search: 0,
+        damping: Default::default(),
     }
     .build()
     .is_err());
     assert!(NaturalConfig {
         lambda: 0.1,
         max_kl: 0.0,
-        solver: Solver::Woodbury
+        solver: Solver::Woodbury,
+        line_search: 0,
+        damping: Default::default(),
     }
     .build()
     .is_err());
     assert!(NaturalConfig {
         lambda: 0.1,
         max_kl: 0.01,
-        solver: Solver::Cg { iters: 0 }
+        solver: Solver::Cg { iters: 0 },
+        line_search: 0,
+        damping: Default::default(),
     }
     .build()
     .is_err());
@@ -277,6 +287,8 @@ fn invalid_natural_settings_are_errors() {
         lambda: 0.1,
         max_kl: 0.01,
         solver: Solver::Woodbury,
+        line_search: 0,
+        damping: Default::default(),
     }
     .build()
     .unwrap();
@@ -329,7 +341,9 @@ fn gram_space_cg_has_the_iterates_of_plain_cg() {
     assert!(NaturalConfig {
         lambda: 0.1,
         max_kl: 0.01,
-        solver: Solver::CgGram { iters: 0 }
+        solver: Solver::CgGram { iters: 0 },
+        line_search: 0,
+        damping: Default::default(),
     }
     .build()
     .is_err());
@@ -348,6 +362,8 @@ fn predicted_kl_from_the_solvers_shortcuts_matches_a_direct_pass() {
             lambda: 0.05,
             max_kl: 0.02,
             solver,
+            line_search: 0,
+            damping: Default::default(),
         }
         .build()
         .unwrap()
@@ -380,4 +396,110 @@ fn non_finite_scores_are_an_error_for_every_solver() {
     let f = Fisher::new(s.view(), 1.0).unwrap();
     assert!(woodbury(&f, 0.1, &g).is_err());
     assert!(conjugate_gradient_gram(&f, 0.1, &g, 3).is_err());
+}
+
+#[test]
+fn diagonal_damping_solves_the_diagonally_damped_system() {
+    let (k, d, lambda, c) = (6, 15, 0.05, 0.7);
+    let (mut s, g) = random(k, d, 11);
+    // One parameter no score touches: its damping is the floor alone.
+    s.column_mut(3).fill(0.0);
+    let diag: Vec<f64> = (0..d)
+        .map(|j| c * c * s.column(j).iter().map(|v| v * v).sum::<f64>())
+        .collect();
+    let mean = diag.iter().sum::<f64>() / d as f64;
+    let mut a = s.t().dot(&s) * (c * c);
+    for j in 0..d {
+        a[[j, j]] += lambda * (diag[j] + 1e-3 * mean);
+    }
+    let want = cholesky_solve(&a, &g).unwrap();
+    let f = Fisher::new(s.view(), c).unwrap();
+    for solver in [Solver::Woodbury, Solver::Cg { iters: 4 * d }] {
+        let ng = NaturalConfig {
+            lambda,
+            max_kl: 0.01,
+            solver,
+            line_search: 0,
+            damping: Damping::Diagonal,
+        }
+        .build()
+        .unwrap();
+        let step = ng.step(&f, &g).unwrap();
+        assert!(
+            rel(&step.direction, &want) < 1e-7,
+            "{solver:?}: {}",
+            rel(&step.direction, &want)
+        );
+        let gx: f64 = g.iter().zip(&want).map(|(a, b)| a * b).sum();
+        assert!((step.eta - (0.01 / gx).sqrt()).abs() < 1e-9 * step.eta);
+        // The identity damping is another system: the test would see the option ignored.
+        let plain = NaturalConfig {
+            damping: Damping::Identity,
+            ..ng.config.clone()
+        }
+        .build()
+        .unwrap()
+        .step(&f, &g)
+        .unwrap();
+        assert!(rel(&plain.direction, &want) > 1e-2);
+    }
+}
+
+#[test]
+fn line_search_keeps_the_measured_kl_within_the_bound() {
+    let pol = MlpPolicyConfig {
+        obs_dim: 2,
+        hidden: vec![4],
+        activation: Activation::Tanh,
+        head: HeadConfig::Categorical { actions: 3 },
+    }
+    .build()
+    .unwrap();
+    let k = 40;
+    let batch = EpisodeBatch::new(&episodes(7, 2, &vec![3; k], None, None)).unwrap();
+    let p = Policy::<f64>::init_params(&pol, 3);
+    let adv = ndarray::Array3::from_shape_fn((3, k, 3), |(t, b, a)| {
+        batch.obs[[t, b, 0]] * (a as f64 - 1.0)
+    });
+    let g = pol
+        .gradients(&p, &batch, &Objective::ExpectedAdvantage(&adv), None)
+        .unwrap();
+    // A deliberately loose KL bound for the step size, a tight one for the line search.
+    let (s, _) = random(k, p.len(), 5);
+    let f = Fisher::new(s.view(), 1.0 / (k as f64).sqrt()).unwrap();
+    let ng = NaturalConfig {
+        lambda: 0.1,
+        max_kl: 50.0,
+        solver: Solver::Woodbury,
+        line_search: 0,
+        damping: Damping::Identity,
+    }
+    .build()
+    .unwrap();
+    let big = ng.step(&f, &g.grad).unwrap();
+    let mut q = p.clone();
+    big.apply(&mut q);
+    let unchecked = pol.kl(&p, &q, &batch).unwrap();
+    let bound = 1e-3;
+    assert!(
+        unchecked > 10.0 * bound,
+        "the full step must break the bound"
+    );
+
+    let mut none = big.clone();
+    let mut params = p.clone();
+    assert!(none
+        .apply_within(&pol, &mut params, &batch, bound, 0)
+        .is_err());
+    assert_eq!(params, p, "a failed line search leaves the parameters");
+
+    let mut step = big.clone();
+    let kl = step
+        .apply_within(&pol, &mut params, &batch, bound, 30)
+        .unwrap();
+    assert!(kl <= bound && kl > 0.0, "measured {kl}");
+    assert!((pol.kl(&p, &params, &batch).unwrap() - kl).abs() < 1e-12);
+    assert!(step.eta < big.eta / 2.0);
+    // Not needlessly short: the retries aim at 0.7 of the bound.
+    assert!(kl > 0.01 * bound, "measured {kl}");
 }

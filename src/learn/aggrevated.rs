@@ -103,11 +103,24 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                         scores.view(),
                         Fisher::paper_scale(horizon.round() as usize, refs.len()),
                     )?;
-                    match ctx.cfg.natural.step(&fisher, &grad) {
-                        Ok(step) => {
+                    let natural = &ctx.cfg.natural.config;
+                    let step = ctx.cfg.natural.step(&fisher, &grad).and_then(|mut step| {
+                        if natural.line_search == 0 {
                             step.apply(params);
-                            stats.kl = step.predicted_kl as f64;
+                            Ok(step.predicted_kl as f64)
+                        } else {
+                            let kl = step.apply_within(
+                                ctx.policy,
+                                params,
+                                &batch,
+                                natural.max_kl as f32,
+                                natural.line_search,
+                            )?;
+                            Ok(kl as f64)
                         }
+                    });
+                    match step {
+                        Ok(kl) => stats.kl = kl,
                         Err(e) => stats.skipped = Some(format!("natural step: {e}")),
                     }
                 }

@@ -3,7 +3,7 @@
 use super::policy::PolicyKind;
 use crate::algebra::recognize::RecognizerConfig;
 use crate::error::{Error, Result};
-use crate::nn::{AdamConfig, NaturalConfig, NaturalGradient, Solver};
+use crate::nn::{AdamConfig, Damping, NaturalConfig, NaturalGradient, Solver};
 use serde::{Deserialize, Serialize};
 
 /// The learning algorithms (the paper's AggreVaTeD and its baselines).
@@ -119,6 +119,8 @@ impl Default for TrainConfig {
                 lambda: 1e-2,
                 max_kl: 0.02,
                 solver: Solver::Woodbury,
+                line_search: 10,
+                damping: Damping::Diagonal,
             },
             sl_iterations: 20,
             dagger_steps: 20,

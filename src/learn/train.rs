@@ -25,7 +25,8 @@ pub struct UpdateStats {
     /// The objective that was minimised, per trajectory.
     pub loss: f64,
     pub grad_norm: f64,
-    /// The KL the natural step's quadratic model predicts (NaN for other learners).
+    /// The natural step's KL: measured on the batch under its line search, else the quadratic
+    /// model's prediction (NaN for other learners).
     pub kl: f64,
     /// Expert weight of the roll-in (NaN when not a mixture).
     pub alpha: f64,

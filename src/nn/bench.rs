@@ -391,6 +391,8 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
             lambda: 1e-3,
             max_kl: 0.01,
             solver,
+            line_search: 0,
+            damping: Default::default(),
         }
         .build()?;
         let mut rng = StdRng::seed_from_u64(seed);

@@ -34,8 +34,8 @@ pub use lstm::{Lstm, LstmPolicy, LstmPolicyConfig};
 pub use mlp::{Mlp, MlpPolicy, MlpPolicyConfig};
 pub use model::{Architecture, Model, ModelHeader, MODEL_FORMAT, MODEL_VERSION};
 pub use natural::{
-    conjugate_gradient, conjugate_gradient_gram, woodbury, Fisher, NaturalConfig, NaturalGradient,
-    NaturalStep, Solver,
+    conjugate_gradient, conjugate_gradient_gram, woodbury, Damping, Fisher, NaturalConfig,
+    NaturalGradient, NaturalStep, Solver,
 };
 pub use optim::{Adam, AdamConfig, Sgd, SgdConfig, StepInfo};
 pub use params::{Block, Layout, Reduce};

@@ -12,6 +12,7 @@ use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView1, ArrayView2
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::policy::{EpisodeBatch, Policy};
 use super::real::Real;
 use crate::{Error, Result};
 
@@ -414,7 +415,32 @@ pub struct NaturalConfig {
     /// KL bound delta of the step size `eta = sqrt(delta / g^T x)`.
     pub max_kl: f64,
     pub solver: Solver,
+    /// Beyond the paper: at most this many shorter steps while the KL measured on the batch
+    /// exceeds `max_kl` ([`NaturalStep::apply_within`]; 0: the paper's step as it comes). The
+    /// K-score Fisher is blind to every direction outside the scores' span, so the quadratic
+    /// model's KL can be far below the one the step takes (on crohme-equations, by ~1000x).
+    #[serde(default)]
+    pub line_search: usize,
+    /// What lambda multiplies: the identity (the paper) or the Fisher estimate's own diagonal.
+    #[serde(default)]
+    pub damping: Damping,
 }
+
+/// The damping term of the solve `(I + lambda D) x = g`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Damping {
+    /// `D = 1`: outside the K scores' span the step is the plain gradient over lambda.
+    #[default]
+    Identity,
+    /// Beyond the paper: `D = diag(I) + floor` with floor a thousandth of the mean diagonal
+    /// entry (Levenberg-Marquardt's scaling): outside the span, each parameter's step is
+    /// scaled by the inverse of its own score variance, as a diagonal Fisher would scale it.
+    Diagonal,
+}
+
+/// Fraction of the mean diagonal Fisher entry added to every entry of the diagonal damping.
+const DIAGONAL_FLOOR: f64 = 1e-3;
 
 impl NaturalConfig {
     /// Validates into a [`NaturalGradient`].
@@ -463,6 +489,58 @@ impl<F: Real> NaturalStep<F> {
             *p -= self.eta * *x;
         }
     }
+
+    /// Backtracks on the KL the step actually takes on `batch` until the measured
+    /// KL(pi_old || pi_new) is finite and at most `max_kl`, with at most `retries` shorter
+    /// steps, then applies it. Returns the measured KL, or an error (and leaves `params` as
+    /// they were) when none of the steps keeps the bound.
+    ///
+    /// Each retry aims at 0.7 max_kl, at least halving eta: the first by the quadratic model
+    /// (KL ~ eta^2), later ones by the power law KL ~ eta^p through the last two measurements
+    /// (p in [0.5, 2]); long steps' KL grows far more slowly than eta^2, so the quadratic
+    /// model alone needs many retries.
+    pub fn apply_within(
+        &mut self,
+        policy: &dyn Policy<F>,
+        params: &mut [F],
+        batch: &EpisodeBatch<F>,
+        max_kl: F,
+        retries: usize,
+    ) -> Result<F> {
+        let mut trial = params.to_vec();
+        let before = policy.forward(params, batch)?;
+        let steps: usize = before.lengths.iter().sum();
+        let target = F::c(0.7) * max_kl;
+        let mut last: Option<(F, F)> = None;
+        for _ in 0..=retries {
+            for ((t, p), x) in trial.iter_mut().zip(params.iter()).zip(&self.direction) {
+                *t = *p - self.eta * *x;
+            }
+            let after = policy.forward(&trial, batch)?;
+            let kl = before.dist.kl(&after.dist, &before.lengths)? / F::c(steps.max(1) as f64);
+            if kl.is_finite() && kl <= max_kl {
+                params.copy_from_slice(&trial);
+                return Ok(kl);
+            }
+            let shrink = if !kl.is_finite() {
+                F::c(0.5)
+            } else {
+                let p = match last {
+                    Some((eta0, kl0)) if kl0.is_finite() && kl < kl0 => ((kl / kl0).ln()
+                        / (self.eta / eta0).ln())
+                    .max(F::c(0.5))
+                    .min(F::c(2.0)),
+                    _ => F::c(2.0),
+                };
+                (target / kl).powf(F::one() / p).min(F::c(0.5))
+            };
+            last = Some((self.eta, kl));
+            self.eta *= shrink;
+        }
+        Err(Error::invalid(format!(
+            "no step within {retries} retries keeps the measured KL below {max_kl}"
+        )))
+    }
 }
 
 /// Checked natural-gradient solver; see [`NaturalConfig`].
@@ -474,6 +552,47 @@ pub struct NaturalGradient {
 impl NaturalGradient {
     /// The natural direction for gradient `g` and its KL-bounded step size.
     pub fn step<F: Real>(&self, fisher: &Fisher<F>, g: &[F]) -> Result<NaturalStep<F>> {
+        match self.config.damping {
+            Damping::Identity => self.identity_step(fisher, g),
+            Damping::Diagonal => {
+                // With D^{1/2} x = x', the system is (I' + lambda) x' = D^{-1/2} g for the
+                // Fisher I' of the scores S D^{-1/2}; g^T x and S x are unchanged.
+                check_g(fisher, g, F::c(self.config.lambda))?;
+                let c = fisher.scale.f64();
+                let mut diag = vec![0f64; fisher.dim()];
+                for row in fisher.scores.rows() {
+                    for (d, v) in diag.iter_mut().zip(row) {
+                        *d += c * c * v.f64() * v.f64();
+                    }
+                }
+                let mean = diag.iter().sum::<f64>() / diag.len().max(1) as f64;
+                if !(mean.is_finite() && mean > 0.0) {
+                    return Err(Error::invalid(format!(
+                        "the Fisher diagonal has mean {mean}: no diagonal damping"
+                    )));
+                }
+                let inv_sqrt: Vec<F> = diag
+                    .iter()
+                    .map(|d| F::c(1.0 / (d + DIAGONAL_FLOOR * mean).sqrt()))
+                    .collect();
+                let mut scaled = fisher.scores.to_owned();
+                for mut row in scaled.rows_mut() {
+                    for (v, w) in row.iter_mut().zip(&inv_sqrt) {
+                        *v *= *w;
+                    }
+                }
+                let g2: Vec<F> = g.iter().zip(&inv_sqrt).map(|(a, w)| *a * *w).collect();
+                let inner = Fisher::new(scaled.view(), fisher.scale)?;
+                let mut step = self.identity_step(&inner, &g2)?;
+                for (x, w) in step.direction.iter_mut().zip(&inv_sqrt) {
+                    *x *= *w;
+                }
+                Ok(step)
+            }
+        }
+    }
+
+    fn identity_step<F: Real>(&self, fisher: &Fisher<F>, g: &[F]) -> Result<NaturalStep<F>> {
         let lambda = F::c(self.config.lambda);
         let (x, sx) = match self.config.solver {
             Solver::Cg { iters } => {
