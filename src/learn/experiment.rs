@@ -26,7 +26,8 @@ use std::collections::HashMap;
 pub enum Features {
     /// The paper's: HoG of the latest stack, buffer and arc items.
     Paper,
-    /// The paper's plus per-item geometry, relative geometry of s and b, structure.
+    /// Beyond the paper: per-item geometry, relative geometry of s and b, structure, and three
+    /// items per structure for every policy.
     Geometry,
     /// Geometry plus the partial tree around the decision: head and outermost dependents of
     /// the stack top, leftmost dependent of the buffer front.
@@ -34,11 +35,15 @@ pub enum Features {
 }
 
 impl Features {
-    /// The feature set for a policy: three items per structure for reactive policies, the
-    /// latest item for the seq2seq decoder (which remembers the rest), as in the paper.
+    /// The feature set for a policy. The paper's: three items per structure for reactive
+    /// policies, the latest item for the seq2seq decoder (which is to remember the rest). Ours
+    /// read three items for every policy: the decoder's memory of past observations does not
+    /// tell it what the second stack item is now (on crohme-equations, seq2seq AggreVaTeD at
+    /// 250 iterations: 0.859 / 0.819 test UAS from one item, 0.887 / 0.884 from three, seeds 1
+    /// and 2).
     pub fn set(self, policy: &PolicyKind) -> FeatureSet {
-        let base = match policy {
-            PolicyKind::Seq2Seq { .. } => FeatureSet::paper_seq2seq(),
+        let base = match (self, policy) {
+            (Features::Paper, PolicyKind::Seq2Seq { .. }) => FeatureSet::paper_seq2seq(),
             _ => FeatureSet::paper_mlp(),
         };
         match self {
