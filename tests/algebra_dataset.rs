@@ -129,3 +129,24 @@ fn benchmarks_round_trip_and_load_fast() {
     }
     std::fs::remove_dir_all(&tmp).unwrap();
 }
+
+#[test]
+fn crohme_algebra_adds_training_data_and_keeps_the_equations_evaluation_splits() {
+    let Some(d) = crohme_dir() else { return };
+    let imp = read_crohme(&d, false).unwrap();
+    let fz = Featurizer::default();
+    let eq = from_crohme(&imp, Benchmark::CrohmeEquations, "crohme", 1, &fz, false).unwrap();
+    let alg = from_crohme(&imp, Benchmark::CrohmeAlgebra, "crohme", 1, &fz, false).unwrap();
+    let ids = |ds: &Dataset, s: Split| {
+        let mut v: Vec<String> = ds.split(s).map(|e| e.id.clone()).collect();
+        v.sort();
+        v
+    };
+    assert_eq!(ids(&alg, Split::Validation), ids(&eq, Split::Validation));
+    assert_eq!(ids(&alg, Split::Test), ids(&eq, Split::Test));
+    let train = ids(&alg, Split::Train);
+    assert!(ids(&eq, Split::Train).iter().all(|i| train.contains(i)));
+    assert_eq!((alg.expressions.len(), train.len()), (1164, 1075));
+    assert!(alg.expressions.iter().all(|e| e.is_projective()));
+    check_writer_disjoint(&alg);
+}

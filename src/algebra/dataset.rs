@@ -172,13 +172,18 @@ pub enum Benchmark {
     /// whose tree is not strictly projective are lifted for the oracle by the parsing task and
     /// scored against their original trees.
     CrohmeProjective,
+    /// crohme-equations with more training data: its validation and test splits unchanged
+    /// (same writers, same expressions), its training split plus every other strictly
+    /// projective Right/Sup/Sub expression (no `=`) whose writer is not in validation or test.
+    CrohmeAlgebra,
 }
 
 impl Benchmark {
-    pub const ALL: [Benchmark; 3] = [
+    pub const ALL: [Benchmark; 4] = [
         Benchmark::CrohmeAll,
         Benchmark::CrohmeEquations,
         Benchmark::CrohmeProjective,
+        Benchmark::CrohmeAlgebra,
     ];
 
     pub fn name(self) -> &'static str {
@@ -186,6 +191,7 @@ impl Benchmark {
             Benchmark::CrohmeAll => "crohme-all",
             Benchmark::CrohmeEquations => "crohme-equations",
             Benchmark::CrohmeProjective => "crohme-projective",
+            Benchmark::CrohmeAlgebra => "crohme-algebra",
         }
     }
 
@@ -195,7 +201,8 @@ impl Benchmark {
             .find(|b| b.name() == s)
             .ok_or_else(|| {
                 Error::invalid(format!(
-                "unknown benchmark {s:?}; known: crohme-all, crohme-equations, crohme-projective"
+                "unknown benchmark {s:?}; known: crohme-all, crohme-equations, crohme-projective, \
+                 crohme-algebra"
             ))
             })
     }
@@ -205,6 +212,7 @@ impl Benchmark {
             Benchmark::CrohmeAll => true,
             Benchmark::CrohmeEquations => e.is_algebra_equation(),
             Benchmark::CrohmeProjective => e.reference_projective(),
+            Benchmark::CrohmeAlgebra => e.is_algebra_expression(),
         }
     }
 }
@@ -379,8 +387,14 @@ pub fn from_crohme(
             benchmark.name()
         )));
     }
-    let writers: Vec<&str> = chosen.iter().map(|e| e.writer.as_str()).collect();
-    let splits = split_by_writer(&writers, seed);
+    let (chosen, splits) = match benchmark {
+        Benchmark::CrohmeAlgebra => equations_split_plus_training(chosen, seed),
+        _ => {
+            let writers: Vec<&str> = chosen.iter().map(|e| e.writer.as_str()).collect();
+            let splits = split_by_writer(&writers, seed);
+            (chosen, splits)
+        }
+    };
     featurize(
         benchmark.name(),
         source,
@@ -390,6 +404,33 @@ pub fn from_crohme(
         fz,
         progress,
     )
+}
+
+/// crohme-algebra's split: the equations split exactly as crohme-equations splits them, the
+/// other expressions into training unless their writer has validation or test equations (those
+/// are dropped, so that validation and test stay writer-disjoint from training).
+fn equations_split_plus_training(
+    chosen: Vec<InkExpression>,
+    seed: u64,
+) -> (Vec<InkExpression>, Vec<Split>) {
+    let (equations, others): (Vec<_>, Vec<_>) =
+        chosen.into_iter().partition(|e| e.is_algebra_equation());
+    let writers: Vec<&str> = equations.iter().map(|e| e.writer.as_str()).collect();
+    let mut splits = split_by_writer(&writers, seed);
+    let held_out: BTreeSet<String> = equations
+        .iter()
+        .zip(&splits)
+        .filter(|(_, s)| **s != Split::Train)
+        .map(|(e, _)| e.writer.clone())
+        .collect();
+    let mut out = equations;
+    for e in others {
+        if !held_out.contains(&e.writer) {
+            out.push(e);
+            splits.push(Split::Train);
+        }
+    }
+    (out, splits)
 }
 
 /// Nearest-centroid symbol classification: centroids of each class over the train split,

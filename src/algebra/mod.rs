@@ -72,8 +72,13 @@ impl InkExpression {
     /// Projective, contains `=`, and only Right/Sup/Sub layout relations: the paper's
     /// "algebra equations".
     pub fn is_algebra_equation(&self) -> bool {
+        self.is_algebra_expression() && self.symbols.iter().any(|s| s.class == "=")
+    }
+
+    /// Strictly projective with only Right/Sup/Sub relations: an equation's structure, with or
+    /// without `=`.
+    pub fn is_algebra_expression(&self) -> bool {
         self.tree.is_projective()
-            && self.symbols.iter().any(|s| s.class == "=")
             && self
                 .relations
                 .iter()
