@@ -34,8 +34,9 @@ while [ $# -gt 0 ]; do
 done
 [ ${#data[@]} -gt 0 ] || data=(crohme synthetic)
 # Iteration budgets from measured per-iteration times on 2 cores (crohme-equations, K = 50,
-# recognizer-posterior inputs): seq2seq ~0.1 s (natural ~0.2 s, DAgger ~0.5 s), MLP[1000]
-# ~0.37 s; MLP rows get fewer iterations so that the full script stays under an hour.
+# recognizer-posterior inputs, three items per structure): seq2seq ~0.07 s (natural ~0.38 s,
+# DAgger ~0.5 s), MLP[1000] ~0.25 s (natural ~0.65 s); MLP rows get fewer iterations so that
+# the full script stays under an hour.
 if [ $quick = 1 ]; then
     out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
     seeds="${seeds:-1}"
