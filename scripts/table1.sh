@@ -3,12 +3,14 @@
 # every row, 3 seeds, on crohme-equations and the shipped synthetic set, then `aggrevated report`.
 #
 #   scripts/table1.sh [--quick] [--data synthetic|crohme|DIR]... [--out DIR]
-#                     [--iterations N] [--mlp-iterations N] [--seeds "1 2 3"]
+#                     [--iterations N] [--mlp-iterations N] [--seeds "1 2 3"] [--jobs N]
 #
 # --data (repeatable; default: crohme and synthetic): `synthetic` is the shipped set, `crohme`
 # imports crohme-equations from ../shared/data/crohme (skipped with a message when absent), and
 # DIR is either a prepared dataset (has dataset.json) or a CROHME folder to import.
 # --quick: 1 seed, a few iterations, out results/quick (a few minutes; checks the pipeline only).
+# --jobs: training runs at once (default: the number of cores), each with cores/jobs threads;
+# results do not depend on it (runs are reproducible whatever their thread count).
 # Output: OUT/table1.md, table1.csv, figure3.png, figure3.csv; runs in OUT/runs/<dataset>/.
 set -euo pipefail
 
@@ -19,6 +21,7 @@ out=""
 iterations=""
 mlp_iterations=""
 seeds=""
+jobs=""
 while [ $# -gt 0 ]; do
     case "$1" in
         --quick) quick=1 ;;
@@ -27,7 +30,8 @@ while [ $# -gt 0 ]; do
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
         --mlp-iterations) mlp_iterations="${2:?--mlp-iterations needs a number}"; shift ;;
         --seeds) seeds="${2:?--seeds needs a list}"; shift ;;
-        -h|--help) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        --jobs) jobs="${2:?--jobs needs a number}"; shift ;;
+        -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "table1.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
     shift
@@ -44,12 +48,15 @@ else
     out="${out:-results}"; iterations="${iterations:-250}"; mlp_iterations="${mlp_iterations:-150}"
     seeds="${seeds:-1 2 3}"
 fi
-for n in "$iterations" "$mlp_iterations"; do
-    case "$n" in ''|*[!0-9]*) echo "table1.sh: iterations must be a number, got '$n'" >&2; exit 2 ;; esac
+cores=$(nproc 2>/dev/null || echo 2)
+jobs="${jobs:-$cores}"
+for n in "$iterations" "$mlp_iterations" "$jobs"; do
+    case "$n" in ''|*[!0-9]*|0) echo "table1.sh: iterations and jobs must be positive numbers, got '$n'" >&2; exit 2 ;; esac
 done
 # SL-RL: behaviour cloning for 4/5 of the budget (SL alone needs ~200 iterations to converge
 # here; with 20, REINFORCE started from a 0.44-UAS policy and never recovered), then REINFORCE.
 sl_iterations=$((iterations * 4 / 5))
+threads=$(( cores / jobs > 0 ? cores / jobs : 1 ))
 
 echo "== building (cargo build --release)"
 cargo build --release
@@ -102,6 +109,33 @@ rows=(
 )
 total=$(( ${#datasets[@]} * ${#rows[@]} * $(echo $seeds | wc -w) ))
 k=0
+running=0
+
+# One training run (in the background); its summary appears only once it is complete.
+train_one() {
+    local k=$1 name=$2 path=$3 dir=$4 algo=$5 policy=$6 inputs=$7 features=$8 appearance=$9
+    local seed=${10} n=${11}
+    local run="$dir/$algo-$policy-$inputs-s$seed" t0=$SECONDS
+    if ! "$bin" train --data "$path" --config "$config" --algo "$algo" --policy "$policy" \
+        --features "$features" --appearance "$appearance" --seed "$seed" --threads "$threads" \
+        --recognizer-cache "$dir/recognizers/s$seed.json" --iterations "$n" --json \
+        --out "$run.model" > "$run.json.tmp"; then
+        echo "table1.sh: training failed: $run (log $run.csv)" >&2
+        return 1
+    fi
+    mv "$run.json.tmp" "$run.json"
+    echo "[$k/$total] $name $algo $policy $inputs seed $seed, $n iterations: $((SECONDS - t0)) s"
+}
+
+# Waits for one run to finish; on a failure stops the others and exits.
+reap() {
+    if ! wait -n; then
+        echo "table1.sh: stopping: a training run failed" >&2
+        kill $(jobs -p) 2>/dev/null || true
+        exit 1
+    fi
+    running=$((running - 1))
+}
 for ds in "${datasets[@]}"; do
     name="${ds%% *}"; path="${ds#* }"
     dir="$runs/$name"
@@ -118,20 +152,14 @@ for ds in "${datasets[@]}"; do
         n="$iterations"; [ "$policy" = mlp ] && n="$mlp_iterations"
         for seed in $seeds; do
             k=$((k + 1))
-            run="$dir/$algo-$policy-$inputs-s$seed"
-            t0=$SECONDS
-            if ! "$bin" train --data "$path" --config "$config" --algo "$algo" --policy "$policy" \
-                --features "$features" --appearance "$appearance" --seed "$seed" \
-                --recognizer-cache "$dir/recognizers/s$seed.json" --iterations "$n" --json \
-                --out "$run.model" > "$run.json.tmp"; then
-                echo "table1.sh: training failed: $run (log $run.csv)" >&2
-                exit 1
-            fi
-            mv "$run.json.tmp" "$run.json"
-            echo "[$k/$total] $name $algo $policy $inputs seed $seed, $n iterations: $((SECONDS - t0)) s"
+            [ $running -lt "$jobs" ] || reap
+            train_one "$k" "$name" "$path" "$dir" "$algo" "$policy" "$inputs" "$features" \
+                "$appearance" "$seed" "$n" &
+            running=$((running + 1))
         done
     done
 done
+while [ $running -gt 0 ]; do reap; done
 
 echo "== report"
 "$bin" report --runs "$runs" --out "$out" --wall-seconds "$SECONDS"

@@ -73,14 +73,7 @@ fn log_prob_adv_check(policy: &dyn Policy<f64>, batch: &EpisodeBatch<f64>, seed:
 
 #[test]
 fn mlp_tanh_masked_softmax_eq7() {
-    let pol = MlpPolicyConfig {
-        obs_dim: 4,
-        hidden: vec![5, 3],
-        activation: Activation::Tanh,
-        head: HeadConfig::Categorical { actions: 4 },
-    }
-    .build()
-    .unwrap();
+    let pol = mlp(4, &[5, 3], Activation::Tanh, categorical(4));
     let batch = EpisodeBatch::new(&episodes(1, 4, &[3, 1, 2], None, Some(4))).unwrap();
     expected_adv_check(&pol, &batch, 4, 10);
     log_prob_adv_check(&pol, &batch, 11);
@@ -89,51 +82,19 @@ fn mlp_tanh_masked_softmax_eq7() {
 #[test]
 fn mlp_relu_categorical_and_gaussian() {
     // h = 1e-5 crosses a ReLU kink only if a pre-activation lies within 1e-5 of 0.
-    let pol = MlpPolicyConfig {
-        obs_dim: 3,
-        hidden: vec![6],
-        activation: Activation::Relu,
-        head: HeadConfig::Categorical { actions: 3 },
-    }
-    .build()
-    .unwrap();
+    let pol = mlp(3, &[6], Activation::Relu, categorical(3));
     let batch = EpisodeBatch::new(&episodes(2, 3, &[2, 4], None, None)).unwrap();
     expected_adv_check(&pol, &batch, 3, 20);
-    let gpol = MlpPolicyConfig {
-        obs_dim: 3,
-        hidden: vec![4],
-        activation: Activation::Relu,
-        head: HeadConfig::Gaussian {
-            dim: 2,
-            init_log_std: -0.3,
-        },
-    }
-    .build()
-    .unwrap();
+    let gpol = mlp(3, &[4], Activation::Relu, gaussian(2, -0.3));
     log_prob_adv_check(&gpol, &batch, 21);
 }
 
 #[test]
 fn lstm_over_sequence_gaussian_and_categorical() {
-    let gpol = LstmPolicyConfig {
-        obs_dim: 3,
-        hidden: 4,
-        head: HeadConfig::Gaussian {
-            dim: 2,
-            init_log_std: 0.2,
-        },
-    }
-    .build()
-    .unwrap();
+    let gpol = lstm(3, 4, gaussian(2, 0.2));
     let batch = EpisodeBatch::new(&episodes(3, 3, &[5, 2, 4], None, None)).unwrap();
     log_prob_adv_check(&gpol, &batch, 30);
-    let cpol = LstmPolicyConfig {
-        obs_dim: 3,
-        hidden: 4,
-        head: HeadConfig::Categorical { actions: 3 },
-    }
-    .build()
-    .unwrap();
+    let cpol = lstm(3, 4, categorical(3));
     let mbatch = EpisodeBatch::new(&episodes(4, 3, &[5, 2, 4], None, Some(3))).unwrap();
     expected_adv_check(&cpol, &mbatch, 3, 31);
     log_prob_adv_check(&cpol, &mbatch, 32);
@@ -141,14 +102,7 @@ fn lstm_over_sequence_gaussian_and_categorical() {
 
 #[test]
 fn seq2seq_eq7_eq8_and_scores() {
-    let pol = Seq2SeqConfig {
-        context_dim: 3,
-        obs_dim: 2,
-        hidden: 4,
-        head: HeadConfig::Categorical { actions: 4 },
-    }
-    .build()
-    .unwrap();
+    let pol = seq2seq(3, 2, 4, categorical(4));
     // Encoder and decoder lengths both vary, so masking of both is exercised.
     let batch =
         EpisodeBatch::new(&episodes(5, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
@@ -242,14 +196,7 @@ fn gaussian_log_likelihood_gradient() {
 
 #[test]
 fn summed_gradient_is_sum_of_per_episode_rows() {
-    let pol = Seq2SeqConfig {
-        context_dim: 3,
-        obs_dim: 2,
-        hidden: 5,
-        head: HeadConfig::Categorical { actions: 3 },
-    }
-    .build()
-    .unwrap();
+    let pol = seq2seq(3, 2, 5, categorical(3));
     let batch = EpisodeBatch::new(&episodes(
         6,
         2,
@@ -289,14 +236,7 @@ fn summed_gradient_is_sum_of_per_episode_rows() {
 
 #[test]
 fn episode_gradient_does_not_depend_on_padding_or_batch_mates() {
-    let pol = Seq2SeqConfig {
-        context_dim: 3,
-        obs_dim: 2,
-        hidden: 4,
-        head: HeadConfig::Categorical { actions: 3 },
-    }
-    .build()
-    .unwrap();
+    let pol = seq2seq(3, 2, 4, categorical(3));
     let eps = episodes(8, 2, &[2, 6], Some((3, &[2, 5])), Some(3));
     let both = EpisodeBatch::new(&eps).unwrap();
     let alone = EpisodeBatch::new(&eps[..1]).unwrap();
@@ -342,13 +282,7 @@ fn episode_gradient_does_not_depend_on_padding_or_batch_mates() {
 
 #[test]
 fn entropy_gradient_through_the_policy() {
-    let pol = LstmPolicyConfig {
-        obs_dim: 3,
-        hidden: 4,
-        head: HeadConfig::Categorical { actions: 4 },
-    }
-    .build()
-    .unwrap();
+    let pol = lstm(3, 4, categorical(4));
     let batch = EpisodeBatch::new(&episodes(12, 3, &[3, 2], None, Some(4))).unwrap();
     // Larger output weights than at init, so the entropy is far from its maximum.
     let mut p = Policy::<f64>::init_params(&pol, 5);
@@ -377,17 +311,7 @@ fn entropy_gradient_through_the_policy() {
     let err = check_all(&mut f, &p, &grad, 1e-5);
     assert!(err < TOL, "entropy gradient relative error {err}");
 
-    let gp = MlpPolicyConfig {
-        obs_dim: 3,
-        hidden: vec![2],
-        activation: Activation::Tanh,
-        head: HeadConfig::Gaussian {
-            dim: 2,
-            init_log_std: 0.4,
-        },
-    }
-    .build()
-    .unwrap();
+    let gp = mlp(3, &[2], Activation::Tanh, gaussian(2, 0.4));
     let b2 = EpisodeBatch::new(&episodes(13, 3, &[3, 2], None, None)).unwrap();
     let p = Policy::<f64>::init_params(&gp, 1);
     let tr = gp.forward(&p, &b2).unwrap();

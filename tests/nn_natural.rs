@@ -108,17 +108,7 @@ fn natural_step_is_invariant_to_a_scaled_layer_and_the_plain_gradient_is_not() {
     // Network B reads c*x with first-layer weights W/c: the same function of x, another
     // parametrisation (W_A = c W_B). B's steps mapped to A's coordinates (first layer times c)
     // must equal A's natural step; the plain gradient maps to c^2 times A's on that layer.
-    let pol = MlpPolicyConfig {
-        obs_dim: 2,
-        hidden: vec![3],
-        activation: Activation::Tanh,
-        head: HeadConfig::Gaussian {
-            dim: 1,
-            init_log_std: -0.2,
-        },
-    }
-    .build()
-    .unwrap();
+    let pol = mlp(2, &[3], Activation::Tanh, gaussian(1, -0.2));
     let c = 5.0;
     // Output weights of order 1 (not the small initial ones) and first-layer weights of order 2
     // (tanh units out of their common linear regime) keep the Fisher well conditioned.
@@ -190,17 +180,7 @@ fn kl_step_size_and_measured_kl() {
     // One-step episodes from a linear Gaussian policy: its empirical Fisher with scale
     // 1/sqrt(K) estimates the per-step Fisher, so the KL actually taken (mean per step) must be
     // close to the predicted 0.5 eta^2 x^T I x for a small delta.
-    let pol = MlpPolicyConfig {
-        obs_dim: 2,
-        hidden: vec![],
-        activation: Activation::Tanh,
-        head: HeadConfig::Gaussian {
-            dim: 1,
-            init_log_std: 0.0,
-        },
-    }
-    .build()
-    .unwrap();
+    let pol = mlp(2, &[], Activation::Tanh, gaussian(1, 0.0));
     let k = 4000;
     let batch = EpisodeBatch::new(&episodes(5, 2, &vec![1; k], None, None)).unwrap();
     let p = Policy::<f64>::init_params(&pol, 2);
@@ -447,14 +427,7 @@ fn diagonal_damping_solves_the_diagonally_damped_system() {
 
 #[test]
 fn line_search_keeps_the_measured_kl_within_the_bound() {
-    let pol = MlpPolicyConfig {
-        obs_dim: 2,
-        hidden: vec![4],
-        activation: Activation::Tanh,
-        head: HeadConfig::Categorical { actions: 3 },
-    }
-    .build()
-    .unwrap();
+    let pol = mlp(2, &[4], Activation::Tanh, categorical(3));
     let k = 40;
     let batch = EpisodeBatch::new(&episodes(7, 2, &vec![3; k], None, None)).unwrap();
     let p = Policy::<f64>::init_params(&pol, 3);
@@ -486,16 +459,17 @@ fn line_search_keeps_the_measured_kl_within_the_bound() {
         "the full step must break the bound"
     );
 
+    let before = pol.forward(&p, &batch).unwrap();
     let mut none = big.clone();
     let mut params = p.clone();
     assert!(none
-        .apply_within(&pol, &mut params, &batch, bound, 0)
+        .apply_within(&pol, &mut params, &batch, &before, bound, 0)
         .is_err());
     assert_eq!(params, p, "a failed line search leaves the parameters");
 
     let mut step = big.clone();
     let kl = step
-        .apply_within(&pol, &mut params, &batch, bound, 30)
+        .apply_within(&pol, &mut params, &batch, &before, bound, 30)
         .unwrap();
     assert!(kl <= bound && kl > 0.0, "measured {kl}");
     assert!((pol.kl(&p, &params, &batch).unwrap() - kl).abs() < 1e-12);

@@ -8,15 +8,8 @@ use aggrevated::nn::*;
 use ndarray::{s, Array2, Array3};
 use nn_common::*;
 
-fn seq2seq() -> Seq2SeqPolicy {
-    Seq2SeqConfig {
-        context_dim: 3,
-        obs_dim: 2,
-        hidden: 5,
-        head: HeadConfig::Categorical { actions: 4 },
-    }
-    .build()
-    .unwrap()
+fn small_seq2seq() -> Seq2SeqPolicy {
+    seq2seq(3, 2, 5, categorical(4))
 }
 
 fn probs(d: &DistBatch<f64>) -> &Array3<f64> {
@@ -28,7 +21,7 @@ fn probs(d: &DistBatch<f64>) -> &Array3<f64> {
 
 #[test]
 fn stepping_matches_batched_forward() {
-    let pol = seq2seq();
+    let pol = small_seq2seq();
     let batch =
         EpisodeBatch::new(&episodes(1, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
     let p = Policy::<f64>::init_params(&pol, 5);
@@ -62,16 +55,7 @@ fn stepping_matches_batched_forward() {
         }
     }
 
-    let lp = LstmPolicyConfig {
-        obs_dim: 2,
-        hidden: 3,
-        head: HeadConfig::Gaussian {
-            dim: 2,
-            init_log_std: 0.0,
-        },
-    }
-    .build()
-    .unwrap();
+    let lp = lstm(2, 3, gaussian(2, 0.0));
     let batch = EpisodeBatch::new(&episodes(2, 2, &[3, 3], None, None)).unwrap();
     let p = Policy::<f64>::init_params(&lp, 6);
     let full = lp.forward(&p, &batch).unwrap();
@@ -95,14 +79,7 @@ fn stepping_matches_batched_forward() {
 
 #[test]
 fn per_episode_rows_are_bit_identical_across_thread_counts() {
-    let pol = Seq2SeqConfig {
-        context_dim: 20,
-        obs_dim: 10,
-        hidden: 16,
-        head: HeadConfig::Categorical { actions: 4 },
-    }
-    .build()
-    .unwrap();
+    let pol = seq2seq(20, 10, 16, categorical(4));
     let eps64 = episodes(
         3,
         10,
@@ -163,7 +140,7 @@ fn per_episode_rows_are_bit_identical_across_thread_counts() {
 
 #[test]
 fn init_is_seeded_and_forget_bias_is_one() {
-    let pol = seq2seq();
+    let pol = small_seq2seq();
     let a: Vec<f32> = pol.init_params(1);
     let b: Vec<f32> = pol.init_params(1);
     let c: Vec<f32> = pol.init_params(2);
@@ -178,7 +155,7 @@ fn init_is_seeded_and_forget_bias_is_one() {
 
 #[test]
 fn entropy_and_kl() {
-    let pol = seq2seq();
+    let pol = small_seq2seq();
     let batch = EpisodeBatch::new(&episodes(4, 2, &[3, 2], Some((3, &[2, 2])), None)).unwrap();
     let p = Policy::<f64>::init_params(&pol, 1);
     // Zero output weights give the uniform distribution: entropy = steps * ln 4.
@@ -198,17 +175,7 @@ fn entropy_and_kl() {
     let k = pol.kl(&p, &q, &batch).unwrap();
     assert!(k > 0.0);
     // Gaussian KL against the closed form for equal means.
-    let g = MlpPolicyConfig {
-        obs_dim: 2,
-        hidden: vec![],
-        activation: Activation::Tanh,
-        head: HeadConfig::Gaussian {
-            dim: 1,
-            init_log_std: 0.0,
-        },
-    }
-    .build()
-    .unwrap();
+    let g = mlp(2, &[], Activation::Tanh, gaussian(1, 0.0));
     let b2 = EpisodeBatch::new(&episodes(5, 2, &[2], None, None)).unwrap();
     let p1 = Policy::<f64>::init_params(&g, 3);
     let mut p2 = p1.clone();
@@ -219,7 +186,7 @@ fn entropy_and_kl() {
 
 #[test]
 fn bad_input_is_an_error_not_a_panic() {
-    let pol = seq2seq();
+    let pol = small_seq2seq();
     let p = Policy::<f64>::init_params(&pol, 1);
     let batch = EpisodeBatch::new(&episodes(1, 2, &[2], Some((3, &[2])), Some(4))).unwrap();
     // Wrong parameter length.
@@ -313,7 +280,7 @@ fn bad_input_is_an_error_not_a_panic() {
 
 #[test]
 fn reused_buffers_are_overwritten_not_added_to() {
-    let pol = seq2seq();
+    let pol = small_seq2seq();
     let batch =
         EpisodeBatch::new(&episodes(9, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
     let p = Policy::<f64>::init_params(&pol, 2);
@@ -384,16 +351,7 @@ fn reused_buffers_are_overwritten_not_added_to() {
 fn gaussian_head_reused_buffers_zero_untouched_blocks() {
     // The log-std block gets no op when a channel has no log-std gradient (Eq. 7-style
     // hand-made head gradient): a reused buffer must still come back zero there.
-    let pol = LstmPolicyConfig {
-        obs_dim: 2,
-        hidden: 3,
-        head: HeadConfig::Gaussian {
-            dim: 2,
-            init_log_std: 0.0,
-        },
-    }
-    .build()
-    .unwrap();
+    let pol = lstm(2, 3, gaussian(2, 0.0));
     let batch = EpisodeBatch::new(&episodes(2, 2, &[3, 2], None, None)).unwrap();
     let p = Policy::<f64>::init_params(&pol, 1);
     let tr = pol.forward(&p, &batch).unwrap();
@@ -421,17 +379,7 @@ fn gaussian_head_reused_buffers_zero_untouched_blocks() {
 
 #[test]
 fn padding_in_hand_made_head_gradients_is_ignored_and_shapes_are_checked() {
-    let pol = MlpPolicyConfig {
-        obs_dim: 2,
-        hidden: vec![3],
-        activation: Activation::Tanh,
-        head: HeadConfig::Gaussian {
-            dim: 2,
-            init_log_std: 0.0,
-        },
-    }
-    .build()
-    .unwrap();
+    let pol = mlp(2, &[3], Activation::Tanh, gaussian(2, 0.0));
     let batch = EpisodeBatch::new(&episodes(3, 2, &[3, 1], None, None)).unwrap();
     let p = Policy::<f64>::init_params(&pol, 1);
     let tr = pol.forward(&p, &batch).unwrap();

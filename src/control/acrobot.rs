@@ -3,8 +3,8 @@
 //! replayed trajectory matches bit for bit; and Acrobot-POMDP, whose learner observes only the
 //! link angles while the expert sees the full observation.
 
-use super::{discrete_action, rng_from_seed, Action, ActionSpace, Clock, Env, Step};
-use crate::{Error, Result};
+use super::{discrete_action, rng_from_seed, Action, ActionSpace, ClassicState, Env, Step};
+use crate::Result;
 use rand::RngExt;
 use std::f64::consts::PI;
 
@@ -93,16 +93,11 @@ fn bound(x: f64, m: f64, big_m: f64) -> f64 {
 /// that step), so the cost is 1 per step and 0 on the terminating one.
 #[derive(Clone, Debug)]
 pub struct Acrobot {
-    state: [f64; 4],
-    clock: Clock,
+    s: ClassicState,
 }
 
 /// A copy of an [`Acrobot`]'s state and episode clock.
-#[derive(Clone, Debug, PartialEq)]
-pub struct AcrobotSnapshot {
-    state: [f64; 4],
-    clock: Clock,
-}
+pub type AcrobotSnapshot = ClassicState;
 
 impl Default for Acrobot {
     fn default() -> Self {
@@ -114,50 +109,42 @@ impl Acrobot {
     /// An environment that must be `reset` (or given a state) before the first step.
     pub fn new() -> Self {
         Acrobot {
-            state: [0.0; 4],
-            clock: Clock::new(MAX_EPISODE_STEPS),
+            s: ClassicState::new(MAX_EPISODE_STEPS),
         }
     }
 
     /// Starts a new episode from the given state (e.g. one recorded from gymnasium).
     pub fn set_state(&mut self, state: [f64; 4]) -> Result<()> {
-        if state.iter().any(|v| !v.is_finite()) {
-            return Err(Error::invalid(format!(
-                "Acrobot-v1: state must be finite, got {state:?}"
-            )));
-        }
-        self.state = state;
-        self.clock.start();
-        Ok(())
+        self.s.start_from("Acrobot-v1", state)
     }
 
     /// The full internal state (gymnasium's `env.unwrapped.state`).
     pub fn state(&self) -> [f64; 4] {
-        self.state
+        self.s.state
     }
 
     /// Steps taken in the current episode.
     pub fn elapsed_steps(&self) -> usize {
-        self.clock.elapsed
+        self.s.clock.elapsed
     }
 
     fn terminal(&self) -> bool {
-        let s = &self.state;
+        let s = &self.s.state;
         -s[0].cos() - (s[1] + s[0]).cos() > 1.0
     }
 
     fn dynamics(&mut self, action: usize) -> bool {
-        let mut ns = rk4(&self.state, AVAIL_TORQUE[action]);
+        let mut ns = rk4(&self.s.state, AVAIL_TORQUE[action]);
         ns[0] = wrap(ns[0], -PI, PI);
         ns[1] = wrap(ns[1], -PI, PI);
         ns[2] = bound(ns[2], -MAX_VEL_1, MAX_VEL_1);
         ns[3] = bound(ns[3], -MAX_VEL_2, MAX_VEL_2);
-        self.state = ns;
+        self.s.state = ns;
         self.terminal()
     }
 
     fn full_observation(&self) -> Vec<f64> {
-        let s = &self.state;
+        let s = &self.s.state;
         [s[0].cos(), s[0].sin(), s[1].cos(), s[1].sin(), s[2], s[3]]
             .iter()
             .map(|&v| v as f32 as f64)
@@ -165,19 +152,19 @@ impl Acrobot {
     }
 
     fn do_step(&mut self, name: &str, action: Action<'_>) -> Result<(bool, bool)> {
-        self.clock.check_live(name)?;
+        self.s.clock.check_live(name)?;
         let a = discrete_action(name, action, 3)?;
         let terminated = self.dynamics(a);
-        let truncated = self.clock.tick(terminated);
+        let truncated = self.s.clock.tick(terminated);
         Ok((terminated, truncated))
     }
 
     fn do_reset(&mut self, seed: u64) {
         let mut rng = rng_from_seed(seed);
         // gymnasium stores the reset state as float32.
-        self.state =
-            std::array::from_fn(|_| rng.random_range(-RESET_BOUND..RESET_BOUND) as f32 as f64);
-        self.clock.start();
+        self.s.start(std::array::from_fn(|_| {
+            rng.random_range(-RESET_BOUND..RESET_BOUND) as f32 as f64
+        }));
     }
 }
 
@@ -221,15 +208,11 @@ impl Env for Acrobot {
     }
 
     fn snapshot(&self) -> AcrobotSnapshot {
-        AcrobotSnapshot {
-            state: self.state,
-            clock: self.clock,
-        }
+        self.s
     }
 
     fn restore(&mut self, snapshot: &AcrobotSnapshot) {
-        self.state = snapshot.state;
-        self.clock = snapshot.clock;
+        self.s = *snapshot;
     }
 }
 

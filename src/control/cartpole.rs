@@ -2,8 +2,8 @@
 //! integrator, Barto-Sutton-Anderson dynamics), with the same order of floating-point
 //! operations, so that a trajectory replayed from a recorded state matches bit for bit.
 
-use super::{discrete_action, rng_from_seed, Action, ActionSpace, Clock, Env, Step};
-use crate::{Error, Result};
+use super::{discrete_action, rng_from_seed, Action, ActionSpace, ClassicState, Env, Step};
+use crate::Result;
 use rand::RngExt;
 
 pub const GRAVITY: f64 = 9.8;
@@ -27,16 +27,11 @@ pub const RESET_BOUND: f64 = 0.05;
 /// step (the terminating step included), so the cost is −1 per step.
 #[derive(Clone, Debug)]
 pub struct CartPole {
-    state: [f64; 4],
-    clock: Clock,
+    s: ClassicState,
 }
 
 /// A copy of a [`CartPole`]'s state and episode clock.
-#[derive(Clone, Debug, PartialEq)]
-pub struct CartPoleSnapshot {
-    state: [f64; 4],
-    clock: Clock,
-}
+pub type CartPoleSnapshot = ClassicState;
 
 impl Default for CartPole {
     fn default() -> Self {
@@ -48,37 +43,29 @@ impl CartPole {
     /// An environment that must be `reset` (or given a state) before the first step.
     pub fn new() -> Self {
         CartPole {
-            state: [0.0; 4],
-            clock: Clock::new(MAX_EPISODE_STEPS),
+            s: ClassicState::new(MAX_EPISODE_STEPS),
         }
     }
 
     /// Starts a new episode from the given state (e.g. one recorded from gymnasium).
     pub fn set_state(&mut self, state: [f64; 4]) -> Result<()> {
-        if state.iter().any(|v| !v.is_finite()) {
-            return Err(Error::invalid(format!(
-                "CartPole-v1: state must be finite, got {state:?}"
-            )));
-        }
-        self.state = state;
-        self.clock.start();
-        Ok(())
+        self.s.start_from("CartPole-v1", state)
     }
 
     /// The full internal state `[x, x_dot, theta, theta_dot]` (gymnasium's `env.unwrapped.state`).
     pub fn state(&self) -> [f64; 4] {
-        self.state
+        self.s.state
     }
 
     /// Steps taken in the current episode.
     pub fn elapsed_steps(&self) -> usize {
-        self.clock.elapsed
+        self.s.clock.elapsed
     }
 
     // Explicit comparisons as in gymnasium: a NaN state does not count as terminal there.
     #[allow(clippy::manual_range_contains)]
     fn dynamics(&mut self, action: usize) -> bool {
-        let [x, x_dot, theta, theta_dot] = self.state;
+        let [x, x_dot, theta, theta_dot] = self.s.state;
         let force = if action == 1 { FORCE_MAG } else { -FORCE_MAG };
         let costheta = theta.cos();
         let sintheta = theta.sin();
@@ -91,7 +78,7 @@ impl CartPole {
         let x_dot = x_dot + TAU * xacc;
         let theta = theta + TAU * theta_dot;
         let theta_dot = theta_dot + TAU * thetaacc;
-        self.state = [x, x_dot, theta, theta_dot];
+        self.s.state = [x, x_dot, theta, theta_dot];
         x < -X_THRESHOLD
             || x > X_THRESHOLD
             || theta < -THETA_THRESHOLD_RADIANS
@@ -120,22 +107,21 @@ impl Env for CartPole {
 
     fn reset(&mut self, seed: u64) -> Vec<f64> {
         let mut rng = rng_from_seed(seed);
-        let state = std::array::from_fn(|_| rng.random_range(-RESET_BOUND..RESET_BOUND));
-        self.state = state;
-        self.clock.start();
+        self.s
+            .start(std::array::from_fn(|_| rng.random_range(-RESET_BOUND..RESET_BOUND)));
         self.observation()
     }
 
     /// The state rounded to `f32`, as gymnasium returns it (`dtype=np.float32`).
     fn observation(&self) -> Vec<f64> {
-        self.state.iter().map(|&v| v as f32 as f64).collect()
+        self.s.state.iter().map(|&v| v as f32 as f64).collect()
     }
 
     fn step(&mut self, action: Action<'_>) -> Result<Step> {
-        self.clock.check_live(self.name())?;
+        self.s.clock.check_live(self.name())?;
         let a = discrete_action(self.name(), action, 2)?;
         let terminated = self.dynamics(a);
-        let truncated = self.clock.tick(terminated);
+        let truncated = self.s.clock.tick(terminated);
         Ok(Step {
             observation: self.observation(),
             cost: -1.0,
@@ -145,14 +131,10 @@ impl Env for CartPole {
     }
 
     fn snapshot(&self) -> CartPoleSnapshot {
-        CartPoleSnapshot {
-            state: self.state,
-            clock: self.clock,
-        }
+        self.s
     }
 
     fn restore(&mut self, snapshot: &CartPoleSnapshot) {
-        self.state = snapshot.state;
-        self.clock = snapshot.clock;
+        self.s = *snapshot;
     }
 }

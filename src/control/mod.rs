@@ -324,6 +324,40 @@ pub fn steps_per_second<E: Env>(env: &mut E, steps: usize, seed: u64) -> Result<
     Ok(done as f64 / start.elapsed().as_secs_f64())
 }
 
+/// The whole state of a classic-control environment (CartPole, Acrobot): the four-value state
+/// vector and the episode clock. It is also their snapshot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClassicState {
+    pub(crate) state: [f64; 4],
+    pub(crate) clock: Clock,
+}
+
+impl ClassicState {
+    pub(crate) fn new(max_steps: usize) -> Self {
+        ClassicState {
+            state: [0.0; 4],
+            clock: Clock::new(max_steps),
+        }
+    }
+
+    /// Starts an episode from `state`, which must be finite (`name` is the environment's).
+    pub(crate) fn start_from(&mut self, name: &str, state: [f64; 4]) -> Result<()> {
+        if state.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid(format!(
+                "{name}: state must be finite, got {state:?}"
+            )));
+        }
+        self.start(state);
+        Ok(())
+    }
+
+    /// Starts an episode from a state drawn by the environment's own reset.
+    pub(crate) fn start(&mut self, state: [f64; 4]) {
+        self.state = state;
+        self.clock.start();
+    }
+}
+
 /// Episode bookkeeping shared by the environments: step count and whether the episode is over.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct Clock {

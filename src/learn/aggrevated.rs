@@ -113,6 +113,7 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                                 ctx.policy,
                                 params,
                                 &batch,
+                                &g.trace,
                                 natural.max_kl as f32,
                                 natural.line_search,
                             )?;

@@ -12,7 +12,7 @@ use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView1, ArrayView2
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::policy::{EpisodeBatch, Policy};
+use super::policy::{EpisodeBatch, Policy, Trace};
 use super::real::Real;
 use crate::{Error, Result};
 
@@ -499,16 +499,21 @@ impl<F: Real> NaturalStep<F> {
     /// (KL ~ eta^2), later ones by the power law KL ~ eta^p through the last two measurements
     /// (p in [0.5, 2]); long steps' KL grows far more slowly than eta^2, so the quadratic
     /// model alone needs many retries.
+    ///
+    /// `before` is the policy's trace on `batch` at `params` (the gradients' own).
     pub fn apply_within(
         &mut self,
         policy: &dyn Policy<F>,
         params: &mut [F],
         batch: &EpisodeBatch<F>,
+        before: &Trace<F>,
         max_kl: F,
         retries: usize,
     ) -> Result<F> {
+        if before.lengths != batch.lengths {
+            return Err(Error::invalid("the trace was computed on another batch"));
+        }
         let mut trial = params.to_vec();
-        let before = policy.forward(params, batch)?;
         let steps: usize = before.lengths.iter().sum();
         let target = F::c(0.7) * max_kl;
         let mut last: Option<(F, F)> = None;
@@ -560,11 +565,16 @@ impl NaturalGradient {
                 check_g(fisher, g, F::c(self.config.lambda))?;
                 let c = fisher.scale.f64();
                 let mut diag = vec![0f64; fisher.dim()];
-                for row in fisher.scores.rows() {
-                    for (d, v) in diag.iter_mut().zip(row) {
-                        *d += c * c * v.f64() * v.f64();
+                // Fixed column chunks in parallel, rows summed in order: thread-independent.
+                diag.par_chunks_mut(CHUNK).enumerate().for_each(|(i, out)| {
+                    let lo = i * CHUNK;
+                    let blk = fisher.scores.slice(s![.., lo..lo + out.len()]);
+                    for row in blk.rows() {
+                        for (d, v) in out.iter_mut().zip(row) {
+                            *d += c * c * v.f64() * v.f64();
+                        }
                     }
-                }
+                });
                 let mean = diag.iter().sum::<f64>() / diag.len().max(1) as f64;
                 if !(mean.is_finite() && mean > 0.0) {
                     return Err(Error::invalid(format!(
@@ -576,11 +586,16 @@ impl NaturalGradient {
                     .map(|d| F::c(1.0 / (d + DIAGONAL_FLOOR * mean).sqrt()))
                     .collect();
                 let mut scaled = fisher.scores.to_owned();
-                for mut row in scaled.rows_mut() {
-                    for (v, w) in row.iter_mut().zip(&inv_sqrt) {
-                        *v *= *w;
-                    }
-                }
+                let d = fisher.dim();
+                scaled
+                    .as_slice_mut()
+                    .expect("a fresh array is contiguous")
+                    .par_chunks_mut(d.max(1))
+                    .for_each(|row| {
+                        for (v, w) in row.iter_mut().zip(&inv_sqrt) {
+                            *v *= *w;
+                        }
+                    });
                 let g2: Vec<F> = g.iter().zip(&inv_sqrt).map(|(a, w)| *a * *w).collect();
                 let inner = Fisher::new(scaled.view(), fisher.scale)?;
                 let mut step = self.identity_step(&inner, &g2)?;

@@ -76,3 +76,45 @@ pub fn check_all(loss: &mut dyn FnMut(&[f64]) -> f64, params: &[f64], grad: &[f6
     let num = aggrevated::nn::gradcheck::numeric_grad(loss, params, h, &idx);
     aggrevated::nn::gradcheck::max_rel_error(grad, &num, FLOOR)
 }
+
+/// A softmax head over `actions` (masked where the batch has legal masks).
+pub fn categorical(actions: usize) -> HeadConfig {
+    HeadConfig::Categorical { actions }
+}
+
+/// A diagonal Gaussian head.
+pub fn gaussian(dim: usize, init_log_std: f64) -> HeadConfig {
+    HeadConfig::Gaussian { dim, init_log_std }
+}
+
+pub fn mlp(obs_dim: usize, hidden: &[usize], activation: Activation, head: HeadConfig) -> MlpPolicy {
+    MlpPolicyConfig {
+        obs_dim,
+        hidden: hidden.to_vec(),
+        activation,
+        head,
+    }
+    .build()
+    .unwrap()
+}
+
+pub fn lstm(obs_dim: usize, hidden: usize, head: HeadConfig) -> LstmPolicy {
+    LstmPolicyConfig {
+        obs_dim,
+        hidden,
+        head,
+    }
+    .build()
+    .unwrap()
+}
+
+pub fn seq2seq(context_dim: usize, obs_dim: usize, hidden: usize, head: HeadConfig) -> Seq2SeqPolicy {
+    Seq2SeqConfig {
+        context_dim,
+        obs_dim,
+        hidden,
+        head,
+    }
+    .build()
+    .unwrap()
+}
