@@ -290,6 +290,15 @@ fn configs_are_checked_once() {
         ..ok.clone()
     };
     assert!(wd.check().unwrap_err().to_string().contains("weight_decay"));
+    let steps = TrainConfig {
+        aggrevated_steps: 0,
+        ..ok.clone()
+    };
+    assert!(steps
+        .check()
+        .unwrap_err()
+        .to_string()
+        .contains("aggrevated_steps"));
     let mut kl = ok;
     kl.natural.max_kl = 0.0;
     assert!(kl.check().unwrap_err().to_string().contains("natural"));
@@ -456,4 +465,25 @@ fn weight_decay_shrinks_the_parameters() {
     );
     println!("parameter norm: {plain:.3} without decay, {decayed:.3} with");
     assert!(decayed < 0.9 * plain, "{decayed} vs {plain}");
+}
+
+/// More Adam steps per AggreVaTeD iteration: the same first iteration's loss (same start),
+/// a different run after it, and still reproducible.
+#[test]
+fn aggrevated_steps_per_iteration_are_taken() {
+    let base = |steps| TrainConfig {
+        aggrevated_steps: steps,
+        ..config(Algo::Aggrevated, PolicyKind::Mlp { hidden: vec![16] }, 4)
+    };
+    let one = run(base(1));
+    let four = run(base(4));
+    let again = run(base(4));
+    assert_eq!(four.best_params, again.best_params);
+    let losses = |o: &aggrevated::learn::TrainOutcome| -> Vec<f64> {
+        o.history.iter().filter_map(|r| r.loss).collect()
+    };
+    let (l1, l4) = (losses(&one), losses(&four));
+    assert_eq!(l1.len(), 4);
+    assert_eq!(l1[0], l4[0]);
+    assert_ne!(l1[1..], l4[1..]);
 }

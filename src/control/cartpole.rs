@@ -107,8 +107,9 @@ impl Env for CartPole {
 
     fn reset(&mut self, seed: u64) -> Vec<f64> {
         let mut rng = rng_from_seed(seed);
-        self.s
-            .start(std::array::from_fn(|_| rng.random_range(-RESET_BOUND..RESET_BOUND)));
+        self.s.start(std::array::from_fn(|_| {
+            rng.random_range(-RESET_BOUND..RESET_BOUND)
+        }));
         self.observation()
     }
 

@@ -84,6 +84,25 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                     Ok(info) => stats.grad_norm = info.grad_norm,
                     Err(why) => stats.skipped = Some(why),
                 }
+                // Further steps on the same states: Eq. 7 is a cost-sensitive loss over the
+                // visited states that holds for any policy, so the batch can be fitted further.
+                for _ in 1..ctx.cfg.aggrevated_steps {
+                    if stats.skipped.is_some() {
+                        break;
+                    }
+                    let g = ctx.policy.gradients(
+                        params,
+                        &batch,
+                        &Objective::ExpectedAdvantage(&adv),
+                        None,
+                    )?;
+                    let grad: Vec<f32> = g.grad.iter().map(|v| v / k).collect();
+                    let loss = g.loss as f64 / k as f64;
+                    match guarded_step(adam, params, &grad, loss, ctx.cfg.decay(&ctx.cfg.adam))? {
+                        Ok(info) => stats.grad_norm = info.grad_norm,
+                        Err(why) => stats.skipped = Some(why),
+                    }
+                }
             }
             None => {
                 // The gradient per step and trajectory, as the Fisher's 1 / (H sqrt K) scaling.

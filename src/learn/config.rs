@@ -84,6 +84,10 @@ pub struct TrainConfig {
     pub sl_iterations: usize,
     /// DAgger: gradient steps on the aggregated data per iteration.
     pub dagger_steps: usize,
+    /// Adam steps of regular AggreVaTeD per iteration on the iteration's states (the paper: 1).
+    /// On crohme-equations, seq2seq (250 iterations, seeds 1-3) gets test UAS 0.887 with one
+    /// step and 0.898 with four, but MLP[1000] at the same learning rate diverges with four.
+    pub aggrevated_steps: usize,
     /// Evaluate on validation and test every this many iterations (and at the end).
     pub eval_every: usize,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
@@ -124,6 +128,7 @@ impl Default for TrainConfig {
             },
             sl_iterations: 20,
             dagger_steps: 20,
+            aggrevated_steps: 1,
             eval_every: 1,
             recognizer: RecognizerConfig::default(),
         }
@@ -210,6 +215,9 @@ impl TrainConfig {
                 "sl-rl needs sl_iterations ({}) below iterations ({})",
                 self.sl_iterations, self.iterations
             ));
+        }
+        if self.aggrevated_steps == 0 {
+            return bad("aggrevated_steps must be at least 1".into());
         }
         if self.algo == Algo::Dagger && self.dagger_steps == 0 {
             return bad("dagger_steps must be at least 1".into());

@@ -87,7 +87,12 @@ pub fn gaussian(dim: usize, init_log_std: f64) -> HeadConfig {
     HeadConfig::Gaussian { dim, init_log_std }
 }
 
-pub fn mlp(obs_dim: usize, hidden: &[usize], activation: Activation, head: HeadConfig) -> MlpPolicy {
+pub fn mlp(
+    obs_dim: usize,
+    hidden: &[usize],
+    activation: Activation,
+    head: HeadConfig,
+) -> MlpPolicy {
     MlpPolicyConfig {
         obs_dim,
         hidden: hidden.to_vec(),
@@ -108,7 +113,12 @@ pub fn lstm(obs_dim: usize, hidden: usize, head: HeadConfig) -> LstmPolicy {
     .unwrap()
 }
 
-pub fn seq2seq(context_dim: usize, obs_dim: usize, hidden: usize, head: HeadConfig) -> Seq2SeqPolicy {
+pub fn seq2seq(
+    context_dim: usize,
+    obs_dim: usize,
+    hidden: usize,
+    head: HeadConfig,
+) -> Seq2SeqPolicy {
     Seq2SeqConfig {
         context_dim,
         obs_dim,
