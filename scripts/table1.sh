@@ -39,7 +39,7 @@ done
 [ ${#data[@]} -gt 0 ] || data=(crohme synthetic)
 # Iteration budgets from measured per-iteration times on 2 cores (crohme-equations, K = 50,
 # recognizer-posterior inputs, three items per structure): seq2seq ~0.07 s (natural ~0.38 s,
-# DAgger ~0.5 s), MLP[1000] ~0.25 s (natural ~0.65 s); MLP rows get fewer iterations so that
+# DAgger ~1 s), MLP[1000] ~0.25 s (natural ~0.65 s); MLP rows get fewer iterations so that
 # the full script stays under an hour.
 if [ $quick = 1 ]; then
     out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
@@ -71,8 +71,7 @@ printf '# written by scripts/table1.sh\nsl_iterations = %d\n' "$sl_iterations" >
 # Regular AggreVaTeD takes 4 Adam steps per iteration with the seq2seq policy (test UAS 0.898
 # against 0.887 with the paper's one, crohme-equations, seeds 1-3); MLP[1000] diverges so.
 seq2seq_config="$runs/config-seq2seq.toml"
-printf '# written by scripts/table1.sh\nsl_iterations = %d\naggrevated_steps = 4\n' \
-    "$sl_iterations" > "$seq2seq_config"
+{ cat "$config"; echo 'aggrevated_steps = 4'; } > "$seq2seq_config"
 
 # Resolve each --data value to "name path" (importing CROHME as needed).
 datasets=()

@@ -73,34 +73,27 @@ impl<T: Task> Learner<T> for AggreVaTeD {
         };
         match &mut self.adam {
             Some(adam) => {
-                let grad: Vec<f32> = g.grad.iter().map(|v| v / k).collect();
-                match guarded_step(
-                    adam,
-                    params,
-                    &grad,
-                    stats.loss,
-                    ctx.cfg.decay(&ctx.cfg.adam),
-                )? {
-                    Ok(info) => stats.grad_norm = info.grad_norm,
-                    Err(why) => stats.skipped = Some(why),
-                }
-                // Further steps on the same states: Eq. 7 is a cost-sensitive loss over the
-                // visited states that holds for any policy, so the batch can be fitted further.
-                for _ in 1..ctx.cfg.aggrevated_steps {
-                    if stats.skipped.is_some() {
-                        break;
+                // Step 1 takes the gradient above. Further steps refit the same states: Eq. 7
+                // is a cost-sensitive loss over the visited states that holds for any policy.
+                let mut grad: Vec<f32> = g.grad.iter().map(|v| v / k).collect();
+                let mut loss = stats.loss;
+                for step in 0..ctx.cfg.aggrevated_steps {
+                    if step > 0 {
+                        let g = ctx.policy.gradients(
+                            params,
+                            &batch,
+                            &Objective::ExpectedAdvantage(&adv),
+                            None,
+                        )?;
+                        grad = g.grad.iter().map(|v| v / k).collect();
+                        loss = g.loss as f64 / k as f64;
                     }
-                    let g = ctx.policy.gradients(
-                        params,
-                        &batch,
-                        &Objective::ExpectedAdvantage(&adv),
-                        None,
-                    )?;
-                    let grad: Vec<f32> = g.grad.iter().map(|v| v / k).collect();
-                    let loss = g.loss as f64 / k as f64;
                     match guarded_step(adam, params, &grad, loss, ctx.cfg.decay(&ctx.cfg.adam))? {
                         Ok(info) => stats.grad_norm = info.grad_norm,
-                        Err(why) => stats.skipped = Some(why),
+                        Err(why) => {
+                            stats.skipped = Some(why);
+                            break;
+                        }
                     }
                 }
             }

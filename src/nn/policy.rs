@@ -42,7 +42,14 @@
 //!
 //! // Natural-gradient step with the paper's Fisher scaling and a KL bound.
 //! let fisher = Fisher::new(scores.view(), Fisher::<f32>::paper_scale(batch.steps(), 2))?;
-//! let ng = NaturalConfig { lambda: 1e-3, max_kl: 0.01, solver: Solver::Woodbury, line_search: 0, damping: Damping::Identity }.build()?;
+//! let ng = NaturalConfig {
+//!     lambda: 1e-3,
+//!     max_kl: 0.01,
+//!     solver: Solver::Woodbury,
+//!     line_search: 0,
+//!     damping: Damping::Identity,
+//! }
+//! .build()?;
 //! let step = ng.step(&fisher, &g.grad)?;
 //! let mut new_params = params.clone();
 //! step.apply(&mut new_params);
