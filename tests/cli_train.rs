@@ -106,6 +106,22 @@ fn train_then_eval_the_model() {
         "every symbol is in one class"
     );
 
+    // An ensemble of the model with itself decides as the model: the same UAS.
+    let o = bin()
+        .args(["eval", "--model"])
+        .arg(&model)
+        .arg("--model")
+        .arg(&model)
+        .args(["--data", "synthetic", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (e["uas"].as_f64().unwrap(), e["members"].as_u64()),
+        (test_uas, Some(2))
+    );
+
     // `parse` writes the test split as CoNLL-U; scored against the exported gold trees of the
     // same split it gives the UAS of `eval --model`.
     let p = parse_test_split_and_score(&dir, &model);
@@ -205,5 +221,29 @@ fn posterior_appearance_model_carries_its_recognizer() {
         .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("gold symbol classes"));
+    assert!(!dir.join("never.conllu").exists());
+
+    // Members that read the data differently (posteriors of a recognizer, gold classes) still
+    // decide together on a dataset; with the gold member, the ensemble cannot parse either.
+    let e = ok(&bin()
+        .args(["eval", "--model"])
+        .arg(&model)
+        .arg("--model")
+        .arg(&gold_model)
+        .args(["--data", "synthetic", "--json"])
+        .output()
+        .unwrap());
+    assert_eq!(e["members"], 2);
+    assert!(e["uas"].as_f64().unwrap() > 0.0);
+    let o = bin()
+        .args(["parse", "--model"])
+        .arg(&model)
+        .arg("--model")
+        .arg(&gold_model)
+        .args(["synthetic", "--split", "test", "--out"])
+        .arg(dir.join("never.conllu"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
     assert!(!dir.join("never.conllu").exists());
 }

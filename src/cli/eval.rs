@@ -5,7 +5,7 @@ use crate::algebra::dataset::{Dataset, Split};
 use crate::conllu;
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, Punct};
-use crate::learn::experiment::{score_parses, ParsingModel};
+use crate::learn::experiment::{score_parses, ParsingEnsemble};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -16,9 +16,10 @@ pub struct Args {
     /// Predicted CoNLL-U file, same sentences and words.
     #[arg(long, requires = "gold")]
     pub pred: Option<PathBuf>,
-    /// A trained parser (`aggrevated train`).
+    /// A trained parser (`aggrevated train`); repeat it to parse with an ensemble, which picks
+    /// each transition by the mean of the members' log-probabilities.
     #[arg(long, requires = "data")]
-    pub model: Option<PathBuf>,
+    pub model: Vec<PathBuf>,
     /// A prepared dataset directory, or `synthetic`.
     #[arg(long, requires = "model")]
     pub data: Option<String>,
@@ -36,8 +37,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    if let (Some(model), Some(data)) = (&args.model, &args.data) {
-        return eval_model(model, data, &args);
+    if let (false, Some(data)) = (args.model.is_empty(), &args.data) {
+        return eval_model(&args.model, data, &args);
     }
     let (Some(gold_path), Some(pred_path)) = (&args.gold, &args.pred) else {
         return Err(Error::invalid(
@@ -71,18 +72,18 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn eval_model(model: &std::path::Path, data: &str, args: &Args) -> Result<()> {
+fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
     let split = Split::from_name(&args.split).ok_or_else(|| {
         Error::invalid(format!(
             "unknown split '{}' (train, validation, test)",
             args.split
         ))
     })?;
-    let m = ParsingModel::load(model)?;
+    let ensemble = ParsingEnsemble::load(models)?;
     let ds = Dataset::open(data)?;
-    let task = m.task(&ds, split)?;
-    let parses = m.parse(&task, args.threads)?;
-    let s = score_parses(&task, &parses);
+    let task = ensemble.task(&ds, split)?;
+    let parses = ensemble.parse(&task, args.threads)?;
+    let s = score_parses(&task.members()[0], &parses);
     // Head accuracy per symbol class (instances follow the split's expression order).
     let mut per_class: std::collections::BTreeMap<&str, (usize, usize)> = Default::default();
     for (e, p) in ds.split(split).zip(&parses) {
@@ -109,12 +110,16 @@ fn eval_model(model: &std::path::Path, data: &str, args: &Args) -> Result<()> {
             "expressions": s.sentences,
             "split": split.as_str(),
             "per_class": classes,
+            "members": models.len(),
         });
         println!("{v}");
     } else {
         println!(
             "{} on {} ({}): {} expressions, {} symbols: UAS {:.4}, exact match {:.4}",
-            model.display(),
+            match models {
+                [one] => one.display().to_string(),
+                many => format!("an ensemble of {} parsers", many.len()),
+            },
             ds.meta.name,
             split.as_str(),
             s.sentences,

@@ -7,16 +7,17 @@ use crate::algebra::features::Featurizer;
 use crate::algebra::inkml::read_inkml;
 use crate::conllu::{self, Row, Sentence, Token};
 use crate::error::{Error, Result};
-use crate::learn::experiment::ParsingModel;
+use crate::learn::experiment::ParsingEnsemble;
 use crate::learn::parsing::{feature_arrays, ParseInstance};
 use crate::tree::DepTree;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A trained parser (`aggrevated train`).
-    #[arg(long)]
-    pub model: PathBuf,
+    /// A trained parser (`aggrevated train`); repeat it to parse with an ensemble (the mean of
+    /// the members' log-probabilities picks each transition).
+    #[arg(long, required = true)]
+    pub model: Vec<PathBuf>,
     /// Prepared dataset directories (or `synthetic`), or `.inkml` files with a symbol
     /// segmentation.
     #[arg(required = true)]
@@ -145,7 +146,7 @@ pub fn run(args: Args) -> Result<()> {
         ),
         None => None,
     };
-    let model = ParsingModel::load(&args.model)?;
+    let model = ParsingEnsemble::load(&args.model)?;
     let fz = Featurizer::default();
     let mut items = Vec::new();
     for input in &args.inputs {

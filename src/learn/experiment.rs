@@ -2,6 +2,7 @@
 //! trained policy to a self-describing model file, and a model back to parses.
 
 use super::config::CheckedConfig;
+use super::ensemble::{DynActor, EnsembleActor, StackedTask};
 use super::parsing::{instances, FeatureSet, ParseInstance, ParsingTask};
 use super::policy::{NnActor, PolicyKind};
 use super::rollout::{rollout, Record, RollIn};
@@ -515,6 +516,92 @@ impl ParsingModel {
                     task.step(&mut s, a);
                 }
                 task.tree(&s)
+            })
+            .collect()
+    }
+}
+
+/// Several parsers deciding together ([`super::ensemble`]): the mean of their log-probabilities
+/// picks each transition. Each member reads the data as it was trained to (its own features,
+/// appearance and recognizer); one member parses exactly as that model alone.
+pub struct ParsingEnsemble {
+    pub members: Vec<ParsingModel>,
+}
+
+impl ParsingEnsemble {
+    pub fn load(paths: &[std::path::PathBuf]) -> Result<ParsingEnsemble> {
+        if paths.is_empty() {
+            return Err(Error::invalid("give at least one --model"));
+        }
+        let members = paths
+            .iter()
+            .map(|p| ParsingModel::load(p))
+            .collect::<Result<Vec<_>>>()?;
+        let actions = &members[0].model.header.actions;
+        if let Some(k) = members
+            .iter()
+            .position(|m| &m.model.header.actions != actions)
+        {
+            return Err(Error::invalid(format!(
+                "{}: its actions {:?} differ from {}'s {actions:?}",
+                paths[k].display(),
+                members[k].model.header.actions,
+                paths[0].display()
+            )));
+        }
+        Ok(ParsingEnsemble { members })
+    }
+
+    /// The members' tasks of `split` of `ds`, stacked.
+    pub fn task(&self, ds: &Dataset, split: Split) -> Result<StackedTask<ParsingTask>> {
+        StackedTask::new(
+            self.members
+                .iter()
+                .map(|m| m.task(ds, split))
+                .collect::<Result<_>>()?,
+        )
+    }
+
+    /// The members' tasks over sentences given as instances, stacked.
+    pub fn task_for(&self, instances: Vec<ParseInstance>) -> Result<StackedTask<ParsingTask>> {
+        StackedTask::new(
+            self.members
+                .iter()
+                .map(|m| m.task_for(instances.clone()))
+                .collect::<Result<_>>()?,
+        )
+    }
+
+    /// Greedy parses of every sentence of `task`, in order.
+    pub fn parse(&self, task: &StackedTask<ParsingTask>, threads: usize) -> Result<Vec<DepTree>> {
+        let actors: Vec<NnActor> = self
+            .members
+            .iter()
+            .map(|m| NnActor {
+                policy: m.policy.as_ref(),
+                params: &m.model.params,
+            })
+            .collect();
+        let actor = EnsembleActor::new(task, actors.iter().map(|a| a as &dyn DynActor).collect())?;
+        let all: Vec<usize> = (0..task.len()).collect();
+        let trajs = rollout(
+            task,
+            Some(&actor),
+            &all,
+            RollIn::Greedy,
+            Record::default(),
+            0,
+            threads,
+        )?;
+        let first = &task.members()[0];
+        trajs
+            .iter()
+            .map(|t| {
+                let mut s = first.reset(t.instance, t.reset_seed);
+                for &a in &t.actions {
+                    first.step(&mut s, a);
+                }
+                first.tree(&s)
             })
             .collect()
     }

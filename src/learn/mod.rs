@@ -4,6 +4,7 @@
 pub mod aggrevated;
 pub mod config;
 pub mod dagger;
+pub mod ensemble;
 pub mod experiment;
 pub mod parsing;
 pub mod policy;
