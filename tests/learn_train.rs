@@ -487,3 +487,102 @@ fn aggrevated_steps_per_iteration_are_taken() {
     assert_eq!(l1[0], l4[0]);
     assert_ne!(l1[1..], l4[1..]);
 }
+
+/// With `average` beta, the policy evaluated and kept is the moving average of the iterates,
+/// while the iterates themselves are those of the run without averaging; a resumed averaged
+/// run continues the same average.
+#[test]
+fn averaging_keeps_the_moving_average_of_the_iterates() {
+    let (tr, va, te) = tasks(11);
+    let dir = std::env::temp_dir().join(format!("aggrevated-average-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let policy_kind = PolicyKind::Mlp { hidden: vec![8] };
+    let base = config(Algo::Aggrevated, policy_kind, 3);
+    let checked = base.clone().check().unwrap();
+    let policy = checked
+        .policy
+        .architecture(&tr)
+        .unwrap()
+        .build::<f32>()
+        .unwrap();
+    let init = policy.init_params(checked.seed);
+    let run_to = |cfg: TrainConfig, name: &str, resume: Option<Checkpoint>| {
+        let path = dir.join(name);
+        let opts = TrainOptions {
+            checkpoint: Some(path.clone()),
+            checkpoint_every: 1,
+            resume,
+        };
+        let out = train(
+            &cfg.check().unwrap(),
+            policy.as_ref(),
+            init.clone(),
+            Splits {
+                train: &tr,
+                validation: &va,
+                test: &te,
+            },
+            &opts,
+            |_| {},
+        )
+        .unwrap();
+        (out, Checkpoint::load(&path).unwrap())
+    };
+    // The iterates without averaging, after 1, 2 and 3 iterations.
+    let iterates: Vec<Vec<f32>> = (1..=3)
+        .map(|n| {
+            let cfg = TrainConfig {
+                iterations: n,
+                ..base.clone()
+            };
+            run_to(cfg, &format!("plain{n}.ckpt"), None).1.params
+        })
+        .collect();
+    let beta = 0.6f32;
+    let averaged_cfg = TrainConfig {
+        average: beta as f64,
+        ..base.clone()
+    };
+    let (out, ckpt) = run_to(averaged_cfg.clone(), "avg.ckpt", None);
+    assert_eq!(
+        ckpt.params, iterates[2],
+        "averaging does not change the learner"
+    );
+    let mut want = init.clone();
+    let mut averages = Vec::new();
+    for theta in &iterates {
+        for (a, &p) in want.iter_mut().zip(theta) {
+            *a = beta * *a + (1.0 - beta) * p;
+        }
+        averages.push(want.clone());
+    }
+    assert_eq!(ckpt.averaged.as_ref(), Some(&want));
+    assert_ne!(want, iterates[2]);
+    // The kept policy is one of the averages (or the initial policy), never a raw iterate.
+    let kept = &out.best_params;
+    assert!(
+        kept == &init || averages.contains(kept),
+        "best iteration {}",
+        out.best_iteration
+    );
+    // Resumed after two iterations, the averaged run ends where the straight one did.
+    let (_, two) = run_to(
+        TrainConfig {
+            iterations: 2,
+            ..averaged_cfg.clone()
+        },
+        "avg2.ckpt",
+        None,
+    );
+    let (resumed, end) = run_to(averaged_cfg, "avg-resumed.ckpt", Some(two));
+    assert_eq!(end.averaged, ckpt.averaged);
+    assert_eq!(resumed.best_params, out.best_params);
+    // Out of range is refused before training.
+    for bad in [1.0, -0.1, f64::NAN] {
+        let cfg = TrainConfig {
+            average: bad,
+            ..base.clone()
+        };
+        assert!(cfg.check().unwrap_err().to_string().contains("average"));
+    }
+}

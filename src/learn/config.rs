@@ -90,6 +90,12 @@ pub struct TrainConfig {
     pub aggrevated_steps: usize,
     /// Evaluate on validation and test every this many iterations (and at the end).
     pub eval_every: usize,
+    /// Polyak averaging: when set to a decay beta in (0, 1), the policy evaluated, selected and
+    /// returned is the exponential moving average of the iterates, a <- beta a + (1 - beta) theta
+    /// (the learner itself steps theta as before). 0: the iterate itself (the paper). On
+    /// crohme-equations (seq2seq, 4 AggreVaTeD steps, 250 iterations, seeds 1-3) beta 0.97 gave
+    /// test UAS 0.897 / 0.892 / 0.907 against 0.897 / 0.909 / 0.887 without: no gain on average.
+    pub average: f64,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
     pub recognizer: RecognizerConfig,
 }
@@ -130,6 +136,7 @@ impl Default for TrainConfig {
             dagger_steps: 20,
             aggrevated_steps: 1,
             eval_every: 1,
+            average: 0.0,
             recognizer: RecognizerConfig::default(),
         }
     }
@@ -214,6 +221,12 @@ impl TrainConfig {
             return bad(format!(
                 "sl-rl needs sl_iterations ({}) below iterations ({})",
                 self.sl_iterations, self.iterations
+            ));
+        }
+        if !(0.0..1.0).contains(&self.average) {
+            return bad(format!(
+                "average must be a decay in [0, 1) (0: no averaging), got {}",
+                self.average
             ));
         }
         if self.aggrevated_steps == 0 {

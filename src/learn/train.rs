@@ -258,6 +258,9 @@ pub struct Checkpoint {
     pub best_validation: Option<f64>,
     pub best_test: Option<f64>,
     pub best_params: Vec<f32>,
+    /// The moving average of the iterates, with `average` > 0.
+    #[serde(default)]
+    pub averaged: Option<Vec<f32>>,
     pub history: Vec<IterationRecord>,
     pub learner: serde_json::Value,
     pub seconds: f64,
@@ -335,6 +338,9 @@ pub fn train<T: Task>(
     let mut history = Vec::new();
     // (validation, iteration, params, test) of the best policy so far.
     let mut best: (Option<f64>, usize, Vec<f32>, Option<f64>) = (None, 0, params.clone(), None);
+    // Polyak average of the iterates: what is evaluated and kept when averaging is on.
+    let beta = cfg.average as f32;
+    let mut averaged = (beta > 0.0).then(|| params.clone());
     let mut first = 0;
     let mut elapsed = 0.0;
     if let Some(c) = &options.resume {
@@ -345,12 +351,16 @@ pub fn train<T: Task>(
                 "the checkpoint was made with another config (only iterations may change on resume)",
             ));
         }
-        if c.params.len() != params.len() || c.best_params.len() != params.len() {
+        if c.params.len() != params.len()
+            || c.best_params.len() != params.len()
+            || c.averaged.as_ref().map(|a| a.len()) != averaged.as_ref().map(|a| a.len())
+        {
             return Err(Error::invalid(
                 "the checkpoint's parameters do not fit this policy",
             ));
         }
         params = c.params.clone();
+        averaged = c.averaged.clone();
         best = (
             c.best_validation,
             c.best_iteration,
@@ -395,13 +405,19 @@ pub fn train<T: Task>(
                 params[i]
             )));
         }
+        if let Some(a) = averaged.as_mut() {
+            for (a, &p) in a.iter_mut().zip(&params) {
+                *a = beta * *a + (1.0 - beta) * p;
+            }
+        }
+        let current = averaged.as_deref().unwrap_or(&params);
         let evaluate_now = n % cfg.eval_every == 0 || n == iterations;
         let (val, tst) = if evaluate_now {
             (
                 Some(evaluate(
                     validation,
                     policy,
-                    &params,
+                    current,
                     cfg.algo,
                     eval_seed,
                     cfg.threads,
@@ -409,7 +425,7 @@ pub fn train<T: Task>(
                 Some(evaluate(
                     test,
                     policy,
-                    &params,
+                    current,
                     cfg.algo,
                     eval_seed,
                     cfg.threads,
@@ -419,7 +435,7 @@ pub fn train<T: Task>(
             (None, None)
         };
         if val.is_some() && (best.0.is_none() || val > best.0) {
-            best = (val, n, params.clone(), tst);
+            best = (val, n, current.to_vec(), tst);
         }
         let record = IterationRecord {
             iteration: n,
@@ -451,6 +467,7 @@ pub fn train<T: Task>(
                 best_validation: best.0,
                 best_test: best.3,
                 best_params: best.2.clone(),
+                averaged: averaged.clone(),
                 history: history.clone(),
                 learner: match &learner {
                     Some(l) => l.state()?,
