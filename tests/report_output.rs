@@ -90,6 +90,7 @@ fn markdown_has_rows_paper_ablation_and_ordering() {
         &TableNotes {
             runs: "runs/".into(),
             wall_seconds: Some(125.0),
+            ..TableNotes::default()
         },
     );
     assert!(md.starts_with("# Table 1"));
@@ -249,5 +250,65 @@ fn an_exact_tie_does_not_hold_and_says_so() {
             "- SL seq2seq > SL mlp (HoG + geometry): 0.660 vs 0.660, **does not hold**: a tie"
         ),
         "{md}"
+    );
+}
+
+/// `ensembles/<name>.<split>.json` (the `eval --json` of an ensemble) appear under their
+/// dataset with the members' mean test UAS from their runs' summaries.
+#[test]
+fn ensembles_are_reported_against_their_members() {
+    use aggrevated::report::ensembles;
+    let dir = temp_dir("report-ensembles");
+    fixture(&dir);
+    let d = dir.join("synthetic");
+    let models: Vec<String> = ["sl-seq2seq-geometry-s1", "sl-rl-seq2seq-geometry-s1"]
+        .iter()
+        .map(|m| d.join(format!("{m}.model")).display().to_string())
+        .collect();
+    let e = d.join("ensembles");
+    std::fs::create_dir_all(&e).unwrap();
+    let put = |file: &str, split: &str, uas: f64, models: &[String]| {
+        let v = serde_json::json!({"uas": uas, "split": split, "models": models, "members": models.len()});
+        std::fs::write(e.join(file), v.to_string()).unwrap();
+    };
+    put("sl-pair.test.json", "test", 0.7, &models);
+    put("sl-pair.validation.json", "validation", 0.72, &models);
+    let found = ensembles::discover(&dir).unwrap();
+    assert_eq!(found.len(), 1);
+    let r = &found[0];
+    assert_eq!(
+        (r.dataset.as_str(), r.name.as_str(), r.members),
+        ("synthetic", "sl-pair", 2)
+    );
+    // Members alone: test 0.66 and 0.61.
+    assert!((r.members_test - 0.635).abs() < 1e-12, "{r:?}");
+    let md = markdown(
+        &rows(&discover(&dir).unwrap()),
+        &TableNotes {
+            ensembles: found.clone(),
+            ..TableNotes::default()
+        },
+    );
+    assert!(
+        md.contains("| sl-pair | 2 | 0.700 | 0.635 | +0.065 | 0.720 |"),
+        "{md}"
+    );
+    assert!(md.find("### Ensembles") > md.find("## synthetic"), "{md}");
+    assert_eq!(md.matches("### Ensembles").count(), 1);
+    // The whole report still reads the runs (the ensembles folder is not a dataset of runs).
+    assert_eq!(discover(&dir).unwrap().len(), 8);
+
+    // A validation file of other models, or a mislabelled split, is an error naming the file.
+    put("sl-pair.validation.json", "validation", 0.72, &models[..1]);
+    let err = ensembles::discover(&dir).unwrap_err().to_string();
+    assert!(
+        err.contains("sl-pair.test.json") && err.contains("differ"),
+        "{err}"
+    );
+    put("sl-pair.validation.json", "test", 0.72, &models);
+    let err = ensembles::discover(&dir).unwrap_err().to_string();
+    assert!(
+        err.contains("sl-pair.validation.json") && err.contains("split"),
+        "{err}"
     );
 }

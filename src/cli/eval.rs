@@ -111,6 +111,7 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
             "split": split.as_str(),
             "per_class": classes,
             "members": models.len(),
+            "models": models,
         });
         println!("{v}");
     } else {

@@ -3,9 +3,11 @@
 //! `train` writes, one pair per run.
 //!
 //! Input: a folder with one subfolder per dataset holding `<algo>-<policy>-<features>-s<seed>.csv`
-//! (the `train` log) and `.json` (the `train --json` summary) per run ([`runs`]).
+//! (the `train` log) and `.json` (the `train --json` summary) per run ([`runs`]), and
+//! optionally an `ensembles` folder of `eval --json` outputs ([`ensembles`]).
 
 pub mod aggregate;
+pub mod ensembles;
 pub mod figure;
 pub mod log;
 pub mod paper;
@@ -46,6 +48,7 @@ pub fn write_report(o: &ReportOptions) -> Result<ReportFiles> {
     let notes = table::TableNotes {
         runs: o.runs.display().to_string(),
         wall_seconds: o.wall_seconds,
+        ensembles: ensembles::discover(&o.runs)?,
     };
     let mut files = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {

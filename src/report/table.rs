@@ -2,6 +2,7 @@
 //! orderings.
 
 use super::aggregate::{Row, Stat};
+use super::ensembles::EnsembleResult;
 use super::paper::{algo_label, ORDER_CLAIMS};
 use super::runs::Inputs;
 use crate::error::{Error, Result};
@@ -44,6 +45,8 @@ pub struct TableNotes {
     pub runs: String,
     /// Wall time of the whole experiment script, when it says so.
     pub wall_seconds: Option<f64>,
+    /// Ensembles evaluated beside the runs ([`super::ensembles`]).
+    pub ensembles: Vec<EnsembleResult>,
 }
 
 pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
@@ -102,6 +105,7 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
         s.push('\n');
         ablation(&mut s, &ds);
         ordering(&mut s, &ds);
+        ensembles(&mut s, notes.ensembles.iter().filter(|e| e.dataset == d));
     }
     let _ = writeln!(
         s,
@@ -161,6 +165,38 @@ fn ablation(s: &mut String, ds: &[&Row]) {
 }
 
 /// Whether our rows keep the paper's order, per feature set.
+/// Ensembles of this dataset's models, against their members alone.
+fn ensembles<'a>(s: &mut String, es: impl Iterator<Item = &'a EnsembleResult>) {
+    let es: Vec<&EnsembleResult> = es.collect();
+    if es.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "### Ensembles (beyond the paper)\n\nThe models of the runs above, deciding each \
+         transition together by the mean of their log-probabilities (`eval --model A --model B \
+         ...`). *members alone*: the mean test UAS of the same models one by one.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| ensemble | models | test UAS | members alone | gain | validation UAS |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for e in es {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.3} | {:.3} | {:+.3} | {:.3} |",
+            e.name,
+            e.members,
+            e.test,
+            e.members_test,
+            e.test - e.members_test,
+            e.validation
+        );
+    }
+    s.push('\n');
+}
+
 fn ordering(s: &mut String, ds: &[&Row]) {
     let mut lines = Vec::new();
     let mut inputs: Vec<Inputs> = Vec::new();
