@@ -11,7 +11,8 @@
 # --quick: 1 seed, a few iterations, out results/quick (a few minutes; checks the pipeline only).
 # --jobs: training runs at once (default: the number of cores), each with cores/jobs threads;
 # results do not depend on it (runs are reproducible whatever their thread count).
-# Output: OUT/table1.md, table1.csv, figure3.png, figure3.csv; runs in OUT/runs/<dataset>/.
+# Output: OUT/table1.md, table1.csv, figure3.png, figure3.csv; runs in OUT/runs/<dataset>/, the
+# ensembles of their models (eval --model repeated) in OUT/runs/<dataset>/ensembles/.
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
@@ -31,7 +32,7 @@ while [ $# -gt 0 ]; do
         --mlp-iterations) mlp_iterations="${2:?--mlp-iterations needs a number}"; shift ;;
         --seeds) seeds="${2:?--seeds needs a list}"; shift ;;
         --jobs) jobs="${2:?--jobs needs a number}"; shift ;;
-        -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "table1.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
     shift
@@ -148,7 +149,7 @@ for ds in "${datasets[@]}"; do
     mkdir -p "$dir"
     # Only this script's own outputs: an earlier run must not leak into the table.
     find "$dir" -maxdepth 1 -type f \( -name '*.csv' -o -name '*.json' -o -name '*.model' -o -name '*.ckpt' \) -delete
-    rm -rf "$dir/recognizers"
+    rm -rf "$dir/recognizers" "$dir/ensembles"
     mkdir -p "$dir/recognizers"
     for row in "${rows[@]}"; do
         read -r algo policy inputs <<< "$row"
@@ -166,6 +167,32 @@ for ds in "${datasets[@]}"; do
     done
 done
 while [ $running -gt 0 ]; do reap; done
+
+# Ensembles (beyond the paper): the trained models deciding together (`eval --model` repeated),
+# each "name: run-prefix..." over every seed; the report sets them against their members.
+ensembles=(
+    "aggrevated-seq2seq: aggrevated-seq2seq-geometry+posterior"
+    "aggrevated-all: aggrevated-seq2seq-geometry+posterior aggrevated-natural-seq2seq-geometry+posterior aggrevated-mlp-geometry+posterior aggrevated-natural-mlp-geometry+posterior"
+)
+echo "== ensembles"
+for ds in "${datasets[@]}"; do
+    name="${ds%% *}"; path="${ds#* }"
+    dir="$runs/$name"
+    mkdir -p "$dir/ensembles"
+    for e in "${ensembles[@]}"; do
+        label="${e%%:*}"
+        models=()
+        for prefix in ${e#*:}; do
+            for seed in $seeds; do models+=(--model "$dir/$prefix-s$seed.model"); done
+        done
+        for split in validation test; do
+            "$bin" eval --data "$path" --split "$split" --threads "$cores" --json "${models[@]}" \
+                > "$dir/ensembles/$label.$split.json.tmp"
+            mv "$dir/ensembles/$label.$split.json.tmp" "$dir/ensembles/$label.$split.json"
+        done
+        echo "$name ensemble $label: $(( ${#models[@]} / 2 )) models"
+    done
+done
 
 echo "== report"
 "$bin" report --runs "$runs" --out "$out" --wall-seconds "$SECONDS"
