@@ -1,6 +1,10 @@
 //! DAgger (Ross et al. 2011): roll in with the mixture of expert and learner, label every
 //! visited state with the expert's action, add it to the aggregate, retrain on the aggregate.
-//! The states of a recurrent policy are whole histories, so the aggregate keeps trajectories.
+//! The states of a recurrent policy are whole histories, so the aggregate keeps trajectories,
+//! each as its instance, reset seed and actions only: a minibatch is replayed from those when it
+//! is drawn. Storing the recorded observations instead grew to ~1.3 GB over a 250-iteration
+//! crohme-equations run; the actions take ~2 MB, and replaying a batch costs far less than its
+//! gradient step.
 
 use super::policy::NnActor;
 use super::rollout::{replay, rollout, Record, RollIn, Trajectory};
@@ -12,8 +16,21 @@ use crate::nn::Adam;
 
 pub struct Dagger {
     adam: Adam,
-    data: Vec<Trajectory>,
+    data: Vec<Visited>,
 }
+
+/// One aggregated trajectory: enough to replay it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Visited {
+    pub instance: usize,
+    pub reset_seed: u64,
+    pub actions: Vec<usize>,
+}
+
+const RECORD: Record = Record {
+    expert_q: false,
+    expert_action: true,
+};
 
 impl Dagger {
     pub fn new(adam: Adam) -> Self {
@@ -24,7 +41,7 @@ impl Dagger {
     }
 
     /// Trajectories aggregated so far.
-    pub fn aggregate(&self) -> &[Trajectory] {
+    pub fn aggregate(&self) -> &[Visited] {
         &self.data
     }
 }
@@ -37,21 +54,21 @@ impl<T: Task> Learner<T> for Dagger {
             policy: ctx.policy,
             params,
         };
-        let record = Record {
-            expert_q: false,
-            expert_action: true,
-        };
         let new = rollout(
             ctx.task,
             Some(&actor),
             &instances,
             RollIn::Mixture { alpha: beta },
-            record,
+            RECORD,
             ctx.seed,
             ctx.cfg.threads,
         )?;
         let train_cost = new.iter().map(|t| t.outcome.cost).sum::<f64>() / new.len() as f64;
-        self.data.extend(new);
+        self.data.extend(new.into_iter().map(|t| Visited {
+            instance: t.instance,
+            reset_seed: t.reset_seed,
+            actions: t.actions,
+        }));
         let mut last = UpdateStats::default();
         let mut loss = 0.0;
         let steps = ctx.cfg.dagger_steps;
@@ -61,7 +78,14 @@ impl<T: Task> Learner<T> for Dagger {
                 ctx.cfg.episodes.min(self.data.len()),
                 ctx.seed ^ (s as u64 + 1),
             );
-            let batch: Vec<&Trajectory> = pick.iter().map(|&i| &self.data[i]).collect();
+            let replayed: Vec<Trajectory> = pick
+                .iter()
+                .map(|&i| {
+                    let v = &self.data[i];
+                    replay(ctx.task, v.instance, v.reset_seed, &v.actions, RECORD)
+                })
+                .collect::<Result<_>>()?;
+            let batch: Vec<&Trajectory> = replayed.iter().collect();
             last = likelihood_step(
                 &mut self.adam,
                 ctx.policy,
@@ -86,7 +110,7 @@ impl<T: Task> Learner<T> for Dagger {
         let aggregate: Vec<(usize, u64, &[usize])> = self
             .data
             .iter()
-            .map(|t| (t.instance, t.reset_seed, t.actions.as_slice()))
+            .map(|v| (v.instance, v.reset_seed, v.actions.as_slice()))
             .collect();
         Ok(serde_json::json!({ "adam": encode(&self.adam)?, "aggregate": encode(&aggregate)? }))
     }
@@ -95,14 +119,18 @@ impl<T: Task> Learner<T> for Dagger {
         self.adam = decode(state["adam"].take(), "optimizer")?;
         let aggregate: Vec<(usize, u64, Vec<usize>)> =
             decode(state["aggregate"].take(), "DAgger aggregate")?;
-        let record = Record {
-            expert_q: false,
-            expert_action: true,
-        };
+        // Replayed once here, so that a checkpoint that does not fit the task fails now.
+        for (i, seed, actions) in &aggregate {
+            replay(task, *i, *seed, actions, RECORD)?;
+        }
         self.data = aggregate
-            .iter()
-            .map(|(i, seed, actions)| replay(task, *i, *seed, actions, record))
-            .collect::<Result<_>>()?;
+            .into_iter()
+            .map(|(instance, reset_seed, actions)| Visited {
+                instance,
+                reset_seed,
+                actions,
+            })
+            .collect();
         Ok(())
     }
 }
