@@ -47,7 +47,7 @@ fn stats_export_show_synth() {
         .filter(|b| !b.trim().is_empty())
         .collect();
     assert_eq!(blocks.len(), 400);
-    assert!(blocks[0].starts_with("# id = synthetic/eq0001\n"));
+    assert!(blocks[0].starts_with("# sent_id = synthetic/eq0001\n"));
     for b in &blocks {
         let rows: Vec<Vec<&str>> = b
             .lines()

@@ -116,7 +116,7 @@ fn benchmarks_round_trip_and_load_fast() {
             .collect();
         assert_eq!(blocks.len(), n);
         for (blk, e) in blocks.iter().zip(&ds.expressions) {
-            assert_eq!(blk.lines().next().unwrap(), format!("# id = {}", e.id));
+            assert_eq!(blk.lines().next().unwrap(), format!("# sent_id = {}", e.id));
             let heads: Vec<usize> = blk
                 .lines()
                 .filter(|l| !l.starts_with('#'))

@@ -480,12 +480,12 @@ pub fn nearest_centroid_accuracy(ds: &Dataset, eval: Split, hog_only: bool) -> (
     (if n == 0 { 0.0 } else { right as f64 / n as f64 }, n)
 }
 
-/// The symbol trees as CoNLL-U: FORM = symbol class, HEAD, DEPREL; comments `# id`, `# latex`,
-/// `# writer`, `# split` per expression.
+/// The symbol trees as CoNLL-U: FORM = symbol class, HEAD, DEPREL; comments `# sent_id` (the
+/// CoNLL-U key, as `parse` writes it), `# latex`, `# writer`, `# split` per expression.
 pub fn to_conllu(ds: &Dataset) -> String {
     let mut s = String::new();
     for e in &ds.expressions {
-        s.push_str(&format!("# id = {}\n", e.id));
+        s.push_str(&format!("# sent_id = {}\n", e.id));
         s.push_str(&format!("# latex = {}\n", e.latex.replace('\n', " ")));
         s.push_str(&format!(
             "# writer = {}\n# split = {}\n",
