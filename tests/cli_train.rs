@@ -12,6 +12,19 @@ fn ok(o: &std::process::Output) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null)
 }
 
+/// `eval --json` of these models together on the synthetic test split.
+fn eval_ensemble(models: &[&Path]) -> serde_json::Value {
+    let mut cmd = bin();
+    cmd.arg("eval");
+    for m in models {
+        cmd.arg("--model").arg(m);
+    }
+    ok(&cmd
+        .args(["--data", "synthetic", "--json"])
+        .output()
+        .unwrap())
+}
+
 /// `parse --model` of the synthetic test split, scored by `eval --gold` against the exported
 /// gold trees of that split: the eval JSON.
 fn parse_test_split_and_score(dir: &Path, model: &Path) -> serde_json::Value {
@@ -107,16 +120,7 @@ fn train_then_eval_the_model() {
     );
 
     // An ensemble of the model with itself decides as the model: the same UAS.
-    let o = bin()
-        .args(["eval", "--model"])
-        .arg(&model)
-        .arg("--model")
-        .arg(&model)
-        .args(["--data", "synthetic", "--json"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let e = eval_ensemble(&[model.as_path(), model.as_path()]);
     assert_eq!(
         (e["uas"].as_f64().unwrap(), e["members"].as_u64()),
         (test_uas, Some(2))
@@ -212,38 +216,28 @@ fn posterior_appearance_model_carries_its_recognizer() {
     // The perfect-recognition diagnostic trains and evaluates, and refuses to parse.
     let gold_model = dir.join("gold.model");
     ok(&train("gold", &gold_model));
-    let o = bin()
-        .args(["parse", "--model"])
-        .arg(&gold_model)
-        .args(["synthetic", "--split", "test", "--out"])
-        .arg(dir.join("never.conllu"))
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("gold symbol classes"));
-    assert!(!dir.join("never.conllu").exists());
+    // `parse` with these models must fail, writing nothing; returns its error output.
+    let refused = |models: &[&Path]| {
+        let mut cmd = bin();
+        cmd.arg("parse");
+        for m in models {
+            cmd.arg("--model").arg(m);
+        }
+        let o = cmd
+            .args(["synthetic", "--split", "test", "--out"])
+            .arg(dir.join("never.conllu"))
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        assert!(!dir.join("never.conllu").exists());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    assert!(refused(&[gold_model.as_path()]).contains("gold symbol classes"));
 
     // Members that read the data differently (posteriors of a recognizer, gold classes) still
     // decide together on a dataset; with the gold member, the ensemble cannot parse either.
-    let e = ok(&bin()
-        .args(["eval", "--model"])
-        .arg(&model)
-        .arg("--model")
-        .arg(&gold_model)
-        .args(["--data", "synthetic", "--json"])
-        .output()
-        .unwrap());
+    let e = eval_ensemble(&[model.as_path(), gold_model.as_path()]);
     assert_eq!(e["members"], 2);
     assert!(e["uas"].as_f64().unwrap() > 0.0);
-    let o = bin()
-        .args(["parse", "--model"])
-        .arg(&model)
-        .arg("--model")
-        .arg(&gold_model)
-        .args(["synthetic", "--split", "test", "--out"])
-        .arg(dir.join("never.conllu"))
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(!dir.join("never.conllu").exists());
+    assert!(refused(&[model.as_path(), gold_model.as_path()]).contains("gold symbol classes"));
 }

@@ -6,6 +6,8 @@ use aggrevated::learn::train::{Checkpoint, Splits, TrainOptions};
 use aggrevated::learn::{
     train, Algo, AlphaSchedule, FeatureSet, ParseInstance, ParsingTask, PolicyKind, TrainConfig,
 };
+use aggrevated::learn::{CheckedConfig, TrainOutcome};
+use aggrevated::nn::Policy;
 use aggrevated::parse::ArcEager;
 use aggrevated::tree::DepTree;
 use ndarray::Array2;
@@ -104,6 +106,31 @@ fn config(algo: Algo, policy: PolicyKind, iterations: usize) -> TrainConfig {
     c
 }
 
+/// The configured policy for this task's dimensions.
+fn policy_for(cfg: &CheckedConfig, task: &ParsingTask) -> Box<dyn Policy<f32>> {
+    cfg.policy
+        .architecture(task)
+        .unwrap()
+        .build::<f32>()
+        .unwrap()
+}
+
+/// `train` on (train, validation, test) tasks, without a per-iteration observer.
+fn fit(
+    (train_task, validation, test): (&ParsingTask, &ParsingTask, &ParsingTask),
+    cfg: &CheckedConfig,
+    policy: &dyn Policy<f32>,
+    init: Vec<f32>,
+    opts: &TrainOptions,
+) -> aggrevated::Result<TrainOutcome> {
+    let splits = Splits {
+        train: train_task,
+        validation,
+        test,
+    };
+    train(cfg, policy, init, splits, opts, |_| {})
+}
+
 fn run(cfg: TrainConfig) -> aggrevated::learn::TrainOutcome {
     let (tr, va, te) = tasks(11);
     let cfg = cfg.check().unwrap();
@@ -114,17 +141,12 @@ fn run(cfg: TrainConfig) -> aggrevated::learn::TrainOutcome {
         .build::<f32>()
         .unwrap();
     let init = policy.init_params(cfg.seed);
-    train(
+    fit(
+        (&tr, &va, &te),
         &cfg,
         policy.as_ref(),
         init,
-        Splits {
-            train: &tr,
-            validation: &va,
-            test: &te,
-        },
         &TrainOptions::default(),
-        |_| {},
     )
     .unwrap()
 }
@@ -319,24 +341,14 @@ fn resume_gives_the_uninterrupted_run() {
     ] {
         let full_cfg = config(algo, PolicyKind::Mlp { hidden: vec![8] }, 6);
         let checked = full_cfg.clone().check().unwrap();
-        let policy = checked
-            .policy
-            .architecture(&tr)
-            .unwrap()
-            .build::<f32>()
-            .unwrap();
+        let policy = policy_for(&checked, &tr);
         let init = policy.init_params(checked.seed);
-        let straight = train(
+        let straight = fit(
+            (&tr, &va, &te),
             &checked,
             policy.as_ref(),
             init.clone(),
-            Splits {
-                train: &tr,
-                validation: &va,
-                test: &te,
-            },
             &TrainOptions::default(),
-            |_| {},
         )
         .unwrap();
 
@@ -352,17 +364,12 @@ fn resume_gives_the_uninterrupted_run() {
             checkpoint_every: 2,
             resume: None,
         };
-        train(
+        fit(
+            (&tr, &va, &te),
             &first,
             policy.as_ref(),
             init.clone(),
-            Splits {
-                train: &tr,
-                validation: &va,
-                test: &te,
-            },
             &opts,
-            |_| {},
         )
         .unwrap();
         let ckpt = Checkpoint::load(&path).unwrap();
@@ -372,19 +379,7 @@ fn resume_gives_the_uninterrupted_run() {
             checkpoint_every: 0,
             resume: Some(ckpt),
         };
-        let resumed = train(
-            &checked,
-            policy.as_ref(),
-            init,
-            Splits {
-                train: &tr,
-                validation: &va,
-                test: &te,
-            },
-            &resume,
-            |_| {},
-        )
-        .unwrap();
+        let resumed = fit((&tr, &va, &te), &checked, policy.as_ref(), init, &resume).unwrap();
         assert_eq!(resumed.best_params, straight.best_params, "{}", algo.name());
         assert_eq!(resumed.best_iteration, straight.best_iteration);
         let strip = |h: &[aggrevated::learn::IterationRecord]| {
@@ -417,17 +412,12 @@ fn resume_gives_the_uninterrupted_run() {
         resume: Some(Checkpoint::load(&path).unwrap()),
         ..TrainOptions::default()
     };
-    let e = train(
+    let e = fit(
+        (&tr, &va, &te),
         &other,
         policy.as_ref(),
         policy.init_params(1),
-        Splits {
-            train: &tr,
-            validation: &va,
-            test: &te,
-        },
         &opts,
-        |_| {},
     )
     .unwrap_err();
     assert!(e.to_string().contains("another config"), "{e}");
@@ -499,12 +489,7 @@ fn averaging_keeps_the_moving_average_of_the_iterates() {
     let policy_kind = PolicyKind::Mlp { hidden: vec![8] };
     let base = config(Algo::Aggrevated, policy_kind, 3);
     let checked = base.clone().check().unwrap();
-    let policy = checked
-        .policy
-        .architecture(&tr)
-        .unwrap()
-        .build::<f32>()
-        .unwrap();
+    let policy = policy_for(&checked, &tr);
     let init = policy.init_params(checked.seed);
     let run_to = |cfg: TrainConfig, name: &str, resume: Option<Checkpoint>| {
         let path = dir.join(name);
@@ -513,17 +498,12 @@ fn averaging_keeps_the_moving_average_of_the_iterates() {
             checkpoint_every: 1,
             resume,
         };
-        let out = train(
+        let out = fit(
+            (&tr, &va, &te),
             &cfg.check().unwrap(),
             policy.as_ref(),
             init.clone(),
-            Splits {
-                train: &tr,
-                validation: &va,
-                test: &te,
-            },
             &opts,
-            |_| {},
         )
         .unwrap();
         (out, Checkpoint::load(&path).unwrap())

@@ -491,34 +491,6 @@ impl ParsingModel {
         self.model.check_dims(task.obs_dim(), task.num_actions())?;
         Ok(task)
     }
-
-    /// Greedy parses of every sentence of `task`, in order.
-    pub fn parse(&self, task: &ParsingTask, threads: usize) -> Result<Vec<DepTree>> {
-        let all: Vec<usize> = (0..task.len()).collect();
-        let actor = NnActor {
-            policy: self.policy.as_ref(),
-            params: &self.model.params,
-        };
-        let trajs = rollout(
-            task,
-            Some(&actor),
-            &all,
-            RollIn::Greedy,
-            Record::default(),
-            0,
-            threads,
-        )?;
-        trajs
-            .iter()
-            .map(|t| {
-                let mut s = task.reset(t.instance, t.reset_seed);
-                for &a in &t.actions {
-                    task.step(&mut s, a);
-                }
-                task.tree(&s)
-            })
-            .collect()
-    }
 }
 
 /// Several parsers deciding together ([`super::ensemble`]): the mean of their log-probabilities
