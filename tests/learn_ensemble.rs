@@ -2,7 +2,7 @@
 //! observations side by side, each member reads only its own columns, the combined
 //! distribution is the renormalised geometric mean, and one member decides as it would alone.
 
-use aggrevated::learn::ensemble::{DynActor, EnsembleActor, StackedTask};
+use aggrevated::learn::ensemble::{EnsembleActor, StackedTask};
 use aggrevated::learn::rollout::{rollout, Actor, Record, RollIn};
 use aggrevated::learn::{FeatureSet, ParseInstance, ParsingTask, Task};
 use aggrevated::parse::ArcEager;
@@ -121,7 +121,7 @@ fn the_ensemble_is_the_renormalised_geometric_mean() {
         },
     ];
     let st = StackedTask::new(vec![a, b]).unwrap();
-    let ens = EnsembleActor::new(&st, actors.iter().map(|a| a as &dyn DynActor).collect()).unwrap();
+    let ens = EnsembleActor::new(&st, actors.iter().collect()).unwrap();
     let s = st.reset(3, 0);
     let mut mem = ens.start(&[st.context(&s)]).unwrap();
     let mut obs = vec![0f32; st.obs_dim()];
@@ -146,7 +146,7 @@ fn one_member_decides_as_it_would_alone() {
     };
     let alone = task(FeatureSet::paper_mlp(), 3, &TREES);
     let st = StackedTask::new(vec![task(FeatureSet::paper_mlp(), 3, &TREES)]).unwrap();
-    let ens = EnsembleActor::new(&st, vec![&actor as &dyn DynActor]).unwrap();
+    let ens = EnsembleActor::new(&st, vec![&actor]).unwrap();
     let all: Vec<usize> = (0..alone.len()).collect();
     for roll_in in [RollIn::Greedy, RollIn::Mixture { alpha: 0.3 }] {
         let record = Record {
@@ -186,5 +186,5 @@ fn members_must_agree_on_the_instances() {
     assert!(err.contains("instance 0"), "{err}");
     assert!(StackedTask::<ParsingTask>::new(vec![]).is_err());
     let st = StackedTask::new(vec![task(FeatureSet::paper_mlp(), 3, &TREES)]).unwrap();
-    assert!(EnsembleActor::new(&st, vec![]).is_err());
+    assert!(EnsembleActor::<Fixed>::new(&st, vec![]).is_err());
 }

@@ -200,21 +200,17 @@ impl<T: Task> Task for StackedTask<T> {
 }
 
 /// Member actors, each reading its own columns of a stacked observation and input sequence.
-pub struct EnsembleActor<'a> {
-    members: Vec<(
-        &'a dyn DynActor,
-        std::ops::Range<usize>,
-        std::ops::Range<usize>,
-    )>,
+pub struct EnsembleActor<'a, A: Actor> {
+    members: Vec<(&'a A, std::ops::Range<usize>, std::ops::Range<usize>)>,
 }
 
 /// Floor of a member's log-probability: a member that gives a legal action probability 0
 /// vetoes it without making the mean -infinity for every action.
 const LOG_FLOOR: f32 = -30.0;
 
-impl<'a> EnsembleActor<'a> {
+impl<'a, A: Actor> EnsembleActor<'a, A> {
     /// `members[k]` reads `task.obs_columns(k)` and `task.context_columns(k)`.
-    pub fn new<T: Task>(task: &StackedTask<T>, members: Vec<&'a dyn DynActor>) -> Result<Self> {
+    pub fn new<T: Task>(task: &StackedTask<T>, members: Vec<&'a A>) -> Result<Self> {
         if members.len() != task.members().len() {
             return Err(Error::invalid(format!(
                 "{} ensemble policies for {} member tasks",
@@ -232,47 +228,8 @@ impl<'a> EnsembleActor<'a> {
     }
 }
 
-/// An [`Actor`] with its memory boxed, so members of different kinds can sit in one list.
-pub trait DynActor: Sync {
-    fn start_dyn(
-        &self,
-        contexts: &[Option<ArrayView2<'_, f32>>],
-    ) -> Result<Box<dyn std::any::Any + Send>>;
-
-    fn probs_dyn(
-        &self,
-        memory: &mut (dyn std::any::Any + Send),
-        obs: ArrayView2<'_, f32>,
-        legal: ArrayView2<'_, bool>,
-    ) -> Result<Array2<f32>>;
-}
-
-impl<A: Actor> DynActor for A
-where
-    A::Memory: Send + 'static,
-{
-    fn start_dyn(
-        &self,
-        contexts: &[Option<ArrayView2<'_, f32>>],
-    ) -> Result<Box<dyn std::any::Any + Send>> {
-        Ok(Box::new(self.start(contexts)?))
-    }
-
-    fn probs_dyn(
-        &self,
-        memory: &mut (dyn std::any::Any + Send),
-        obs: ArrayView2<'_, f32>,
-        legal: ArrayView2<'_, bool>,
-    ) -> Result<Array2<f32>> {
-        let m = memory
-            .downcast_mut::<A::Memory>()
-            .expect("the memory this actor started");
-        self.probs(m, obs, legal)
-    }
-}
-
-impl Actor for EnsembleActor<'_> {
-    type Memory = Vec<Box<dyn std::any::Any + Send>>;
+impl<A: Actor> Actor for EnsembleActor<'_, A> {
+    type Memory = Vec<A::Memory>;
 
     fn start(&self, contexts: &[Option<ArrayView2<'_, f32>>]) -> Result<Self::Memory> {
         self.members
@@ -286,7 +243,7 @@ impl Actor for EnsembleActor<'_> {
                         })
                     })
                     .collect();
-                a.start_dyn(&own)
+                a.start(&own)
             })
             .collect()
     }
@@ -299,11 +256,11 @@ impl Actor for EnsembleActor<'_> {
     ) -> Result<Array2<f32>> {
         if let ([(a, cols, _)], [m]) = (self.members.as_slice(), memory.as_mut_slice()) {
             // One member decides alone, bit for bit.
-            return a.probs_dyn(m.as_mut(), obs.slice(s![.., cols.clone()]), legal);
+            return a.probs(m, obs.slice(s![.., cols.clone()]), legal);
         }
         let mut logp = Array2::<f32>::zeros(legal.dim());
         for ((a, cols, _), m) in self.members.iter().zip(memory.iter_mut()) {
-            let p = a.probs_dyn(m.as_mut(), obs.slice(s![.., cols.clone()]), legal)?;
+            let p = a.probs(m, obs.slice(s![.., cols.clone()]), legal)?;
             logp.zip_mut_with(&p, |l, &p| *l += p.ln().max(LOG_FLOOR));
         }
         let k = self.members.len() as f32;

@@ -2,7 +2,7 @@
 //! trained policy to a self-describing model file, and a model back to parses.
 
 use super::config::CheckedConfig;
-use super::ensemble::{DynActor, EnsembleActor, StackedTask};
+use super::ensemble::{EnsembleActor, StackedTask};
 use super::parsing::{instances, FeatureSet, ParseInstance, ParsingTask};
 use super::policy::{NnActor, PolicyKind};
 use super::rollout::{rollout, Record, RollIn};
@@ -554,7 +554,7 @@ impl ParsingEnsemble {
                 params: &m.model.params,
             })
             .collect();
-        let actor = EnsembleActor::new(task, actors.iter().map(|a| a as &dyn DynActor).collect())?;
+        let actor = EnsembleActor::new(task, actors.iter().collect())?;
         let all: Vec<usize> = (0..task.len()).collect();
         let trajs = rollout(
             task,
