@@ -2,34 +2,14 @@
 //! observations side by side, each member reads only its own columns, the combined
 //! distribution is the renormalised geometric mean, and one member decides as it would alone.
 
+mod learn_common;
+
 use aggrevated::learn::ensemble::{EnsembleActor, StackedTask};
 use aggrevated::learn::rollout::{rollout, Actor, Record, RollIn};
-use aggrevated::learn::{FeatureSet, ParseInstance, ParsingTask, Task};
-use aggrevated::parse::ArcEager;
-use aggrevated::tree::DepTree;
+use aggrevated::learn::{FeatureSet, ParsingTask, Task};
 use aggrevated::Result;
+use learn_common::{parsing_task, TREES};
 use ndarray::{Array2, ArrayView2};
-
-const TREES: [&[usize]; 4] = [&[2, 0, 2], &[0, 1], &[2, 4, 2, 0, 4], &[3, 3, 0, 5, 3, 5]];
-
-fn task(features: FeatureSet, dim: usize, trees: &[&[usize]]) -> ParsingTask {
-    let inst = trees
-        .iter()
-        .enumerate()
-        .map(|(k, h)| {
-            let n = h.len();
-            let a = Array2::from_shape_fn((n, dim), |(i, j)| (k + 2 * i + j) as f32);
-            ParseInstance::new(
-                format!("s{k}"),
-                a,
-                None,
-                DepTree::new(h.to_vec(), None).unwrap(),
-            )
-            .unwrap()
-        })
-        .collect();
-    ParsingTask::new(ArcEager::unlabelled(), inst, features).unwrap()
-}
 
 /// Fixed preferences over the legal actions (`weights[a]`, renormalised), checking that it is
 /// handed observations and input sequences of its own width.
@@ -68,8 +48,8 @@ impl Actor for Fixed {
 
 #[test]
 fn stacked_observations_are_the_members_side_by_side() {
-    let a = task(FeatureSet::paper_mlp(), 3, &TREES);
-    let b = task(FeatureSet::paper_seq2seq(), 2, &TREES);
+    let a = parsing_task(FeatureSet::paper_mlp(), 3, &TREES);
+    let b = parsing_task(FeatureSet::paper_seq2seq(), 2, &TREES);
     let (da, db) = (a.obs_dim(), b.obs_dim());
     let (ca, cb) = (a.context_dim(), b.context_dim());
     let st = StackedTask::new(vec![a, b]).unwrap();
@@ -106,8 +86,8 @@ fn stacked_observations_are_the_members_side_by_side() {
 
 #[test]
 fn the_ensemble_is_the_renormalised_geometric_mean() {
-    let a = task(FeatureSet::paper_mlp(), 3, &TREES);
-    let b = task(FeatureSet::paper_seq2seq(), 2, &TREES);
+    let a = parsing_task(FeatureSet::paper_mlp(), 3, &TREES);
+    let b = parsing_task(FeatureSet::paper_seq2seq(), 2, &TREES);
     let actors = [
         Fixed {
             weights: vec![8.0, 1.0, 1.0, 1.0],
@@ -141,11 +121,11 @@ fn the_ensemble_is_the_renormalised_geometric_mean() {
 fn one_member_decides_as_it_would_alone() {
     let actor = Fixed {
         weights: vec![1.0, 3.0, 2.0, 5.0],
-        obs_dim: task(FeatureSet::paper_mlp(), 3, &TREES).obs_dim(),
+        obs_dim: parsing_task(FeatureSet::paper_mlp(), 3, &TREES).obs_dim(),
         context_dim: 3,
     };
-    let alone = task(FeatureSet::paper_mlp(), 3, &TREES);
-    let st = StackedTask::new(vec![task(FeatureSet::paper_mlp(), 3, &TREES)]).unwrap();
+    let alone = parsing_task(FeatureSet::paper_mlp(), 3, &TREES);
+    let st = StackedTask::new(vec![parsing_task(FeatureSet::paper_mlp(), 3, &TREES)]).unwrap();
     let ens = EnsembleActor::new(&st, vec![&actor]).unwrap();
     let all: Vec<usize> = (0..alone.len()).collect();
     for roll_in in [RollIn::Greedy, RollIn::Mixture { alpha: 0.3 }] {
@@ -167,24 +147,27 @@ fn one_member_decides_as_it_would_alone() {
 
 #[test]
 fn members_must_agree_on_the_instances() {
-    let a = task(FeatureSet::paper_mlp(), 3, &TREES);
-    let short = task(FeatureSet::paper_mlp(), 3, &TREES[..3]);
+    let a = parsing_task(FeatureSet::paper_mlp(), 3, &TREES);
+    let short = parsing_task(FeatureSet::paper_mlp(), 3, &TREES[..3]);
     let err = StackedTask::new(vec![a, short]).err().unwrap().to_string();
     assert!(
         err.contains("member 1") && err.contains("3 instances"),
         "{err}"
     );
-    let other = task(
+    let other = parsing_task(
         FeatureSet::paper_mlp(),
         3,
         &[&[0, 1], &[2, 0, 2], TREES[2], TREES[3]],
     );
-    let err = StackedTask::new(vec![task(FeatureSet::paper_mlp(), 3, &TREES), other])
-        .err()
-        .unwrap()
-        .to_string();
+    let err = StackedTask::new(vec![
+        parsing_task(FeatureSet::paper_mlp(), 3, &TREES),
+        other,
+    ])
+    .err()
+    .unwrap()
+    .to_string();
     assert!(err.contains("instance 0"), "{err}");
     assert!(StackedTask::<ParsingTask>::new(vec![]).is_err());
-    let st = StackedTask::new(vec![task(FeatureSet::paper_mlp(), 3, &TREES)]).unwrap();
+    let st = StackedTask::new(vec![parsing_task(FeatureSet::paper_mlp(), 3, &TREES)]).unwrap();
     assert!(EnsembleActor::<Fixed>::new(&st, vec![]).is_err());
 }

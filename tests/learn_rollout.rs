@@ -1,11 +1,12 @@
 //! The rollout engine on the parsing task with a hand-written actor: mixture semantics,
 //! recorded expert information, and reproducibility whatever the number of threads.
 
+mod learn_common;
+
 use aggrevated::learn::rollout::{rollout, Actor, Record, RollIn};
-use aggrevated::learn::{FeatureSet, ParseInstance, ParsingTask, Task};
-use aggrevated::parse::ArcEager;
-use aggrevated::tree::DepTree;
+use aggrevated::learn::{FeatureSet, ParsingTask, Task};
 use aggrevated::Result;
+use learn_common::{parsing_task, TREES};
 use ndarray::{Array2, ArrayView2};
 
 /// Prefers SHIFT strongly, otherwise uniform over legal actions; counts its steps.
@@ -36,23 +37,7 @@ impl Actor for ShiftLover {
 }
 
 fn task() -> ParsingTask {
-    let trees: [&[usize]; 4] = [&[2, 0, 2], &[0, 1], &[2, 4, 2, 0, 4], &[3, 3, 0, 5, 3, 5]];
-    let inst = trees
-        .iter()
-        .enumerate()
-        .map(|(k, h)| {
-            let n = h.len();
-            let a = Array2::from_shape_fn((n, 3), |(i, j)| (k + i + j) as f32);
-            ParseInstance::new(
-                format!("s{k}"),
-                a,
-                None,
-                DepTree::new(h.to_vec(), None).unwrap(),
-            )
-            .unwrap()
-        })
-        .collect();
-    ParsingTask::new(ArcEager::unlabelled(), inst, FeatureSet::paper_mlp()).unwrap()
+    parsing_task(FeatureSet::paper_mlp(), 3, &TREES)
 }
 
 #[test]
