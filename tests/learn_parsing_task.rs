@@ -165,6 +165,39 @@ fn tree_neighbourhood_slots() {
 }
 
 #[test]
+fn pointers_prefix_the_items_positions() {
+    // With pointers, the observation starts with the 0-based position of every item slot
+    // (-1: absent), and the rest is the observation without them.
+    let plain = task(FeatureSet::paper_mlp().with_geometry().with_tree());
+    let t = task(
+        FeatureSet::paper_mlp()
+            .with_geometry()
+            .with_tree()
+            .with_pointers(),
+    );
+    assert_eq!(t.pointers(), 9 + 4);
+    assert_eq!(plain.pointers(), 0);
+    assert_eq!(t.obs_dim(), plain.obs_dim() + 13);
+    let mut s = t.reset(2, 0);
+    let (mut o, mut p) = (vec![0f32; t.obs_dim()], vec![0f32; plain.obs_dim()]);
+    // Sentence 2: heads [2, 4, 2, 0, 4]. Expert: SHIFT 1, LEFT 1<-2, SHIFT 2, RIGHT 2->3.
+    for _ in 0..4 {
+        let a = t.expert_action(&s);
+        t.step(&mut s, a);
+    }
+    t.observe(&s, &mut o);
+    plain.observe(&s, &mut p);
+    // Stack [2, 3], buffer [4, 5], arcs (latest first) 3, 1; s0 = 3 headed by 2; b0 = 4.
+    let none = -1.0;
+    assert_eq!(
+        &o[..13],
+        &[2., 1., none, 3., 4., none, 2., 0., none, 1., none, none, none],
+        "stack s0 s1 s2, buffer b0 b1 b2, arcs a0 a1 a2, head(s0), s0's dependents, b0's"
+    );
+    assert_eq!(&o[13..], &p[..]);
+}
+
+#[test]
 fn bad_instances_are_refused_and_non_projective_ones_lifted() {
     let n = 3;
     let gold = DepTree::new(vec![2, 0, 2], None).unwrap();

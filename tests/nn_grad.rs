@@ -111,6 +111,17 @@ fn seq2seq_eq7_eq8_and_scores() {
 }
 
 #[test]
+fn pointer_seq2seq_eq7_eq8_and_scores() {
+    // Two of the four observation values point into the input; both encoders and the
+    // scatter of the memory's gradient are checked, with varying lengths of both sequences.
+    let pol = pointer_seq2seq(3, 4, 3, 2, categorical(4));
+    let eps = pointer_episodes(6, 4, &[4, 6, 2], (3, &[3, 1, 4]), Some(4), 2);
+    let batch = EpisodeBatch::new(&eps).unwrap();
+    expected_adv_check(&pol, &batch, 4, 42);
+    log_prob_adv_check(&pol, &batch, 43);
+}
+
+#[test]
 fn masked_softmax_gives_illegal_actions_zero_probability_and_gradient() {
     let logits: Array3<f64> =
         Array3::from_shape_vec((1, 2, 4), vec![0.3, -1.0, 2.0, 0.5, 1.0, 1.0, 1.0, 1.0]).unwrap();

@@ -16,6 +16,7 @@ fn model() -> Model {
         obs_dim: 4,
         hidden: 3,
         head: HeadConfig::Categorical { actions: 4 },
+        pointers: 0,
     }
     .build()
     .unwrap();

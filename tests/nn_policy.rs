@@ -19,13 +19,10 @@ fn probs(d: &DistBatch<f64>) -> &Array3<f64> {
     }
 }
 
-#[test]
-fn stepping_matches_batched_forward() {
-    let pol = small_seq2seq();
-    let batch =
-        EpisodeBatch::new(&episodes(1, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
-    let p = Policy::<f64>::init_params(&pol, 5);
-    let full = pol.forward(&p, &batch).unwrap();
+/// Steps `pol` through `batch` and compares every valid step with the batched forward pass.
+fn assert_stepping_matches_forward(pol: &Seq2SeqPolicy, batch: &EpisodeBatch<f64>, seed: u64) {
+    let p = Policy::<f64>::init_params(pol, seed);
+    let full = pol.forward(&p, batch).unwrap();
     let mut st = pol.start(&p, 3, batch.context.as_ref()).unwrap();
     for t in 0..batch.steps() {
         let obs = batch.obs.slice(s![t, .., ..]);
@@ -54,6 +51,16 @@ fn stepping_matches_batched_forward() {
             }
         }
     }
+}
+
+#[test]
+fn stepping_matches_batched_forward() {
+    let batch =
+        EpisodeBatch::new(&episodes(1, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
+    assert_stepping_matches_forward(&small_seq2seq(), &batch, 5);
+    let eps = pointer_episodes(1, 4, &[4, 6, 2], (3, &[3, 1, 4]), Some(4), 2);
+    let batch = EpisodeBatch::new(&eps).unwrap();
+    assert_stepping_matches_forward(&pointer_seq2seq(3, 4, 5, 2, categorical(4)), &batch, 5);
 
     let lp = lstm(2, 3, gaussian(2, 0.0));
     let batch = EpisodeBatch::new(&episodes(2, 2, &[3, 3], None, None)).unwrap();
@@ -136,6 +143,78 @@ fn per_episode_rows_are_bit_identical_across_thread_counts() {
     for (g, s) in a.grad.iter().zip(sum.iter()) {
         assert!((g - s).abs() <= 1e-4 * (1.0 + g.abs()));
     }
+}
+
+#[test]
+fn pointers_read_both_encoders_at_their_positions() {
+    // The decoder input, rebuilt by hand: the forward encoder's state after position p, the
+    // backward encoder's after it read the sequence from the end down to p, then the rest.
+    let (h, np) = (3, 2);
+    let pol = pointer_seq2seq(2, 3, h, np, categorical(3));
+    let eps = pointer_episodes(7, 3, &[3, 2], (2, &[4, 2]), None, np);
+    let batch = EpisodeBatch::new(&eps).unwrap();
+    let p = Policy::<f64>::init_params(&pol, 8);
+    let full = pol.forward(&p, &batch).unwrap();
+    let rev = pol
+        .reverse
+        .as_ref()
+        .expect("a pointer policy has a backward encoder");
+    for (b, e) in eps.iter().enumerate() {
+        let ctx = e.context.as_ref().unwrap();
+        let n = ctx.nrows();
+        let seq = ctx.view().insert_axis(ndarray::Axis(1));
+        let fwd = pol.encoder.forward(&p, seq, &[n], None);
+        let flipped = Array3::from_shape_fn((n, 1, 2), |(t, _, k)| ctx[[n - 1 - t, k]]);
+        let bwd = rev.forward(&p, flipped.view(), &[n], None);
+        let steps = e.obs.nrows();
+        let mut x = Array3::zeros((steps, 1, np * 2 * h + 1));
+        for t in 0..steps {
+            for j in 0..np {
+                let v = e.obs[[t, j]];
+                if v < 0.0 {
+                    continue;
+                }
+                let pos = v as usize;
+                for k in 0..h {
+                    x[[t, 0, j * 2 * h + k]] = fwd.h[[pos + 1, 0, k]];
+                    x[[t, 0, j * 2 * h + h + k]] = bwd.h[[n - pos, 0, k]];
+                }
+            }
+            x[[t, 0, np * 2 * h]] = e.obs[[t, 2]];
+        }
+        let (h0, c0) = fwd.final_state();
+        let dec = pol.decoder.forward(&p, x.view(), &[steps], Some((h0, c0)));
+        let out = pol.out.forward3(&p, dec.outputs());
+        let dist = Policy::<f64>::head(&pol)
+            .dist(&p, out, None, &[steps])
+            .unwrap();
+        for t in 0..steps {
+            for k in 0..3 {
+                let (a, f) = (probs(&dist)[[t, 0, k]], probs(&full.dist)[[t, b, k]]);
+                assert!((a - f).abs() < 1e-12, "episode {b} step {t}: {a} vs {f}");
+            }
+        }
+    }
+    // A position outside the input sequence is an error, in both passes.
+    let mut bad = eps.clone();
+    bad[1].obs[[0, 1]] = 2.0;
+    let bad_batch = EpisodeBatch::new(&bad).unwrap();
+    let e = pol.forward(&p, &bad_batch).unwrap_err().to_string();
+    assert!(e.contains("not a position"), "{e}");
+    let mut st = pol.start(&p, 2, bad_batch.context.as_ref()).unwrap();
+    assert!(pol
+        .step(&p, &mut st, bad_batch.obs.slice(s![0, .., ..]), None)
+        .is_err());
+    // More pointers than observation values is refused.
+    assert!(Seq2SeqConfig {
+        context_dim: 2,
+        obs_dim: 1,
+        hidden: 2,
+        head: categorical(2),
+        pointers: 2
+    }
+    .build()
+    .is_err());
 }
 
 #[test]
@@ -245,6 +324,7 @@ fn bad_input_is_an_error_not_a_panic() {
             obs_dim: 2,
             hidden: 3,
             head: HeadConfig::Categorical { actions: 2 },
+            pointers: 0,
         }
         .build()
         .err(),
@@ -253,6 +333,7 @@ fn bad_input_is_an_error_not_a_panic() {
             obs_dim: 2,
             hidden: 3,
             head: HeadConfig::Categorical { actions: 0 },
+            pointers: 0,
         }
         .build()
         .err(),

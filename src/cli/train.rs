@@ -12,6 +12,9 @@ use std::path::{Path, PathBuf};
 pub enum PolicyArg {
     /// The paper's dual-LSTM (hidden size from the config, default 64).
     Seq2seq,
+    /// Beyond the paper: the dual-LSTM with a bidirectional encoder read at the items'
+    /// positions (hidden size from the config, default 64).
+    Bilstm,
     /// Reactive MLP (hidden layers from the config, default the paper's 1000 ReLU units).
     Mlp,
     /// Linear softmax classifier.
@@ -86,8 +89,10 @@ fn config(args: &Args) -> Result<TrainConfig> {
     if let Some(p) = args.policy {
         c.policy = match (p, &c.policy) {
             (PolicyArg::Seq2seq, PolicyKind::Seq2Seq { .. })
+            | (PolicyArg::Bilstm, PolicyKind::Bilstm { .. })
             | (PolicyArg::Mlp, PolicyKind::Mlp { .. }) => c.policy.clone(),
             (PolicyArg::Seq2seq, _) => PolicyKind::Seq2Seq { hidden: 64 },
+            (PolicyArg::Bilstm, _) => PolicyKind::Bilstm { hidden: 64 },
             (PolicyArg::Mlp, _) => PolicyKind::Mlp { hidden: vec![1000] },
             (PolicyArg::Linear, _) => PolicyKind::Linear,
         };

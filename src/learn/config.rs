@@ -213,8 +213,8 @@ impl TrainConfig {
             ));
         }
         match &self.policy {
-            PolicyKind::Seq2Seq { hidden } if *hidden == 0 => {
-                return bad("seq2seq hidden must be positive".into())
+            PolicyKind::Seq2Seq { hidden } | PolicyKind::Bilstm { hidden } if *hidden == 0 => {
+                return bad(format!("{} hidden must be positive", self.policy.name()))
             }
             PolicyKind::Mlp { hidden } if hidden.contains(&0) => {
                 return bad("MLP hidden widths must be positive".into())

@@ -44,13 +44,19 @@ impl Features {
     /// and 2).
     pub fn set(self, policy: &PolicyKind) -> FeatureSet {
         let base = match (self, policy) {
-            (Features::Paper, PolicyKind::Seq2Seq { .. }) => FeatureSet::paper_seq2seq(),
+            (Features::Paper, PolicyKind::Seq2Seq { .. } | PolicyKind::Bilstm { .. }) => {
+                FeatureSet::paper_seq2seq()
+            }
             _ => FeatureSet::paper_mlp(),
         };
-        match self {
+        let set = match self {
             Features::Paper => base,
             Features::Geometry => base.with_geometry(),
             Features::Tree => base.with_geometry().with_tree(),
+        };
+        match policy {
+            PolicyKind::Bilstm { .. } => set.with_pointers(),
+            _ => set,
         }
     }
 }

@@ -163,6 +163,10 @@ pub struct FeatureSet {
     /// subtree the stack top belongs to.
     #[serde(default)]
     pub tree: bool,
+    /// Beyond the paper: the observation starts with every item's position in the sentence
+    /// (-1 when absent), for a policy that reads a bidirectional encoder there.
+    #[serde(default)]
+    pub pointers: bool,
 }
 
 impl FeatureSet {
@@ -174,6 +178,7 @@ impl FeatureSet {
             arcs: 3,
             geometry: false,
             tree: false,
+            pointers: false,
         }
     }
 
@@ -185,6 +190,7 @@ impl FeatureSet {
             arcs: 1,
             geometry: false,
             tree: false,
+            pointers: false,
         }
     }
 
@@ -197,6 +203,22 @@ impl FeatureSet {
 
     pub fn with_tree(self) -> Self {
         FeatureSet { tree: true, ..self }
+    }
+
+    pub fn with_pointers(self) -> Self {
+        FeatureSet {
+            pointers: true,
+            ..self
+        }
+    }
+
+    /// Items whose position a pointer observation gives.
+    fn pointer_count(&self) -> usize {
+        if self.pointers {
+            self.slots() + if self.tree { TREE_SLOTS } else { 0 }
+        } else {
+            0
+        }
     }
 
     fn slots(&self) -> usize {
@@ -275,7 +297,7 @@ impl ParsingTask {
         }
         let geo = if features.geometry { GEOMETRY_DIM } else { 0 };
         let slot_dim = 1 + appearance_dim + geo;
-        let mut obs_dim = features.slots() * slot_dim + features.arcs;
+        let mut obs_dim = features.pointer_count() + features.slots() * slot_dim + features.arcs;
         if features.geometry {
             obs_dim += RELATIVE_DIM + STRUCTURAL_DIM;
         }
@@ -382,6 +404,10 @@ impl Task for ParsingTask {
         self.obs_dim
     }
 
+    fn pointers(&self) -> usize {
+        self.features.pointer_count()
+    }
+
     fn context_dim(&self) -> usize {
         self.contexts[0].ncols()
     }
@@ -408,21 +434,33 @@ impl Task for ParsingTask {
         let c = &s.config;
         let f = self.features;
         let d = self.slot_dim;
+        let np = f.pointer_count();
+        let (pointers, out) = out.split_at_mut(np);
+        let mut pointed = 0;
+        let mut point = |tok: Option<u32>| {
+            if pointed < np {
+                pointers[pointed] = tok.map_or(-1.0, |t| (t - 1) as f32);
+                pointed += 1;
+            }
+        };
         let mut at = 0;
         let stack = c.stack();
         for k in 0..f.stack {
             let tok = stack.len().checked_sub(k + 1).map(|i| stack[i]);
+            point(tok);
             self.write_slot(inst, tok, &mut out[at..at + d]);
             at += d;
         }
         for k in 0..f.buffer {
             let tok = c.front().map(|b| b + k as u32).filter(|&t| c.in_buffer(t));
+            point(tok);
             self.write_slot(inst, tok, &mut out[at..at + d]);
             at += d;
         }
         let arcs = c.arcs();
         for k in 0..f.arcs {
             let dep = arcs.len().checked_sub(k + 1).map(|i| arcs[i]);
+            point(dep);
             self.write_slot(inst, dep, &mut out[at..at + d]);
             at += d;
             // Direction of the arc: 1 when the head is to the left of the dependent.
@@ -454,6 +492,7 @@ impl Task for ParsingTask {
             }
             let s0_head = s0.and_then(|t| c.head(t)).filter(|&h| h > 0);
             for tok in [s0_head, s0_left, s0_right, b0_left] {
+                point(tok);
                 self.write_slot(inst, tok, &mut out[at..at + d]);
                 at += d;
             }
@@ -465,7 +504,8 @@ impl Task for ParsingTask {
                 at += RELATIVE_DIM;
             }
         }
-        debug_assert_eq!(at, self.obs_dim);
+        debug_assert_eq!(np + at, self.obs_dim);
+        debug_assert_eq!(pointed, np);
     }
 
     fn legal(&self, s: &ParseState, out: &mut [bool]) {

@@ -58,6 +58,9 @@ impl Actor for NnActor<'_> {
 pub enum PolicyKind {
     /// The paper's dual-LSTM: an encoder over the input sequence initialises the decoder.
     Seq2Seq { hidden: usize },
+    /// Beyond the paper: the dual-LSTM with a bidirectional encoder, whose states at the
+    /// positions of the observed items the decoder reads (Kiperwasser & Goldberg 2016).
+    Bilstm { hidden: usize },
     /// Reactive MLP with ReLU hidden layers.
     Mlp { hidden: Vec<usize> },
     /// A linear softmax classifier (no hidden layer).
@@ -68,6 +71,7 @@ impl PolicyKind {
     pub fn name(&self) -> &'static str {
         match self {
             PolicyKind::Seq2Seq { .. } => "seq2seq",
+            PolicyKind::Bilstm { .. } => "bilstm",
             PolicyKind::Mlp { .. } => "mlp",
             PolicyKind::Linear => "linear",
         }
@@ -79,17 +83,28 @@ impl PolicyKind {
             actions: task.num_actions(),
         };
         Ok(match self {
-            PolicyKind::Seq2Seq { hidden } => {
+            PolicyKind::Seq2Seq { hidden } | PolicyKind::Bilstm { hidden } => {
                 if task.context_dim() == 0 {
                     return Err(Error::invalid(
                         "a seq2seq policy needs a task with an input sequence",
                     ));
                 }
+                let pointers = match self {
+                    PolicyKind::Bilstm { .. } if task.pointers() == 0 => {
+                        return Err(Error::invalid(
+                            "a bilstm policy needs a task whose observations give the items' \
+                             positions",
+                        ))
+                    }
+                    PolicyKind::Bilstm { .. } => task.pointers(),
+                    _ => 0,
+                };
                 Architecture::Seq2Seq(Seq2SeqConfig {
                     context_dim: task.context_dim(),
                     obs_dim: task.obs_dim(),
                     hidden: *hidden,
                     head,
+                    pointers,
                 })
             }
             PolicyKind::Mlp { hidden } => Architecture::Mlp(MlpPolicyConfig {

@@ -30,6 +30,12 @@ pub trait Task: Sync {
     /// Width of the per-step observation.
     fn obs_dim(&self) -> usize;
 
+    /// How many leading observation values are positions in the episode's input sequence
+    /// (0-based, -1: none), for a policy that reads its encoder's states there; 0 for none.
+    fn pointers(&self) -> usize {
+        0
+    }
+
     /// Width of the rows of the per-episode input sequence (what a seq2seq encoder reads);
     /// 0 when the task has none.
     fn context_dim(&self) -> usize;

@@ -257,6 +257,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         head: HeadConfig::Categorical {
             actions: cfg.actions,
         },
+        pointers: 0,
     }
     .build()?;
     let mlp = MlpPolicyConfig {

@@ -374,6 +374,7 @@ impl<F: Real> Policy<F> for LstmPolicy {
         Ok(StepState {
             batch,
             hc: Some((Array2::zeros((batch, h)), Array2::zeros((batch, h)))),
+            memory: None,
         })
     }
 

@@ -217,7 +217,11 @@ impl<F: Real> Policy<F> for MlpPolicy {
         if context.is_some() {
             return Err(Error::invalid("an MLP policy reads no context sequence"));
         }
-        Ok(StepState { batch, hc: None })
+        Ok(StepState {
+            batch,
+            hc: None,
+            memory: None,
+        })
     }
 
     fn step(

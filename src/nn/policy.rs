@@ -12,7 +12,7 @@
 //!
 //! // The paper's parsing policy, tiny: 2 episodes with 3- and 2-symbol inputs.
 //! let pol = Seq2SeqConfig { context_dim: 4, obs_dim: 3, hidden: 8,
-//!     head: HeadConfig::Categorical { actions: 4 } }.build()?;
+//!     head: HeadConfig::Categorical { actions: 4 }, pointers: 0 }.build()?;
 //! let params: Vec<f32> = pol.init_params(42);
 //! let episodes: Vec<Episode<f32>> = [3usize, 2].iter().map(|&n| Episode {
 //!     context: Some(Array2::from_elem((n, 4), 0.5)),      // one vector per input symbol
@@ -265,6 +265,7 @@ pub(crate) enum Cache<F> {
     Seq2Seq {
         enc: LstmCache<F>,
         dec: LstmCache<F>,
+        pointed: Option<Box<super::seq2seq::Pointed<F>>>,
     },
 }
 
@@ -307,6 +308,8 @@ pub struct StepState<F> {
     pub batch: usize,
     /// `(h, c)` of the recurrent core, `(B, H)` each; `None` for reactive policies.
     pub hc: Option<(Array2<F>, Array2<F>)>,
+    /// A pointer seq2seq's encoder memory `(Te, B, 2H)` and the input lengths.
+    pub memory: Option<(Array3<F>, Vec<usize>)>,
 }
 
 /// What a learner minimises, summed over valid steps and episodes.

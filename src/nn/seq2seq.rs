@@ -1,8 +1,14 @@
 //! The paper's parsing policy (after Sutskever et al. 2014): an encoder LSTM reads the whole
 //! input sequence, its final (h, c) initialises a decoder LSTM that reads one observation per
 //! parser step and emits the action distribution pi(. | o_1..o_t, input).
+//!
+//! Beyond the paper, with `pointers > 0` (after Kiperwasser & Goldberg 2016): the first
+//! `pointers` values of each observation are positions in the input sequence (-1: none), the
+//! encoder is bidirectional, and the decoder reads the encoder's two states at each position in
+//! place of those values. The paper's decoder sees each item alone; these states tell it what
+//! surrounds the item in the whole input (the next operator, the matching bracket).
 
-use ndarray::{Array2, ArrayView2};
+use ndarray::{linalg::general_mat_mul, s, Array2, Array3, ArrayView2, ArrayView3, Axis};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -10,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::common::{check_positive, check_step_obs, head_ops, masked_d_out, reduce};
 use super::heads::{DistBatch, Head, HeadConfig};
 use super::layers::Linear;
-use super::lstm::{lstm_step, Lstm};
+use super::lstm::{lstm_step, Lstm, LstmCache};
 use super::mlp::OUT_GAIN;
 use super::model::Architecture;
 use super::params::Layout;
@@ -29,6 +35,14 @@ pub struct Seq2SeqConfig {
     /// Hidden units of both LSTMs.
     pub hidden: usize,
     pub head: HeadConfig,
+    /// Leading observation values that are positions in the input sequence (see the module
+    /// documentation); 0, the paper's policy, reads the observation as it is.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub pointers: usize,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
 }
 
 impl Seq2SeqConfig {
@@ -37,15 +51,25 @@ impl Seq2SeqConfig {
         check_positive(self.obs_dim, "seq2seq obs_dim")?;
         check_positive(self.hidden, "seq2seq hidden")?;
         self.head.validate()?;
+        if self.pointers > self.obs_dim {
+            return Err(Error::invalid(format!(
+                "seq2seq pointers ({}) exceed the observation width ({})",
+                self.pointers, self.obs_dim
+            )));
+        }
         let mut layout = Layout::new();
         let encoder = Lstm::new(&mut layout, "enc", self.context_dim, self.hidden);
-        let decoder = Lstm::new(&mut layout, "dec", self.obs_dim, self.hidden);
+        let reverse = (self.pointers > 0)
+            .then(|| Lstm::new(&mut layout, "enc_rev", self.context_dim, self.hidden));
+        let dec_in = self.obs_dim - self.pointers + self.pointers * 2 * self.hidden;
+        let decoder = Lstm::new(&mut layout, "dec", dec_in, self.hidden);
         let out = Linear::new(&mut layout, "out", self.hidden, self.head.out_dim());
         let head = Head::new(&mut layout, self.head.clone());
         Ok(Seq2SeqPolicy {
             config: self.clone(),
             layout,
             encoder,
+            reverse,
             decoder,
             out,
             head,
@@ -59,6 +83,8 @@ pub struct Seq2SeqPolicy {
     pub config: Seq2SeqConfig,
     layout: Layout,
     pub encoder: Lstm,
+    /// The backward-direction encoder, with pointers.
+    pub reverse: Option<Lstm>,
     pub decoder: Lstm,
     pub out: Linear,
     head: Head,
@@ -69,6 +95,109 @@ impl Seq2SeqPolicy {
     pub fn layout(&self) -> &Layout {
         &self.layout
     }
+
+    /// Runs the encoder(s) over the input sequences.
+    fn encode<F: Real>(&self, params: &[F], ctx: &Context<F>) -> Encoding<F> {
+        let forward = self
+            .encoder
+            .forward(params, ctx.seq.view(), &ctx.lengths, None);
+        let reverse = self.reverse.as_ref().map(|r| {
+            let seq = reverse_within(ctx.seq.view(), &ctx.lengths);
+            let cache = r.forward(params, seq.view(), &ctx.lengths, None);
+            let memory = memory(forward.outputs(), cache.outputs(), &ctx.lengths);
+            Reverse { seq, cache, memory }
+        });
+        Encoding { forward, reverse }
+    }
+
+    /// The decoder's input: the memory at each pointed position, then the observation's other
+    /// values; and the positions (-1: none). Steps past an episode's end point nowhere.
+    fn decoder_input<F: Real>(
+        &self,
+        obs: ArrayView3<F>,
+        lengths: &[usize],
+        memory: ArrayView3<F>,
+        mem_lengths: &[usize],
+    ) -> Result<(Array3<F>, Array3<isize>)> {
+        let p = self.config.pointers;
+        let w = 2 * self.config.hidden;
+        let (t_max, b, d) = obs.dim();
+        let mut x = Array3::zeros((t_max, b, p * w + d - p));
+        let mut at = Array3::from_elem((t_max, b, p), -1isize);
+        for t in 0..t_max {
+            for r in 0..b {
+                let o = obs.slice(s![t, r, ..]);
+                x.slice_mut(s![t, r, p * w..]).assign(&o.slice(s![p..]));
+                if t >= lengths[r] {
+                    continue;
+                }
+                for j in 0..p {
+                    let v = o[j].f64();
+                    if v < 0.0 {
+                        continue;
+                    }
+                    if v.fract() != 0.0 || v >= mem_lengths[r] as f64 {
+                        return Err(Error::invalid(format!(
+                            "observation value {j} of episode {r} at step {t} is {v}: not a \
+                             position in its input sequence of length {}",
+                            mem_lengths[r]
+                        )));
+                    }
+                    let pos = v as usize;
+                    at[[t, r, j]] = pos as isize;
+                    x.slice_mut(s![t, r, j * w..(j + 1) * w])
+                        .assign(&memory.slice(s![pos, r, ..]));
+                }
+            }
+        }
+        Ok((x, at))
+    }
+}
+
+/// What the encoders computed for a batch.
+struct Encoding<F> {
+    forward: LstmCache<F>,
+    reverse: Option<Reverse<F>>,
+}
+
+/// The backward-direction encoder's input and cache, and the memory `(Te, B, 2H)`: forward and
+/// backward state at every position.
+#[derive(Debug, Clone)]
+pub(crate) struct Reverse<F> {
+    seq: Array3<F>,
+    cache: LstmCache<F>,
+    memory: Array3<F>,
+}
+
+/// What a pointer decoder's backward pass needs beyond the paper's.
+#[derive(Debug, Clone)]
+pub(crate) struct Pointed<F> {
+    reverse: Reverse<F>,
+    input: Array3<F>,
+    at: Array3<isize>,
+}
+
+/// Each sequence's first `lengths[b]` steps in reverse order, zero after.
+fn reverse_within<F: Real>(x: ArrayView3<F>, lengths: &[usize]) -> Array3<F> {
+    let mut out = Array3::zeros(x.raw_dim());
+    for (b, &len) in lengths.iter().enumerate() {
+        for t in 0..len {
+            out.slice_mut(s![t, b, ..])
+                .assign(&x.slice(s![len - 1 - t, b, ..]));
+        }
+    }
+    out
+}
+
+/// `[forward h_t | backward h_t]` at every position `t` (the backward encoder read position
+/// `t` at its step `len - 1 - t`).
+fn memory<F: Real>(fwd: ArrayView3<F>, rev: ArrayView3<F>, lengths: &[usize]) -> Array3<F> {
+    let (t_max, b, h) = fwd.dim();
+    let mut m = Array3::zeros((t_max, b, 2 * h));
+    m.slice_mut(s![.., .., ..h]).assign(&fwd);
+    m.slice_mut(s![.., .., h..])
+        .assign(&reverse_within(rev, lengths));
+    m
 }
 
 impl<F: Real> Policy<F> for Seq2SeqPolicy {
@@ -94,6 +223,9 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         self.decoder.init(&mut p, &mut rng);
         self.out.init(&mut p, OUT_GAIN, &mut rng);
         self.head.init(&mut p);
+        if let Some(r) = &self.reverse {
+            r.init(&mut p, &mut rng);
+        }
         p
     }
 
@@ -118,13 +250,12 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
                 "context lengths must be in 1..={te}"
             )));
         }
-        let enc = self
-            .encoder
-            .forward(params, ctx.seq.view(), &ctx.lengths, None);
-        let (h, c) = enc.final_state();
+        let enc = self.encode(params, ctx);
+        let (h, c) = enc.forward.final_state();
         Ok(StepState {
             batch,
             hc: Some((h.to_owned(), c.to_owned())),
+            memory: enc.reverse.map(|r| (r.memory, ctx.lengths.clone())),
         })
     }
 
@@ -140,6 +271,19 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         let (h, c): (&mut Array2<F>, &mut Array2<F>) = match state.hc.as_mut() {
             Some((h, c)) => (h, c),
             None => return Err(Error::invalid("step state has no recurrent state")),
+        };
+        let input;
+        let obs = match (&state.memory, self.config.pointers) {
+            (_, 0) => obs,
+            (Some((memory, mem_lengths)), _) => {
+                let steps = vec![1; state.batch];
+                let o3 = obs.insert_axis(Axis(0));
+                input = self
+                    .decoder_input(o3, &steps, memory.view(), mem_lengths)?
+                    .0;
+                input.index_axis(Axis(0), 0)
+            }
+            (None, _) => return Err(Error::invalid("step state has no encoder memory")),
         };
         lstm_step(
             &self.decoder,
@@ -161,13 +305,29 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             &self.head,
         )?;
         let ctx = batch.context.as_ref().expect("checked");
-        let enc = self
-            .encoder
-            .forward(params, ctx.seq.view(), &ctx.lengths, None);
+        let Encoding {
+            forward: enc,
+            reverse,
+        } = self.encode(params, ctx);
+        let pointed = match reverse {
+            None => None,
+            Some(reverse) => {
+                let (input, at) = self.decoder_input(
+                    batch.obs.view(),
+                    &batch.lengths,
+                    reverse.memory.view(),
+                    &ctx.lengths,
+                )?;
+                Some(Box::new(Pointed { reverse, input, at }))
+            }
+        };
         let dec = {
             let (h, c) = enc.final_state();
+            let x = pointed
+                .as_ref()
+                .map_or(batch.obs.view(), |p| p.input.view());
             self.decoder
-                .forward(params, batch.obs.view(), &batch.lengths, Some((h, c)))
+                .forward(params, x, &batch.lengths, Some((h, c)))
         };
         let out = self.out.forward3(params, dec.outputs());
         let dist = self
@@ -176,7 +336,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         Ok(Trace {
             dist,
             lengths: batch.lengths.clone(),
-            cache: Cache::Seq2Seq { enc, dec },
+            cache: Cache::Seq2Seq { enc, dec, pointed },
         })
     }
 
@@ -189,7 +349,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         outs: &mut Vec<GradOut<F>>,
     ) -> Result<()> {
         check_backward(&self.layout, &self.head, params, batch, trace, channels)?;
-        let Cache::Seq2Seq { enc, dec } = &trace.cache else {
+        let Cache::Seq2Seq { enc, dec, pointed } = &trace.cache else {
             return Err(Error::invalid("trace is not from a seq2seq policy"));
         };
         let ctx = batch
@@ -203,24 +363,87 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             let ddec = self
                 .decoder
                 .backward(params, dec, lengths, Some(dh.view()), None);
+            // With pointers, the memory's gradient: the decoder input's, scattered back.
+            let dmem = pointed
+                .as_ref()
+                .map(|p| self.memory_grad(params, &ddec.dz, p));
+            let h = self.config.hidden;
             let denc = self.encoder.backward(
                 params,
                 enc,
                 &ctx.lengths,
-                None,
+                dmem.as_ref().map(|d| d.slice(s![.., .., ..h])),
                 Some((ddec.dh0.view(), ddec.dc0.view())),
             );
+            let drev = match (pointed, &dmem, &self.reverse) {
+                (Some(p), Some(d), Some(r)) => {
+                    let dout = reverse_within(d.slice(s![.., .., h..]), &ctx.lengths);
+                    Some(r.backward(
+                        params,
+                        &p.reverse.cache,
+                        &ctx.lengths,
+                        Some(dout.view()),
+                        None,
+                    ))
+                }
+                _ => None,
+            };
             let mut ops = Vec::new();
             self.out
                 .grad_ops(dec.outputs(), d_out.view(), lengths, &mut ops);
-            self.decoder
-                .grad_ops(batch.obs.view(), dec, &ddec, lengths, &mut ops);
+            let dec_x = pointed
+                .as_ref()
+                .map_or(batch.obs.view(), |p| p.input.view());
+            self.decoder.grad_ops(dec_x, dec, &ddec, lengths, &mut ops);
             self.encoder
                 .grad_ops(ctx.seq.view(), enc, &denc, &ctx.lengths, &mut ops);
+            if let (Some(p), Some(d), Some(r)) = (pointed, &drev, &self.reverse) {
+                r.grad_ops(
+                    p.reverse.seq.view(),
+                    &p.reverse.cache,
+                    d,
+                    &ctx.lengths,
+                    &mut ops,
+                );
+            }
             head_ops(&self.head, ch.grad, lengths, &mut ops)?;
             reduce(&self.layout, lengths.len(), ch.reduce, &ops, outs, i);
         }
         outs.truncate(channels.len());
         Ok(())
+    }
+}
+
+impl Seq2SeqPolicy {
+    /// d loss / d memory `(Te, B, 2H)` from the decoder's gate gradients `dz` `(T, B, 4H)`:
+    /// only the pointed columns of the decoder input, `dz Wx[..P*2H]^T`, scattered to their
+    /// positions.
+    fn memory_grad<F: Real>(&self, params: &[F], dz: &Array3<F>, p: &Pointed<F>) -> Array3<F> {
+        let w = 2 * self.config.hidden;
+        let np = self.config.pointers;
+        let (t_max, b, g) = dz.dim();
+        let dz2 = dz
+            .view()
+            .into_shape_with_order((t_max * b, g))
+            .expect("contiguous");
+        let wx = self.decoder.wx.view(params);
+        let wp = wx.slice(s![..np * w, ..]);
+        let mut dx = Array2::zeros((t_max * b, np * w));
+        general_mat_mul(F::one(), &dz2, &wp.t(), F::zero(), &mut dx);
+        let mut dm = Array3::zeros(p.reverse.memory.raw_dim());
+        for t in 0..t_max {
+            for r in 0..b {
+                for j in 0..np {
+                    let pos = p.at[[t, r, j]];
+                    if pos < 0 {
+                        continue;
+                    }
+                    let src = dx.slice(s![t * b + r, j * w..(j + 1) * w]);
+                    let mut dst = dm.slice_mut(s![pos as usize, r, ..]);
+                    dst += &src;
+                }
+            }
+        }
+        dm
     }
 }

@@ -124,7 +124,54 @@ pub fn seq2seq(
         obs_dim,
         hidden,
         head,
+        pointers: 0,
     }
     .build()
     .unwrap()
+}
+
+/// A seq2seq policy whose first `pointers` observation values are input positions.
+pub fn pointer_seq2seq(
+    context_dim: usize,
+    obs_dim: usize,
+    hidden: usize,
+    pointers: usize,
+    head: HeadConfig,
+) -> Seq2SeqPolicy {
+    Seq2SeqConfig {
+        context_dim,
+        obs_dim,
+        hidden,
+        head,
+        pointers,
+    }
+    .build()
+    .unwrap()
+}
+
+/// [`episodes`] whose first `pointers` observation values are positions in the episode's
+/// input sequence, or -1 (none) about one time in four.
+pub fn pointer_episodes(
+    seed: u64,
+    obs_dim: usize,
+    lengths: &[usize],
+    ctx: (usize, &[usize]),
+    mask_actions: Option<usize>,
+    pointers: usize,
+) -> Vec<Episode<f64>> {
+    let mut eps = episodes(seed, obs_dim, lengths, Some(ctx), mask_actions);
+    let mut rng = StdRng::seed_from_u64(seed + 1000);
+    for (b, e) in eps.iter_mut().enumerate() {
+        let n = ctx.1[b];
+        for mut row in e.obs.rows_mut() {
+            for j in 0..pointers {
+                row[j] = if rng.random_range(0.0..1.0) < 0.25 {
+                    -1.0
+                } else {
+                    rng.random_range(0..n) as f64
+                };
+            }
+        }
+    }
+    eps
 }
