@@ -111,6 +111,7 @@ rows=(
     "dagger seq2seq geometry+posterior" "sl seq2seq geometry+posterior"
     "sl mlp geometry+posterior" "random seq2seq geometry+posterior"
     "aggrevated seq2seq paper" "sl seq2seq paper" "aggrevated seq2seq geometry+gold"
+    "aggrevated bilstm geometry+posterior" "aggrevated bilstm geometry+gold"
 )
 total=$(( ${#datasets[@]} * ${#rows[@]} * $(echo $seeds | wc -w) ))
 k=0
@@ -122,7 +123,7 @@ train_one() {
     local seed=${10} n=${11}
     local run="$dir/$algo-$policy-$inputs-s$seed" t0=$SECONDS
     local cfg="$config"
-    [ "$policy" = seq2seq ] && cfg="$seq2seq_config"
+    [ "$policy" = seq2seq ] || [ "$policy" = bilstm ] && cfg="$seq2seq_config"
     if ! "$bin" train --data "$path" --config "$cfg" --algo "$algo" --policy "$policy" \
         --features "$features" --appearance "$appearance" --seed "$seed" --threads "$threads" \
         --recognizer-cache "$dir/recognizers/s$seed.json" --iterations "$n" --json \
@@ -172,6 +173,7 @@ while [ $running -gt 0 ]; do reap; done
 # each "name: run-prefix..." over every seed; the report sets them against their members.
 ensembles=(
     "aggrevated-seq2seq: aggrevated-seq2seq-geometry+posterior"
+    "aggrevated-bilstm: aggrevated-bilstm-geometry+posterior"
     "aggrevated-all: aggrevated-seq2seq-geometry+posterior aggrevated-natural-seq2seq-geometry+posterior aggrevated-mlp-geometry+posterior aggrevated-natural-mlp-geometry+posterior"
 )
 echo "== ensembles"

@@ -155,6 +155,9 @@ fn run_names_split_from_the_right() {
     );
     assert_eq!(run_name(&k), "dagger-seq2seq-tree+posterior-s2");
     assert_eq!(k.features.label(), "recognizer posterior + geometry + tree");
+    let k = parse_run_name("d", "aggrevated-bilstm-geometry+gold-s1").unwrap();
+    assert_eq!((k.algo, k.policy.as_str()), (Algo::Aggrevated, "bilstm"));
+    assert_eq!(run_name(&k), "aggrevated-bilstm-geometry+gold-s1");
     for bad in [
         "boosting-seq2seq-geometry-s1",
         "aggrevated-seq2seq-geometry-1",

@@ -5,8 +5,14 @@ use crate::learn::Algo;
 
 /// The paper's test UAS for an algorithm and policy, where the paper reports one. The paper's
 /// LSTM policy is our `seq2seq`, its NN our `mlp`; its DAgger row is read as the LSTM one, and
-/// random (policy-free) is given for every policy.
+/// random (policy-free) is given for every policy. Our `bilstm` (the LSTM policy with a
+/// bidirectional encoder read at the items) is set against the paper's LSTM.
 pub fn paper_uas(algo: Algo, policy: &str) -> Option<f64> {
+    let policy = if policy == "bilstm" {
+        "seq2seq"
+    } else {
+        policy
+    };
     match (algo, policy) {
         (Algo::Aggrevated, "seq2seq") => Some(0.924),
         (Algo::Aggrevated, "mlp") => Some(0.851),
@@ -38,8 +44,9 @@ pub fn algo_rank(algo: Algo) -> usize {
 pub fn policy_rank(policy: &str) -> usize {
     match policy {
         "seq2seq" => 0,
-        "mlp" => 1,
-        _ => 2,
+        "bilstm" => 1,
+        "mlp" => 2,
+        _ => 3,
     }
 }
 

@@ -10,7 +10,7 @@ use clap::ValueEnum;
 use std::path::{Path, PathBuf};
 
 /// Policies a run name may carry (the names `train` gives them).
-pub const POLICIES: [&str; 3] = ["seq2seq", "mlp", "linear"];
+pub const POLICIES: [&str; 4] = ["seq2seq", "bilstm", "mlp", "linear"];
 
 /// What a run's file name says about it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -276,7 +276,7 @@ fn runs_in(dir: &Path, dataset: &str) -> Result<Vec<Run>> {
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
         let key = parse_run_name(dataset, stem).ok_or_else(|| {
             Error::invalid(format!(
-                "{}: the name does not read <algo>-<policy>-<features>-s<seed> (algo one of aggrevated, aggrevated-natural, sl, sl-rl, rl, dagger, random; policy seq2seq, mlp or linear; features paper, geometry or tree, optionally +posterior, +both or +gold; --runs is the folder of run logs, e.g. results/runs)",
+                "{}: the name does not read <algo>-<policy>-<features>-s<seed> (algo one of aggrevated, aggrevated-natural, sl, sl-rl, rl, dagger, random; policy seq2seq, bilstm, mlp or linear; features paper, geometry or tree, optionally +posterior, +both or +gold; --runs is the folder of run logs, e.g. results/runs)",
                 path.display()
             ))
         })?;

@@ -62,8 +62,10 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
         "{runs} runs from `{}`. Each cell: mean ± sample standard deviation over seeds of the \
          test UAS of the iteration with the best validation UAS (the paper's Algorithm 1, \
          line 9). *paper*: Sun et al. (ICML 2017), Table 1, on the paper's handwritten-algebra \
-         set with HoG features (LSTM = seq2seq, NN = MLP). *s / run*: mean wall time of one \
-         training run.\n",
+         set with HoG features (LSTM = seq2seq, NN = MLP; *bilstm*, beyond the paper, is the \
+         seq2seq policy with a bidirectional encoder whose states at the stack, buffer and arc \
+         items the decoder reads, set against the paper's LSTM). *s / run*: mean wall time of \
+         one training run.\n",
         notes.runs
     );
     for d in datasets(rows) {
