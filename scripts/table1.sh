@@ -103,7 +103,9 @@ done
 # Table 1's rows (algo policy inputs) with our inputs: the class posteriors of the symbol
 # recognizer plus geometry; then the ablation's rows with the paper's inputs (HoG of the latest
 # items), and the perfect-recognition diagnostic (gold classes) that bounds what recognition
-# costs. Inputs are spelled as in run names: features[+appearance].
+# costs; then, beyond the paper, AggreVaTeD with the bilstm policy (the seq2seq policy whose
+# decoder reads a bidirectional encoder at the items), with posteriors and with gold classes.
+# Inputs are spelled as in run names: features[+appearance].
 rows=(
     "aggrevated seq2seq geometry+posterior" "aggrevated-natural seq2seq geometry+posterior"
     "aggrevated mlp geometry+posterior" "aggrevated-natural mlp geometry+posterior"
