@@ -176,6 +176,43 @@ fn train_then_eval_the_model() {
     );
 }
 
+/// The bilstm policy (pointer observations) trains with the natural gradient, whose score
+/// vectors come from the same backward pass, and its model file reproduces the run.
+#[test]
+fn bilstm_trains_with_the_natural_gradient_and_reproduces() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-bilstm-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("b.model");
+    let cfg = dir.join("small.toml");
+    std::fs::write(
+        &cfg,
+        "[policy]\nkind = \"bilstm\"\nhidden = 8\n[recognizer]\nhidden = [32]\nepochs = 5\nfolds = 3\n",
+    )
+    .unwrap();
+    let o = bin()
+        .args([
+            "train",
+            "--algo",
+            "aggrevated-natural",
+            "--policy",
+            "bilstm",
+        ])
+        .args(["--iterations", "2", "--episodes", "8", "--json", "--out"])
+        .arg(&model)
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["policy"], "bilstm");
+    let test_uas = v["uas"]["test"].as_f64().unwrap();
+    let e = eval_ensemble(&[model.as_path()]);
+    assert_eq!(e["uas"].as_f64().unwrap(), test_uas);
+    let p = parse_test_split_and_score(&dir, &model);
+    assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
+}
+
 /// A parser that reads the class posteriors of its symbol recognizer stores the recognizer:
 /// `eval --model` and `parse` reproduce the test UAS of training from HoG alone.
 #[test]

@@ -119,15 +119,7 @@ pub fn seq2seq(
     hidden: usize,
     head: HeadConfig,
 ) -> Seq2SeqPolicy {
-    Seq2SeqConfig {
-        context_dim,
-        obs_dim,
-        hidden,
-        head,
-        pointers: 0,
-    }
-    .build()
-    .unwrap()
+    pointer_seq2seq(context_dim, obs_dim, hidden, 0, head)
 }
 
 /// A seq2seq policy whose first `pointers` observation values are input positions.
