@@ -4,6 +4,8 @@
 //! Observations follow the paper (the appearance features of the most recent items of stack,
 //! buffer and arcs, zero-padded with a presence flag) and, beyond it, the geometry of those
 //! items, the relative geometry of stack top and buffer front, and a few structural features.
+//! With `FeatureSet::pointers`, each observation starts with the items' positions in the
+//! sentence, for a policy that reads its encoder there (`Task::pointers`).
 
 use super::task::{Outcome, Task};
 use crate::algebra::dataset::{Dataset, Expression, Split};
