@@ -71,7 +71,9 @@ pub struct TrainConfig {
     pub alpha: AlphaSchedule,
     /// Entropy bonus tau of AggreVaTeD's objective, sum_a pi A - tau H(pi) (0: the paper's
     /// Eq. 7 exactly). Default 0.2: without it the softmax saturates on wrong actions (seq2seq
-    /// on the synthetic set, 200 iterations: test UAS 0.693 without, 0.832 with).
+    /// on the synthetic set, 200 iterations: test UAS 0.693 without, 0.832 with). The bilstm
+    /// policy on crohme-equations (4 steps, seeds 1-3) has the same mean validation UAS at 0.2
+    /// and 0.4 (0.931), and 0.928 at 0.1; test UAS 0.900 / 0.917 / 0.904.
     pub entropy: f64,
     pub adam: AdamConfig,
     /// Decoupled weight decay (AdamW): after each Adam step every parameter shrinks by
