@@ -8,6 +8,7 @@ fn smoke_benchmark_reports_every_figure() {
     let v = serde_json::to_value(&r).unwrap();
     for key in [
         "seq2seq_iteration_ms",
+        "bilstm_iteration_ms",
         "gflops",
         "seq2seq_scores_ms",
         "seq2seq_cg_ms",
@@ -20,6 +21,10 @@ fn smoke_benchmark_reports_every_figure() {
     // One seq2seq row per (length, batch) and one MLP row per batch.
     assert_eq!(r.passes.len(), 2 + 2);
     assert!(r.text().contains("training iteration"));
+    assert!(
+        r.bilstm_params > r.seq2seq_params,
+        "the backward encoder and wider decoder"
+    );
     let mut bad = BenchConfig::smoke();
     bad.k = 0;
     assert!(run(&bad).is_err());

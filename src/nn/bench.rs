@@ -19,7 +19,10 @@ use super::natural::{
 };
 use super::params::Reduce;
 use super::policy::{Channel, Context, Episode, EpisodeBatch, GradOut, Objective, Policy};
-use super::seq2seq::Seq2SeqConfig;
+use super::seq2seq::{Seq2SeqConfig, Seq2SeqPolicy};
+
+/// Items the bilstm iteration points at: three each of stack, buffer and arcs, as the parser's.
+const BILSTM_POINTERS: usize = 9;
 use crate::{Error, Result};
 
 /// Sizes and repetitions.
@@ -154,6 +157,10 @@ pub struct BenchReport {
     pub seq2seq_iteration_cg_ms: f64,
     /// The same with CG in the span of the scores (same iterates as plain CG).
     pub seq2seq_iteration_cg_gram_ms: f64,
+    /// The Woodbury iteration with the bilstm policy: the same seq2seq with a backward encoder,
+    /// its decoder reading both encoders at `BILSTM_POINTERS` positions per step.
+    pub bilstm_iteration_ms: f64,
+    pub bilstm_params: usize,
     /// LSTM matrix-product GFLOP/s in the seq2seq forward+backward at batch K.
     pub gflops: f64,
     /// Measured single-thread sgemm rate on 1024^3 (same kernel): the practical peak of one core.
@@ -386,8 +393,13 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
     drop((s_s2s, s_mlp));
 
     // Full training iterations.
-    let iteration = |solver: Solver, seed: u64| -> Result<(f64, [f64; 3])> {
-        let mut params = ps.clone();
+    let bilstm = Seq2SeqConfig {
+        pointers: BILSTM_POINTERS.min(cfg.input_dim),
+        ..s2s.config.clone()
+    }
+    .build()?;
+    let iteration = |pol: &Seq2SeqPolicy, solver: Solver, seed: u64| -> Result<(f64, [f64; 3])> {
+        let mut params = Policy::<f32>::init_params(pol, cfg.seed);
         let ng = NaturalConfig {
             lambda: 1e-3,
             max_kl: 0.01,
@@ -400,15 +412,16 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         let mut buf = None;
         let mut phases = Vec::new();
         let total = time_ms(cfg.repeats, || {
-            training_iteration(cfg, &s2s, &mut params, &ng, &mut rng, &mut buf, &mut phases)
+            training_iteration(cfg, pol, &mut params, &ng, &mut rng, &mut buf, &mut phases)
         })?;
         let ph = |i: usize| median(phases[1..].iter().map(|p: &[f64; 3]| p[i]).collect());
         Ok((total, [ph(0), ph(1), ph(2)]))
     };
-    let (seq2seq_iteration_ms, phases) = iteration(Solver::Woodbury, cfg.seed)?;
+    let (seq2seq_iteration_ms, phases) = iteration(&s2s, Solver::Woodbury, cfg.seed)?;
     let iters = cfg.cg_iters;
-    let (seq2seq_iteration_cg_ms, _) = iteration(Solver::Cg { iters }, cfg.seed)?;
-    let (seq2seq_iteration_cg_gram_ms, _) = iteration(Solver::CgGram { iters }, cfg.seed)?;
+    let (seq2seq_iteration_cg_ms, _) = iteration(&s2s, Solver::Cg { iters }, cfg.seed)?;
+    let (seq2seq_iteration_cg_gram_ms, _) = iteration(&s2s, Solver::CgGram { iters }, cfg.seed)?;
+    let (bilstm_iteration_ms, _) = iteration(&bilstm, Solver::Woodbury, cfg.seed)?;
 
     let (peak_gflops_measured, peak_gflops_theoretical, peak_note) = peak(cfg.repeats)?;
     Ok(BenchReport {
@@ -433,6 +446,8 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         iteration_solve_ms: phases[2],
         seq2seq_iteration_cg_ms,
         seq2seq_iteration_cg_gram_ms,
+        bilstm_iteration_ms,
+        bilstm_params: Policy::<f32>::num_params(&bilstm),
         gflops: gflops_k,
         peak_gflops_measured,
         peak_gflops_theoretical,
@@ -446,7 +461,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
 /// the phase times (rollout, gradients, solve) in ms onto `phases`.
 fn training_iteration(
     cfg: &BenchConfig,
-    pol: &dyn Policy<f32>,
+    pol: &Seq2SeqPolicy,
     params: &mut [f32],
     ng: &super::natural::NaturalGradient,
     rng: &mut StdRng,
@@ -472,7 +487,13 @@ fn training_iteration(
     let mut legal_hist = vec![Vec::new(); k];
     let mut acts = vec![Vec::new(); k];
     for t in 0..t_max {
-        let obs = Array2::from_shape_fn((k, cfg.input_dim), |_| rng.random_range(0.0..1.0f32));
+        let mut obs = Array2::from_shape_fn((k, cfg.input_dim), |_| rng.random_range(0.0..1.0f32));
+        // A pointer policy's leading values are positions in each episode's input.
+        for e in 0..k {
+            for j in 0..pol.config.pointers {
+                obs[[e, j]] = rng.random_range(0..lens[e]) as f32;
+            }
+        }
         let legal = legal_mask(rng, k, cfg.actions);
         let d = pol.step(params, &mut state, obs.view(), Some(legal.view()))?;
         for e in 0..k {
@@ -643,6 +664,11 @@ impl BenchReport {
             self.iteration_solve_ms,
             self.seq2seq_iteration_cg_ms,
             self.seq2seq_iteration_cg_gram_ms
+        );
+        s +=
+            &format!(
+            "bilstm training iteration ({} parameters, {} pointed items): {:.1} ms with Woodbury\n",
+            self.bilstm_params, BILSTM_POINTERS.min(self.config.input_dim), self.bilstm_iteration_ms
         );
         s += &format!(
             "LSTM products: {:.1} GFLOP/s; peak of one core: {:.1} GFLOP/s measured, {} theoretical\n({})\n",
