@@ -20,10 +20,10 @@ use super::natural::{
 use super::params::Reduce;
 use super::policy::{Channel, Context, Episode, EpisodeBatch, GradOut, Objective, Policy};
 use super::seq2seq::{Seq2SeqConfig, Seq2SeqPolicy};
+use crate::{Error, Result};
 
 /// Items the bilstm iteration points at: three each of stack, buffer and arcs, as the parser's.
 const BILSTM_POINTERS: usize = 9;
-use crate::{Error, Result};
 
 /// Sizes and repetitions.
 #[derive(Debug, Clone, Serialize)]
@@ -158,9 +158,10 @@ pub struct BenchReport {
     /// The same with CG in the span of the scores (same iterates as plain CG).
     pub seq2seq_iteration_cg_gram_ms: f64,
     /// The Woodbury iteration with the bilstm policy: the same seq2seq with a backward encoder,
-    /// its decoder reading both encoders at `BILSTM_POINTERS` positions per step.
+    /// its decoder reading both encoders at `bilstm_pointers` positions per step.
     pub bilstm_iteration_ms: f64,
     pub bilstm_params: usize,
+    pub bilstm_pointers: usize,
     /// LSTM matrix-product GFLOP/s in the seq2seq forward+backward at batch K.
     pub gflops: f64,
     /// Measured single-thread sgemm rate on 1024^3 (same kernel): the practical peak of one core.
@@ -448,6 +449,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         seq2seq_iteration_cg_gram_ms,
         bilstm_iteration_ms,
         bilstm_params: Policy::<f32>::num_params(&bilstm),
+        bilstm_pointers: bilstm.config.pointers,
         gflops: gflops_k,
         peak_gflops_measured,
         peak_gflops_theoretical,
@@ -665,10 +667,9 @@ impl BenchReport {
             self.seq2seq_iteration_cg_ms,
             self.seq2seq_iteration_cg_gram_ms
         );
-        s +=
-            &format!(
+        s += &format!(
             "bilstm training iteration ({} parameters, {} pointed items): {:.1} ms with Woodbury\n",
-            self.bilstm_params, BILSTM_POINTERS.min(self.config.input_dim), self.bilstm_iteration_ms
+            self.bilstm_params, self.bilstm_pointers, self.bilstm_iteration_ms
         );
         s += &format!(
             "LSTM products: {:.1} GFLOP/s; peak of one core: {:.1} GFLOP/s measured, {} theoretical\n({})\n",

@@ -357,6 +357,8 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             .as_ref()
             .ok_or_else(|| Error::invalid("a seq2seq backward pass needs the batch's context"))?;
         let lengths = &batch.lengths;
+        // A pointer trace and the backward encoder come together (see `build`).
+        let pointer = pointed.as_deref().zip(self.reverse.as_ref());
         for (i, ch) in channels.iter().enumerate() {
             let d_out = masked_d_out(ch.grad, lengths);
             let dh = self.out.backward_input(params, d_out.view());
@@ -364,9 +366,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
                 .decoder
                 .backward(params, dec, lengths, Some(dh.view()), None);
             // With pointers, the memory's gradient: the decoder input's, scattered back.
-            let dmem = pointed
-                .as_ref()
-                .map(|p| self.memory_grad(params, &ddec.dz, p));
+            let dmem = pointer.map(|(p, _)| self.memory_grad(params, &ddec.dz, p));
             let h = self.config.hidden;
             let denc = self.encoder.backward(
                 params,
@@ -375,19 +375,16 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
                 dmem.as_ref().map(|d| d.slice(s![.., .., ..h])),
                 Some((ddec.dh0.view(), ddec.dc0.view())),
             );
-            let drev = match (pointed, &dmem, &self.reverse) {
-                (Some(p), Some(d), Some(r)) => {
-                    let dout = reverse_within(d.slice(s![.., .., h..]), &ctx.lengths);
-                    Some(r.backward(
-                        params,
-                        &p.reverse.cache,
-                        &ctx.lengths,
-                        Some(dout.view()),
-                        None,
-                    ))
-                }
-                _ => None,
-            };
+            let drev = pointer.zip(dmem.as_ref()).map(|((p, r), d)| {
+                let dout = reverse_within(d.slice(s![.., .., h..]), &ctx.lengths);
+                r.backward(
+                    params,
+                    &p.reverse.cache,
+                    &ctx.lengths,
+                    Some(dout.view()),
+                    None,
+                )
+            });
             let mut ops = Vec::new();
             self.out
                 .grad_ops(dec.outputs(), d_out.view(), lengths, &mut ops);
@@ -397,7 +394,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             self.decoder.grad_ops(dec_x, dec, &ddec, lengths, &mut ops);
             self.encoder
                 .grad_ops(ctx.seq.view(), enc, &denc, &ctx.lengths, &mut ops);
-            if let (Some(p), Some(d), Some(r)) = (pointed, &drev, &self.reverse) {
+            if let (Some((p, r)), Some(d)) = (pointer, &drev) {
                 r.grad_ops(
                     p.reverse.seq.view(),
                     &p.reverse.cache,
