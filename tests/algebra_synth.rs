@@ -83,7 +83,7 @@ fn confusable_pairs_are_confusable() {
 fn committed_synthetic_set_regenerates_bit_for_bit() {
     let committed = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic"));
     // The digest of the committed files, printed by `aggrevated data synth`.
-    const DIGEST: &str = "b30c0bcb47cd5836bc2ce30aadf72a048b0c2e6f33d3588cfd6e9d256dbd1553";
+    const DIGEST: &str = "2239fe3b221c7b03b547a998eb573d22fa402f4f6369b0b18a1ca721fdf853f4";
     assert_eq!(
         digest(committed).unwrap(),
         DIGEST,

@@ -40,11 +40,16 @@ fn training_posteriors_are_out_of_fold() {
     let classes = ds.meta.classes.len();
     assert_eq!(splits.train.instances()[0].appearance.ncols(), classes);
 
-    let (x, y) = split_rows(&ds, Split::Train).unwrap();
+    let ink = rec.classifier.ink_dim();
+    assert_eq!(
+        ink, 0,
+        "the default recognizer reads HoG and box shape only"
+    );
+    let (x, y) = split_rows(&ds, Split::Train, ink).unwrap();
     let in_sample = accuracy(&rec.classifier, x.view(), &y).unwrap();
     let out_of_fold = argmax_accuracy(&splits.train, &ds, Split::Train);
     let validation = argmax_accuracy(&splits.validation, &ds, Split::Validation);
-    let (xv, yv) = split_rows(&ds, Split::Validation).unwrap();
+    let (xv, yv) = split_rows(&ds, Split::Validation, ink).unwrap();
     assert_eq!(
         validation,
         accuracy(&rec.classifier, xv.view(), &yv).unwrap(),
@@ -63,4 +68,74 @@ fn training_posteriors_are_out_of_fold() {
         ds.meta.hog_dim + classes
     );
     assert!(parsing_splits(&ds, FeatureSet::paper_mlp(), Appearance::Posterior, None).is_err());
+}
+
+#[test]
+fn online_features_are_optional_and_their_absence_is_named() {
+    let ds = Dataset::open("synthetic").unwrap();
+    let mut before = ds.clone();
+    before.meta.ink_dim = 0;
+    for s in before.expressions.iter_mut().flat_map(|e| &mut e.symbols) {
+        s.ink.clear();
+    }
+    let quick = RecognizerConfig {
+        hidden: vec![32],
+        epochs: 3,
+        ink: true,
+        ..RecognizerConfig::default()
+    };
+    let e = Recognition::fit(&before, &quick, 1)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("no online pen features") && e.contains("ink = false"),
+        "{e}"
+    );
+    let hog_only = RecognizerConfig {
+        ink: false,
+        ..quick.clone()
+    };
+    let rec = Recognition::fit(&before, &hog_only, 1).unwrap();
+    assert_eq!(rec.classifier.ink_dim(), 0);
+    assert_eq!(
+        rec.classifier.input_dim(),
+        Recognition::fit(&ds, &quick, 1)
+            .unwrap()
+            .classifier
+            .input_dim()
+            - ds.meta.ink_dim
+    );
+    // A recognizer without online features (as saved before them) reads data that has them
+    // exactly as data that has not.
+    let posteriors = |d: &Dataset| {
+        parsing_splits(
+            d,
+            FeatureSet::paper_mlp(),
+            Appearance::Posterior,
+            Some(&rec),
+        )
+        .unwrap()
+        .test
+        .instances()
+        .iter()
+        .map(|i| i.appearance.clone())
+        .collect::<Vec<_>>()
+    };
+    assert_eq!(posteriors(&ds), posteriors(&before));
+    // One that reads them refuses data without them, naming why.
+    let with_ink = Recognition::fit(&ds, &quick, 1).unwrap();
+    let e = parsing_splits(
+        &before,
+        FeatureSet::paper_mlp(),
+        Appearance::Posterior,
+        Some(&with_ink),
+    )
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(
+        e.contains("online features") && e.contains("import it again"),
+        "{e}"
+    );
 }

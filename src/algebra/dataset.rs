@@ -13,6 +13,10 @@
 //!   values as u8 (`q / 255`) followed by the geometry as f32 LE. HoG values lie in [0, 1]
 //!   (imageproc L2-normalises each block) and are quantised to 8 bits when computed, so a
 //!   loaded dataset equals the saved one bit for bit at a quarter of the size of f32.
+//! - `ink.bin` (when `ink_dim` > 0): the online features of [`super::ink`], one row per
+//!   symbol in the same order: the 8 bytes `AGVINK01`, rows and columns (two u64 LE), then the
+//!   values as u8 (`(q - 128) / 127`, quantised when computed like HoG). Datasets prepared
+//!   before these features have no file and `ink_dim` 0; they load with empty rows.
 //! - `images/<expression id>.png`: the expression's symbol images side by side, grey, each
 //!   `size` x `size` (ink black on white), read on demand by [`Dataset::images`].
 
@@ -28,6 +32,7 @@ use serde::{Deserialize, Serialize};
 
 use super::convert::DEP_LABELS;
 use super::features::{geometry, Featurizer, HogConfig, GEOMETRY_DIM, GEOMETRY_NAMES};
+use super::ink::{self, ink_features, INK_DIM};
 use super::render::RenderOptions;
 use super::InkExpression;
 use crate::tree::DepTree;
@@ -49,6 +54,7 @@ pub fn resolve(name_or_dir: &str) -> PathBuf {
     }
 }
 const FEATURE_MAGIC: &[u8; 8] = b"AGVFEAT1";
+const INK_MAGIC: &[u8; 8] = b"AGVINK01";
 
 /// Which part of the data an expression belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -87,6 +93,9 @@ pub struct Symbol {
     pub geometry: [f32; GEOMETRY_DIM],
     /// HoG followed by the geometry, length [`DatasetMeta::feature_dim`].
     pub features: Vec<f32>,
+    /// Online pen-trajectory features ([`super::ink`]), length [`DatasetMeta::ink_dim`]: empty
+    /// in datasets prepared before they existed.
+    pub ink: Vec<f32>,
 }
 
 /// One expression: symbols in x-min order (position `p` is `symbols[p - 1]`), gold tree.
@@ -132,6 +141,9 @@ pub struct DatasetMeta {
     pub hog_dim: usize,
     pub feature_dim: usize,
     pub feature_names: Vec<String>,
+    /// Online features per symbol, stored in `ink.bin`; 0 in datasets prepared before them.
+    #[serde(default)]
+    pub ink_dim: usize,
     /// Every class, sorted; `Symbol::class_id` indexes this.
     pub classes: Vec<String>,
     /// Every dependency label.
@@ -259,11 +271,17 @@ fn dequantize(q: u8) -> f32 {
 
 /// Featurises ink expressions (in the given order) into a dataset; `splits[i]` is the split of
 /// `expressions[i]`.
-/// One symbol's stored features (HoG + geometry), its geometry, and its image.
-pub type SymbolFeatures = (Vec<f32>, [f32; GEOMETRY_DIM], GrayImage);
+/// One symbol's features as a prepared dataset stores them.
+pub struct SymbolFeatures {
+    /// HoG (at the stored 8-bit precision) followed by the geometry.
+    pub features: Vec<f32>,
+    pub geometry: [f32; GEOMETRY_DIM],
+    /// Online features, at their stored 8-bit precision.
+    pub ink: Vec<f32>,
+    pub image: GrayImage,
+}
 
-/// The features of one expression's symbols, as a prepared dataset stores them: HoG (at the
-/// stored 8-bit precision) followed by the geometry, the geometry alone, and the image.
+/// The features of one expression's symbols, from their strokes and boxes.
 pub fn symbol_features(
     fz: &Featurizer,
     strokes: &[&[Vec<[f64; 2]>]],
@@ -281,7 +299,16 @@ pub fn symbol_features(
                 .map(|v| dequantize(quantize(v)))
                 .collect();
             features.extend_from_slice(&g);
-            Ok((features, g, img))
+            let ink = ink_features(s)
+                .into_iter()
+                .map(|v| ink::dequantize(ink::quantize(v)))
+                .collect();
+            Ok(SymbolFeatures {
+                features,
+                geometry: g,
+                ink,
+                image: img,
+            })
         })
         .collect()
 }
@@ -317,15 +344,16 @@ pub fn featurize(
         let featured = symbol_features(fz, &strokes, &boxes)?;
         let mut symbols = Vec::with_capacity(e.symbols.len());
         let mut imgs = Vec::with_capacity(e.symbols.len());
-        for (s, (features, geometry, img)) in e.symbols.iter().zip(featured) {
+        for (s, f) in e.symbols.iter().zip(featured) {
             symbols.push(Symbol {
                 class: s.class.clone(),
                 class_id: class_index[s.class.as_str()],
                 source_id: s.source_id.clone(),
-                geometry,
-                features,
+                geometry: f.geometry,
+                features: f.features,
+                ink: f.ink,
             });
-            imgs.push(img);
+            imgs.push(f.image);
         }
         out.push(Expression {
             id: e.id.clone(),
@@ -353,6 +381,7 @@ pub fn featurize(
         hog_dim: fz.hog_dim(),
         feature_dim: fz.dim(),
         feature_names,
+        ink_dim: INK_DIM,
         classes,
         labels: DEP_LABELS.iter().map(|s| s.to_string()).collect(),
         expressions: out.len(),
@@ -431,6 +460,41 @@ fn equations_split_plus_training(
         }
     }
     (out, splits)
+}
+
+/// The online feature rows of `ink.bin`, dequantised (none when `meta.ink_dim` is 0).
+fn read_ink(dir: &Path, meta: &DatasetMeta) -> Result<Vec<f32>> {
+    if meta.ink_dim == 0 {
+        return Ok(Vec::new());
+    }
+    let path = dir.join("ink.bin");
+    let bytes = std::fs::read(&path).map_err(write_err(&path))?;
+    if bytes.len() < 24 || &bytes[..8] != INK_MAGIC {
+        return Err(Error::parse(
+            path.display(),
+            0,
+            "not an online feature matrix (bad magic)",
+        ));
+    }
+    let word =
+        |k: usize| u64::from_le_bytes(bytes[8 + 8 * k..16 + 8 * k].try_into().unwrap()) as usize;
+    let (rows, cols) = (word(0), word(1));
+    if rows != meta.symbols
+        || cols != meta.ink_dim
+        || Some(bytes.len()) != rows.checked_mul(cols).map(|b| b + 24)
+    {
+        return Err(Error::parse(
+            path.display(),
+            0,
+            format!(
+                "{rows} rows of {cols} values in {} bytes; dataset.json says {} rows of {}",
+                bytes.len(),
+                meta.symbols,
+                meta.ink_dim
+            ),
+        ));
+    }
+    Ok(bytes[24..].iter().map(|&q| ink::dequantize(q)).collect())
 }
 
 /// Nearest-centroid symbol classification: centroids of each class over the train split,
@@ -806,6 +870,27 @@ impl Dataset {
         let mut f = std::fs::File::create(&f_path).map_err(write_err(&f_path))?;
         f.write_all(&buf).map_err(write_err(&f_path))?;
 
+        if self.meta.ink_dim > 0 {
+            let path = dir.join("ink.bin");
+            let mut buf = Vec::with_capacity(24 + self.meta.symbols * self.meta.ink_dim);
+            buf.extend_from_slice(INK_MAGIC);
+            for v in [self.meta.symbols, self.meta.ink_dim] {
+                buf.extend_from_slice(&(v as u64).to_le_bytes());
+            }
+            for s in self.expressions.iter().flat_map(|e| &e.symbols) {
+                if s.ink.len() != self.meta.ink_dim {
+                    return Err(Error::invalid(format!(
+                        "{}: a symbol has {} online features, the dataset {}",
+                        path.display(),
+                        s.ink.len(),
+                        self.meta.ink_dim
+                    )));
+                }
+                buf.extend(s.ink.iter().map(|&v| ink::quantize(v)));
+            }
+            std::fs::write(&path, &buf).map_err(write_err(&path))?;
+        }
+
         let size = self.meta.image_size;
         for i in 0..self.expressions.len() {
             let imgs = self.images(i)?;
@@ -932,6 +1017,9 @@ impl Dataset {
             );
         }
 
+        let ink_values = read_ink(dir, &meta)?;
+        let ink_dim = meta.ink_dim;
+
         // Symbols.
         let sym_path = dir.join("symbols.csv");
         let mut r = csv::Reader::from_path(&sym_path).map_err(|e| csv_err(&sym_path, e))?;
@@ -987,6 +1075,7 @@ impl Dataset {
                 source_id: rec[7 + GEOMETRY_DIM].to_string(),
                 geometry,
                 features: values[row * cols..(row + 1) * cols].to_vec(),
+                ink: ink_values[row * ink_dim..(row + 1) * ink_dim].to_vec(),
             });
             row += 1;
         }
@@ -1084,6 +1173,34 @@ mod tests {
             .to_string()
             .contains("bad magic"));
         std::fs::write(dir.join("features.bin"), &feats).unwrap();
+
+        // Online features: stored at their computed precision, a truncated file is an error.
+        assert_eq!(back.meta.ink_dim, INK_DIM);
+        assert!(back.expressions[0]
+            .symbols
+            .iter()
+            .all(|s| s.ink.len() == INK_DIM));
+        let ink = std::fs::read(dir.join("ink.bin")).unwrap();
+        std::fs::write(dir.join("ink.bin"), &ink[..ink.len() - 1]).unwrap();
+        let e = Dataset::load(&dir).unwrap_err().to_string();
+        assert!(e.contains("ink.bin") && e.contains("bytes"), "{e}");
+        std::fs::remove_file(dir.join("ink.bin")).unwrap();
+        let e = Dataset::load(&dir).unwrap_err().to_string();
+        assert!(e.contains("ink.bin"), "{e}");
+        // A dataset prepared before online features (no ink_dim, no ink.bin) still loads.
+        let meta = std::fs::read_to_string(dir.join("dataset.json")).unwrap();
+        let old = meta.replace(&format!("  \"ink_dim\": {INK_DIM},\n"), "");
+        assert_ne!(old, meta);
+        std::fs::write(dir.join("dataset.json"), &old).unwrap();
+        let before = Dataset::load(&dir).unwrap();
+        assert_eq!(before.meta.ink_dim, 0);
+        assert!(before
+            .expressions
+            .iter()
+            .flat_map(|e| &e.symbols)
+            .all(|s| s.ink.is_empty()));
+        std::fs::write(dir.join("dataset.json"), &meta).unwrap();
+        std::fs::write(dir.join("ink.bin"), &ink).unwrap();
 
         // A newer format version.
         let meta = std::fs::read_to_string(dir.join("dataset.json")).unwrap();

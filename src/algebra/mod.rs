@@ -18,6 +18,7 @@ pub mod convert;
 pub mod crohme;
 pub mod dataset;
 pub mod features;
+pub mod ink;
 pub mod inkml;
 pub mod lg;
 pub mod recognize;

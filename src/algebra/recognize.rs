@@ -7,7 +7,8 @@
 //! per-decision gradient sees.
 //!
 //! Input per symbol: HoG, box width and height and log aspect ratio (in median symbol heights),
-//! standardised with the training mean and spread. Network: ReLU MLP, softmax over the classes,
+//! and optionally the online pen features of [`super::ink`], standardised with the training
+//! mean and spread. Network: ReLU MLP, softmax over the classes,
 //! cross-entropy, Adam with decoupled weight decay, seeded minibatches.
 
 use ndarray::{s, Array2, Array3, ArrayView2, Axis};
@@ -41,6 +42,14 @@ pub struct RecognizerConfig {
     pub weight_decay: f64,
     /// Writer folds for the out-of-fold posteriors of the training split.
     pub folds: usize,
+    /// Networks fitted from different seeds whose posteriors are averaged (bagging by seed):
+    /// the parser's UAS moved by up to 0.013 between two recognizers of one configuration.
+    pub members: usize,
+    /// Read the online pen features beside HoG (the dataset must have them). Off by default:
+    /// they raise the recognizer's validation accuracy on crohme-equations (0.839 to 0.862,
+    /// mean of seeds 1-3) but lowered the bilstm parser's validation UAS built on its posteriors
+    /// (0.934 / 0.934 to 0.914 / 0.914, seeds 1 / 2).
+    pub ink: bool,
 }
 
 impl Default for RecognizerConfig {
@@ -52,6 +61,8 @@ impl Default for RecognizerConfig {
             lr: 1e-3,
             weight_decay: 1e-2,
             folds: 5,
+            members: 1,
+            ink: false,
         }
     }
 }
@@ -74,6 +85,9 @@ impl RecognizerConfig {
                 self.weight_decay
             ));
         }
+        if self.members == 0 {
+            return bad("members must be at least 1".into());
+        }
         if self.folds < 2 {
             return bad(format!("folds must be at least 2, got {}", self.folds));
         }
@@ -89,20 +103,34 @@ pub struct SymbolClassifier {
     scale: Vec<f32>,
     network: MlpPolicyConfig,
     params: Vec<f32>,
+    /// Parameters of the further members (none for one network), averaged with `params`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    more: Vec<Vec<f32>>,
+    /// Online feature columns its inputs end with; 0 for HoG and shape only (and for
+    /// classifiers saved before online features existed).
+    #[serde(default)]
+    ink_dim: usize,
 }
 
-/// Classifier inputs: HoG row followed by width, height, log aspect ratio.
-pub fn inputs(hog: ArrayView2<f32>, geometry: ArrayView2<f32>) -> Result<Array2<f32>> {
-    if hog.nrows() != geometry.nrows() || geometry.ncols() <= HEIGHT {
+/// Classifier inputs: HoG row followed by width, height, log aspect ratio, then the online
+/// features `ink` (which may have no columns).
+pub fn inputs(
+    hog: ArrayView2<f32>,
+    geometry: ArrayView2<f32>,
+    ink: ArrayView2<f32>,
+) -> Result<Array2<f32>> {
+    if hog.nrows() != geometry.nrows() || geometry.ncols() <= HEIGHT || ink.nrows() != hog.nrows() {
         return Err(Error::invalid(format!(
-            "recognizer: {} HoG rows against a geometry of shape {:?}",
+            "recognizer: {} HoG rows against a geometry of shape {:?} and {} online feature rows",
             hog.nrows(),
-            geometry.dim()
+            geometry.dim(),
+            ink.nrows()
         )));
     }
     let (n, h) = hog.dim();
-    let mut x = Array2::zeros((n, h + SHAPE_DIM));
+    let mut x = Array2::zeros((n, h + SHAPE_DIM + ink.ncols()));
     x.slice_mut(s![.., ..h]).assign(&hog);
+    x.slice_mut(s![.., h + SHAPE_DIM..]).assign(&ink);
     for i in 0..n {
         let (w, ht) = (geometry[[i, WIDTH]], geometry[[i, HEIGHT]]);
         x[[i, h]] = w;
@@ -113,16 +141,23 @@ pub fn inputs(hog: ArrayView2<f32>, geometry: ArrayView2<f32>) -> Result<Array2<
 }
 
 impl SymbolClassifier {
-    /// Trains on rows `x` (from [`inputs`]) labelled `y` (indices into `classes`).
+    /// Trains on rows `x` (from [`inputs`], the last `ink_dim` columns online features)
+    /// labelled `y` (indices into `classes`).
     pub fn fit(
         x: ArrayView2<f32>,
         y: &[usize],
         classes: Vec<String>,
+        ink_dim: usize,
         cfg: &RecognizerConfig,
         seed: u64,
     ) -> Result<SymbolClassifier> {
         cfg.validate()?;
         let (n, d) = x.dim();
+        if ink_dim + SHAPE_DIM > d {
+            return Err(Error::invalid(format!(
+                "recognizer: {d} inputs cannot end with {ink_dim} online features"
+            )));
+        }
         if n == 0 || y.len() != n {
             return Err(Error::invalid(format!(
                 "recognizer: {n} training rows, {} labels",
@@ -154,58 +189,25 @@ impl SymbolClassifier {
             classes,
             mean: mean.to_vec(),
             scale,
-            params: Policy::<f32>::init_params(&policy, seed),
+            params: Vec::new(),
+            more: Vec::new(),
             network,
+            ink_dim,
         };
         let z = clf.standardise(x);
-        let adam_cfg = AdamConfig {
-            lr: cfg.lr,
-            clip_norm: Some(10.0),
-            ..AdamConfig::default()
-        };
-        let mut adam = adam_cfg.build(clf.params.len())?;
-        let mut rng = StdRng::seed_from_u64(seed ^ 0x5ec0_91e5);
-        let mut order: Vec<usize> = (0..n).collect();
-        let decay = (cfg.lr * cfg.weight_decay) as f32;
-        for epoch in 0..cfg.epochs {
-            for i in (1..n).rev() {
-                order.swap(i, rng.random_range(0..=i));
-            }
-            for chunk in order.chunks(cfg.batch) {
-                let b = chunk.len();
-                let mut obs = Array3::zeros((1, b, d));
-                let mut labels = Array2::zeros((1, b));
-                for (k, &i) in chunk.iter().enumerate() {
-                    obs.slice_mut(s![0, k, ..]).assign(&z.row(i));
-                    labels[[0, k]] = y[i];
-                }
-                let batch = EpisodeBatch {
-                    obs,
-                    lengths: vec![1; b],
-                    legal: None,
-                    context: None,
-                };
-                let adv = Array2::from_elem((1, b), -1.0 / b as f32);
-                let g = policy.gradients(
-                    &clf.params,
-                    &batch,
-                    &Objective::LogProbAdvantage {
-                        actions: &Actions::Discrete(labels),
-                        advantages: &adv,
-                    },
-                    None,
-                )?;
-                if !g.loss.is_finite() || g.grad.iter().any(|v| !v.is_finite()) {
-                    return Err(Error::invalid(format!(
-                        "recognizer: non-finite loss or gradient in epoch {epoch}"
-                    )));
-                }
-                adam.step(&mut clf.params, &g.grad)?;
-                if decay > 0.0 {
-                    for p in clf.params.iter_mut() {
-                        *p -= decay * *p;
-                    }
-                }
+        for m in 0..cfg.members {
+            // Member 0 keeps the seed, so one member is the classifier of before.
+            let params = train(
+                &policy,
+                z.view(),
+                y,
+                cfg,
+                seed.wrapping_add(7919 * m as u64),
+            )?;
+            if m == 0 {
+                clf.params = params;
+            } else {
+                clf.more.push(params);
             }
         }
         Ok(clf)
@@ -226,6 +228,46 @@ impl SymbolClassifier {
         self.mean.len()
     }
 
+    fn members(&self) -> impl Iterator<Item = &Vec<f32>> {
+        std::iter::once(&self.params).chain(&self.more)
+    }
+
+    /// Networks whose posteriors it averages.
+    pub fn num_members(&self) -> usize {
+        1 + self.more.len()
+    }
+
+    /// Online feature columns it reads (0: none).
+    pub fn ink_dim(&self) -> usize {
+        self.ink_dim
+    }
+
+    /// Its inputs for symbols with these features: `ink` is dropped when it reads none, and
+    /// must have its width otherwise.
+    pub fn inputs_for(
+        &self,
+        hog: ArrayView2<f32>,
+        geometry: ArrayView2<f32>,
+        ink: ArrayView2<f32>,
+    ) -> Result<Array2<f32>> {
+        if self.ink_dim == 0 {
+            return inputs(hog, geometry, ink.slice(s![.., ..0]));
+        }
+        if ink.ncols() != self.ink_dim {
+            return Err(Error::invalid(format!(
+                "the recognizer reads {} online features per symbol, the data has {}{}",
+                self.ink_dim,
+                ink.ncols(),
+                if ink.ncols() == 0 {
+                    " (a dataset prepared before them: import it again)"
+                } else {
+                    ""
+                }
+            )));
+        }
+        inputs(hog, geometry, ink)
+    }
+
     /// Class posteriors, one row per input row.
     pub fn posteriors(&self, x: ArrayView2<f32>) -> Result<Array2<f32>> {
         if x.ncols() != self.input_dim() {
@@ -241,11 +283,11 @@ impl SymbolClassifier {
             return Ok(Array2::zeros((0, c)));
         }
         let policy: MlpPolicy = self.network.build()?;
-        if Policy::<f32>::num_params(&policy) != self.params.len() {
+        let need = Policy::<f32>::num_params(&policy);
+        if let Some(bad) = self.members().find(|p| p.len() != need) {
             return Err(Error::invalid(format!(
-                "recognizer has {} parameters, its network needs {}",
-                self.params.len(),
-                Policy::<f32>::num_params(&policy)
+                "recognizer has {} parameters, its network needs {need}",
+                bad.len()
             )));
         }
         let z = self.standardise(x);
@@ -255,11 +297,14 @@ impl SymbolClassifier {
             legal: None,
             context: None,
         };
-        let trace = policy.forward(&self.params, &batch)?;
-        match trace.dist {
-            DistBatch::Categorical { probs, .. } => Ok(probs.index_axis_move(Axis(0), 0)),
-            DistBatch::Gaussian { .. } => unreachable!("a categorical head"),
+        let mut mean = Array2::zeros((n, c));
+        for params in self.members() {
+            match policy.forward(params, &batch)?.dist {
+                DistBatch::Categorical { probs, .. } => mean += &probs.index_axis(Axis(0), 0),
+                DistBatch::Gaussian { .. } => unreachable!("a categorical head"),
+            }
         }
+        Ok(mean / (1 + self.more.len()) as f32)
     }
 
     /// The most probable class of each row.
@@ -277,27 +322,122 @@ impl SymbolClassifier {
     }
 }
 
-/// Classifier inputs and class ids of `symbols`, in order.
+/// One network fitted to standardised rows `z` from `seed`: Adam on minibatch cross-entropy.
+fn train(
+    policy: &MlpPolicy,
+    z: ArrayView2<f32>,
+    y: &[usize],
+    cfg: &RecognizerConfig,
+    seed: u64,
+) -> Result<Vec<f32>> {
+    let (n, d) = z.dim();
+    let mut params = Policy::<f32>::init_params(policy, seed);
+    let adam_cfg = AdamConfig {
+        lr: cfg.lr,
+        clip_norm: Some(10.0),
+        ..AdamConfig::default()
+    };
+    let mut adam = adam_cfg.build(params.len())?;
+    let mut rng = StdRng::seed_from_u64(seed ^ 0x5ec0_91e5);
+    let mut order: Vec<usize> = (0..n).collect();
+    let decay = (cfg.lr * cfg.weight_decay) as f32;
+    for epoch in 0..cfg.epochs {
+        for i in (1..n).rev() {
+            order.swap(i, rng.random_range(0..=i));
+        }
+        for chunk in order.chunks(cfg.batch) {
+            let b = chunk.len();
+            let mut obs = Array3::zeros((1, b, d));
+            let mut labels = Array2::zeros((1, b));
+            for (k, &i) in chunk.iter().enumerate() {
+                obs.slice_mut(s![0, k, ..]).assign(&z.row(i));
+                labels[[0, k]] = y[i];
+            }
+            let batch = EpisodeBatch {
+                obs,
+                lengths: vec![1; b],
+                legal: None,
+                context: None,
+            };
+            let adv = Array2::from_elem((1, b), -1.0 / b as f32);
+            let g = policy.gradients(
+                &params,
+                &batch,
+                &Objective::LogProbAdvantage {
+                    actions: &Actions::Discrete(labels),
+                    advantages: &adv,
+                },
+                None,
+            )?;
+            if !g.loss.is_finite() || g.grad.iter().any(|v| !v.is_finite()) {
+                return Err(Error::invalid(format!(
+                    "recognizer: non-finite loss or gradient in epoch {epoch}"
+                )));
+            }
+            adam.step(&mut params, &g.grad)?;
+            if decay > 0.0 {
+                for p in params.iter_mut() {
+                    *p -= decay * *p;
+                }
+            }
+        }
+    }
+    Ok(params)
+}
+
+/// Classifier inputs and class ids of `symbols`, in order, with their `ink_dim` online
+/// features (0: none).
 pub fn symbol_rows<'a>(
     symbols: impl IntoIterator<Item = &'a Symbol>,
     hog_dim: usize,
+    ink_dim: usize,
 ) -> Result<(Array2<f32>, Vec<usize>)> {
     let symbols: Vec<&Symbol> = symbols.into_iter().collect();
     let mut hog = Array2::zeros((symbols.len(), hog_dim));
     let mut geo = Array2::zeros((symbols.len(), GEOMETRY_DIM));
+    let mut ink = Array2::zeros((symbols.len(), ink_dim));
     for (i, s) in symbols.iter().enumerate() {
         hog.row_mut(i)
             .assign(&ndarray::ArrayView1::from(&s.features[..hog_dim]));
         geo.row_mut(i)
             .assign(&ndarray::ArrayView1::from(&s.geometry[..]));
+        if ink_dim > 0 {
+            if s.ink.len() != ink_dim {
+                return Err(Error::invalid(format!(
+                    "recognizer: symbol {} has {} online features, expected {ink_dim}",
+                    s.source_id,
+                    s.ink.len()
+                )));
+            }
+            ink.row_mut(i)
+                .assign(&ndarray::ArrayView1::from(&s.ink[..]));
+        }
     }
     let y = symbols.iter().map(|s| s.class_id).collect();
-    Ok((inputs(hog.view(), geo.view())?, y))
+    Ok((inputs(hog.view(), geo.view(), ink.view())?, y))
+}
+
+/// The online feature columns a recognizer with `cfg` reads on `ds`: an error when it asks
+/// for them and the dataset has none.
+pub fn ink_dim_for(ds: &Dataset, cfg: &RecognizerConfig) -> Result<usize> {
+    match (cfg.ink, ds.meta.ink_dim) {
+        (false, _) => Ok(0),
+        (true, 0) => Err(Error::invalid(format!(
+            "dataset {} has no online pen features (prepared before them): import it again, \
+             or set the recognizer's `ink = false`",
+            ds.meta.name
+        ))),
+        (true, d) => Ok(d),
+    }
 }
 
 /// [`symbol_rows`] of every symbol of `split`.
-pub fn split_rows(ds: &Dataset, split: Split) -> Result<(Array2<f32>, Vec<usize>)> {
-    symbol_rows(ds.split(split).flat_map(|e| &e.symbols), ds.meta.hog_dim)
+pub fn split_rows(ds: &Dataset, split: Split, ink_dim: usize) -> Result<(Array2<f32>, Vec<usize>)> {
+    symbol_rows(
+        ds.split(split).flat_map(|e| &e.symbols),
+        ds.meta.hog_dim,
+        ink_dim,
+    )
 }
 
 /// Fraction of `x`'s rows classified as `y`.
@@ -350,7 +490,7 @@ mod tests {
     #[test]
     fn learns_separable_classes_and_is_seeded() {
         let (x, y) = blobs(300, 1);
-        let clf = SymbolClassifier::fit(x.view(), &y, classes(), &small(), 7).unwrap();
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7).unwrap();
         let (xt, yt) = blobs(150, 2);
         let acc = accuracy(&clf, xt.view(), &yt).unwrap();
         assert!(acc > 0.95, "held-out accuracy {acc}");
@@ -359,9 +499,9 @@ mod tests {
         for r in p.rows() {
             assert!((r.sum() - 1.0).abs() < 1e-5);
         }
-        let again = SymbolClassifier::fit(x.view(), &y, classes(), &small(), 7).unwrap();
+        let again = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7).unwrap();
         assert_eq!(again.params, clf.params, "same seed, same classifier");
-        let other = SymbolClassifier::fit(x.view(), &y, classes(), &small(), 8).unwrap();
+        let other = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 8).unwrap();
         assert_ne!(other.params, clf.params);
         // A saved classifier predicts the same.
         let back: SymbolClassifier =
@@ -370,10 +510,48 @@ mod tests {
     }
 
     #[test]
+    fn members_average_the_posteriors_of_networks_from_successive_seeds() {
+        let (x, y) = blobs(150, 1);
+        let (xt, _) = blobs(40, 2);
+        let three = RecognizerConfig {
+            members: 3,
+            ..small()
+        };
+        let bag = SymbolClassifier::fit(x.view(), &y, classes(), 0, &three, 7).unwrap();
+        assert_eq!(bag.num_members(), 3);
+        let mut mean = Array2::<f32>::zeros((40, 3));
+        for m in 0..3u64 {
+            let one =
+                SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7 + 7919 * m).unwrap();
+            assert_eq!(one.num_members(), 1);
+            mean += &one.posteriors(xt.view()).unwrap();
+            if m == 0 {
+                assert_eq!(
+                    one.params, bag.params,
+                    "member 0 is the one-network classifier"
+                );
+            }
+        }
+        mean /= 3.0;
+        let got = bag.posteriors(xt.view()).unwrap();
+        for (a, b) in got.iter().zip(&mean) {
+            assert!((a - b).abs() < 1e-6);
+        }
+        let back: SymbolClassifier =
+            serde_json::from_str(&serde_json::to_string(&bag).unwrap()).unwrap();
+        assert_eq!(back.posteriors(xt.view()).unwrap(), got);
+        let none = RecognizerConfig {
+            members: 0,
+            ..small()
+        };
+        assert!(none.validate().unwrap_err().to_string().contains("members"));
+    }
+
+    #[test]
     fn bad_input_is_an_error() {
         let (x, y) = blobs(30, 1);
         let fit = |x: ArrayView2<f32>, y: &[usize], cfg: &RecognizerConfig| {
-            SymbolClassifier::fit(x, y, classes(), cfg, 1)
+            SymbolClassifier::fit(x, y, classes(), 0, cfg, 1)
                 .unwrap_err()
                 .to_string()
         };
@@ -389,10 +567,10 @@ mod tests {
             ..small()
         };
         assert!(fit(x.view(), &y, &zero).contains("epochs"));
-        let clf = SymbolClassifier::fit(x.view(), &y, classes(), &small(), 1).unwrap();
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 1).unwrap();
         let narrow = Array2::<f32>::zeros((2, 5));
         assert!(clf.posteriors(narrow.view()).is_err());
         let geometry = Array2::<f32>::zeros((3, 5));
-        assert!(inputs(narrow.view(), geometry.view()).is_err());
+        assert!(inputs(narrow.view(), geometry.view(), Array2::zeros((3, 0)).view()).is_err());
     }
 }

@@ -59,6 +59,10 @@ pub enum DataCommand {
         /// and report its accuracy on validation and test.
         #[arg(long)]
         recognizer: bool,
+        /// With --recognizer: read the online pen features beside HoG and box shape (the
+        /// recognizer's `ink = true`).
+        #[arg(long, requires = "recognizer")]
+        ink: bool,
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
@@ -182,12 +186,13 @@ pub fn run(args: DataArgs) -> Result<()> {
             dataset: name,
             json,
             recognizer,
+            ink,
             seed,
         } => {
             let ds = Dataset::open(&name)?;
             let mut s = dataset::stats(&ds);
             if recognizer {
-                s.recognizer = Some(recognizer_accuracy(&ds, seed)?);
+                s.recognizer = Some(recognizer_accuracy(&ds, seed, ink)?);
             }
             if json {
                 println!(
@@ -264,15 +269,19 @@ pub fn run(args: DataArgs) -> Result<()> {
     Ok(())
 }
 
-fn recognizer_accuracy(ds: &Dataset, seed: u64) -> Result<dataset::RecognizerStats> {
+fn recognizer_accuracy(ds: &Dataset, seed: u64, ink: bool) -> Result<dataset::RecognizerStats> {
     use crate::algebra::recognize::{
-        accuracy, fraction_right, split_rows, RecognizerConfig, SymbolClassifier,
+        accuracy, fraction_right, ink_dim_for, split_rows, RecognizerConfig, SymbolClassifier,
     };
     let t0 = std::time::Instant::now();
-    let (x, y) = split_rows(ds, Split::Train)?;
-    let cfg = RecognizerConfig::default();
-    let clf = SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), &cfg, seed)?;
-    let (x, y) = split_rows(ds, Split::Validation)?;
+    let cfg = RecognizerConfig {
+        ink,
+        ..RecognizerConfig::default()
+    };
+    let ink_dim = ink_dim_for(ds, &cfg)?;
+    let (x, y) = split_rows(ds, Split::Train, ink_dim)?;
+    let clf = SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), ink_dim, &cfg, seed)?;
+    let (x, y) = split_rows(ds, Split::Validation, ink_dim)?;
     let predicted = clf.predict(x.view())?;
     let validation = fraction_right(&predicted, &y);
     let mut confusions: std::collections::BTreeMap<(usize, usize), usize> = Default::default();
@@ -281,7 +290,7 @@ fn recognizer_accuracy(ds: &Dataset, seed: u64) -> Result<dataset::RecognizerSta
             *confusions.entry((t, p)).or_default() += 1;
         }
     }
-    let (x, y) = split_rows(ds, Split::Test)?;
+    let (x, y) = split_rows(ds, Split::Test, ink_dim)?;
     let mut confusions: Vec<_> = confusions.into_iter().collect();
     confusions.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
     let c = &ds.meta.classes;

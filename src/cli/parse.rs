@@ -8,7 +8,7 @@ use crate::algebra::inkml::read_inkml;
 use crate::conllu::{self, Row, Sentence, Token};
 use crate::error::{Error, Result};
 use crate::learn::experiment::ParsingEnsemble;
-use crate::learn::parsing::{feature_arrays, ParseInstance};
+use crate::learn::parsing::{feature_arrays, ink_array, ParseInstance};
 use crate::tree::DepTree;
 use std::path::{Path, PathBuf};
 
@@ -55,7 +55,8 @@ fn from_dataset(name: &str, split: Option<Split>) -> Result<Vec<Item>> {
                     e.id.clone(),
                     gold_free.appearance,
                     Some(gold_free.geometry),
-                )?,
+                )?
+                .with_ink(gold_free.ink)?,
             })
         })
         .collect()
@@ -95,8 +96,9 @@ fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
     let strokes: Vec<&[Vec<[f64; 2]>]> = order.iter().map(|&i| strokes[i].as_slice()).collect();
     let boxes: Vec<BBox> = order.iter().map(|&i| boxes[i]).collect();
     let feats = symbol_features(fz, &strokes, &boxes)?;
-    let rows = feats.iter().map(|(f, g, _)| (f.as_slice(), g));
+    let rows = feats.iter().map(|f| (f.features.as_slice(), &f.geometry));
     let (appearance, geometry) = feature_arrays(&name, rows, fz.hog_dim())?;
+    let pen = ink_array(&name, feats.iter().map(|f| f.ink.as_slice()))?;
     let id = ink.ui.clone().unwrap_or_else(|| name.clone());
     Ok(Item {
         id: id.clone(),
@@ -105,7 +107,7 @@ fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
             .iter()
             .map(|&i| ink.symbols[i].class.clone())
             .collect(),
-        instance: ParseInstance::to_parse(id, appearance, Some(geometry))?,
+        instance: ParseInstance::to_parse(id, appearance, Some(geometry))?.with_ink(pen)?,
     })
 }
 

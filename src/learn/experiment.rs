@@ -97,7 +97,7 @@ struct RecognitionFile {
 
 impl Recognition {
     /// Fingerprint of everything a fit depends on: the training split (ids, writers, classes,
-    /// features), the class list, the settings and the seed.
+    /// features, online features), the class list, the settings and the seed.
     pub fn key(ds: &Dataset, cfg: &RecognizerConfig, seed: u64) -> String {
         use sha2::{Digest, Sha256};
         let mut h = Sha256::new();
@@ -107,7 +107,7 @@ impl Recognition {
             h.update(e.writer.as_bytes());
             for s in &e.symbols {
                 h.update(s.class_id.to_le_bytes());
-                for v in s.features.iter().chain(&s.geometry) {
+                for v in s.features.iter().chain(&s.geometry).chain(&s.ink) {
                     h.update(v.to_le_bytes());
                 }
             }
@@ -168,11 +168,12 @@ impl Recognition {
             .enumerate()
             .map(|(k, &w)| (writers[w], k % cfg.folds))
             .collect();
-        let rows = |es: &[&Expression]| symbol_rows(es, ds.meta.hog_dim);
+        let ink_dim = recognize::ink_dim_for(ds, cfg)?;
+        let rows = |es: &[&Expression]| symbol_rows(es, ds.meta.hog_dim, ink_dim);
         let classes = ds.meta.classes.clone();
         let fit = |es: &[&Expression], salt: u64| -> Result<SymbolClassifier> {
             let (x, y) = rows(es)?;
-            SymbolClassifier::fit(x.view(), &y, classes.clone(), cfg, seed ^ salt)
+            SymbolClassifier::fit(x.view(), &y, classes.clone(), ink_dim, cfg, seed ^ salt)
         };
         // The folds' recognizers and the full one are independent: fit them in parallel.
         let fitted: Vec<(SymbolClassifier, Vec<&Expression>)> = (0..=cfg.folds)
@@ -201,8 +202,12 @@ impl Recognition {
     }
 }
 
-fn symbol_rows(es: &[&Expression], hog_dim: usize) -> Result<(Array2<f32>, Vec<usize>)> {
-    recognize::symbol_rows(es.iter().flat_map(|e| &e.symbols), hog_dim)
+fn symbol_rows(
+    es: &[&Expression],
+    hog_dim: usize,
+    ink_dim: usize,
+) -> Result<(Array2<f32>, Vec<usize>)> {
+    recognize::symbol_rows(es.iter().flat_map(|e| &e.symbols), hog_dim, ink_dim)
 }
 
 impl Appearance {
@@ -218,7 +223,11 @@ fn recognized(
     clf: &SymbolClassifier,
     appearance: Appearance,
 ) -> Result<ParseInstance> {
-    let x = recognize::inputs(inst.appearance.view(), inst.geometry.view())?;
+    let x = clf.inputs_for(
+        inst.appearance.view(),
+        inst.geometry.view(),
+        inst.ink.view(),
+    )?;
     let post = clf.posteriors(x.view())?;
     with_posteriors(inst, post.view(), appearance)
 }

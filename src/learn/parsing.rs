@@ -39,6 +39,9 @@ pub struct ParseInstance {
     pub appearance: Array2<f32>,
     /// `n x GEOMETRY_DIM`, or `0 x GEOMETRY_DIM` when the data has none.
     pub geometry: Array2<f32>,
+    /// `n x ink_dim` online pen features for the symbol recognizer, or `n x 0` without them.
+    /// The parser's observations never read them.
+    pub ink: Array2<f32>,
     pub gold: DepTree,
 }
 
@@ -77,8 +80,29 @@ impl ParseInstance {
             id,
             appearance,
             geometry,
+            ink: Array2::zeros((n, 0)),
             gold,
         })
+    }
+
+    /// The instance with online features `ink` (one row per token) for its recognizer.
+    pub fn with_ink(mut self, ink: Array2<f32>) -> Result<Self> {
+        if ink.nrows() != self.len() {
+            return Err(Error::invalid(format!(
+                "{}: {} online feature rows for {} tokens",
+                self.id,
+                ink.nrows(),
+                self.len()
+            )));
+        }
+        if ink.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid(format!(
+                "{}: an online feature is NaN or infinite",
+                self.id
+            )));
+        }
+        self.ink = ink;
+        Ok(self)
     }
 
     pub fn len(&self) -> usize {
@@ -112,7 +136,9 @@ impl ParseInstance {
             .iter()
             .map(|s| (s.features.as_slice(), &s.geometry));
         let (appearance, geometry) = feature_arrays(&e.id, rows, hog_dim)?;
-        ParseInstance::new(e.id.clone(), appearance, Some(geometry), e.tree.clone())
+        ParseInstance::new(e.id.clone(), appearance, Some(geometry), e.tree.clone())?.with_ink(
+            ink_array(&e.id, e.symbols.iter().map(|s| s.ink.as_slice()))?,
+        )
     }
 }
 
@@ -140,6 +166,29 @@ pub fn feature_arrays<'a>(
         geometry.row_mut(i).assign(&ArrayView1::from(&geo[..]));
     }
     Ok((appearance, geometry))
+}
+
+/// Per-symbol online feature rows as a matrix (zero columns when the rows are empty).
+pub fn ink_array<'a>(
+    id: &str,
+    rows: impl ExactSizeIterator<Item = &'a [f32]>,
+) -> Result<Array2<f32>> {
+    let n = rows.len();
+    let mut values = Vec::new();
+    let mut width = None;
+    for (i, r) in rows.enumerate() {
+        if *width.get_or_insert(r.len()) != r.len() {
+            return Err(Error::invalid(format!(
+                "{id}: symbol {} has {} online features, symbol 1 has {}",
+                i + 1,
+                r.len(),
+                width.unwrap_or(0)
+            )));
+        }
+        values.extend_from_slice(r);
+    }
+    Array2::from_shape_vec((n, width.unwrap_or(0)), values)
+        .map_err(|e| Error::invalid(format!("{id}: {e}")))
 }
 
 /// The sentences of one split of a prepared algebra dataset.
