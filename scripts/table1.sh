@@ -12,7 +12,8 @@
 # --jobs: training runs at once (default: the number of cores), each with cores/jobs threads;
 # results do not depend on it (runs are reproducible whatever their thread count).
 # Output: OUT/table1.md, table1.csv, figure3.png, figure3.csv; runs in OUT/runs/<dataset>/, the
-# ensembles of their models (eval --model repeated) in OUT/runs/<dataset>/ensembles/.
+# ensembles of their models (eval --model repeated) in OUT/runs/<dataset>/ensembles/, each run's
+# test evaluation per expression (for the report's bootstrap) in OUT/runs/<dataset>/evals/.
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
@@ -32,7 +33,7 @@ while [ $# -gt 0 ]; do
         --mlp-iterations) mlp_iterations="${2:?--mlp-iterations needs a number}"; shift ;;
         --seeds) seeds="${2:?--seeds needs a list}"; shift ;;
         --jobs) jobs="${2:?--jobs needs a number}"; shift ;;
-        -h|--help) sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "table1.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
     shift
@@ -152,7 +153,7 @@ for ds in "${datasets[@]}"; do
     mkdir -p "$dir"
     # Only this script's own outputs: an earlier run must not leak into the table.
     find "$dir" -maxdepth 1 -type f \( -name '*.csv' -o -name '*.json' -o -name '*.model' -o -name '*.ckpt' \) -delete
-    rm -rf "$dir/recognizers" "$dir/ensembles"
+    rm -rf "$dir/recognizers" "$dir/ensembles" "$dir/evals"
     mkdir -p "$dir/recognizers"
     for row in "${rows[@]}"; do
         read -r algo policy inputs <<< "$row"
@@ -170,6 +171,24 @@ for ds in "${datasets[@]}"; do
     done
 done
 while [ $running -gt 0 ]; do reap; done
+
+# Each run's chosen policy on test, per expression: the report resamples the test expressions
+# to show how much of each row the split's draw decides.
+echo "== test evaluations per expression"
+for ds in "${datasets[@]}"; do
+    name="${ds%% *}"; path="${ds#* }"
+    dir="$runs/$name"
+    rm -rf "$dir/evals"
+    mkdir -p "$dir/evals"
+    for model in "$dir"/*.model; do
+        run="$(basename "$model" .model)"
+        # The random baseline has no policy to evaluate: it parses with uniform actions.
+        case "$run" in random-*) continue ;; esac
+        "$bin" eval --data "$path" --split test --threads "$cores" --json --model "$model" \
+            > "$dir/evals/$run.test.json.tmp"
+        mv "$dir/evals/$run.test.json.tmp" "$dir/evals/$run.test.json"
+    done
+done
 
 # Ensembles (beyond the paper): the trained models deciding together (`eval --model` repeated),
 # each "name: run-prefix..." over every seed; the report sets them against their members.

@@ -118,6 +118,24 @@ fn train_then_eval_the_model() {
         e["symbols"].as_u64().unwrap(),
         "every symbol is in one class"
     );
+    // Per expression, in split order: the counts add up to the UAS.
+    let per = e["per_expression"].as_array().unwrap();
+    assert_eq!(per.len(), 40);
+    let ds = aggrevated::algebra::dataset::Dataset::open("synthetic").unwrap();
+    let test_ids: Vec<&str> = ds
+        .split(aggrevated::algebra::dataset::Split::Test)
+        .map(|x| x.id.as_str())
+        .collect();
+    let ids: Vec<&str> = per.iter().map(|x| x["id"].as_str().unwrap()).collect();
+    assert_eq!(ids, test_ids);
+    let (right, all) = per.iter().fold((0, 0), |(r, a), x| {
+        (
+            r + x["correct"].as_u64().unwrap(),
+            a + x["symbols"].as_u64().unwrap(),
+        )
+    });
+    assert_eq!(all, n);
+    assert_eq!(right as f64 / all as f64, test_uas);
 
     // An ensemble of the model with itself decides as the model: the same UAS.
     let e = eval_ensemble(&[model.as_path(), model.as_path()]);
@@ -249,6 +267,28 @@ fn posterior_appearance_model_carries_its_recognizer() {
 
     let p = parse_test_split_and_score(&dir, &model);
     assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
+
+    // A recognizer that reads the online pen features: `parse` hands them to it as training did.
+    let ink_cfg = dir.join("ink.toml");
+    std::fs::write(
+        &ink_cfg,
+        "[policy]\nkind = \"mlp\"\nhidden = [16]\n[recognizer]\nhidden = [32]\nepochs = 5\nfolds = 3\nink = true\nmembers = 2\n",
+    )
+    .unwrap();
+    let ink_model = dir.join("ink.model");
+    let v = ok(&bin()
+        .args(["train", "--algo", "aggrevated", "--policy", "mlp"])
+        .args(["--iterations", "3", "--episodes", "8", "--json", "--config"])
+        .arg(&ink_cfg)
+        .arg("--out")
+        .arg(&ink_model)
+        .output()
+        .unwrap());
+    let p = parse_test_split_and_score(&dir, &ink_model);
+    assert_eq!(
+        p["uas"].as_f64().unwrap(),
+        v["uas"]["test"].as_f64().unwrap()
+    );
 
     // The perfect-recognition diagnostic trains and evaluates, and refuses to parse.
     let gold_model = dir.join("gold.model");

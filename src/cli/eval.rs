@@ -103,6 +103,17 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
                 )
             })
             .collect();
+        // Per expression, in split order: what a bootstrap over the split's expressions needs.
+        let per_expression: Vec<serde_json::Value> = ds
+            .split(split)
+            .zip(&parses)
+            .map(|(e, p)| {
+                let right = (1..=e.len())
+                    .filter(|&d| p.head(d) == e.tree.head(d))
+                    .count();
+                serde_json::json!({"id": e.id, "correct": right, "symbols": e.len()})
+            })
+            .collect();
         let v = serde_json::json!({
             "uas": s.uas,
             "exact_match": s.exact_match,
@@ -110,6 +121,7 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
             "expressions": s.sentences,
             "split": split.as_str(),
             "per_class": classes,
+            "per_expression": per_expression,
             "members": models.len(),
             "models": models,
         });

@@ -4,7 +4,8 @@
 //!
 //! Input: a folder with one subfolder per dataset holding `<algo>-<policy>-<features>-s<seed>.csv`
 //! (the `train` log) and `.json` (the `train --json` summary) per run ([`runs`]), and
-//! optionally an `ensembles` folder of `eval --json` outputs ([`ensembles`]).
+//! optionally an `ensembles` folder of `eval --json` outputs ([`ensembles`]) and an `evals`
+//! folder of each run's test evaluation ([`uncertainty`]).
 
 pub mod aggregate;
 pub mod ensembles;
@@ -14,6 +15,7 @@ pub mod paper;
 pub mod runs;
 pub mod summary;
 pub mod table;
+pub mod uncertainty;
 
 use crate::error::Result;
 use runs::Inputs;
@@ -44,11 +46,18 @@ pub struct ReportFiles {
 pub fn write_report(o: &ReportOptions) -> Result<ReportFiles> {
     let all = runs::discover(&o.runs)?;
     let rows = aggregate::rows(&all);
+    let scores = all
+        .iter()
+        .map(uncertainty::read_scores)
+        .collect::<Result<Vec<_>>>()?;
+    let draws =
+        uncertainty::row_draws(&rows, &all, &scores, uncertainty::DRAWS, uncertainty::SEED)?;
     std::fs::create_dir_all(&o.out).map_err(|e| crate::Error::io(&o.out, e))?;
     let notes = table::TableNotes {
         runs: o.runs.display().to_string(),
         wall_seconds: o.wall_seconds,
         ensembles: ensembles::discover(&o.runs)?,
+        draws,
     };
     let mut files = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {

@@ -5,6 +5,7 @@ use super::aggregate::{Row, Stat};
 use super::ensembles::EnsembleResult;
 use super::paper::{algo_label, ORDER_CLAIMS};
 use super::runs::Inputs;
+use super::uncertainty::{RowDraws, DRAWS, SEED};
 use crate::error::{Error, Result};
 use std::fmt::Write;
 
@@ -47,6 +48,8 @@ pub struct TableNotes {
     pub wall_seconds: Option<f64>,
     /// Ensembles evaluated beside the runs ([`super::ensembles`]).
     pub ensembles: Vec<EnsembleResult>,
+    /// Rows' test UAS on resampled test splits ([`super::uncertainty`]).
+    pub draws: Vec<RowDraws>,
 }
 
 pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
@@ -105,8 +108,9 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
             );
         }
         s.push('\n');
+        sampling(&mut s, &ds, &notes.draws);
         ablation(&mut s, &ds);
-        ordering(&mut s, &ds);
+        ordering(&mut s, &ds, &notes.draws);
         ensembles(&mut s, notes.ensembles.iter().filter(|e| e.dataset == d));
     }
     let _ = writeln!(
@@ -199,7 +203,55 @@ fn ensembles<'a>(s: &mut String, es: impl Iterator<Item = &'a EnsembleResult>) {
     s.push('\n');
 }
 
-fn ordering(s: &mut String, ds: &[&Row]) {
+/// Each row's 95% interval over resampled test splits, and how often it reaches the paper.
+fn sampling(s: &mut String, ds: &[&Row], draws: &[RowDraws]) {
+    let with: Vec<(&Row, &RowDraws)> = ds
+        .iter()
+        .filter_map(|r| draws.iter().find(|d| d.of(r)).map(|d| (*r, d)))
+        .collect();
+    let Some((_, first)) = with.first() else {
+        return;
+    };
+    let _ = writeln!(
+        s,
+        "### How much the test split decides
+"
+    );
+    let _ = writeln!(
+        s,
+        "The {} test expressions resampled with replacement, {DRAWS} times (seed {SEED}, the \
+         same draws for every row); per draw, the mean over the row's seeds of the test UAS of \
+         their chosen policies (`evals/*.test.json`). *95% interval*: the central 95% of the \
+         draws; *draws ≥ paper*: the share of draws at or above the paper's number.\n",
+        first.expressions
+    );
+    let _ = writeln!(
+        s,
+        "| algorithm | policy | features | test UAS | 95% interval | paper | draws ≥ paper |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for (r, d) in with {
+        let (lo, hi) = d.interval(0.95);
+        let (paper, share) = match r.paper {
+            Some(p) => (
+                format!("{p:.3}"),
+                format!("{:.1}%", 100.0 * d.share_at_least(p)),
+            ),
+            None => ("–".into(), "–".into()),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.3} | {lo:.3} – {hi:.3} | {paper} | {share} |",
+            algo_label(r.algo),
+            r.policy,
+            r.features.label(),
+            r.test.mean
+        );
+    }
+    s.push('\n');
+}
+
+fn ordering(s: &mut String, ds: &[&Row], draws: &[RowDraws]) {
     let mut lines = Vec::new();
     let mut inputs: Vec<Inputs> = Vec::new();
     for r in ds {
@@ -226,8 +278,18 @@ fn ordering(s: &mut String, ds: &[&Row]) {
             } else {
                 format!("**does not hold**: short by {:.3}", -d)
             };
+            let share = match (
+                draws.iter().find(|d| d.of(h)),
+                draws.iter().find(|d| d.of(l)),
+            ) {
+                (Some(a), Some(b)) => format!(
+                    "; holds in {:.1}% of the resampled test splits",
+                    100.0 * a.share_above(b)
+                ),
+                _ => String::new(),
+            };
             lines.push(format!(
-                "- {} {} > {} {} ({}): {:.3} vs {:.3}, {verdict}",
+                "- {} {} > {} {} ({}): {:.3} vs {:.3}, {verdict}{share}",
                 algo_label(h.algo),
                 h.policy,
                 algo_label(l.algo),
