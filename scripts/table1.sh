@@ -182,8 +182,6 @@ for ds in "${datasets[@]}"; do
     mkdir -p "$dir/evals"
     for model in "$dir"/*.model; do
         run="$(basename "$model" .model)"
-        # The random baseline has no policy to evaluate: it parses with uniform actions.
-        case "$run" in random-*) continue ;; esac
         "$bin" eval --data "$path" --split test --threads "$cores" --json --model "$model" \
             > "$dir/evals/$run.test.json.tmp"
         mv "$dir/evals/$run.test.json.tmp" "$dir/evals/$run.test.json"

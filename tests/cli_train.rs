@@ -318,3 +318,47 @@ fn posterior_appearance_model_carries_its_recognizer() {
     assert!(e["uas"].as_f64().unwrap() > 0.0);
     assert!(refused(&[model.as_path(), gold_model.as_path()]).contains("gold symbol classes"));
 }
+
+#[test]
+fn the_random_baseline_model_parses_at_random_as_its_run_did() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-random-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("random.model");
+    let v = ok(&bin()
+        .args([
+            "train",
+            "--algo",
+            "random",
+            "--policy",
+            "mlp",
+            "--appearance",
+            "hog",
+        ])
+        .args(["--seed", "5", "--json", "--out"])
+        .arg(&model)
+        .output()
+        .unwrap());
+    let e = ok(&bin()
+        .args(["eval", "--model"])
+        .arg(&model)
+        .args(["--data", "synthetic", "--json"])
+        .output()
+        .unwrap());
+    assert_eq!(
+        e["uas"].as_f64().unwrap(),
+        v["uas"]["test"].as_f64().unwrap()
+    );
+    // Uniform legal actions: far below any trained parser.
+    assert!(e["uas"].as_f64().unwrap() < 0.5);
+    let o = bin()
+        .args(["eval", "--model"])
+        .arg(&model)
+        .arg("--model")
+        .arg(&model)
+        .args(["--data", "synthetic"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("random baseline"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -559,7 +559,8 @@ impl ParsingEnsemble {
         )
     }
 
-    /// Greedy parses of every sentence of `task`, in order.
+    /// Greedy parses of every sentence of `task`, in order (uniform ones for the random
+    /// baseline).
     pub fn parse(&self, task: &StackedTask<ParsingTask>, threads: usize) -> Result<Vec<DepTree>> {
         let actors: Vec<NnActor> = self
             .members
@@ -571,13 +572,31 @@ impl ParsingEnsemble {
             .collect();
         let actor = EnsembleActor::new(task, actors.iter().collect())?;
         let all: Vec<usize> = (0..task.len()).collect();
+        // The random baseline's network was never trained or read: it parses by uniform legal
+        // actions from the seed its run evaluated with, so that its model reproduces the run.
+        let (roll_in, seed) = match self
+            .members
+            .iter()
+            .find(|m| m.training.config.algo == super::Algo::Random)
+        {
+            None => (RollIn::Greedy, 0),
+            Some(_) if self.members.len() > 1 => {
+                return Err(Error::invalid(
+                    "a random baseline's model cannot decide in an ensemble",
+                ))
+            }
+            Some(m) => (
+                RollIn::Uniform,
+                super::train::eval_seed(m.training.config.seed),
+            ),
+        };
         let trajs = rollout(
             task,
             Some(&actor),
             &all,
-            RollIn::Greedy,
+            roll_in,
             Record::default(),
-            0,
+            seed,
             threads,
         )?;
         let first = &task.members()[0];

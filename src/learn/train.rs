@@ -168,6 +168,11 @@ fn iteration_seed(seed: u64, n: usize) -> u64 {
     seed.wrapping_mul(0xA076_1D64_78BD_642F) ^ (n as u64).wrapping_mul(0xE703_7ED1_A0B4_28DB)
 }
 
+/// The seed of a run's evaluations: only the random baseline's (uniform actions) reads it.
+pub(crate) fn eval_seed(seed: u64) -> u64 {
+    iteration_seed(seed, usize::MAX)
+}
+
 /// Scores a policy on every instance of `task`: greedy decoding (uniform for `Random`).
 pub fn evaluate<T: Task>(
     task: &T,
@@ -331,7 +336,7 @@ pub fn train<T: Task>(
         )));
     }
     let start = Instant::now();
-    let eval_seed = iteration_seed(cfg.seed, usize::MAX);
+    let eval_seed = eval_seed(cfg.seed);
     let mut params = init;
     let mut learner = learner::<T>(cfg, params.len())?;
     let iterations = if learner.is_some() { cfg.iterations } else { 0 };
