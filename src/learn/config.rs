@@ -131,6 +131,9 @@ impl Default for TrainConfig {
             // 1-3, validation / test UAS 0.865 / 0.859 against 0.844 / 0.845 at 0.01; 0.873 /
             // 0.838 at 10, 0.841 / 0.842 at 0.1; MLP[1000] seed 1 0.890 / 0.874 against 0.895 /
             // 0.877. The K-rank Fisher is a poor estimate; more damping leans on its diagonal.
+            // max_kl 0.02: validation is still rising at 250 iterations, but larger steps do
+            // worse (natural seq2seq, seeds 1 / 2, validation 0.862 / 0.860 at 0.02, 0.825 /
+            // 0.792 at 0.05, 0.743 / 0.735 at 0.1).
             natural: NaturalConfig {
                 lambda: 1.0,
                 max_kl: 0.02,
