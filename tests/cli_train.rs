@@ -12,7 +12,7 @@ fn ok(o: &std::process::Output) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null)
 }
 
-/// `eval --json` of these models together on the synthetic test split.
+/// `eval --json` of these models together (or of one alone) on the synthetic test split.
 fn eval_ensemble(models: &[&Path]) -> serde_json::Value {
     let mut cmd = bin();
     cmd.arg("eval");
@@ -98,14 +98,7 @@ fn train_then_eval_the_model() {
     assert_eq!(log.lines().count(), 1 + 3, "header and iterations 0..=2");
 
     // The saved model reproduces the test UAS of training.
-    let o = bin()
-        .args(["eval", "--model"])
-        .arg(&model)
-        .args(["--data", "synthetic", "--json"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let e = eval_ensemble(&[model.as_path()]);
     assert_eq!(e["uas"].as_f64().unwrap(), test_uas);
     assert_eq!(e["expressions"], 40);
     let per_class = e["per_class"].as_object().unwrap();
@@ -257,12 +250,7 @@ fn posterior_appearance_model_carries_its_recognizer() {
     let model = dir.join("post.model");
     let v = ok(&train("posterior", &model));
     let test_uas = v["uas"]["test"].as_f64().unwrap();
-    let e = ok(&bin()
-        .args(["eval", "--model"])
-        .arg(&model)
-        .args(["--data", "synthetic", "--json"])
-        .output()
-        .unwrap());
+    let e = eval_ensemble(&[model.as_path()]);
     assert_eq!(e["uas"].as_f64().unwrap(), test_uas);
 
     let p = parse_test_split_and_score(&dir, &model);
@@ -338,12 +326,7 @@ fn the_random_baseline_model_parses_at_random_as_its_run_did() {
         .arg(&model)
         .output()
         .unwrap());
-    let e = ok(&bin()
-        .args(["eval", "--model"])
-        .arg(&model)
-        .args(["--data", "synthetic", "--json"])
-        .output()
-        .unwrap());
+    let e = eval_ensemble(&[model.as_path()]);
     assert_eq!(
         e["uas"].as_f64().unwrap(),
         v["uas"]["test"].as_f64().unwrap()

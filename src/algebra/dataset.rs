@@ -462,6 +462,17 @@ fn equations_split_plus_training(
     (out, splits)
 }
 
+/// The `N` u64 LE words after `magic` at the start of a binary matrix file, `None` when the
+/// magic differs or the file is shorter.
+fn header<const N: usize>(bytes: &[u8], magic: &[u8; 8]) -> Option<[usize; N]> {
+    if bytes.len() < 8 + 8 * N || &bytes[..8] != magic {
+        return None;
+    }
+    Some(std::array::from_fn(|k| {
+        u64::from_le_bytes(bytes[8 + 8 * k..16 + 8 * k].try_into().unwrap()) as usize
+    }))
+}
+
 /// The online feature rows of `ink.bin`, dequantised (none when `meta.ink_dim` is 0).
 fn read_ink(dir: &Path, meta: &DatasetMeta) -> Result<Vec<f32>> {
     if meta.ink_dim == 0 {
@@ -469,16 +480,13 @@ fn read_ink(dir: &Path, meta: &DatasetMeta) -> Result<Vec<f32>> {
     }
     let path = dir.join("ink.bin");
     let bytes = std::fs::read(&path).map_err(write_err(&path))?;
-    if bytes.len() < 24 || &bytes[..8] != INK_MAGIC {
+    let Some([rows, cols]) = header::<2>(&bytes, INK_MAGIC) else {
         return Err(Error::parse(
             path.display(),
             0,
             "not an online feature matrix (bad magic)",
         ));
-    }
-    let word =
-        |k: usize| u64::from_le_bytes(bytes[8 + 8 * k..16 + 8 * k].try_into().unwrap()) as usize;
-    let (rows, cols) = (word(0), word(1));
+    };
     if rows != meta.symbols
         || cols != meta.ink_dim
         || Some(bytes.len()) != rows.checked_mul(cols).map(|b| b + 24)
@@ -977,17 +985,13 @@ impl Dataset {
         std::fs::File::open(&f_path)
             .and_then(|mut f| f.read_to_end(&mut bytes))
             .map_err(write_err(&f_path))?;
-        if bytes.len() < 32 || &bytes[..8] != FEATURE_MAGIC {
+        let Some([rows, hd, gd]) = header::<3>(&bytes, FEATURE_MAGIC) else {
             return Err(Error::parse(
                 f_path.display(),
                 0,
                 "not a feature matrix (bad magic)",
             ));
-        }
-        let word = |k: usize| {
-            u64::from_le_bytes(bytes[8 + 8 * k..16 + 8 * k].try_into().unwrap()) as usize
         };
-        let (rows, hd, gd) = (word(0), word(1), word(2));
         let row_bytes = hd.saturating_add(gd.saturating_mul(4));
         if rows != meta.symbols
             || hd != meta.hog_dim
