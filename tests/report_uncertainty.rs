@@ -44,10 +44,18 @@ fn intervals_shares_and_orderings_come_from_resampled_expressions() {
         write_run(&dir, "d", &stem, &flat(4, 0.3, 0.25), 1.0);
         write_eval(&dir, "d", &stem, &[(1, 4), (1, 4)], &IDS);
     }
+    // bilstm (beyond the paper): 0.75 with no evaluation, so no interval and no share.
+    write_run(
+        &dir,
+        "d",
+        "aggrevated-bilstm-geometry-s1",
+        &flat(4, 0.8, 0.75),
+        1.0,
+    );
     let runs = discover(&dir).unwrap();
     let rs = rows(&runs);
     let scores: Vec<_> = runs.iter().map(|r| read_scores(r).unwrap()).collect();
-    assert!(scores.iter().all(Option::is_some));
+    assert_eq!(scores.iter().filter(|s| s.is_some()).count(), 4);
     let draws = row_draws(&rs, &runs, &scores, 4000, 9).unwrap();
     assert_eq!(draws.len(), 2);
     let agg = draws
@@ -81,6 +89,11 @@ fn intervals_shares_and_orderings_come_from_resampled_expressions() {
     assert!(md.contains("### How much the test split decides"), "{md}");
     assert!(md.contains("| 0.500 | 0.000 – 1.000 | 0.924 |"), "{md}");
     assert!(md.contains("of the resampled test splits"), "{md}");
+    assert!(
+        md.contains("### Beyond the paper's ordering")
+            && md.contains("bilstm > AggreVaTeD (regular) seq2seq (HoG + geometry): 0.750 vs 0.500, holds by 0.250\n"),
+        "{md}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

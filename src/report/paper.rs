@@ -79,3 +79,8 @@ pub const ORDER_CLAIMS: [Claim; 8] = [
     ),
     ((Algo::Sl, "seq2seq"), (Algo::Sl, "mlp")),
 ];
+
+/// Claims of ours beside the paper's: the bilstm policy (beyond the paper) against the paper's
+/// seq2seq, each trained by regular AggreVaTeD.
+pub const BEYOND_CLAIMS: [Claim; 1] =
+    [((Algo::Aggrevated, "bilstm"), (Algo::Aggrevated, "seq2seq"))];

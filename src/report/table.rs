@@ -3,7 +3,7 @@
 
 use super::aggregate::{Row, Stat};
 use super::ensembles::EnsembleResult;
-use super::paper::{algo_label, ORDER_CLAIMS};
+use super::paper::{algo_label, Claim, BEYOND_CLAIMS, ORDER_CLAIMS};
 use super::runs::Inputs;
 use super::uncertainty::{RowDraws, DRAWS, SEED};
 use crate::error::{Error, Result};
@@ -110,7 +110,20 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
         s.push('\n');
         sampling(&mut s, &ds, &notes.draws);
         ablation(&mut s, &ds);
-        ordering(&mut s, &ds, &notes.draws);
+        ordering(
+            &mut s,
+            &ds,
+            &notes.draws,
+            &ORDER_CLAIMS,
+            "The paper's ordering (mean test UAS)",
+        );
+        ordering(
+            &mut s,
+            &ds,
+            &notes.draws,
+            &BEYOND_CLAIMS,
+            "Beyond the paper's ordering (mean test UAS)",
+        );
         ensembles(&mut s, notes.ensembles.iter().filter(|e| e.dataset == d));
     }
     let _ = writeln!(
@@ -251,7 +264,7 @@ fn sampling(s: &mut String, ds: &[&Row], draws: &[RowDraws]) {
     s.push('\n');
 }
 
-fn ordering(s: &mut String, ds: &[&Row], draws: &[RowDraws]) {
+fn ordering(s: &mut String, ds: &[&Row], draws: &[RowDraws], claims: &[Claim], title: &str) {
     let mut lines = Vec::new();
     let mut inputs: Vec<Inputs> = Vec::new();
     for r in ds {
@@ -265,7 +278,7 @@ fn ordering(s: &mut String, ds: &[&Row], draws: &[RowDraws]) {
             ds.iter()
                 .find(|r| r.algo == algo && r.policy == policy && r.features == features)
         };
-        for (hi, lo) in ORDER_CLAIMS {
+        for &(hi, lo) in claims {
             let (Some(h), Some(l)) = (find(hi), find(lo)) else {
                 continue;
             };
@@ -303,7 +316,7 @@ fn ordering(s: &mut String, ds: &[&Row], draws: &[RowDraws]) {
     if lines.is_empty() {
         return;
     }
-    let _ = writeln!(s, "### The paper's ordering (mean test UAS)\n");
+    let _ = writeln!(s, "### {title}\n");
     for l in lines {
         let _ = writeln!(s, "{l}");
     }
