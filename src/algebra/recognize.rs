@@ -304,7 +304,7 @@ impl SymbolClassifier {
                 DistBatch::Gaussian { .. } => unreachable!("a categorical head"),
             }
         }
-        Ok(mean / (1 + self.more.len()) as f32)
+        Ok(mean / self.num_members() as f32)
     }
 
     /// The most probable class of each row.

@@ -84,14 +84,20 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
     let task = ensemble.task(&ds, split)?;
     let parses = ensemble.parse(&task, args.threads)?;
     let s = score_parses(&task.members()[0], &parses);
-    // Head accuracy per symbol class (instances follow the split's expression order).
+    // Head accuracy per symbol class, and correct heads per expression (what a bootstrap
+    // over the split's expressions needs); instances follow the split's expression order.
     let mut per_class: std::collections::BTreeMap<&str, (usize, usize)> = Default::default();
+    let mut per_expression = Vec::new();
     for (e, p) in ds.split(split).zip(&parses) {
+        let mut right = 0;
         for (i, sym) in e.symbols.iter().enumerate() {
+            let ok = (p.head(i + 1) == e.tree.head(i + 1)) as usize;
             let c = per_class.entry(sym.class.as_str()).or_default();
             c.0 += 1;
-            c.1 += (p.head(i + 1) == e.tree.head(i + 1)) as usize;
+            c.1 += ok;
+            right += ok;
         }
+        per_expression.push(serde_json::json!({"id": e.id, "correct": right, "symbols": e.len()}));
     }
     if args.json {
         let classes: serde_json::Map<String, serde_json::Value> = per_class
@@ -101,17 +107,6 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
                     k.to_string(),
                     serde_json::json!({"symbols": n, "uas": ok as f64 / n as f64}),
                 )
-            })
-            .collect();
-        // Per expression, in split order: what a bootstrap over the split's expressions needs.
-        let per_expression: Vec<serde_json::Value> = ds
-            .split(split)
-            .zip(&parses)
-            .map(|(e, p)| {
-                let right = (1..=e.len())
-                    .filter(|&d| p.head(d) == e.tree.head(d))
-                    .count();
-                serde_json::json!({"id": e.id, "correct": right, "symbols": e.len()})
             })
             .collect();
         let v = serde_json::json!({

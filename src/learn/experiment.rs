@@ -5,7 +5,7 @@ use super::config::CheckedConfig;
 use super::ensemble::{EnsembleActor, StackedTask};
 use super::parsing::{instances, FeatureSet, ParseInstance, ParsingTask};
 use super::policy::{NnActor, PolicyKind};
-use super::rollout::{rollout, Record, RollIn};
+use super::rollout::{rollout, Record};
 use super::task::Task;
 use super::train::sample_indices;
 use super::train::TrainOutcome;
@@ -572,24 +572,19 @@ impl ParsingEnsemble {
             .collect();
         let actor = EnsembleActor::new(task, actors.iter().collect())?;
         let all: Vec<usize> = (0..task.len()).collect();
-        // The random baseline's network was never trained or read: it parses by uniform legal
-        // actions from the seed its run evaluated with, so that its model reproduces the run.
-        let (roll_in, seed) = match self
+        // Decode as the run scored its policy: the random baseline by uniform legal actions
+        // from its run's evaluation seed, so that its model reproduces the run.
+        let random = self
             .members
             .iter()
-            .find(|m| m.training.config.algo == super::Algo::Random)
-        {
-            None => (RollIn::Greedy, 0),
-            Some(_) if self.members.len() > 1 => {
-                return Err(Error::invalid(
-                    "a random baseline's model cannot decide in an ensemble",
-                ))
-            }
-            Some(m) => (
-                RollIn::Uniform,
-                super::train::eval_seed(m.training.config.seed),
-            ),
-        };
+            .find(|m| m.training.config.algo == super::Algo::Random);
+        if random.is_some() && self.members.len() > 1 {
+            return Err(Error::invalid(
+                "a random baseline's model cannot decide in an ensemble",
+            ));
+        }
+        let roll_in = super::train::eval_roll_in(self.members[0].training.config.algo);
+        let seed = random.map_or(0, |m| super::train::eval_seed(m.training.config.seed));
         let trajs = rollout(
             task,
             Some(&actor),

@@ -173,6 +173,16 @@ pub(crate) fn eval_seed(seed: u64) -> u64 {
     iteration_seed(seed, usize::MAX)
 }
 
+/// How a run's policy decodes when it is scored: greedily, or by uniform legal actions for the
+/// random baseline (its network is never trained).
+pub(crate) fn eval_roll_in(algo: Algo) -> RollIn {
+    if algo == Algo::Random {
+        RollIn::Uniform
+    } else {
+        RollIn::Greedy
+    }
+}
+
 /// Scores a policy on every instance of `task`: greedy decoding (uniform for `Random`).
 pub fn evaluate<T: Task>(
     task: &T,
@@ -184,16 +194,11 @@ pub fn evaluate<T: Task>(
 ) -> Result<f64> {
     let all: Vec<usize> = (0..task.len()).collect();
     let actor = NnActor { policy, params };
-    let roll_in = if algo == Algo::Random {
-        RollIn::Uniform
-    } else {
-        RollIn::Greedy
-    };
     let t = rollout(
         task,
         Some(&actor),
         &all,
-        roll_in,
+        eval_roll_in(algo),
         Record::default(),
         seed,
         threads,

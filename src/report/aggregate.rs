@@ -2,7 +2,7 @@
 //! standard deviation over seeds of the scores of the policy chosen on validation.
 
 use super::paper::{algo_rank, paper_uas, policy_rank};
-use super::runs::{Inputs, Run};
+use super::runs::{Inputs, Run, RunKey};
 use crate::learn::Algo;
 
 /// Mean and sample standard deviation (n - 1; `None` for a single value) of some values.
@@ -47,6 +47,16 @@ pub struct Row {
     pub seconds_mean: f64,
     pub seconds_total: f64,
     pub paper: Option<f64>,
+}
+
+impl Row {
+    /// Whether the run of `key` is one of this row's seeds.
+    pub fn includes(&self, key: &RunKey) -> bool {
+        key.dataset == self.dataset
+            && key.algo == self.algo
+            && key.policy == self.policy
+            && key.features == self.features
+    }
 }
 
 /// The rows of all runs: datasets in name order, then the paper's row order.

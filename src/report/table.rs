@@ -225,11 +225,7 @@ fn sampling(s: &mut String, ds: &[&Row], draws: &[RowDraws]) {
     let Some((_, first)) = with.first() else {
         return;
     };
-    let _ = writeln!(
-        s,
-        "### How much the test split decides
-"
-    );
+    let _ = writeln!(s, "### How much the test split decides\n");
     let _ = writeln!(
         s,
         "The {} test expressions resampled with replacement, {DRAWS} times (seed {SEED}, the \

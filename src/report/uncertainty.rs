@@ -184,13 +184,7 @@ pub fn row_draws(
             let of_row: Vec<(&Run, &Option<ExpressionScores>)> = runs
                 .iter()
                 .zip(scores)
-                .filter(|(run, _)| {
-                    let k = &run.key;
-                    k.dataset == r.dataset
-                        && k.algo == r.algo
-                        && k.policy == r.policy
-                        && k.features == r.features
-                })
+                .filter(|(run, _)| r.includes(&run.key))
                 .collect();
             if of_row.is_empty() || of_row.iter().any(|(_, s)| s.is_none()) {
                 continue;
