@@ -100,6 +100,28 @@ fn train_then_eval_the_model() {
     // The saved model reproduces the test UAS of training.
     let e = eval_ensemble(&[model.as_path()]);
     assert_eq!(e["uas"].as_f64().unwrap(), test_uas);
+    // A beam of width 1 is the greedy decoding; a wider one parses every symbol too.
+    let beam = |k: &str| {
+        ok(&bin()
+            .args(["eval", "--model"])
+            .arg(&model)
+            .args(["--data", "synthetic", "--json", "--beam", k])
+            .output()
+            .unwrap())
+    };
+    assert_eq!(beam("1")["uas"], e["uas"]);
+    let wide = beam("4");
+    assert_eq!(
+        (wide["beam"].as_u64(), wide["symbols"].clone()),
+        (Some(4), e["symbols"].clone())
+    );
+    let o = bin()
+        .args(["eval", "--model"])
+        .arg(&model)
+        .args(["--data", "synthetic", "--beam", "0"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
     assert_eq!(e["expressions"], 40);
     let per_class = e["per_class"].as_object().unwrap();
     let n: u64 = per_class
@@ -343,5 +365,13 @@ fn the_random_baseline_model_parses_at_random_as_its_run_did() {
         .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("random baseline"));
+    let o = bin()
+        .args(["eval", "--model"])
+        .arg(&model)
+        .args(["--data", "synthetic", "--beam", "3"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no beam"));
     std::fs::remove_dir_all(&dir).unwrap();
 }

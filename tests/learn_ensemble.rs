@@ -44,6 +44,9 @@ impl Actor for Fixed {
         }
         Ok(p)
     }
+    fn select(&self, _: &(), _: &[usize]) -> Result<()> {
+        Ok(())
+    }
 }
 
 #[test]

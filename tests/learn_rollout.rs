@@ -34,6 +34,9 @@ impl Actor for ShiftLover {
         }
         Ok(p)
     }
+    fn select(&self, steps: &usize, _: &[usize]) -> Result<usize> {
+        Ok(*steps)
+    }
 }
 
 fn task() -> ParsingTask {

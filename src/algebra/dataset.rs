@@ -260,6 +260,31 @@ pub fn split_by_writer(writers: &[&str], seed: u64) -> Vec<Split> {
     out
 }
 
+/// Writer-disjoint folds for cross-validation: the fold (`0..k`) of each item, folds about
+/// equal in items. Writers are shuffled with the seed, then taken largest first (a stable
+/// sort, so the shuffle breaks ties); each joins the fold with the fewest items so far (ties to
+/// the lower fold).
+pub fn writer_folds(writers: &[&str], k: usize, seed: u64) -> Vec<usize> {
+    let mut by_writer: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+    for (i, w) in writers.iter().enumerate() {
+        by_writer.entry(w).or_default().push(i);
+    }
+    let mut groups: Vec<Vec<usize>> = by_writer.into_values().collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    groups.shuffle(&mut rng);
+    groups.sort_by_key(|g| std::cmp::Reverse(g.len()));
+    let mut have = vec![0usize; k];
+    let mut out = vec![0; writers.len()];
+    for g in groups {
+        let f = (0..k).min_by_key(|&f| (have[f], f)).expect("k > 0");
+        have[f] += g.len();
+        for i in g {
+            out[i] = f;
+        }
+    }
+    out
+}
+
 /// 8-bit HoG storage: the value a HoG entry has in memory and on disk.
 fn quantize(v: f32) -> u8 {
     (v.clamp(0.0, 1.0) * 255.0).round() as u8
@@ -745,6 +770,39 @@ fn csv_err(path: &Path, e: csv::Error) -> Error {
 impl Dataset {
     pub fn split(&self, s: Split) -> impl Iterator<Item = &Expression> {
         self.expressions.iter().filter(move |e| e.split == s)
+    }
+
+    /// The dataset re-split for fold `fold` of a `folds`-fold writer cross-validation
+    /// ([`writer_folds`] over every expression, from `seed`): that fold is the test split, the
+    /// next one (cyclically) validation, the rest train. Over the folds every expression is
+    /// tested once, by a parser that never saw its writer.
+    pub fn cross_validation_fold(&self, folds: usize, fold: usize, seed: u64) -> Result<Dataset> {
+        let writers: Vec<&str> = self.expressions.iter().map(|e| e.writer.as_str()).collect();
+        let distinct = writers.iter().collect::<BTreeSet<_>>().len();
+        if folds < 3 || folds > distinct {
+            return Err(Error::invalid(format!(
+                "dataset {}: {folds} cross-validation folds: need at least 3 and at most its {distinct} writers",
+                self.meta.name
+            )));
+        }
+        if fold >= folds {
+            return Err(Error::invalid(format!(
+                "fold {fold} of {folds}: folds are numbered 0 to {}",
+                folds - 1
+            )));
+        }
+        let of = writer_folds(&writers, folds, seed);
+        let mut ds = self.clone();
+        for (e, f) in ds.expressions.iter_mut().zip(of) {
+            e.split = if f == fold {
+                Split::Test
+            } else if f == (fold + 1) % folds {
+                Split::Validation
+            } else {
+                Split::Train
+            };
+        }
+        Ok(ds)
     }
 
     pub fn split_sizes(&self) -> SplitSizes {

@@ -5,7 +5,7 @@ use crate::algebra::dataset::{Dataset, Split};
 use crate::conllu;
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, Punct};
-use crate::learn::experiment::{score_parses, ParsingEnsemble};
+use crate::learn::experiment::{expression_heads, score_parses, ParsingEnsemble};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -28,6 +28,9 @@ pub struct Args {
     pub split: String,
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Decode by a beam search of this width (1: greedy, as training scored the policy).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub beam: u64,
     /// Whether punctuation (gold UPOS PUNCT) counts.
     #[arg(long, value_enum, default_value_t = Punct::Include)]
     pub punct: Punct,
@@ -82,23 +85,11 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
     let ensemble = ParsingEnsemble::load(models)?;
     let ds = Dataset::open(data)?;
     let task = ensemble.task(&ds, split)?;
-    let parses = ensemble.parse(&task, args.threads)?;
+    let parses = ensemble.parse(&task, args.threads, args.beam as usize)?;
     let s = score_parses(&task.members()[0], &parses);
     // Head accuracy per symbol class, and correct heads per expression (what a bootstrap
     // over the split's expressions needs); instances follow the split's expression order.
-    let mut per_class: std::collections::BTreeMap<&str, (usize, usize)> = Default::default();
-    let mut per_expression = Vec::new();
-    for (e, p) in ds.split(split).zip(&parses) {
-        let mut right = 0;
-        for (i, sym) in e.symbols.iter().enumerate() {
-            let ok = (p.head(i + 1) == e.tree.head(i + 1)) as usize;
-            let c = per_class.entry(sym.class.as_str()).or_default();
-            c.0 += 1;
-            c.1 += ok;
-            right += ok;
-        }
-        per_expression.push(serde_json::json!({"id": e.id, "correct": right, "symbols": e.len()}));
-    }
+    let (per_expression, per_class) = expression_heads(&ds, split, &parses);
     if args.json {
         let classes: serde_json::Map<String, serde_json::Value> = per_class
             .iter()
@@ -118,6 +109,7 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
             "per_class": classes,
             "per_expression": per_expression,
             "members": models.len(),
+            "beam": args.beam,
             "models": models,
         });
         println!("{v}");

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod control;
+pub mod cv;
 
 use clap::{Parser, Subcommand};
 
@@ -33,6 +34,11 @@ pub enum Command {
     Train(train::Args),
     /// Parse prepared datasets or segmented InkML files with a trained parser into CoNLL-U.
     Parse(parse::Args),
+    /// Cross-validation by writer: one parser per fold, every expression tested once.
+    Cv {
+        #[command(subcommand)]
+        cmd: cv::CvCommand,
+    },
     /// Table 1 (markdown, CSV) and Figure 3 (PNG) from the logs and summaries of training runs.
     Report(report::Args),
     /// Handwritten algebra data: import CROHME, generate synthetic handwriting, inspect, export.
@@ -56,6 +62,7 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Eval(a) => eval::run(a),
         Command::Train(a) => train::run(a),
         Command::Parse(a) => parse::run(a),
+        Command::Cv { cmd } => cv::run(cmd),
         Command::Report(a) => report::run(a),
         Command::Data(a) => data::run(a),
         Command::Control { cmd } => control::run(cmd),

@@ -30,6 +30,9 @@ pub struct Args {
     pub out: PathBuf,
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Decode by a beam search of this width (1: greedy, as training scored the policy).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub beam: u64,
 }
 
 /// One expression to parse: its id, symbol classes (FORM) and features.
@@ -162,7 +165,7 @@ pub fn run(args: Args) -> Result<()> {
         return Err(Error::invalid("nothing to parse"));
     }
     let task = model.task_for(items.iter().map(|i| i.instance.clone()).collect())?;
-    let trees = model.parse(&task, args.threads)?;
+    let trees = model.parse(&task, args.threads, args.beam as usize)?;
     let sentences: Vec<Sentence> = items
         .iter()
         .zip(&trees)

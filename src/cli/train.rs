@@ -2,11 +2,12 @@
 
 use crate::algebra::dataset::Dataset;
 use crate::error::{Error, Result};
-use crate::learn::experiment::{parsing_model, parsing_splits, Appearance, Features, Recognition};
-use crate::learn::train::{train, Checkpoint, IterationRecord, Splits, TrainOptions};
+use crate::learn::experiment::{train_parser, Appearance, Features};
+use crate::learn::train::{Checkpoint, TrainOptions};
 use crate::learn::{Algo, PolicyKind, TrainConfig};
+use crate::report::log::LogWriter;
 use crate::report::runs::Inputs;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PolicyArg {
@@ -21,8 +22,9 @@ pub enum PolicyArg {
     Linear,
 }
 
+/// What defines a training run, shared by `train` and `cv run`.
 #[derive(clap::Args, Debug)]
-pub struct Args {
+pub struct RunArgs {
     /// A prepared dataset directory, or `synthetic` for the shipped one.
     #[arg(long, default_value = "synthetic")]
     pub data: String,
@@ -50,6 +52,12 @@ pub struct Args {
     /// perfect-recognition diagnostic (one-hot gold class).
     #[arg(long, value_enum, default_value_t = Appearance::Posterior)]
     pub appearance: Appearance,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    pub run: RunArgs,
     /// Reuse the symbol recognizer stored in this file when it was fitted on the same data
     /// with the same settings and seed; otherwise fit it and store it there.
     #[arg(long)]
@@ -70,7 +78,7 @@ pub struct Args {
 }
 
 /// The run's config: defaults, then the file, then the flags.
-fn config(args: &Args) -> Result<TrainConfig> {
+pub fn config(args: &RunArgs) -> Result<TrainConfig> {
     let mut c = match &args.config {
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
@@ -112,43 +120,9 @@ fn config(args: &Args) -> Result<TrainConfig> {
     Ok(c)
 }
 
-/// Appends rows to the CSV log, flushing each so that a crash keeps what was logged.
-struct CsvLog {
-    writer: csv::Writer<std::fs::File>,
-    path: PathBuf,
-}
-
-impl CsvLog {
-    fn create(path: &Path) -> Result<CsvLog> {
-        let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-        Ok(CsvLog {
-            writer: csv::Writer::from_writer(file),
-            path: path.to_path_buf(),
-        })
-    }
-
-    fn write(&mut self, r: &IterationRecord) -> Result<()> {
-        let err = |e: csv::Error| Error::invalid(format!("{}: {e}", self.path.display()));
-        self.writer.serialize(r).map_err(err)?;
-        self.writer.flush().map_err(|e| Error::io(&self.path, e))
-    }
-}
-
 pub fn run(args: Args) -> Result<()> {
-    let cfg = config(&args)?.check()?;
-    let ds = Dataset::open(&args.data)?;
-    let features = args.features.set(&cfg.policy);
-    let recognition = if args.appearance.needs_recognizer() {
-        Some(Recognition::fit_cached(
-            &ds,
-            &cfg.recognizer,
-            cfg.seed,
-            args.recognizer_cache.as_deref(),
-        )?)
-    } else {
-        None
-    };
-    let splits = parsing_splits(&ds, features, args.appearance, recognition.as_ref())?;
+    let cfg = config(&args.run)?.check()?;
+    let ds = Dataset::open(&args.run.data)?;
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
             "models/{}-{}.model",
@@ -165,9 +139,7 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         None
     };
-    let policy = cfg.policy.architecture(&splits.train)?.build::<f32>()?;
-    let init = policy.init_params(cfg.seed);
-    let mut log = CsvLog::create(&out.with_extension("csv"))?;
+    let mut log = LogWriter::new(&out.with_extension("csv"));
     let bar = if args.json {
         indicatif::ProgressBar::hidden()
     } else {
@@ -191,15 +163,12 @@ pub fn run(args: Args) -> Result<()> {
         checkpoint_every: args.checkpoint_every,
         resume,
     };
-    let outcome = train(
+    let (outcome, model) = train_parser(
+        &ds,
         &cfg,
-        policy.as_ref(),
-        init,
-        Splits {
-            train: &splits.train,
-            validation: &splits.validation,
-            test: &splits.test,
-        },
+        args.run.features,
+        args.run.appearance,
+        args.recognizer_cache.as_deref(),
         &options,
         |r| {
             if let Some(v) = r.validation {
@@ -222,22 +191,13 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(e) = log_error {
         return Err(e);
     }
-    parsing_model(
-        policy.as_ref(),
-        &outcome,
-        &cfg,
-        &ds,
-        features,
-        args.appearance,
-        recognition.as_ref(),
-    )?
-    .save(&out)?;
+    model.save(&out)?;
     if args.json {
         let v = serde_json::json!({
             "algo": cfg.algo.name(),
             "policy": cfg.policy.name(),
             "iterations": cfg.iterations,
-            "inputs": Inputs { features: args.features, appearance: args.appearance }.name(),
+            "inputs": Inputs { features: args.run.features, appearance: args.run.appearance }.name(),
             "best_iteration": outcome.best_iteration,
             "uas": {"train": outcome.train, "validation": outcome.validation, "test": outcome.test},
             "seconds": outcome.seconds,

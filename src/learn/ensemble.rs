@@ -291,4 +291,12 @@ impl<A: Actor> Actor for EnsembleActor<'_, A> {
         }
         Ok(out)
     }
+
+    fn select(&self, memory: &Self::Memory, rows: &[usize]) -> Result<Self::Memory> {
+        self.members
+            .iter()
+            .zip(memory)
+            .map(|((a, _, _), m)| a.select(m, rows))
+            .collect()
+    }
 }

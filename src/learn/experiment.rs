@@ -8,7 +8,7 @@ use super::policy::{NnActor, PolicyKind};
 use super::rollout::{rollout, Record};
 use super::task::Task;
 use super::train::sample_indices;
-use super::train::TrainOutcome;
+use super::train::{train, IterationRecord, Splits, TrainOptions, TrainOutcome};
 use crate::algebra::dataset::{Dataset, Expression, Split};
 use crate::algebra::recognize::{self, RecognizerConfig, SymbolClassifier};
 use crate::error::{Error, Result};
@@ -559,9 +559,14 @@ impl ParsingEnsemble {
         )
     }
 
-    /// Greedy parses of every sentence of `task`, in order (uniform ones for the random
-    /// baseline).
-    pub fn parse(&self, task: &StackedTask<ParsingTask>, threads: usize) -> Result<Vec<DepTree>> {
+    /// Parses of every sentence of `task`, in order: greedy with `beam` 1 (uniform for the
+    /// random baseline), else by a beam search of that width ([`super::beam`]).
+    pub fn parse(
+        &self,
+        task: &StackedTask<ParsingTask>,
+        threads: usize,
+        beam: usize,
+    ) -> Result<Vec<DepTree>> {
         let actors: Vec<NnActor> = self
             .members
             .iter()
@@ -583,23 +588,40 @@ impl ParsingEnsemble {
                 "a random baseline's model cannot decide in an ensemble",
             ));
         }
-        let roll_in = super::train::eval_roll_in(self.members[0].training.config.algo);
-        let seed = random.map_or(0, |m| super::train::eval_seed(m.training.config.seed));
-        let trajs = rollout(
-            task,
-            Some(&actor),
-            &all,
-            roll_in,
-            Record::default(),
-            seed,
-            threads,
-        )?;
+        let actions: Vec<(usize, u64, Vec<usize>)> = if beam > 1 {
+            if random.is_some() {
+                return Err(Error::invalid(
+                    "a random baseline's model parses by uniform legal actions: it has no beam",
+                ));
+            }
+            let starts: Vec<(usize, u64)> = all.iter().map(|&i| (i, 0)).collect();
+            super::beam::beam_decode(task, &actor, &starts, beam, threads)?
+                .into_iter()
+                .zip(&starts)
+                .map(|(a, &(i, seed))| (i, seed, a))
+                .collect()
+        } else {
+            let roll_in = super::train::eval_roll_in(self.members[0].training.config.algo);
+            let seed = random.map_or(0, |m| super::train::eval_seed(m.training.config.seed));
+            rollout(
+                task,
+                Some(&actor),
+                &all,
+                roll_in,
+                Record::default(),
+                seed,
+                threads,
+            )?
+            .into_iter()
+            .map(|t| (t.instance, t.reset_seed, t.actions))
+            .collect()
+        };
         let first = &task.members()[0];
-        trajs
+        actions
             .iter()
-            .map(|t| {
-                let mut s = first.reset(t.instance, t.reset_seed);
-                for &a in &t.actions {
+            .map(|(i, seed, acts)| {
+                let mut s = first.reset(*i, *seed);
+                for &a in acts {
                     first.step(&mut s, a);
                 }
                 first.tree(&s)
@@ -615,4 +637,92 @@ pub fn score_parses(task: &ParsingTask, parses: &[DepTree]) -> Scores {
         tally.add((1..=inst.len()).map(|d| (p.head(d) == inst.gold.head(d), true)));
     }
     tally.scores()
+}
+
+/// One parser trained end to end: the recognizer (when the appearance needs one), the three
+/// tasks, the learner; `on_record` sees every iteration's record as it is logged.
+pub fn train_parser(
+    ds: &Dataset,
+    cfg: &CheckedConfig,
+    features: Features,
+    appearance: Appearance,
+    recognizer_cache: Option<&std::path::Path>,
+    options: &TrainOptions,
+    on_record: impl FnMut(&IterationRecord),
+) -> Result<(TrainOutcome, Model)> {
+    let c = cfg.get();
+    let set = features.set(&c.policy);
+    let recognition = if appearance.needs_recognizer() {
+        Some(Recognition::fit_cached(
+            ds,
+            &c.recognizer,
+            c.seed,
+            recognizer_cache,
+        )?)
+    } else {
+        None
+    };
+    let splits = parsing_splits(ds, set, appearance, recognition.as_ref())?;
+    let policy = c.policy.architecture(&splits.train)?.build::<f32>()?;
+    let init = policy.init_params(c.seed);
+    let outcome = train(
+        cfg,
+        policy.as_ref(),
+        init,
+        Splits {
+            train: &splits.train,
+            validation: &splits.validation,
+            test: &splits.test,
+        },
+        options,
+        on_record,
+    )?;
+    let model = parsing_model(
+        policy.as_ref(),
+        &outcome,
+        cfg,
+        ds,
+        set,
+        appearance,
+        recognition.as_ref(),
+    )?;
+    Ok((outcome, model))
+}
+
+/// Correct heads of one parsed expression.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ExpressionHeads {
+    pub id: String,
+    pub correct: usize,
+    pub symbols: usize,
+}
+
+/// Correct heads per expression of `split` (in its order) and per symbol class (symbols,
+/// correct), from `parses` of that split.
+pub fn expression_heads<'a>(
+    ds: &'a Dataset,
+    split: Split,
+    parses: &[DepTree],
+) -> (
+    Vec<ExpressionHeads>,
+    std::collections::BTreeMap<&'a str, (usize, usize)>,
+) {
+    let mut per_class: std::collections::BTreeMap<&str, (usize, usize)> = Default::default();
+    let mut per_expression = Vec::new();
+    for (e, p) in ds.split(split).zip(parses) {
+        let mut right = 0;
+        for (i, sym) in e.symbols.iter().enumerate() {
+            let ok = (p.head(i + 1) == e.tree.head(i + 1)) as usize;
+            let c = per_class.entry(sym.class.as_str()).or_default();
+            c.0 += 1;
+            c.1 += ok;
+            right += ok;
+        }
+        per_expression.push(ExpressionHeads {
+            id: e.id.clone(),
+            correct: right,
+            symbols: e.len(),
+        });
+    }
+    (per_expression, per_class)
 }

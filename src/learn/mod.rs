@@ -2,7 +2,9 @@
 //! (one module each) behind one training loop.
 
 pub mod aggrevated;
+pub mod beam;
 pub mod config;
+pub mod crossval;
 pub mod dagger;
 pub mod ensemble;
 pub mod experiment;

@@ -50,6 +50,30 @@ impl Actor for NnActor<'_> {
             }
         }
     }
+
+    fn select(&self, memory: &StepState<f32>, rows: &[usize]) -> Result<StepState<f32>> {
+        if let Some(&r) = rows.iter().find(|&&r| r >= memory.batch) {
+            return Err(Error::invalid(format!(
+                "row {r} of a batch of {}",
+                memory.batch
+            )));
+        }
+        Ok(StepState {
+            batch: rows.len(),
+            hc: memory.hc.as_ref().map(|(h, c)| {
+                (
+                    h.select(ndarray::Axis(0), rows),
+                    c.select(ndarray::Axis(0), rows),
+                )
+            }),
+            memory: memory.memory.as_ref().map(|(m, lengths)| {
+                (
+                    m.select(ndarray::Axis(1), rows),
+                    rows.iter().map(|&r| lengths[r]).collect(),
+                )
+            }),
+        })
+    }
 }
 
 /// The architectures a parsing (or any discrete) task can be trained with.

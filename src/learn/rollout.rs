@@ -34,6 +34,10 @@ pub trait Actor: Sync {
         obs: ArrayView2<'_, f32>,
         legal: ArrayView2<'_, bool>,
     ) -> Result<Array2<f32>>;
+
+    /// The memory of a batch whose row `i` continues row `rows[i]` of `memory` (rows may
+    /// repeat): how a beam search follows its surviving hypotheses.
+    fn select(&self, memory: &Self::Memory, rows: &[usize]) -> Result<Self::Memory>;
 }
 
 /// Who chooses the action at a step.

@@ -2,7 +2,7 @@
 
 use crate::error::{Error, Result};
 use crate::learn::IterationRecord;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The header `train` writes, in order.
 pub const LOG_COLUMNS: [&str; 10] = [
@@ -17,6 +17,39 @@ pub const LOG_COLUMNS: [&str; 10] = [
     "seconds",
     "skipped",
 ];
+
+/// Writes the training log row by row, flushing each so that a crash keeps what was logged.
+/// The file is created at the first row: a run that fails before its first iteration leaves
+/// an earlier log in place.
+pub struct LogWriter {
+    writer: Option<csv::Writer<std::fs::File>>,
+    path: PathBuf,
+}
+
+impl LogWriter {
+    pub fn new(path: &Path) -> LogWriter {
+        LogWriter {
+            writer: None,
+            path: path.to_path_buf(),
+        }
+    }
+
+    pub fn write(&mut self, r: &IterationRecord) -> Result<()> {
+        let writer = match &mut self.writer {
+            Some(w) => w,
+            None => {
+                let file =
+                    std::fs::File::create(&self.path).map_err(|e| Error::io(&self.path, e))?;
+                self.writer.insert(csv::Writer::from_writer(file))
+            }
+        };
+        let path = &self.path;
+        writer
+            .serialize(r)
+            .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
+        writer.flush().map_err(|e| Error::io(path, e))
+    }
+}
 
 /// Reads and checks a training log: the exact header, iterations 0, 1, 2, ... in order, UAS in
 /// [0, 1], finite non-negative times. Every error names the file and line.

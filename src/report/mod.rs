@@ -8,6 +8,7 @@
 //! folder of each run's test evaluation ([`uncertainty`]).
 
 pub mod aggregate;
+pub mod crossval;
 pub mod ensembles;
 pub mod figure;
 pub mod log;

@@ -141,10 +141,7 @@ impl RowDraws {
 
     /// The central `level` interval (percentiles) of the draws.
     pub fn interval(&self, level: f64) -> (f64, f64) {
-        let mut d = self.draws.clone();
-        d.sort_by(f64::total_cmp);
-        let at = |q: f64| d[((q * (d.len() - 1) as f64).round() as usize).min(d.len() - 1)];
-        (at((1.0 - level) / 2.0), at((1.0 + level) / 2.0))
+        percentile_interval(&self.draws, level)
     }
 
     /// Share of draws at or above `v`.
@@ -162,6 +159,22 @@ impl RowDraws {
             .count();
         above as f64 / self.draws.len() as f64
     }
+}
+
+/// `draws` resamples of `n` items with replacement (indices), from `seed`.
+pub fn resample(n: usize, draws: usize, seed: u64) -> Vec<Vec<usize>> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    (0..draws)
+        .map(|_| (0..n).map(|_| rng.random_range(0..n)).collect())
+        .collect()
+}
+
+/// The central `level` interval (percentiles) of `draws`.
+pub fn percentile_interval(draws: &[f64], level: f64) -> (f64, f64) {
+    let mut d = draws.to_vec();
+    d.sort_by(f64::total_cmp);
+    let at = |q: f64| d[((q * (d.len() - 1) as f64).round() as usize).min(d.len() - 1)];
+    (at((1.0 - level) / 2.0), at((1.0 + level) / 2.0))
 }
 
 /// Draws for every row whose runs all have test evaluations. `scores[i]` belongs to `runs[i]`;
@@ -208,10 +221,7 @@ pub fn row_draws(
         }
         let Some(ids) = ids else { continue };
         let n = ids.len();
-        let mut rng = StdRng::seed_from_u64(seed.wrapping_add(d_index as u64));
-        let picks: Vec<Vec<usize>> = (0..draws)
-            .map(|_| (0..n).map(|_| rng.random_range(0..n)).collect())
-            .collect();
+        let picks = resample(n, draws, seed.wrapping_add(d_index as u64));
         for (row, runs_of_row) in members {
             let draws = picks
                 .iter()
