@@ -3,7 +3,8 @@
 
 use aggrevated::algebra::dataset::{writer_folds, Dataset, Split};
 use aggrevated::learn::crossval::{
-    cross_validate, fold_path, CrossValidation, FoldPlan, FoldResult, TestedExpression,
+    cross_validate, fold_path, recognizer_cache, CrossValidation, FoldPlan, FoldResult,
+    TestedExpression,
 };
 use aggrevated::learn::experiment::{Appearance, Features};
 use aggrevated::learn::{Algo, TrainConfig};
@@ -322,8 +323,21 @@ fn the_cv_commands_run_compare_and_name_bad_input() {
     assert_eq!((cv.folds, cv.fold_seed, cv.iterations), (3, 2017, 1));
     assert_eq!(CrossValidation::load(&out.join("cv.json")).unwrap(), cv);
     for f in 0..3 {
-        assert!(dir.join(format!("recognizers/fold-{f}-s1.json")).exists());
+        let cache = recognizer_cache(
+            &out,
+            Some(&dir.join("recognizers")),
+            f,
+            &TrainConfig::default().recognizer,
+            1,
+        );
+        assert!(cache.exists(), "{}", cache.display());
     }
+    let mut ink = TrainConfig::default().recognizer;
+    ink.ink = true;
+    assert_ne!(
+        recognizer_cache(&out, Some(&dir), 0, &ink, 1),
+        recognizer_cache(&out, Some(&dir), 0, &TrainConfig::default().recognizer, 1)
+    );
 
     let o = bin()
         .args(["cv", "compare", "--target", "0.9"])

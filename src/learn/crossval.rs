@@ -14,6 +14,7 @@ use super::config::CheckedConfig;
 use super::experiment::{expression_heads, train_parser, Appearance, Features, ParsingEnsemble};
 use super::train::TrainOptions;
 use crate::algebra::dataset::{Dataset, Split};
+use crate::algebra::recognize::RecognizerConfig;
 use crate::error::{Error, Result};
 use crate::report::log::LogWriter;
 use serde::{Deserialize, Serialize};
@@ -31,12 +32,24 @@ pub struct FoldPlan {
     pub jobs: usize,
 }
 
-/// Where fold `f`'s recognizer is cached: `recognizers` when given (shared by runs that differ
-/// only in the parser: the cache's own fingerprint keeps a mismatch from being reused), else
-/// beside the fold's model.
-pub fn recognizer_cache(dir: &Path, recognizers: Option<&Path>, f: usize, seed: u64) -> PathBuf {
+/// Where fold `f`'s recognizer is cached: in `recognizers` when given, shared by runs that
+/// differ only in the parser (named by the seed and the recognizer's settings, so that runs
+/// with other settings do not overwrite it; the cache's own fingerprint keeps a mismatch from
+/// being reused), else beside the fold's model.
+pub fn recognizer_cache(
+    dir: &Path,
+    recognizers: Option<&Path>,
+    f: usize,
+    cfg: &RecognizerConfig,
+    seed: u64,
+) -> PathBuf {
+    use sha2::{Digest, Sha256};
     match recognizers {
-        Some(r) => r.join(format!("fold-{f}-s{seed}.json")),
+        Some(r) => {
+            let h = Sha256::digest(serde_json::to_vec(cfg).expect("serialisable"));
+            let tag: String = h[..4].iter().map(|b| format!("{b:02x}")).collect();
+            r.join(format!("fold-{f}-s{seed}-{tag}.json"))
+        }
         None => fold_path(dir, f, "recognizer.json"),
     }
 }
@@ -183,7 +196,13 @@ fn run_fold(
         cfg,
         features,
         appearance,
-        Some(&recognizer_cache(dir, recognizers, f, cfg.seed)),
+        Some(&recognizer_cache(
+            dir,
+            recognizers,
+            f,
+            &cfg.recognizer,
+            cfg.seed,
+        )),
         &options,
         |r| {
             if let Err(e) = log.write(r) {
