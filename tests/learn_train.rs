@@ -566,3 +566,43 @@ fn averaging_keeps_the_moving_average_of_the_iterates() {
         assert!(cfg.check().unwrap_err().to_string().contains("average"));
     }
 }
+
+/// The cosine schedule: the configured rate at iteration 1, `lr_final` times it at the last;
+/// the first update is the constant schedule's, the later ones are not.
+#[test]
+fn the_learning_rate_follows_its_cosine() {
+    let mut cfg = config(Algo::Sl, PolicyKind::Mlp { hidden: vec![16] }, 11);
+    cfg.lr_final = 0.1;
+    let checked = cfg.clone().check().unwrap();
+    let f: Vec<f64> = (1..=11).map(|n| checked.lr_factor(n)).collect();
+    assert!((f[0] - 1.0).abs() < 1e-12 && (f[10] - 0.1).abs() < 1e-12);
+    assert!((f[5] - 0.55).abs() < 1e-12, "halfway: {}", f[5]);
+    assert!(f.windows(2).all(|w| w[1] < w[0]));
+    assert_eq!(TrainConfig::default().check().unwrap().lr_factor(7), 1.0);
+
+    let constant = run(TrainConfig {
+        lr_final: 1.0,
+        ..cfg.clone()
+    });
+    let cosine = run(cfg.clone());
+    let loss = |o: &TrainOutcome, n: usize| o.history[n].loss.unwrap();
+    // Losses are logged before each update: iteration 2's follows the one full-rate step.
+    assert_eq!(loss(&constant, 1), loss(&cosine, 1));
+    assert_eq!(loss(&constant, 2), loss(&cosine, 2));
+    assert!((3..=11).any(|n| loss(&constant, n) != loss(&cosine, n)));
+    assert_eq!(
+        run(cfg.clone()).best_params,
+        cosine.best_params,
+        "reproducible"
+    );
+
+    for bad in [0.0, -0.5, 1.5, f64::NAN] {
+        let e = TrainConfig {
+            lr_final: bad,
+            ..cfg.clone()
+        }
+        .check()
+        .unwrap_err();
+        assert!(e.to_string().contains("lr_final"), "{e}");
+    }
+}

@@ -88,7 +88,7 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                         grad = g.grad.iter().map(|v| v / k).collect();
                         loss = g.loss as f64 / k as f64;
                     }
-                    match guarded_step(adam, params, &grad, loss, ctx.cfg.decay(&ctx.cfg.adam))? {
+                    match guarded_step(adam, params, &grad, loss, ctx.step_scale(&ctx.cfg.adam))? {
                         Ok(info) => stats.grad_norm = info.grad_norm,
                         Err(why) => {
                             stats.skipped = Some(why);

@@ -98,6 +98,9 @@ pub struct TrainConfig {
     /// crohme-equations (seq2seq, 4 AggreVaTeD steps, 250 iterations, seeds 1-3) beta 0.97 gave
     /// test UAS 0.897 / 0.892 / 0.907 against 0.897 / 0.909 / 0.887 without: no gain on average.
     pub average: f64,
+    /// Learning-rate schedule of every Adam learner: a cosine from the configured rate at
+    /// iteration 1 to `lr_final` times it at the last iteration. 1: constant (the paper).
+    pub lr_final: f64,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
     pub recognizer: RecognizerConfig,
 }
@@ -146,6 +149,7 @@ impl Default for TrainConfig {
             aggrevated_steps: 1,
             eval_every: 1,
             average: 0.0,
+            lr_final: 1.0,
             recognizer: RecognizerConfig::default(),
         }
     }
@@ -161,6 +165,17 @@ pub struct CheckedConfig {
 impl CheckedConfig {
     pub fn get(&self) -> &TrainConfig {
         &self.config
+    }
+
+    /// The learning-rate schedule's factor at iteration `n` (1 ..= iterations).
+    pub fn lr_factor(&self, n: usize) -> f64 {
+        let f = self.config.lr_final;
+        if f == 1.0 {
+            return 1.0;
+        }
+        let last = self.config.iterations.max(2) - 1;
+        let t = (n.saturating_sub(1) as f64 / last as f64).min(1.0);
+        f + (1.0 - f) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos())
     }
 
     /// The per-step weight decay fraction for an optimizer with `adam`'s learning rate.
@@ -198,6 +213,9 @@ impl TrainConfig {
                 "alpha initial {} and decay {} must be in [0, 1]",
                 a.initial, a.decay
             ));
+        }
+        if !(self.lr_final > 0.0 && self.lr_final <= 1.0) {
+            return bad(format!("lr_final must be in (0, 1], got {}", self.lr_final));
         }
         if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
             return bad(format!(

@@ -91,7 +91,7 @@ impl<T: Task> Learner<T> for Dagger {
                 ctx.policy,
                 params,
                 &batch,
-                ctx.cfg.decay(&ctx.cfg.adam),
+                ctx.step_scale(&ctx.cfg.adam),
             )?;
             if last.skipped.is_some() {
                 break;

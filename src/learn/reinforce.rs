@@ -89,7 +89,7 @@ impl<T: Task> Learner<T> for Reinforce {
             params,
             &g.grad,
             stats.loss,
-            ctx.cfg.decay(&ctx.cfg.rl_adam),
+            ctx.step_scale(&ctx.cfg.rl_adam),
         )? {
             Ok(info) => stats.grad_norm = info.grad_norm,
             Err(why) => stats.skipped = Some(why),

@@ -4,7 +4,7 @@
 use super::policy::{actions, episode_batch, per_step};
 use super::rollout::{rollout, Record, RollIn, Trajectory};
 use super::task::Task;
-use super::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
+use super::train::{guarded_step, optimizer_state, Ctx, Learner, StepScale, UpdateStats};
 use crate::error::Result;
 use crate::nn::{Adam, Objective, Policy};
 
@@ -26,7 +26,7 @@ pub(crate) fn likelihood_step(
     policy: &dyn Policy<f32>,
     params: &mut [f32],
     batch: &[&Trajectory],
-    decay: f64,
+    scale: StepScale,
 ) -> Result<UpdateStats> {
     let k = batch.len() as f32;
     let eb = episode_batch(batch, policy.context_dim().is_some())?;
@@ -49,7 +49,7 @@ pub(crate) fn likelihood_step(
         alpha: f64::NAN,
         ..UpdateStats::default()
     };
-    match guarded_step(adam, params, &g.grad, stats.loss, decay)? {
+    match guarded_step(adam, params, &g.grad, stats.loss, scale)? {
         Ok(info) => stats.grad_norm = info.grad_norm,
         Err(why) => stats.skipped = Some(why),
     }
@@ -86,7 +86,7 @@ impl<T: Task> Learner<T> for Sl {
             ctx.policy,
             params,
             &batch,
-            ctx.cfg.decay(&ctx.cfg.adam),
+            ctx.step_scale(&ctx.cfg.adam),
         )?;
         stats.alpha = 1.0;
         Ok(stats)

@@ -66,6 +66,16 @@ pub struct Ctx<'a, T: Task> {
 }
 
 impl<T: Task> Ctx<'_, T> {
+    /// This iteration's step scale for an optimizer configured as `adam`
+    /// ([`TrainConfig::lr_final`](super::TrainConfig::lr_final)).
+    pub fn step_scale(&self, adam: &crate::nn::AdamConfig) -> StepScale {
+        let lr = self.cfg.lr_factor(self.iteration);
+        StepScale {
+            lr,
+            decay: self.cfg.decay(adam) * lr,
+        }
+    }
+
     /// K instance indices for this iteration: a seeded shuffle, cycled when K exceeds them.
     pub fn sample_instances(&self, salt: u64) -> Vec<usize> {
         sample_indices(self.task.len(), self.cfg.episodes, self.seed ^ salt)
@@ -127,14 +137,23 @@ pub(crate) fn encode<S: Serialize>(s: &S) -> Result<serde_json::Value> {
         .map_err(|e| Error::invalid(format!("checkpoint: cannot encode state: {e}")))
 }
 
+/// How an iteration's optimizer steps are scaled: the learning-rate schedule's factor, and the
+/// decoupled weight decay fraction (which follows the learning rate).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepScale {
+    pub lr: f64,
+    pub decay: f64,
+}
+
 /// An Adam step unless the loss or gradient is non-finite; then the reason, and no change.
-/// `decay` > 0 then shrinks every parameter by that fraction (decoupled weight decay, AdamW).
+/// The step's learning rate is scaled by `scale.lr`; `scale.decay` > 0 then shrinks every
+/// parameter by that fraction (decoupled weight decay, AdamW).
 pub fn guarded_step(
     adam: &mut Adam,
     params: &mut [f32],
     grad: &[f32],
     loss: f64,
-    decay: f64,
+    scale: StepScale,
 ) -> Result<std::result::Result<StepInfo, String>> {
     if !loss.is_finite() {
         return Ok(Err(format!("loss is {loss}")));
@@ -142,9 +161,9 @@ pub fn guarded_step(
     if let Some(i) = grad.iter().position(|g| !g.is_finite()) {
         return Ok(Err(format!("gradient entry {i} is {}", grad[i])));
     }
-    let info = adam.step(params, grad)?;
-    if decay > 0.0 {
-        let keep = (1.0 - decay) as f32;
+    let info = adam.step_scaled(params, grad, scale.lr)?;
+    if scale.decay > 0.0 {
+        let keep = (1.0 - scale.decay) as f32;
         params.iter_mut().for_each(|p| *p *= keep);
     }
     Ok(Ok(info))

@@ -183,6 +183,16 @@ pub struct Adam {
 impl Adam {
     /// One bias-corrected Adam step on `params` with gradient `grad` (minimisation).
     pub fn step(&mut self, params: &mut [f32], grad: &[f32]) -> Result<StepInfo> {
+        self.step_scaled(params, grad, 1.0)
+    }
+
+    /// [`Adam::step`] with the learning rate times `lr_scale` (a schedule's factor).
+    pub fn step_scaled(
+        &mut self,
+        params: &mut [f32],
+        grad: &[f32],
+        lr_scale: f64,
+    ) -> Result<StepInfo> {
         let d = self.m.len();
         if params.len() != d {
             return Err(Error::invalid(format!(
@@ -196,7 +206,7 @@ impl Adam {
         let bc1 = 1.0 - c.beta1.powi(self.t as i32);
         let bc2 = 1.0 - c.beta2.powi(self.t as i32);
         let (b1, b2) = (c.beta1 as f32, c.beta2 as f32);
-        let step = (c.lr / bc1) as f32;
+        let step = (c.lr * lr_scale / bc1) as f32;
         let inv_bc2 = (1.0 / bc2) as f32;
         let eps = c.eps as f32;
         for i in 0..d {
