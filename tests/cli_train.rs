@@ -277,6 +277,32 @@ fn posterior_appearance_model_carries_its_recognizer() {
 
     let p = parse_test_split_and_score(&dir, &model);
     assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
+    // XPOS is the class the parser's recognizer saw: its predictions on the split, in order.
+    let xpos: Vec<String> = std::fs::read_to_string(dir.join("pred.conllu"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(|l| l.split('\t').nth(4).unwrap().to_string())
+        .collect();
+    let ds = aggrevated::algebra::dataset::Dataset::open("synthetic").unwrap();
+    let clf = aggrevated::learn::experiment::ParsingModel::load(&model)
+        .unwrap()
+        .training
+        .recognizer
+        .unwrap();
+    let (x, _) = aggrevated::algebra::recognize::split_rows(
+        &ds,
+        aggrevated::algebra::dataset::Split::Test,
+        0,
+    )
+    .unwrap();
+    let predicted: Vec<String> = clf
+        .predict(x.view())
+        .unwrap()
+        .into_iter()
+        .map(|c| clf.classes[c].clone())
+        .collect();
+    assert_eq!(xpos, predicted);
 
     // A recognizer that reads the online pen features: `parse` hands them to it as training did.
     let ink_cfg = dir.join("ink.toml");

@@ -114,7 +114,9 @@ fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
     })
 }
 
-fn sentence(item: &Item, tree: &DepTree) -> Sentence {
+/// One parsed expression: FORM is the symbol's class as the input gives it, XPOS the class
+/// the parser's recognizer saw (`_` for parsers that read no posteriors).
+fn sentence(item: &Item, tree: &DepTree, recognized: Option<&[String]>) -> Sentence {
     let mut comments = vec![format!("# sent_id = {}", item.id)];
     comments.extend(item.comment.clone());
     let rows = item
@@ -127,7 +129,7 @@ fn sentence(item: &Item, tree: &DepTree) -> Sentence {
                 form: form.replace(char::is_whitespace, "_"),
                 lemma: "_".into(),
                 upos: "_".into(),
-                xpos: "_".into(),
+                xpos: recognized.map_or("_".into(), |r| r[i].replace(char::is_whitespace, "_")),
                 feats: "_".into(),
                 head: tree.head(i + 1),
                 deprel: "_".into(),
@@ -166,10 +168,13 @@ pub fn run(args: Args) -> Result<()> {
     }
     let task = model.task_for(items.iter().map(|i| i.instance.clone()).collect())?;
     let trees = model.parse(&task, args.threads, args.beam as usize)?;
+    let instances: Vec<ParseInstance> = items.iter().map(|i| i.instance.clone()).collect();
+    let recognized = model.recognized(&instances)?;
     let sentences: Vec<Sentence> = items
         .iter()
         .zip(&trees)
-        .map(|(i, t)| sentence(i, t))
+        .enumerate()
+        .map(|(k, (i, t))| sentence(i, t, recognized.as_ref().map(|r| r[k].as_slice())))
         .collect();
     conllu::write_file(&args.out, &sentences)?;
     println!(

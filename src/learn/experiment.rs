@@ -549,6 +549,35 @@ impl ParsingEnsemble {
         )
     }
 
+    /// The class each symbol of `instances` is recognized as, by the recognizer of the first
+    /// member that reads one (the instances' appearance is HoG, as for [`Self::task_for`]);
+    /// `None` when no member reads posteriors.
+    pub fn recognized(&self, instances: &[ParseInstance]) -> Result<Option<Vec<Vec<String>>>> {
+        let Some(clf) = self
+            .members
+            .iter()
+            .find_map(|m| m.training.recognizer.as_ref())
+        else {
+            return Ok(None);
+        };
+        instances
+            .iter()
+            .map(|inst| {
+                let x = clf.inputs_for(
+                    inst.appearance.view(),
+                    inst.geometry.view(),
+                    inst.ink.view(),
+                )?;
+                Ok(clf
+                    .predict(x.view())?
+                    .into_iter()
+                    .map(|c| clf.classes[c].clone())
+                    .collect())
+            })
+            .collect::<Result<Vec<_>>>()
+            .map(Some)
+    }
+
     /// The members' tasks over sentences given as instances, stacked.
     pub fn task_for(&self, instances: Vec<ParseInstance>) -> Result<StackedTask<ParsingTask>> {
         StackedTask::new(
