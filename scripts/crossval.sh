@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# Cross-validation by writer of AggreVaTeD parsers on crohme-equations (`aggrevated cv`): each
+# row of the comparison trains one parser per writer fold, on the same folds, per seed; then
+# `aggrevated cv compare` sets the rows against the first (the table's seq2seq configuration).
+#
+#   scripts/crossval.sh [--data DIR] [--out DIR] [--seeds "1 2"] [--folds 10] [--rows "a b ..."]
+#                       [--iterations 250]
+#
+# --data: a prepared crohme-equations (default: imported from ../shared/data/crohme into
+# OUT/data). Rows (default: all): seq2seq, bilstm, seq2seq-gold, bilstm-gold, seq2seq-tree,
+# seq2seq-ink, seq2seq-lr01. Each row and seed takes about 11 min (seq2seq) or 25 min (bilstm)
+# on 2 cores; finished folds are reused when the script is run again.
+# Output: OUT/<row>-s<seed>/cv.json (and each fold's model, log and result), OUT/crossval.md.
+set -euo pipefail
+
+cd "$(dirname "$0")/.."
+data=""
+out="results/crossval"
+seeds="1 2"
+folds=10
+iterations=250
+rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01"
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --data) data="${2:?--data needs a folder}"; shift ;;
+        --out) out="${2:?--out needs a folder}"; shift ;;
+        --seeds) seeds="${2:?--seeds needs a list}"; shift ;;
+        --folds) folds="${2:?--folds needs a number}"; shift ;;
+        --rows) rows="${2:?--rows needs a list}"; shift ;;
+        --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
+        -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        *) echo "crossval.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
+    esac
+    shift
+done
+
+# The table's configuration for the recurrent policies, and the two variants' changes to it.
+base="$out/config.toml"
+
+# row -> policy features appearance config
+spec() {
+    case "$1" in
+        seq2seq) echo "seq2seq geometry posterior $base" ;;
+        bilstm) echo "bilstm geometry posterior $base" ;;
+        seq2seq-gold) echo "seq2seq geometry gold $base" ;;
+        bilstm-gold) echo "bilstm geometry gold $base" ;;
+        seq2seq-tree) echo "seq2seq tree posterior $base" ;;
+        seq2seq-ink) echo "seq2seq geometry posterior $out/config-ink.toml" ;;
+        seq2seq-lr01) echo "seq2seq geometry posterior $out/config-lr01.toml" ;;
+        *) echo "crossval.sh: unknown row $1" >&2; exit 2 ;;
+    esac
+}
+
+for row in $rows; do spec "$row" > /dev/null; done
+
+cargo build --release --quiet
+bin=target/release/aggrevated
+mkdir -p "$out"
+printf 'sl_iterations = 200\naggrevated_steps = 4\n' > "$base"
+{ cat "$base"; printf '[recognizer]\nink = true\n'; } > "$out/config-ink.toml"
+{ cat "$base"; printf 'lr_final = 0.1\n'; } > "$out/config-lr01.toml"
+if [ -z "$data" ]; then
+    data="$out/data/crohme-equations"
+    if [ ! -f "$data/dataset.json" ]; then
+        [ -d ../shared/data/crohme ] || { echo "crossval.sh: no ../shared/data/crohme; give --data" >&2; exit 1; }
+        "$bin" data import-crohme ../shared/data/crohme --benchmark crohme-equations --out "$data"
+    fi
+fi
+
+compare=()
+for row in $rows; do
+    read -r policy features appearance cfg <<< "$(spec "$row")"
+    dirs=""
+    for seed in $seeds; do
+        t0=$SECONDS
+        "$bin" cv run --data "$data" --config "$cfg" --algo aggrevated --policy "$policy" \
+            --features "$features" --appearance "$appearance" --seed "$seed" --iterations "$iterations" \
+            --threads 1 --jobs 2 --folds "$folds" --recognizers "$out/recognizers" \
+            --out "$out/$row-s$seed"
+        echo "$row seed $seed: $((SECONDS - t0)) s"
+        dirs="${dirs:+$dirs,}$out/$row-s$seed"
+    done
+    compare+=("$row=$dirs")
+done
+"$bin" cv compare --target 0.924 "${compare[@]}" | tee "$out/crossval.md"
