@@ -143,18 +143,28 @@ fn a_short_cross_validation_pools_every_expression_and_continues() {
     }
     assert_eq!(CrossValidation::load(&dir.join("cv.json")).unwrap(), cv);
 
-    // Continuing: finished folds are read back, not retrained; a deleted fold is retrained
-    // to the same result (a run is reproducible from its config and seed).
+    // Continuing: finished folds are read back, not retrained; a fold without its result
+    // resumes from its checkpoint (replaying its log), and one without a checkpoint either
+    // is retrained, both to the same result (a run is reproducible from its config and seed).
     let model = fold_path(&dir, 0, "model");
     let stamp = std::fs::metadata(&model).unwrap().modified().unwrap();
+    let log = std::fs::read_to_string(fold_path(&dir, 1, "csv")).unwrap();
+    std::fs::remove_file(fold_path(&dir, 1, "json")).unwrap();
     std::fs::remove_file(fold_path(&dir, 2, "json")).unwrap();
+    std::fs::remove_file(fold_path(&dir, 2, "ckpt")).unwrap();
     let again = run();
-    assert_eq!(again.per_fold[..2], cv.per_fold[..2]);
-    let (a, b) = (&again.per_fold[2], &cv.per_fold[2]);
+    assert_eq!(again.per_fold[0], cv.per_fold[0]);
     assert_eq!(
-        (&a.key, &a.expressions, a.test),
-        (&b.key, &b.expressions, b.test)
+        std::fs::read_to_string(fold_path(&dir, 1, "csv")).unwrap(),
+        log
     );
+    for f in [1, 2] {
+        let (a, b) = (&again.per_fold[f], &cv.per_fold[f]);
+        assert_eq!(
+            (&a.key, &a.expressions, a.test, a.best_iteration),
+            (&b.key, &b.expressions, b.test, b.best_iteration)
+        );
+    }
     assert_eq!(again.uas, cv.uas);
     assert_eq!(
         std::fs::metadata(&model).unwrap().modified().unwrap(),

@@ -8,11 +8,12 @@
 //! Fold `f` tests on writer fold `f`, selects on fold `f + 1` (cyclically) and trains on the
 //! rest ([`Dataset::cross_validation_fold`]); each fold fits its own recognizer on its own
 //! training split. A fold's result is stored with a fingerprint of everything it depends on,
-//! so an interrupted cross-validation continues where it stopped.
+//! so an interrupted cross-validation continues where it stopped: finished folds are read
+//! back, a fold stopped in training resumes from its checkpoint.
 
 use super::config::CheckedConfig;
 use super::experiment::{expression_heads, train_parser, Appearance, Features, ParsingEnsemble};
-use super::train::TrainOptions;
+use super::train::{Checkpoint, TrainOptions};
 use crate::algebra::dataset::{Dataset, Split};
 use crate::algebra::recognize::RecognizerConfig;
 use crate::error::{Error, Result};
@@ -184,12 +185,27 @@ fn run_fold(
         }
     }
     let model_path = fold_path(dir, f, "model");
+    // A fold interrupted in training continues from its checkpoint, when the checkpoint is of
+    // this fold's data and settings: `fold-f.key` names what the checkpoint beside it belongs
+    // to, and a checkpoint of anything else is removed before training starts afresh.
+    let ckpt = fold_path(dir, f, "ckpt");
+    let key_path = fold_path(dir, f, "key");
+    let resume = match std::fs::read_to_string(&key_path) {
+        Ok(k) if k == key && ckpt.exists() => Some(Checkpoint::load(&ckpt)?),
+        _ => {
+            if ckpt.exists() {
+                std::fs::remove_file(&ckpt).map_err(|e| Error::io(&ckpt, e))?;
+            }
+            crate::io::write_atomic(&key_path, key.as_bytes())?;
+            None
+        }
+    };
     let mut log = LogWriter::new(&fold_path(dir, f, "csv"));
     let mut log_error = None;
     let options = TrainOptions {
-        checkpoint: Some(fold_path(dir, f, "ckpt")),
+        checkpoint: Some(ckpt),
         checkpoint_every: 5,
-        resume: None,
+        resume,
     };
     let (outcome, model) = train_parser(
         &fold_ds,
