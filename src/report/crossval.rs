@@ -173,7 +173,8 @@ impl CvComparison {
         let _ = writeln!(
             s,
             "{}: {}-fold cross-validation by writer (fold seed {}), {} expressions, {} symbols, each tested once. \
-             Mean over seeds of the pooled UAS; the interval and shares from {} resamples of the expressions.\n",
+             Mean over seeds of the pooled UAS (± its standard deviation over seeds); the interval and shares from {} resamples \
+             of the expressions, which cover the draw of expressions only, not the spread between seeds.\n",
             self.dataset, self.folds, self.fold_seed, self.expressions, self.symbols, self.draws
         );
         let target = self
