@@ -48,7 +48,9 @@ pub struct RecognizerConfig {
     /// Read the online pen features beside HoG (the dataset must have them). Off by default:
     /// they raise the recognizer's validation accuracy on crohme-equations (0.839 to 0.862,
     /// mean of seeds 1-3) but lowered the bilstm parser's validation UAS built on its posteriors
-    /// (0.934 / 0.934 to 0.914 / 0.914, seeds 1 / 2).
+    /// (0.934 / 0.934 to 0.914 / 0.914, seeds 1 / 2). Under writer cross-validation (seq2seq,
+    /// seeds 1-3) they raise the pooled UAS from 0.823 / 0.843 / 0.834 to 0.846 / 0.855 /
+    /// 0.831: a candidate default, not yet tried in the table.
     pub ink: bool,
 }
 

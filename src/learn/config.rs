@@ -100,6 +100,9 @@ pub struct TrainConfig {
     pub average: f64,
     /// Learning-rate schedule of every Adam learner: a cosine from the configured rate at
     /// iteration 1 to `lr_final` times it at the last iteration. 1: constant (the paper).
+    /// Writer cross-validation of seq2seq AggreVaTeD on crohme-equations (the table's config,
+    /// seeds 1-3): 0.1 raises the pooled UAS in every seed, 0.823 / 0.843 / 0.834 to 0.832 /
+    /// 0.850 / 0.841; on the 40-expression test split the mean stays 0.898.
     pub lr_final: f64,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
     pub recognizer: RecognizerConfig,
