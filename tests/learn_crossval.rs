@@ -109,10 +109,10 @@ fn a_short_cross_validation_pools_every_expression_and_continues() {
         fold_seed: 11,
         jobs: 2,
     };
-    let run = || {
+    let run_with = |cfg: &aggrevated::learn::CheckedConfig| {
         cross_validate(
             &ds,
-            &cfg,
+            cfg,
             Features::Geometry,
             Appearance::Posterior,
             &plan,
@@ -122,6 +122,7 @@ fn a_short_cross_validation_pools_every_expression_and_continues() {
         )
         .unwrap()
     };
+    let run = || run_with(&cfg);
     let cv = run();
     assert_eq!(cv.per_fold.len(), 3);
     let ids: BTreeSet<&str> = cv.expressions().map(|e| e.id.as_str()).collect();
@@ -178,17 +179,7 @@ fn a_short_cross_validation_pools_every_expression_and_continues() {
     }
     .check()
     .unwrap();
-    let changed = cross_validate(
-        &ds,
-        &other,
-        Features::Geometry,
-        Appearance::Posterior,
-        &plan,
-        &dir,
-        None,
-        |_| {},
-    )
-    .unwrap();
+    let changed = run_with(&other);
     assert_eq!(changed.iterations, 1);
     assert!(changed
         .per_fold

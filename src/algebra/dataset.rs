@@ -229,10 +229,9 @@ impl Benchmark {
     }
 }
 
-/// Writer-disjoint split of items with these writers, about 80/10/10 of the items.
-/// Writers are shuffled with the seed; each in turn joins the split furthest below its target
-/// share (relative to the target; ties to train, then validation).
-pub fn split_by_writer(writers: &[&str], seed: u64) -> Vec<Split> {
+/// The items of each writer (indices into `writers`), the writers in a seeded shuffle of
+/// their sorted order.
+fn shuffled_writer_groups(writers: &[&str], seed: u64) -> Vec<Vec<usize>> {
     let mut by_writer: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
     for (i, w) in writers.iter().enumerate() {
         by_writer.entry(w).or_default().push(i);
@@ -240,6 +239,14 @@ pub fn split_by_writer(writers: &[&str], seed: u64) -> Vec<Split> {
     let mut groups: Vec<Vec<usize>> = by_writer.into_values().collect();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     groups.shuffle(&mut rng);
+    groups
+}
+
+/// Writer-disjoint split of items with these writers, about 80/10/10 of the items.
+/// Writers are shuffled with the seed; each in turn joins the split furthest below its target
+/// share (relative to the target; ties to train, then validation).
+pub fn split_by_writer(writers: &[&str], seed: u64) -> Vec<Split> {
+    let groups = shuffled_writer_groups(writers, seed);
     let n = writers.len() as f64;
     let target = [0.8 * n, 0.1 * n, 0.1 * n];
     let mut have = [0usize; 3];
@@ -265,13 +272,7 @@ pub fn split_by_writer(writers: &[&str], seed: u64) -> Vec<Split> {
 /// sort, so the shuffle breaks ties); each joins the fold with the fewest items so far (ties to
 /// the lower fold).
 pub fn writer_folds(writers: &[&str], k: usize, seed: u64) -> Vec<usize> {
-    let mut by_writer: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
-    for (i, w) in writers.iter().enumerate() {
-        by_writer.entry(w).or_default().push(i);
-    }
-    let mut groups: Vec<Vec<usize>> = by_writer.into_values().collect();
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    groups.shuffle(&mut rng);
+    let mut groups = shuffled_writer_groups(writers, seed);
     groups.sort_by_key(|g| std::cmp::Reverse(g.len()));
     let mut have = vec![0usize; k];
     let mut out = vec![0; writers.len()];
