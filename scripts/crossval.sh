@@ -8,7 +8,7 @@
 #
 # --data: a prepared crohme-equations (default: imported from ../shared/data/crohme into
 # OUT/data). Rows (default: all): seq2seq, bilstm, seq2seq-gold, bilstm-gold, seq2seq-tree,
-# seq2seq-ink, seq2seq-lr01. Each row and seed takes about 11 min (seq2seq) or 25 min (bilstm)
+# seq2seq-ink, seq2seq-lr01. Each row and seed takes about 6-12 min (seq2seq) or 14-15 min (bilstm)
 # on 2 cores; finished folds are reused when the script is run again.
 # Output: OUT/<row>-s<seed>/cv.json (and each fold's model, log and result), OUT/crossval.md.
 set -euo pipefail
