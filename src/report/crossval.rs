@@ -3,7 +3,10 @@
 //! dataset's expressions (the same draws for every row) gives each row an interval and each
 //! row's lead over the first the share of draws in which it holds.
 
-use super::uncertainty::{percentile_interval, resample, DRAWS, SEED};
+use super::aggregate::mean_std;
+use super::uncertainty::{
+    percentile_interval, resample, share_above, share_at_least, ExpressionScores, DRAWS, SEED,
+};
 use crate::error::{Error, Result};
 use crate::learn::crossval::CrossValidation;
 use std::fmt::Write;
@@ -90,61 +93,36 @@ pub fn compare(
     let row_draws: Vec<Vec<f64>> = rows
         .iter()
         .map(|row| {
-            let counts: Vec<(Vec<usize>, Vec<usize>)> = row
-                .runs
-                .iter()
-                .map(|cv| cv.expressions().map(|e| (e.correct, e.symbols)).unzip())
-                .collect();
+            let scores: Vec<ExpressionScores> = row.runs.iter().map(scores_of).collect();
             picks
                 .iter()
                 .map(|p| {
-                    counts
-                        .iter()
-                        .map(|(c, s)| {
-                            let right: usize = p.iter().map(|&i| c[i]).sum();
-                            let all: usize = p.iter().map(|&i| s[i]).sum();
-                            right as f64 / all as f64
-                        })
-                        .sum::<f64>()
-                        / counts.len() as f64
+                    scores.iter().map(|s| s.uas(p.iter().copied())).sum::<f64>()
+                        / scores.len() as f64
                 })
                 .collect()
         })
         .collect();
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let first_uas = mean(&rows[0].runs.iter().map(|cv| cv.uas).collect::<Vec<_>>());
+    let mean_of = |xs: Vec<f64>| mean_std(&xs).expect("every row has a run").mean;
+    let first_uas = mean_of(rows[0].runs.iter().map(|cv| cv.uas).collect());
     let summaries = rows
         .iter()
         .zip(&row_draws)
         .map(|(row, d)| {
-            let u: Vec<f64> = row.runs.iter().map(|cv| cv.uas).collect();
-            let m = mean(&u);
-            let std = if u.len() > 1 {
-                (u.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (u.len() - 1) as f64).sqrt()
-            } else {
-                0.0
-            };
-            let above = d.iter().zip(&row_draws[0]).filter(|(a, b)| a > b).count();
+            let u = mean_std(&row.runs.iter().map(|cv| cv.uas).collect::<Vec<_>>())
+                .expect("every row has a run");
             CvRowSummary {
                 name: row.name.clone(),
                 seeds: row.runs.iter().map(|cv| cv.seed).collect(),
-                uas: m,
-                std,
-                validation: mean(&row.runs.iter().map(|cv| cv.validation).collect::<Vec<_>>()),
+                uas: u.mean,
+                std: u.std.unwrap_or(0.0),
+                validation: mean_of(row.runs.iter().map(|cv| cv.validation).collect()),
                 interval: percentile_interval(d, 0.95),
-                lead: m - first_uas,
-                share_above_first: above as f64 / d.len() as f64,
-                share_at_target: target
-                    .map(|t| d.iter().filter(|&&x| x >= t - 1e-12).count() as f64 / d.len() as f64),
+                lead: u.mean - first_uas,
+                share_above_first: share_above(d, &row_draws[0]),
+                share_at_target: target.map(|t| share_at_least(d, t)),
                 per_fold: (0..first.folds)
-                    .map(|f| {
-                        mean(
-                            &row.runs
-                                .iter()
-                                .map(|cv| cv.per_fold[f].test)
-                                .collect::<Vec<_>>(),
-                        )
-                    })
+                    .map(|f| mean_of(row.runs.iter().map(|cv| cv.per_fold[f].test).collect()))
                     .collect(),
             }
         })
@@ -159,6 +137,16 @@ pub fn compare(
         target,
         rows: summaries,
     })
+}
+
+/// A cross-validation's heads per expression, in [`CrossValidation::expressions`] order.
+fn scores_of(cv: &CrossValidation) -> ExpressionScores {
+    let es: Vec<_> = cv.expressions().collect();
+    ExpressionScores {
+        ids: es.iter().map(|e| e.id.clone()).collect(),
+        correct: es.iter().map(|e| e.correct).collect(),
+        symbols: es.iter().map(|e| e.symbols).collect(),
+    }
 }
 
 /// [`compare`] with the report's draws and seed.

@@ -146,19 +146,24 @@ impl RowDraws {
 
     /// Share of draws at or above `v`.
     pub fn share_at_least(&self, v: f64) -> f64 {
-        self.draws.iter().filter(|&&d| d >= v - 1e-12).count() as f64 / self.draws.len() as f64
+        share_at_least(&self.draws, v)
     }
 
     /// Share of draws in which this row is above `other` (the same draws).
     pub fn share_above(&self, other: &RowDraws) -> f64 {
-        let above = self
-            .draws
-            .iter()
-            .zip(&other.draws)
-            .filter(|(a, b)| a > b)
-            .count();
-        above as f64 / self.draws.len() as f64
+        share_above(&self.draws, &other.draws)
     }
+}
+
+/// Share of `draws` at or above `v`.
+pub fn share_at_least(draws: &[f64], v: f64) -> f64 {
+    draws.iter().filter(|&&d| d >= v - 1e-12).count() as f64 / draws.len() as f64
+}
+
+/// Share of draws in which `a` is above `b` (draw by draw, the same draws).
+pub fn share_above(a: &[f64], b: &[f64]) -> f64 {
+    let above = a.iter().zip(b).filter(|(x, y)| x > y).count();
+    above as f64 / a.len() as f64
 }
 
 /// `draws` resamples of `n` items with replacement (indices), from `seed`.
