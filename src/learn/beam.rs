@@ -6,7 +6,7 @@
 //! while the others go on; the search ends when every hypothesis in the beam has finished.
 //! Width 1 is greedy decoding.
 
-use super::rollout::Actor;
+use super::rollout::{in_chunks, Actor};
 use super::task::Task;
 use crate::error::{Error, Result};
 use ndarray::Array2;
@@ -115,30 +115,9 @@ pub fn beam_decode<T: Task, A: Actor>(
     width: usize,
     threads: usize,
 ) -> Result<Vec<Vec<usize>>> {
-    let threads = threads.clamp(1, instances.len().max(1));
-    let chunk = instances.len().div_ceil(threads).max(1);
-    let parts: Vec<Result<Vec<Vec<usize>>>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = instances
-            .chunks(chunk)
-            .map(|part| {
-                scope.spawn(move || {
-                    part.iter()
-                        .map(|&(i, seed)| beam_search(task, actor, i, seed, width))
-                        .collect::<Result<Vec<_>>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(Error::invalid("a decoding thread panicked")))
-            })
+    in_chunks(instances, threads, "a decoding thread", |_, part| {
+        part.iter()
+            .map(|&(i, seed)| beam_search(task, actor, i, seed, width))
             .collect()
-    });
-    let mut out = Vec::with_capacity(instances.len());
-    for p in parts {
-        out.extend(p?);
-    }
-    Ok(out)
+    })
 }

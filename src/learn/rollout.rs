@@ -139,38 +139,46 @@ pub fn rollout<T: Task, P: Actor>(
     if needs_actor && actor.is_none() {
         return Err(Error::invalid("this roll-in needs a learner policy"));
     }
-    let threads = threads.max(1).min(instances.len().max(1));
-    let chunk = instances.len().div_ceil(threads).max(1);
-    let parts: Vec<(usize, &[usize])> = instances
+    in_chunks(instances, threads, "a rollout thread", |first, part| {
+        rollout_batch(task, actor, part, first, roll_in, record, seed)
+    })
+}
+
+/// `f(first, chunk)` on up to `threads` contiguous chunks of `items` (`first`: the chunk's
+/// offset), each on its own thread (inline for one chunk); the results concatenated in order.
+/// `who` names the thread in the error a panic becomes.
+pub(crate) fn in_chunks<I: Sync, R: Send>(
+    items: &[I],
+    threads: usize,
+    who: &str,
+    f: impl Fn(usize, &[I]) -> Result<Vec<R>> + Sync,
+) -> Result<Vec<R>> {
+    let threads = threads.max(1).min(items.len().max(1));
+    let chunk = items.len().div_ceil(threads).max(1);
+    let parts: Vec<(usize, &[I])> = items
         .chunks(chunk)
         .enumerate()
         .map(|(i, c)| (i * chunk, c))
         .collect();
-    let results: Vec<Result<Vec<Trajectory>>> = if parts.len() <= 1 {
-        parts
-            .iter()
-            .map(|&(first, part)| rollout_batch(task, actor, part, first, roll_in, record, seed))
-            .collect()
+    let results: Vec<Result<Vec<R>>> = if parts.len() <= 1 {
+        parts.iter().map(|&(first, part)| f(first, part)).collect()
     } else {
+        let f = &f;
         std::thread::scope(|scope| {
             let handles: Vec<_> = parts
                 .iter()
-                .map(|&(first, part)| {
-                    scope.spawn(move || {
-                        rollout_batch(task, actor, part, first, roll_in, record, seed)
-                    })
-                })
+                .map(|&(first, part)| scope.spawn(move || f(first, part)))
                 .collect();
             handles
                 .into_iter()
                 .map(|h| {
                     h.join()
-                        .unwrap_or_else(|_| Err(Error::invalid("a rollout thread panicked")))
+                        .unwrap_or_else(|_| Err(Error::invalid(format!("{who} panicked"))))
                 })
                 .collect()
         })
     };
-    let mut out = Vec::with_capacity(instances.len());
+    let mut out = Vec::with_capacity(items.len());
     for r in results {
         out.extend(r?);
     }
