@@ -12,7 +12,9 @@
 //! back, a fold stopped in training resumes from its checkpoint.
 
 use super::config::CheckedConfig;
-use super::experiment::{expression_heads, train_parser, Appearance, Features, ParsingEnsemble};
+use super::experiment::{
+    expression_heads, hash_expression, train_parser, Appearance, Features, ParsingEnsemble,
+};
 use super::train::{Checkpoint, TrainOptions};
 use crate::algebra::dataset::{Dataset, Split};
 use crate::algebra::recognize::RecognizerConfig;
@@ -124,8 +126,8 @@ pub fn fold_path(dir: &Path, f: usize, ext: &str) -> PathBuf {
     dir.join(format!("fold-{f}.{ext}"))
 }
 
-/// What a fold's result depends on: the fold's split of the data (ids, writers), the
-/// dataset's digest of features, and the settings.
+/// What a fold's result depends on: the settings, the dataset's description, and every
+/// expression ([`hash_expression`]) with its split in this fold.
 fn fold_key(
     ds: &Dataset,
     cfg: &CheckedConfig,
@@ -149,14 +151,8 @@ fn fold_key(
         .expect("serialisable"),
     );
     for e in &ds.expressions {
-        h.update(e.id.as_bytes());
+        hash_expression(&mut h, e);
         h.update([e.split as u8]);
-        for s in &e.symbols {
-            h.update(s.class_id.to_le_bytes());
-            for v in s.features.iter().chain(&s.ink) {
-                h.update(v.to_le_bytes());
-            }
-        }
     }
     format!("{:x}", h.finalize())
 }

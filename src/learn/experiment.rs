@@ -88,6 +88,20 @@ pub struct Recognition {
     train_posteriors: HashMap<String, Array2<f32>>,
 }
 
+/// Feeds what a fit or a parse of `e` depends on into a fingerprint: its id, writer, and each
+/// symbol's class, features, geometry and online features.
+pub(crate) fn hash_expression(h: &mut sha2::Sha256, e: &Expression) {
+    use sha2::Digest;
+    h.update(e.id.as_bytes());
+    h.update(e.writer.as_bytes());
+    for s in &e.symbols {
+        h.update(s.class_id.to_le_bytes());
+        for v in s.features.iter().chain(&s.geometry).chain(&s.ink) {
+            h.update(v.to_le_bytes());
+        }
+    }
+}
+
 /// A [`Recognition`] on disk with the fingerprint of what it was fitted from.
 #[derive(Serialize, Deserialize)]
 struct RecognitionFile {
@@ -103,14 +117,7 @@ impl Recognition {
         let mut h = Sha256::new();
         h.update(serde_json::to_vec(&(cfg, seed, &ds.meta.classes)).expect("serialisable"));
         for e in ds.split(Split::Train) {
-            h.update(e.id.as_bytes());
-            h.update(e.writer.as_bytes());
-            for s in &e.symbols {
-                h.update(s.class_id.to_le_bytes());
-                for v in s.features.iter().chain(&s.geometry).chain(&s.ink) {
-                    h.update(v.to_le_bytes());
-                }
-            }
+            hash_expression(&mut h, e);
         }
         format!("{:x}", h.finalize())
     }
