@@ -166,10 +166,10 @@ pub fn run(args: Args) -> Result<()> {
     if items.is_empty() {
         return Err(Error::invalid("nothing to parse"));
     }
-    let task = model.task_for(items.iter().map(|i| i.instance.clone()).collect())?;
-    let trees = model.parse(&task, args.threads, args.beam as usize)?;
     let instances: Vec<ParseInstance> = items.iter().map(|i| i.instance.clone()).collect();
     let recognized = model.recognized(&instances)?;
+    let task = model.task_for(instances)?;
+    let trees = model.parse(&task, args.threads, args.beam as usize)?;
     let sentences: Vec<Sentence> = items
         .iter()
         .zip(&trees)
