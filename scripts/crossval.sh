@@ -3,32 +3,36 @@
 # row of the comparison trains one parser per writer fold, on the same folds, per seed; then
 # `aggrevated cv compare` sets the rows against the first (the table's seq2seq configuration).
 #
-#   scripts/crossval.sh [--data DIR] [--out DIR] [--seeds "1 2"] [--folds 10] [--rows "a b ..."]
-#                       [--iterations 250]
+#   scripts/crossval.sh [--data DIR] [--extra-data DIR] [--out DIR] [--seeds "1 2"] [--folds 10]
+#                       [--rows "a b ..."] [--iterations 250]
 #
 # --data: a prepared crohme-equations (default: imported from ../shared/data/crohme into
-# OUT/data). Rows (default: all): seq2seq, bilstm, seq2seq-gold, bilstm-gold, seq2seq-tree,
-# seq2seq-ink, seq2seq-lr01. Each row and seed takes about 6-12 min (seq2seq) or 14-15 min (bilstm)
-# on 2 cores; finished folds are reused when the script is run again.
+# OUT/data). --extra-data: the prepared pool the *-extra rows lend the recognizer (default:
+# crohme-all imported into OUT/data). Rows (default: all): seq2seq, bilstm, seq2seq-gold,
+# bilstm-gold, seq2seq-tree, seq2seq-ink, seq2seq-lr01, seq2seq-ink-extra, bilstm-ink-extra.
+# Each row and seed takes about 6-12 min (seq2seq) or 14-15 min (bilstm) on 2 cores, plus about
+# 20 min for the recognizers of an *-extra row; finished folds are reused when run again.
 # Output: OUT/<row>-s<seed>/cv.json (and each fold's model, log and result), OUT/crossval.md.
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
 data=""
+extra=""
 out="results/crossval"
 seeds="1 2"
 folds=10
 iterations=250
-rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01"
+rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra"
 while [ $# -gt 0 ]; do
     case "$1" in
         --data) data="${2:?--data needs a folder}"; shift ;;
+        --extra-data) extra="${2:?--extra-data needs a folder}"; shift ;;
         --out) out="${2:?--out needs a folder}"; shift ;;
         --seeds) seeds="${2:?--seeds needs a list}"; shift ;;
         --folds) folds="${2:?--folds needs a number}"; shift ;;
         --rows) rows="${2:?--rows needs a list}"; shift ;;
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
-        -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "crossval.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
     shift
@@ -47,6 +51,8 @@ spec() {
         seq2seq-tree) echo "seq2seq tree posterior $base" ;;
         seq2seq-ink) echo "seq2seq geometry posterior $out/config-ink.toml" ;;
         seq2seq-lr01) echo "seq2seq geometry posterior $out/config-lr01.toml" ;;
+        seq2seq-ink-extra) echo "seq2seq geometry posterior $out/config-ink-extra.toml" ;;
+        bilstm-ink-extra) echo "bilstm geometry posterior $out/config-ink-extra.toml" ;;
         *) echo "crossval.sh: unknown row $1" >&2; exit 2 ;;
     esac
 }
@@ -59,13 +65,21 @@ mkdir -p "$out"
 printf 'sl_iterations = 200\naggrevated_steps = 4\n' > "$base"
 { cat "$base"; printf '[recognizer]\nink = true\n'; } > "$out/config-ink.toml"
 { cat "$base"; printf 'lr_final = 0.1\n'; } > "$out/config-lr01.toml"
-if [ -z "$data" ]; then
-    data="$out/data/crohme-equations"
-    if [ ! -f "$data/dataset.json" ]; then
-        [ -d ../shared/data/crohme ] || { echo "crossval.sh: no ../shared/data/crohme; give --data" >&2; exit 1; }
-        "$bin" data import-crohme ../shared/data/crohme --benchmark crohme-equations --out "$data"
+# A benchmark imported from ../shared/data/crohme into OUT/data, unless there already.
+imported() {
+    local d="$out/data/$1"
+    if [ ! -f "$d/dataset.json" ]; then
+        [ -d ../shared/data/crohme ] || { echo "crossval.sh: no ../shared/data/crohme; give --data / --extra-data" >&2; exit 1; }
+        "$bin" data import-crohme ../shared/data/crohme --benchmark "$1" --out "$d" >&2
     fi
-fi
+    echo "$d"
+}
+[ -n "$data" ] || data="$(imported crohme-equations)"
+case " $rows " in
+    *-extra\ *)
+        [ -n "$extra" ] || extra="$(imported crohme-all)"
+        { cat "$out/config-ink.toml"; printf 'extra_data = "%s"\n' "$extra"; } > "$out/config-ink-extra.toml" ;;
+esac
 
 compare=()
 for row in $rows; do

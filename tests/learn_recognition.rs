@@ -139,3 +139,100 @@ fn online_features_are_optional_and_their_absence_is_named() {
         "{e}"
     );
 }
+
+#[test]
+fn extra_data_lends_symbols_only_to_fits_that_train_on_their_writer() {
+    use aggrevated::algebra::recognize::ExtraData;
+    use std::collections::HashSet;
+    let pool = Dataset::open("synthetic").unwrap();
+    let train_writers: Vec<String> = {
+        let mut w: Vec<String> = pool.split(Split::Train).map(|e| e.writer.clone()).collect();
+        w.dedup();
+        w
+    };
+    let (absent, half) = (train_writers[0].clone(), train_writers[1].clone());
+    // The dataset lacks every expression of `absent` and every other one of `half`.
+    let mut ds = pool.clone();
+    let mut k = 0;
+    ds.expressions.retain(|e| {
+        k += (e.writer == half) as usize;
+        e.writer != absent && !(e.writer == half && k % 2 == 0)
+    });
+    let quick = RecognizerConfig {
+        hidden: vec![32],
+        epochs: 3,
+        extra_data: Some("synthetic".into()),
+        ..RecognizerConfig::default()
+    };
+    let extra = ExtraData::open(&ds, &quick).unwrap().unwrap();
+    let held: HashSet<&str> = ds.expressions.iter().map(|e| e.id.as_str()).collect();
+    let lent: Vec<(&str, bool)> = extra
+        .candidates()
+        .map(|(e, in_ds)| (e.writer.as_str(), in_ds))
+        .collect();
+    let missing = pool.expressions.len() - ds.expressions.len();
+    assert_eq!(lent.len(), missing, "every expression the dataset lacks");
+    assert!(extra
+        .candidates()
+        .all(|(e, _)| !held.contains(e.id.as_str())));
+    assert!(lent
+        .iter()
+        .all(|&(w, in_ds)| (w == absent && !in_ds) || (w == half && in_ds)));
+    let n_absent = lent.iter().filter(|l| l.0 == absent).count();
+    assert!(n_absent > 0 && n_absent < missing);
+    // A fit training on `half`'s expressions may add its others; one that holds `half` out
+    // (its fold, or a split it is scored on) adds only `absent`'s.
+    let with_half: HashSet<&str> = [half.as_str()].into();
+    let without: HashSet<&str> = ["someone else"].into();
+    assert_eq!(extra.expressions(&with_half).count(), missing);
+    assert!(extra.expressions(&without).all(|e| e.writer == absent));
+    assert_eq!(extra.expressions(&without).count(), n_absent);
+
+    // Labels follow the dataset's class list; classes it lacks are dropped.
+    let mut relabelled = ds.clone();
+    relabelled.meta.classes.reverse();
+    let dropped = relabelled.meta.classes.remove(0);
+    let extra = ExtraData::open(&relabelled, &quick).unwrap().unwrap();
+    let (x, y) = extra.rows(&with_half, 0).unwrap();
+    let expected: Vec<&str> = extra
+        .expressions(&with_half)
+        .flat_map(|e| &e.symbols)
+        .map(|s| s.class.as_str())
+        .filter(|&c| c != dropped)
+        .collect();
+    assert!(expected.len() < extra.expressions(&with_half).map(|e| e.len()).sum());
+    assert_eq!(x.nrows(), expected.len());
+    let got: Vec<&str> = y
+        .iter()
+        .map(|&c| relabelled.meta.classes[c].as_str())
+        .collect();
+    assert_eq!(got, expected);
+
+    // Pools rendered otherwise are refused, naming what differs.
+    let mut other = ds.clone();
+    other.meta.image_size += 1;
+    let e = ExtraData::open(&other, &quick).err().unwrap().to_string();
+    assert!(
+        e.contains("extra_data synthetic") && e.contains("rendering"),
+        "{e}"
+    );
+
+    // The pool changes the fit and its cache key; the fit stays seeded.
+    let plain = RecognizerConfig {
+        extra_data: None,
+        ..quick.clone()
+    };
+    let extra = ExtraData::open(&ds, &quick).unwrap();
+    assert_ne!(
+        Recognition::key(&ds, &quick, extra.as_ref(), 1),
+        Recognition::key(&ds, &plain, None, 1)
+    );
+    let posteriors = |cfg: &RecognizerConfig| {
+        let rec = Recognition::fit(&ds, cfg, 1).unwrap();
+        let (x, _) = split_rows(&ds, Split::Validation, 0).unwrap();
+        rec.classifier.posteriors(x.view()).unwrap()
+    };
+    let lent = posteriors(&quick);
+    assert_eq!(lent, posteriors(&quick));
+    assert_ne!(lent, posteriors(&plain));
+}

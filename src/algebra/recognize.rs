@@ -52,6 +52,12 @@ pub struct RecognizerConfig {
     /// seeds 1-3) they raise the pooled UAS from 0.823 / 0.843 / 0.834 to 0.846 / 0.855 /
     /// 0.831: a candidate default, not yet tried in the table.
     pub ink: bool,
+    /// A prepared dataset whose symbols join the training data: every symbol of a class the
+    /// parser's dataset knows, in an expression that dataset does not hold, by a writer whose
+    /// own expressions there the fit trains on (or who wrote none there). So no fit sees a
+    /// writer it is scored or out-of-fold on. Rendering, HoG and online features must match.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub extra_data: Option<String>,
 }
 
 impl Default for RecognizerConfig {
@@ -65,6 +71,7 @@ impl Default for RecognizerConfig {
             folds: 5,
             members: 1,
             ink: false,
+            extra_data: None,
         }
     }
 }
@@ -440,6 +447,101 @@ pub fn split_rows(ds: &Dataset, split: Split, ink_dim: usize) -> Result<(Array2<
         ds.meta.hog_dim,
         ink_dim,
     )
+}
+
+/// Labelled symbols another prepared dataset lends a recognizer for `ds`
+/// ([`RecognizerConfig::extra_data`]): its expressions that `ds` does not hold, their symbols
+/// of `ds`'s classes relabelled into `ds`'s class list.
+pub struct ExtraData {
+    pub pool: Dataset,
+    /// Index into `ds`'s classes of each pool class; `None` for classes `ds` lacks.
+    class_map: Vec<Option<usize>>,
+    /// Pool expressions `ds` does not hold, with the writer's presence in `ds`.
+    usable: Vec<(usize, bool)>,
+}
+
+impl ExtraData {
+    /// The pool `cfg` names for `ds`, checked against it; `None` when it names none.
+    pub fn open(ds: &Dataset, cfg: &RecognizerConfig) -> Result<Option<ExtraData>> {
+        let Some(path) = cfg.extra_data.as_deref() else {
+            return Ok(None);
+        };
+        let pool = Dataset::open(path)?;
+        let (a, b) = (&ds.meta, &pool.meta);
+        let mismatch = |what: &str| {
+            Err(Error::invalid(format!(
+                "recognizer extra_data {path}: its {what} differs from dataset {}'s",
+                a.name
+            )))
+        };
+        if (a.image_size, a.margin, a.stroke_width) != (b.image_size, b.margin, b.stroke_width) {
+            return mismatch("rendering (image size, margin, stroke width)");
+        }
+        if a.hog != b.hog || a.hog_dim != b.hog_dim {
+            return mismatch("HoG configuration");
+        }
+        if cfg.ink && a.ink_dim != b.ink_dim {
+            return mismatch("online feature width");
+        }
+        let class_map = b
+            .classes
+            .iter()
+            .map(|c| a.classes.iter().position(|d| d == c))
+            .collect();
+        let held: std::collections::HashSet<&str> =
+            ds.expressions.iter().map(|e| e.id.as_str()).collect();
+        let writers: std::collections::HashSet<&str> =
+            ds.expressions.iter().map(|e| e.writer.as_str()).collect();
+        let usable = pool
+            .expressions
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| !held.contains(e.id.as_str()))
+            .map(|(i, e)| (i, writers.contains(e.writer.as_str())))
+            .collect();
+        Ok(Some(ExtraData {
+            pool,
+            class_map,
+            usable,
+        }))
+    }
+
+    /// Pool expressions `ds` does not hold, each with whether its writer wrote in `ds`.
+    pub fn candidates(&self) -> impl Iterator<Item = (&super::dataset::Expression, bool)> + '_ {
+        self.usable
+            .iter()
+            .map(|&(i, in_ds)| (&self.pool.expressions[i], in_ds))
+    }
+
+    /// The pool expressions a fit that trains on `ds`'s expressions by `writers` may add:
+    /// those by these writers, or by writers `ds` does not hold.
+    pub fn expressions<'a>(
+        &'a self,
+        writers: &'a std::collections::HashSet<&str>,
+    ) -> impl Iterator<Item = &'a super::dataset::Expression> + 'a {
+        self.candidates()
+            .filter(move |(e, in_ds)| !in_ds || writers.contains(e.writer.as_str()))
+            .map(|(e, _)| e)
+    }
+
+    /// [`symbol_rows`] of those expressions' symbols of known classes, labelled in `ds`'s
+    /// class list.
+    pub fn rows(
+        &self,
+        writers: &std::collections::HashSet<&str>,
+        ink_dim: usize,
+    ) -> Result<(Array2<f32>, Vec<usize>)> {
+        let symbols = self
+            .expressions(writers)
+            .flat_map(|e| &e.symbols)
+            .filter(|s| self.class_map[s.class_id].is_some());
+        let (x, y) = symbol_rows(symbols, self.pool.meta.hog_dim, ink_dim)?;
+        let y = y
+            .into_iter()
+            .map(|c| self.class_map[c].expect("filtered to known classes"))
+            .collect();
+        Ok((x, y))
+    }
 }
 
 /// Fraction of `x`'s rows classified as `y`.

@@ -8,6 +8,7 @@ use clap::{Args, Subcommand};
 use crate::algebra::crohme::read_crohme;
 use crate::algebra::dataset::{self, from_crohme, Benchmark, Dataset, Split};
 use crate::algebra::features::{Featurizer, HogConfig};
+use crate::algebra::recognize::RecognizerConfig;
 use crate::algebra::render::RenderOptions;
 use crate::algebra::show::expression_picture;
 use crate::algebra::synth::{synthetic_dataset, SynthOptions};
@@ -63,6 +64,14 @@ pub enum DataCommand {
         /// recognizer's `ink = true`).
         #[arg(long, requires = "recognizer")]
         ink: bool,
+        /// With --recognizer: also train on this prepared dataset's symbols by training writers
+        /// and by writers the dataset does not hold (the recognizer's `extra_data`).
+        #[arg(long, requires = "recognizer")]
+        extra_data: Option<String>,
+        /// With --recognizer: the recognizer's settings from a train config's `[recognizer]`
+        /// (--ink and --extra-data add to them).
+        #[arg(long, requires = "recognizer")]
+        config: Option<PathBuf>,
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
@@ -187,12 +196,22 @@ pub fn run(args: DataArgs) -> Result<()> {
             json,
             recognizer,
             ink,
+            extra_data,
+            config,
             seed,
         } => {
             let ds = Dataset::open(&name)?;
             let mut s = dataset::stats(&ds);
             if recognizer {
-                s.recognizer = Some(recognizer_accuracy(&ds, seed, ink)?);
+                let mut cfg = match &config {
+                    Some(p) => super::train::read_config(p)?.recognizer,
+                    None => RecognizerConfig::default(),
+                };
+                cfg.ink |= ink;
+                if extra_data.is_some() {
+                    cfg.extra_data = extra_data;
+                }
+                s.recognizer = Some(recognizer_accuracy(&ds, &cfg, seed)?);
             }
             if json {
                 println!(
@@ -269,18 +288,25 @@ pub fn run(args: DataArgs) -> Result<()> {
     Ok(())
 }
 
-fn recognizer_accuracy(ds: &Dataset, seed: u64, ink: bool) -> Result<dataset::RecognizerStats> {
+fn recognizer_accuracy(
+    ds: &Dataset,
+    cfg: &RecognizerConfig,
+    seed: u64,
+) -> Result<dataset::RecognizerStats> {
     use crate::algebra::recognize::{
-        accuracy, fraction_right, ink_dim_for, split_rows, RecognizerConfig, SymbolClassifier,
+        accuracy, fraction_right, ink_dim_for, split_rows, ExtraData, SymbolClassifier,
     };
     let t0 = std::time::Instant::now();
-    let cfg = RecognizerConfig {
-        ink,
-        ..RecognizerConfig::default()
-    };
-    let ink_dim = ink_dim_for(ds, &cfg)?;
-    let (x, y) = split_rows(ds, Split::Train, ink_dim)?;
-    let clf = SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), ink_dim, &cfg, seed)?;
+    let ink_dim = ink_dim_for(ds, cfg)?;
+    let (mut x, mut y) = split_rows(ds, Split::Train, ink_dim)?;
+    if let Some(extra) = ExtraData::open(ds, cfg)? {
+        let writers = ds.split(Split::Train).map(|e| e.writer.as_str()).collect();
+        let (xe, ye) = extra.rows(&writers, ink_dim)?;
+        x = ndarray::concatenate(ndarray::Axis(0), &[x.view(), xe.view()])
+            .map_err(|e| Error::invalid(e.to_string()))?;
+        y.extend(ye);
+    }
+    let clf = SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), ink_dim, cfg, seed)?;
     let (x, y) = split_rows(ds, Split::Validation, ink_dim)?;
     let predicted = clf.predict(x.view())?;
     let validation = fraction_right(&predicted, &y);

@@ -77,18 +77,21 @@ pub struct Args {
     pub json: bool,
 }
 
+/// A TOML config file; errors name its line.
+pub fn read_config(p: &std::path::Path) -> Result<TrainConfig> {
+    let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
+    toml::from_str::<TrainConfig>(&text).map_err(|e| {
+        let line = e
+            .span()
+            .map_or(1, |s| 1 + text[..s.start].matches('\n').count());
+        Error::parse(p.display(), line, e.message().to_string())
+    })
+}
+
 /// The run's config: defaults, then the file, then the flags.
 pub fn config(args: &RunArgs) -> Result<TrainConfig> {
     let mut c = match &args.config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
-            toml::from_str::<TrainConfig>(&text).map_err(|e| {
-                let line = e
-                    .span()
-                    .map_or(1, |s| 1 + text[..s.start].matches('\n').count());
-                Error::parse(p.display(), line, e.message().to_string())
-            })?
-        }
+        Some(p) => read_config(p)?,
         None => TrainConfig::default(),
     };
     if let Some(a) = args.algo {

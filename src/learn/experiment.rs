@@ -10,7 +10,7 @@ use super::task::Task;
 use super::train::sample_indices;
 use super::train::{train, IterationRecord, Splits, TrainOptions, TrainOutcome};
 use crate::algebra::dataset::{Dataset, Expression, Split};
-use crate::algebra::recognize::{self, RecognizerConfig, SymbolClassifier};
+use crate::algebra::recognize::{self, ExtraData, RecognizerConfig, SymbolClassifier};
 use crate::error::{Error, Result};
 use crate::eval::{Scores, Tally};
 use crate::nn::{Model, Policy};
@@ -19,7 +19,7 @@ use crate::tree::DepTree;
 use ndarray::{Array2, ArrayView2, Axis};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 /// Which observation features a parser reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -112,12 +112,24 @@ struct RecognitionFile {
 impl Recognition {
     /// Fingerprint of everything a fit depends on: the training split (ids, writers, classes,
     /// features, online features), the class list, the settings and the seed.
-    pub fn key(ds: &Dataset, cfg: &RecognizerConfig, seed: u64) -> String {
+    /// With `extra_data`, also the pool's expressions it may lend (`extra`, opened for `ds`).
+    pub fn key(
+        ds: &Dataset,
+        cfg: &RecognizerConfig,
+        extra: Option<&ExtraData>,
+        seed: u64,
+    ) -> String {
         use sha2::{Digest, Sha256};
         let mut h = Sha256::new();
         h.update(serde_json::to_vec(&(cfg, seed, &ds.meta.classes)).expect("serialisable"));
         for e in ds.split(Split::Train) {
             hash_expression(&mut h, e);
+        }
+        if let Some(extra) = extra {
+            for (e, in_ds) in extra.candidates() {
+                hash_expression(&mut h, e);
+                h.update([in_ds as u8]);
+            }
         }
         format!("{:x}", h.finalize())
     }
@@ -134,7 +146,8 @@ impl Recognition {
         let Some(path) = cache else {
             return Recognition::fit(ds, cfg, seed);
         };
-        let key = Recognition::key(ds, cfg, seed);
+        let extra = ExtraData::open(ds, cfg)?;
+        let key = Recognition::key(ds, cfg, extra.as_ref(), seed);
         if path.exists() {
             let text = std::fs::read(path).map_err(|e| Error::io(path, e))?;
             let file: RecognitionFile = serde_json::from_slice(&text).map_err(|e| {
@@ -148,7 +161,7 @@ impl Recognition {
                 return Ok(file.recognition);
             }
         }
-        let recognition = Recognition::fit(ds, cfg, seed)?;
+        let recognition = Recognition::fit_with(ds, cfg, extra.as_ref(), seed)?;
         let file = RecognitionFile { key, recognition };
         let bytes = serde_json::to_vec(&file).map_err(|e| Error::invalid(e.to_string()))?;
         crate::io::write_atomic(path, &bytes)?;
@@ -156,7 +169,19 @@ impl Recognition {
     }
 
     /// Fits `cfg.folds` recognizers on writer folds of the training split, and one on all of it.
+    /// With `extra_data`, each fit adds the pool's symbols by its own training writers (and by
+    /// writers `ds` does not hold).
     pub fn fit(ds: &Dataset, cfg: &RecognizerConfig, seed: u64) -> Result<Recognition> {
+        let extra = ExtraData::open(ds, cfg)?;
+        Recognition::fit_with(ds, cfg, extra.as_ref(), seed)
+    }
+
+    fn fit_with(
+        ds: &Dataset,
+        cfg: &RecognizerConfig,
+        extra: Option<&ExtraData>,
+        seed: u64,
+    ) -> Result<Recognition> {
         cfg.validate()?;
         let train: Vec<&Expression> = ds.split(Split::Train).collect();
         let mut writers: Vec<&str> = train.iter().map(|e| e.writer.as_str()).collect();
@@ -179,7 +204,14 @@ impl Recognition {
         let rows = |es: &[&Expression]| symbol_rows(es, ds.meta.hog_dim, ink_dim);
         let classes = ds.meta.classes.clone();
         let fit = |es: &[&Expression], salt: u64| -> Result<SymbolClassifier> {
-            let (x, y) = rows(es)?;
+            let (mut x, mut y) = rows(es)?;
+            if let Some(extra) = extra {
+                let writers: HashSet<&str> = es.iter().map(|e| e.writer.as_str()).collect();
+                let (xe, ye) = extra.rows(&writers, ink_dim)?;
+                x = ndarray::concatenate(Axis(0), &[x.view(), xe.view()])
+                    .map_err(|e| Error::invalid(format!("recognizer extra_data: {e}")))?;
+                y.extend(ye);
+            }
             SymbolClassifier::fit(x.view(), &y, classes.clone(), ink_dim, cfg, seed ^ salt)
         };
         // The folds' recognizers and the full one are independent: fit them in parallel.
