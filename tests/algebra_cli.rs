@@ -119,3 +119,50 @@ fn stats_export_show_synth() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("no expression \"synthetic/nope\""));
     std::fs::remove_dir_all(&tmp).unwrap();
 }
+
+#[test]
+fn stats_recognizer_reads_a_config_and_an_extra_pool() {
+    let tmp = std::env::temp_dir().join(format!("aggrevated-cli-rec-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let cfg = tmp.join("rec.toml");
+    std::fs::write(&cfg, "[recognizer]\nhidden = [16]\nepochs = 2\n").unwrap();
+    let stats = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["data", "stats", "synthetic", "--json", "--recognizer"];
+        args.extend(["--config", cfg.to_str().unwrap()]);
+        args.extend(extra);
+        let json: serde_json::Value = serde_json::from_str(&run(&args)).unwrap();
+        json["recognizer"].clone()
+    };
+    let plain = stats(&[]);
+    assert!(plain["validation"].as_f64().unwrap() > 0.0);
+    // A pool holding only the dataset's own expressions lends nothing.
+    let lent = stats(&["--extra-data", "synthetic"]);
+    for k in ["validation", "test", "confusions"] {
+        assert_eq!(plain[k], lent[k], "{k}");
+    }
+    let missing = tmp.join("no-such-pool");
+    let out = Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+        .args(["data", "stats", "synthetic", "--recognizer", "--extra-data"])
+        .arg(&missing)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("extra_data") && err.contains("no-such-pool"),
+        "{err}"
+    );
+    std::fs::write(&cfg, "[recognizer]\nepochs = 2\nwidth = 3\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+        .args(["data", "stats", "synthetic", "--recognizer", "--config"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("rec.toml:3:") && err.contains("width"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&tmp).ok();
+}

@@ -466,7 +466,8 @@ impl ExtraData {
         let Some(path) = cfg.extra_data.as_deref() else {
             return Ok(None);
         };
-        let pool = Dataset::open(path)?;
+        let pool = Dataset::open(path)
+            .map_err(|e| Error::invalid(format!("recognizer extra_data {path}: {e}")))?;
         let (a, b) = (&ds.meta, &pool.meta);
         let mismatch = |what: &str| {
             Err(Error::invalid(format!(
