@@ -543,6 +543,21 @@ impl ExtraData {
             .collect();
         Ok((x, y))
     }
+
+    /// Training rows `x`, `y` followed by the pool's [`ExtraData::rows`] for `writers`.
+    pub fn extend(
+        &self,
+        x: Array2<f32>,
+        mut y: Vec<usize>,
+        writers: &std::collections::HashSet<&str>,
+        ink_dim: usize,
+    ) -> Result<(Array2<f32>, Vec<usize>)> {
+        let (xe, ye) = self.rows(writers, ink_dim)?;
+        let x = ndarray::concatenate(Axis(0), &[x.view(), xe.view()])
+            .map_err(|e| Error::invalid(format!("recognizer extra_data: {e}")))?;
+        y.extend(ye);
+        Ok((x, y))
+    }
 }
 
 /// Fraction of `x`'s rows classified as `y`.

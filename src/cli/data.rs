@@ -301,10 +301,7 @@ fn recognizer_accuracy(
     let (mut x, mut y) = split_rows(ds, Split::Train, ink_dim)?;
     if let Some(extra) = ExtraData::open(ds, cfg)? {
         let writers = ds.split(Split::Train).map(|e| e.writer.as_str()).collect();
-        let (xe, ye) = extra.rows(&writers, ink_dim)?;
-        x = ndarray::concatenate(ndarray::Axis(0), &[x.view(), xe.view()])
-            .map_err(|e| Error::invalid(e.to_string()))?;
-        y.extend(ye);
+        (x, y) = extra.extend(x, y, &writers, ink_dim)?;
     }
     let clf = SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), ink_dim, cfg, seed)?;
     let (x, y) = split_rows(ds, Split::Validation, ink_dim)?;

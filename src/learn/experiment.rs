@@ -207,10 +207,7 @@ impl Recognition {
             let (mut x, mut y) = rows(es)?;
             if let Some(extra) = extra {
                 let writers: HashSet<&str> = es.iter().map(|e| e.writer.as_str()).collect();
-                let (xe, ye) = extra.rows(&writers, ink_dim)?;
-                x = ndarray::concatenate(Axis(0), &[x.view(), xe.view()])
-                    .map_err(|e| Error::invalid(format!("recognizer extra_data: {e}")))?;
-                y.extend(ye);
+                (x, y) = extra.extend(x, y, &writers, ink_dim)?;
             }
             SymbolClassifier::fit(x.view(), &y, classes.clone(), ink_dim, cfg, seed ^ salt)
         };
