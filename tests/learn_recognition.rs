@@ -236,3 +236,56 @@ fn extra_data_lends_symbols_only_to_fits_that_train_on_their_writer() {
     assert_eq!(lent, posteriors(&quick));
     assert_ne!(lent, posteriors(&plain));
 }
+
+#[test]
+fn temperature_tempers_every_split_and_shares_the_fit() {
+    use aggrevated::algebra::recognize::temper;
+    let ds = Dataset::open("synthetic").unwrap();
+    let quick = RecognizerConfig {
+        hidden: vec![32],
+        epochs: 3,
+        ..RecognizerConfig::default()
+    };
+    let warm = RecognizerConfig {
+        temperature: 3.0,
+        ..quick.clone()
+    };
+    assert_eq!(
+        Recognition::key(&ds, &quick, None, 1),
+        Recognition::key(&ds, &warm, None, 1),
+        "the temperature applies after the fit"
+    );
+    let cache = std::env::temp_dir().join(format!("aggrevated-temper-{}.json", std::process::id()));
+    std::fs::remove_file(&cache).ok();
+    let sharp = Recognition::fit_cached(&ds, &quick, 1, Some(&cache)).unwrap();
+    // Read back from the cache, tempered: training (out-of-fold) and test posteriors alike.
+    let soft = Recognition::fit_cached(&ds, &warm, 1, Some(&cache)).unwrap();
+    assert_eq!(soft.classifier.temperature(), 3.0);
+    let fresh = Recognition::fit(&ds, &warm, 1).unwrap();
+    let appearance = |rec: &Recognition| {
+        let s = parsing_splits(
+            &ds,
+            FeatureSet::paper_mlp(),
+            Appearance::Posterior,
+            Some(rec),
+        )
+        .unwrap();
+        [s.train, s.test].map(|t| {
+            t.instances()
+                .iter()
+                .map(|i| i.appearance.clone())
+                .collect::<Vec<_>>()
+        })
+    };
+    let (a, b) = (appearance(&sharp), appearance(&soft));
+    assert_eq!(b, appearance(&fresh), "cached and fresh fits temper alike");
+    for (split_a, split_b) in a.iter().zip(&b) {
+        for (x, y) in split_a.iter().zip(split_b) {
+            let mut t = x.clone();
+            temper(&mut t, 3.0);
+            assert_eq!(&t, y);
+        }
+    }
+    assert_ne!(a, b);
+    std::fs::remove_file(&cache).ok();
+}

@@ -58,6 +58,37 @@ pub struct RecognizerConfig {
     /// writer it is scored or out-of-fold on. Rendering, HoG and online features must match.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub extra_data: Option<String>,
+    /// Posteriors the parser reads are p^(1/T), renormalised: T > 1 softens a recognizer that
+    /// puts all its mass on one class, right or wrong, so that the parser can tell a confident
+    /// posterior from an unsure one. The fit does not depend on it (caches are shared).
+    #[serde(skip_serializing_if = "is_one")]
+    pub temperature: f64,
+}
+
+fn is_one(t: &f64) -> bool {
+    *t == 1.0
+}
+
+fn one() -> f32 {
+    1.0
+}
+
+fn is_one_f32(t: &f32) -> bool {
+    *t == 1.0
+}
+
+/// Rows of probabilities raised to 1/`t` and renormalised; `t` = 1 leaves them as they are.
+pub fn temper(p: &mut Array2<f32>, t: f32) {
+    if t == 1.0 {
+        return;
+    }
+    for mut row in p.rows_mut() {
+        row.mapv_inplace(|v| v.powf(1.0 / t));
+        let sum = row.sum();
+        if sum > 0.0 {
+            row /= sum;
+        }
+    }
 }
 
 impl Default for RecognizerConfig {
@@ -72,11 +103,21 @@ impl Default for RecognizerConfig {
             members: 1,
             ink: false,
             extra_data: None,
+            temperature: 1.0,
         }
     }
 }
 
 impl RecognizerConfig {
+    /// The settings a fit depends on: all but the temperature, which applies after it. Cache
+    /// keys hash these, so fits that differ only in temperature share one cache.
+    pub fn fit_settings(&self) -> RecognizerConfig {
+        RecognizerConfig {
+            temperature: 1.0,
+            ..self.clone()
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::invalid(format!("recognizer: {m}")));
         if self.hidden.contains(&0) {
@@ -96,6 +137,12 @@ impl RecognizerConfig {
         }
         if self.members == 0 {
             return bad("members must be at least 1".into());
+        }
+        if !(self.temperature.is_finite() && self.temperature > 0.0) {
+            return bad(format!(
+                "temperature must be finite and > 0, got {}",
+                self.temperature
+            ));
         }
         if self.folds < 2 {
             return bad(format!("folds must be at least 2, got {}", self.folds));
@@ -119,6 +166,9 @@ pub struct SymbolClassifier {
     /// classifiers saved before online features existed).
     #[serde(default)]
     ink_dim: usize,
+    /// [`RecognizerConfig::temperature`] its posteriors are tempered with.
+    #[serde(default = "one", skip_serializing_if = "is_one_f32")]
+    temperature: f32,
 }
 
 /// Classifier inputs: HoG row followed by width, height, log aspect ratio, then the online
@@ -202,6 +252,7 @@ impl SymbolClassifier {
             more: Vec::new(),
             network,
             ink_dim,
+            temperature: 1.0,
         };
         let z = clf.standardise(x);
         for m in 0..cfg.members {
@@ -313,7 +364,19 @@ impl SymbolClassifier {
                 DistBatch::Gaussian { .. } => unreachable!("a categorical head"),
             }
         }
-        Ok(mean / self.num_members() as f32)
+        let mut mean = mean / self.num_members() as f32;
+        temper(&mut mean, self.temperature);
+        Ok(mean)
+    }
+
+    /// The same classifier with its posteriors tempered by `t` (see [`temper`]).
+    pub fn with_temperature(mut self, t: f32) -> SymbolClassifier {
+        self.temperature = t;
+        self
+    }
+
+    pub fn temperature(&self) -> f32 {
+        self.temperature
     }
 
     /// The most probable class of each row.
@@ -665,6 +728,58 @@ mod tests {
             ..small()
         };
         assert!(none.validate().unwrap_err().to_string().contains("members"));
+    }
+
+    #[test]
+    fn temperature_softens_posteriors_without_changing_their_order() {
+        let (x, y) = blobs(150, 1);
+        let (xt, _) = blobs(40, 2);
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7).unwrap();
+        let sharp = clf.posteriors(xt.view()).unwrap();
+        let mut same = sharp.clone();
+        temper(&mut same, 1.0);
+        assert_eq!(same, sharp, "temperature 1 leaves posteriors as they are");
+        let json = serde_json::to_string(&clf).unwrap();
+        assert!(
+            !json.contains("temperature"),
+            "untempered files are as before"
+        );
+        let soft_clf = clf.clone().with_temperature(4.0);
+        let soft = soft_clf.posteriors(xt.view()).unwrap();
+        let entropy = |r: ndarray::ArrayView1<f32>| -> f32 {
+            r.iter().filter(|&&p| p > 0.0).map(|&p| -p * p.ln()).sum()
+        };
+        let argmax = |r: ndarray::ArrayView1<f32>| {
+            (0..r.len()).max_by(|&a, &b| r[a].total_cmp(&r[b])).unwrap()
+        };
+        let mut softer = 0;
+        for (a, b) in sharp.rows().into_iter().zip(soft.rows()) {
+            assert!((b.sum() - 1.0).abs() < 1e-5);
+            assert_eq!(argmax(a), argmax(b));
+            assert!(entropy(b) >= entropy(a) - 1e-6);
+            softer += (entropy(b) > entropy(a) + 1e-3) as usize;
+            // p^(1/4) renormalised, by hand.
+            let z: f32 = a.iter().map(|p| p.powf(0.25)).sum();
+            for (p, q) in a.iter().zip(b) {
+                assert!((p.powf(0.25) / z - q).abs() < 1e-5);
+            }
+        }
+        assert!(softer > 20, "{softer} of 40 rows softened");
+        let back: SymbolClassifier =
+            serde_json::from_str(&serde_json::to_string(&soft_clf).unwrap()).unwrap();
+        assert_eq!(back.temperature(), 4.0);
+        assert_eq!(back.posteriors(xt.view()).unwrap(), soft);
+        for t in [0.0, -1.0, f64::NAN] {
+            let bad = RecognizerConfig {
+                temperature: t,
+                ..small()
+            };
+            assert!(bad
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .contains("temperature"));
+        }
     }
 
     #[test]

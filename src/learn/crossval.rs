@@ -36,7 +36,7 @@ pub struct FoldPlan {
 }
 
 /// Where fold `f`'s recognizer is cached: in `recognizers` when given, shared by runs that
-/// differ only in the parser (named by the seed and the recognizer's settings, so that runs
+/// differ only in the parser (named by the seed and the recognizer's fit settings, so that runs
 /// with other settings do not overwrite it; the cache's own fingerprint keeps a mismatch from
 /// being reused), else beside the fold's model.
 pub fn recognizer_cache(
@@ -49,7 +49,7 @@ pub fn recognizer_cache(
     use sha2::{Digest, Sha256};
     match recognizers {
         Some(r) => {
-            let h = Sha256::digest(serde_json::to_vec(cfg).expect("serialisable"));
+            let h = Sha256::digest(serde_json::to_vec(&cfg.fit_settings()).expect("serialisable"));
             let tag: String = h[..4].iter().map(|b| format!("{b:02x}")).collect();
             r.join(format!("fold-{f}-s{seed}-{tag}.json"))
         }

@@ -121,7 +121,8 @@ impl Recognition {
     ) -> String {
         use sha2::{Digest, Sha256};
         let mut h = Sha256::new();
-        h.update(serde_json::to_vec(&(cfg, seed, &ds.meta.classes)).expect("serialisable"));
+        let cfg = cfg.fit_settings();
+        h.update(serde_json::to_vec(&(&cfg, seed, &ds.meta.classes)).expect("serialisable"));
         for e in ds.split(Split::Train) {
             hash_expression(&mut h, e);
         }
@@ -146,6 +147,7 @@ impl Recognition {
         let Some(path) = cache else {
             return Recognition::fit(ds, cfg, seed);
         };
+        let t = cfg.temperature as f32;
         let extra = ExtraData::open(ds, cfg)?;
         let key = Recognition::key(ds, cfg, extra.as_ref(), seed);
         if path.exists() {
@@ -158,14 +160,24 @@ impl Recognition {
                 )
             })?;
             if file.key == key {
-                return Ok(file.recognition);
+                return Ok(file.recognition.tempered(t));
             }
         }
         let recognition = Recognition::fit_with(ds, cfg, extra.as_ref(), seed)?;
         let file = RecognitionFile { key, recognition };
         let bytes = serde_json::to_vec(&file).map_err(|e| Error::invalid(e.to_string()))?;
         crate::io::write_atomic(path, &bytes)?;
-        Ok(file.recognition)
+        Ok(file.recognition.tempered(t))
+    }
+
+    /// Posteriors of the classifier and of the training split tempered by `t` (see
+    /// [`recognize::temper`]); a cache holds them untempered.
+    fn tempered(mut self, t: f32) -> Recognition {
+        for p in self.train_posteriors.values_mut() {
+            recognize::temper(p, t);
+        }
+        self.classifier = self.classifier.with_temperature(t);
+        self
     }
 
     /// Fits `cfg.folds` recognizers on writer folds of the training split, and one on all of it.
@@ -173,7 +185,7 @@ impl Recognition {
     /// writers `ds` does not hold).
     pub fn fit(ds: &Dataset, cfg: &RecognizerConfig, seed: u64) -> Result<Recognition> {
         let extra = ExtraData::open(ds, cfg)?;
-        Recognition::fit_with(ds, cfg, extra.as_ref(), seed)
+        Ok(Recognition::fit_with(ds, cfg, extra.as_ref(), seed)?.tempered(cfg.temperature as f32))
     }
 
     fn fit_with(
