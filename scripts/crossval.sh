@@ -9,7 +9,8 @@
 # --data: a prepared crohme-equations (default: imported from ../shared/data/crohme into
 # OUT/data). --extra-data: the prepared pool the *-extra rows lend the recognizer (default:
 # crohme-all imported into OUT/data). Rows (default: all): seq2seq, bilstm, seq2seq-gold,
-# bilstm-gold, seq2seq-tree, seq2seq-ink, seq2seq-lr01, seq2seq-ink-extra, bilstm-ink-extra.
+# bilstm-gold, seq2seq-tree, seq2seq-ink, seq2seq-lr01, seq2seq-ink-extra, bilstm-ink-extra,
+# seq2seq-ink-extra-t4 (posteriors at temperature 4; shares the ink-extra recognizers).
 # Each row and seed takes about 6-12 min (seq2seq) or 14-15 min (bilstm) on 2 cores, plus about
 # 20 min for the recognizers of an *-extra row; finished folds are reused when run again.
 # Output: OUT/<row>-s<seed>/cv.json (and each fold's model, log and result), OUT/crossval.md.
@@ -22,7 +23,7 @@ out="results/crossval"
 seeds="1 2"
 folds=10
 iterations=250
-rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra"
+rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4"
 while [ $# -gt 0 ]; do
     case "$1" in
         --data) data="${2:?--data needs a folder}"; shift ;;
@@ -53,6 +54,7 @@ spec() {
         seq2seq-lr01) echo "seq2seq geometry posterior $out/config-lr01.toml" ;;
         seq2seq-ink-extra) echo "seq2seq geometry posterior $out/config-ink-extra.toml" ;;
         bilstm-ink-extra) echo "bilstm geometry posterior $out/config-ink-extra.toml" ;;
+        seq2seq-ink-extra-t4) echo "seq2seq geometry posterior $out/config-ink-extra-t4.toml" ;;
         *) echo "crossval.sh: unknown row $1" >&2; exit 2 ;;
     esac
 }
@@ -76,9 +78,10 @@ imported() {
 }
 [ -n "$data" ] || data="$(imported crohme-equations)"
 case " $rows " in
-    *-extra\ *)
+    *-extra*)
         [ -n "$extra" ] || extra="$(imported crohme-all)"
-        { cat "$out/config-ink.toml"; printf 'extra_data = "%s"\n' "$extra"; } > "$out/config-ink-extra.toml" ;;
+        { cat "$out/config-ink.toml"; printf 'extra_data = "%s"\n' "$extra"; } > "$out/config-ink-extra.toml"
+        { cat "$out/config-ink-extra.toml"; echo 'temperature = 4.0'; } > "$out/config-ink-extra-t4.toml" ;;
 esac
 
 compare=()

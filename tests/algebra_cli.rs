@@ -140,26 +140,23 @@ fn stats_recognizer_reads_a_config_and_an_extra_pool() {
     for k in ["validation", "test", "confusions"] {
         assert_eq!(plain[k], lent[k], "{k}");
     }
-    let missing = tmp.join("no-such-pool");
-    let out = Command::new(env!("CARGO_BIN_EXE_aggrevated"))
-        .args(["data", "stats", "synthetic", "--recognizer", "--extra-data"])
-        .arg(&missing)
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    // Fails with a message on stderr.
+    let stats_error = |flag: &str, value: &std::path::Path| -> String {
+        let out = Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+            .args(["data", "stats", "synthetic", "--recognizer", flag])
+            .arg(value)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let err = stats_error("--extra-data", &tmp.join("no-such-pool"));
     assert!(
         err.contains("extra_data") && err.contains("no-such-pool"),
         "{err}"
     );
     std::fs::write(&cfg, "[recognizer]\nepochs = 2\nwidth = 3\n").unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_aggrevated"))
-        .args(["data", "stats", "synthetic", "--recognizer", "--config"])
-        .arg(&cfg)
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = stats_error("--config", &cfg);
     assert!(
         err.contains("rec.toml:3:") && err.contains("width"),
         "{err}"
