@@ -69,21 +69,18 @@ fn is_one(t: &f64) -> bool {
     *t == 1.0
 }
 
-fn one() -> f32 {
+fn one() -> f64 {
     1.0
 }
 
-fn is_one_f32(t: &f32) -> bool {
-    *t == 1.0
-}
-
 /// Rows of probabilities raised to 1/`t` and renormalised; `t` = 1 leaves them as they are.
-pub fn temper(p: &mut Array2<f32>, t: f32) {
+pub fn temper(p: &mut Array2<f32>, t: f64) {
     if t == 1.0 {
         return;
     }
+    let e = (1.0 / t) as f32;
     for mut row in p.rows_mut() {
-        row.mapv_inplace(|v| v.powf(1.0 / t));
+        row.mapv_inplace(|v| v.powf(e));
         let sum = row.sum();
         if sum > 0.0 {
             row /= sum;
@@ -167,8 +164,8 @@ pub struct SymbolClassifier {
     #[serde(default)]
     ink_dim: usize,
     /// [`RecognizerConfig::temperature`] its posteriors are tempered with.
-    #[serde(default = "one", skip_serializing_if = "is_one_f32")]
-    temperature: f32,
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    temperature: f64,
 }
 
 /// Classifier inputs: HoG row followed by width, height, log aspect ratio, then the online
@@ -370,12 +367,12 @@ impl SymbolClassifier {
     }
 
     /// The same classifier with its posteriors tempered by `t` (see [`temper`]).
-    pub fn with_temperature(mut self, t: f32) -> SymbolClassifier {
+    pub fn with_temperature(mut self, t: f64) -> SymbolClassifier {
         self.temperature = t;
         self
     }
 
-    pub fn temperature(&self) -> f32 {
+    pub fn temperature(&self) -> f64 {
         self.temperature
     }
 

@@ -144,12 +144,23 @@ impl Recognition {
         seed: u64,
         cache: Option<&std::path::Path>,
     ) -> Result<Recognition> {
-        let Some(path) = cache else {
-            return Recognition::fit(ds, cfg, seed);
-        };
-        let t = cfg.temperature as f32;
         let extra = ExtraData::open(ds, cfg)?;
-        let key = Recognition::key(ds, cfg, extra.as_ref(), seed);
+        let untempered = match cache {
+            None => Recognition::fit_with(ds, cfg, extra.as_ref(), seed)?,
+            Some(path) => Recognition::cached(ds, cfg, extra.as_ref(), seed, path)?,
+        };
+        Ok(untempered.tempered(cfg.temperature))
+    }
+
+    /// The untempered fit in `path` when its key matches, else a new one written there.
+    fn cached(
+        ds: &Dataset,
+        cfg: &RecognizerConfig,
+        extra: Option<&ExtraData>,
+        seed: u64,
+        path: &std::path::Path,
+    ) -> Result<Recognition> {
+        let key = Recognition::key(ds, cfg, extra, seed);
         if path.exists() {
             let text = std::fs::read(path).map_err(|e| Error::io(path, e))?;
             let file: RecognitionFile = serde_json::from_slice(&text).map_err(|e| {
@@ -160,19 +171,19 @@ impl Recognition {
                 )
             })?;
             if file.key == key {
-                return Ok(file.recognition.tempered(t));
+                return Ok(file.recognition);
             }
         }
-        let recognition = Recognition::fit_with(ds, cfg, extra.as_ref(), seed)?;
+        let recognition = Recognition::fit_with(ds, cfg, extra, seed)?;
         let file = RecognitionFile { key, recognition };
         let bytes = serde_json::to_vec(&file).map_err(|e| Error::invalid(e.to_string()))?;
         crate::io::write_atomic(path, &bytes)?;
-        Ok(file.recognition.tempered(t))
+        Ok(file.recognition)
     }
 
     /// Posteriors of the classifier and of the training split tempered by `t` (see
     /// [`recognize::temper`]); a cache holds them untempered.
-    fn tempered(mut self, t: f32) -> Recognition {
+    fn tempered(mut self, t: f64) -> Recognition {
         for p in self.train_posteriors.values_mut() {
             recognize::temper(p, t);
         }
@@ -184,8 +195,7 @@ impl Recognition {
     /// With `extra_data`, each fit adds the pool's symbols by its own training writers (and by
     /// writers `ds` does not hold).
     pub fn fit(ds: &Dataset, cfg: &RecognizerConfig, seed: u64) -> Result<Recognition> {
-        let extra = ExtraData::open(ds, cfg)?;
-        Ok(Recognition::fit_with(ds, cfg, extra.as_ref(), seed)?.tempered(cfg.temperature as f32))
+        Recognition::fit_cached(ds, cfg, seed, None)
     }
 
     fn fit_with(
