@@ -2,7 +2,9 @@
 //! are out-of-fold (as wrong as on new writers), validation and test use the full recognizer.
 
 use aggrevated::algebra::dataset::{Dataset, Split};
-use aggrevated::algebra::recognize::{accuracy, split_rows, RecognizerConfig};
+use aggrevated::algebra::recognize::{
+    accuracy, split_rows, tempered_nll, RecognizerConfig, Temperature,
+};
 use aggrevated::learn::experiment::{parsing_splits, Appearance, Recognition};
 use aggrevated::learn::{FeatureSet, ParsingTask};
 
@@ -247,7 +249,7 @@ fn temperature_tempers_every_split_and_shares_the_fit() {
         ..RecognizerConfig::default()
     };
     let warm = RecognizerConfig {
-        temperature: 3.0,
+        temperature: Temperature::Fixed(3.0),
         ..quick.clone()
     };
     assert_eq!(
@@ -287,5 +289,26 @@ fn temperature_tempers_every_split_and_shares_the_fit() {
         }
     }
     assert_ne!(a, b);
+    // "auto": the temperature of least out-of-fold NLL, from the same cached fit.
+    let auto_cfg = RecognizerConfig {
+        temperature: Temperature::Auto,
+        ..quick.clone()
+    };
+    let auto = Recognition::fit_cached(&ds, &auto_cfg, 1, Some(&cache)).unwrap();
+    let t = auto.classifier.temperature();
+    assert_eq!(t, sharp.fit_temperature(&ds).unwrap());
+    let (p, y) = sharp.out_of_fold(&ds).unwrap();
+    let symbols: usize = ds.split(Split::Train).map(|e| e.symbols.len()).sum();
+    assert_eq!((p.nrows(), y.len()), (symbols, symbols));
+    let nll = |t: f64| tempered_nll(p.view(), &y, t);
+    assert!(
+        t != 1.0 && nll(t) < nll(1.0),
+        "T = {t}: {} against {}",
+        nll(t),
+        nll(1.0)
+    );
+    assert!(nll(t) <= nll(t * 1.2) && nll(t) <= nll(t / 1.2));
+    let (_, tempered_y) = auto.out_of_fold(&ds).unwrap();
+    assert_eq!(tempered_y, y);
     std::fs::remove_file(&cache).ok();
 }

@@ -60,13 +60,128 @@ pub struct RecognizerConfig {
     pub extra_data: Option<String>,
     /// Posteriors the parser reads are p^(1/T), renormalised: T > 1 softens a recognizer that
     /// puts all its mass on one class, right or wrong, so that the parser can tell a confident
-    /// posterior from an unsure one. The fit does not depend on it (caches are shared).
-    #[serde(skip_serializing_if = "is_one")]
-    pub temperature: f64,
+    /// posterior from an unsure one. A number, or `"auto"`: the T that fits the training
+    /// split's out-of-fold posteriors best ([`fit_temperature`]). The fit does not depend on
+    /// it (caches are shared).
+    #[serde(skip_serializing_if = "Temperature::is_untempered")]
+    pub temperature: Temperature,
+}
+
+/// How the posteriors a parser reads are tempered (see [`temper`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Temperature {
+    /// This T; 1 leaves the posteriors as they are.
+    Fixed(f64),
+    /// The T of least negative log-likelihood on the training split's out-of-fold posteriors:
+    /// the best T differs between recognizers (about 2 for the default one on crohme-equations,
+    /// about 4 with `ink` and `extra_data`), and these posteriors are the held-out ones the
+    /// parser trains on.
+    Auto,
+}
+
+impl Default for Temperature {
+    fn default() -> Self {
+        Temperature::Fixed(1.0)
+    }
+}
+
+impl Temperature {
+    fn is_untempered(&self) -> bool {
+        *self == Temperature::Fixed(1.0)
+    }
+}
+
+impl Serialize for Temperature {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match self {
+            Temperature::Fixed(t) => s.serialize_f64(*t),
+            Temperature::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Temperature {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Number(f64),
+            Name(String),
+        }
+        match Raw::deserialize(d)? {
+            Raw::Number(t) => Ok(Temperature::Fixed(t)),
+            Raw::Name(n) if n == "auto" => Ok(Temperature::Auto),
+            Raw::Name(n) => Err(serde::de::Error::custom(format!(
+                "temperature is a number or \"auto\", got \"{n}\""
+            ))),
+        }
+    }
 }
 
 fn is_one(t: &f64) -> bool {
     *t == 1.0
+}
+
+/// Bounds of the temperatures [`fit_temperature`] searches.
+pub const TEMPERATURE_RANGE: (f64, f64) = (0.25, 32.0);
+
+/// Mean negative log-likelihood of labels `y` under rows `p` tempered by `t`. A zero
+/// probability counts as 1e-30, so one underflowed row cannot make it infinite.
+pub fn tempered_nll(p: ArrayView2<f32>, y: &[usize], t: f64) -> f64 {
+    const FLOOR: f64 = 1e-30;
+    let beta = 1.0 / t;
+    let mut total = 0.0;
+    for (row, &c) in p.rows().into_iter().zip(y) {
+        let logs = row.iter().map(|&v| (v as f64).max(FLOOR).ln() * beta);
+        let max = logs.clone().fold(f64::NEG_INFINITY, f64::max);
+        let lse = max + logs.map(|l| (l - max).exp()).sum::<f64>().ln();
+        total += lse - (row[c] as f64).max(FLOOR).ln() * beta;
+    }
+    total / y.len().max(1) as f64
+}
+
+/// The temperature in [`TEMPERATURE_RANGE`] of least [`tempered_nll`] on `p` and `y`. The NLL
+/// is convex in 1/T (a log-sum-exp of functions linear in it, less one), so a golden-section
+/// search on 1/T finds the minimum.
+pub fn fit_temperature(p: ArrayView2<f32>, y: &[usize]) -> Result<f64> {
+    if p.nrows() != y.len() || y.is_empty() {
+        return Err(Error::invalid(format!(
+            "temperature: {} posterior rows for {} labels",
+            p.nrows(),
+            y.len()
+        )));
+    }
+    if let Some(&bad) = y.iter().find(|&&c| c >= p.ncols()) {
+        return Err(Error::invalid(format!(
+            "temperature: label {bad} of {} classes",
+            p.ncols()
+        )));
+    }
+    let f = |beta: f64| tempered_nll(p, y, 1.0 / beta);
+    let (mut lo, mut hi) = (1.0 / TEMPERATURE_RANGE.1, 1.0 / TEMPERATURE_RANGE.0);
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut a, mut b) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut fa, mut fb) = (f(a), f(b));
+    for _ in 0..60 {
+        if fa <= fb {
+            hi = b;
+            (b, fb) = (a, fa);
+            a = hi - g * (hi - lo);
+            fa = f(a);
+        } else {
+            lo = a;
+            (a, fa) = (b, fb);
+            b = lo + g * (hi - lo);
+            fb = f(b);
+        }
+    }
+    let beta = (lo + hi) / 2.0;
+    if !f(beta).is_finite() {
+        return Err(Error::invalid(
+            "temperature: the posteriors' log-likelihood is not finite",
+        ));
+    }
+    Ok(1.0 / beta)
 }
 
 fn one() -> f64 {
@@ -100,7 +215,7 @@ impl Default for RecognizerConfig {
             members: 1,
             ink: false,
             extra_data: None,
-            temperature: 1.0,
+            temperature: Temperature::default(),
         }
     }
 }
@@ -110,7 +225,7 @@ impl RecognizerConfig {
     /// keys hash these, so fits that differ only in temperature share one cache.
     pub fn fit_settings(&self) -> RecognizerConfig {
         RecognizerConfig {
-            temperature: 1.0,
+            temperature: Temperature::default(),
             ..self.clone()
         }
     }
@@ -135,11 +250,10 @@ impl RecognizerConfig {
         if self.members == 0 {
             return bad("members must be at least 1".into());
         }
-        if !(self.temperature.is_finite() && self.temperature > 0.0) {
-            return bad(format!(
-                "temperature must be finite and > 0, got {}",
-                self.temperature
-            ));
+        if let Temperature::Fixed(t) = self.temperature {
+            if !(t.is_finite() && t > 0.0) {
+                return bad(format!("temperature must be finite and > 0, got {t}"));
+            }
         }
         if self.folds < 2 {
             return bad(format!("folds must be at least 2, got {}", self.folds));
@@ -768,7 +882,7 @@ mod tests {
         assert_eq!(back.posteriors(xt.view()).unwrap(), soft);
         for t in [0.0, -1.0, f64::NAN] {
             let bad = RecognizerConfig {
-                temperature: t,
+                temperature: Temperature::Fixed(t),
                 ..small()
             };
             assert!(bad
@@ -804,5 +918,105 @@ mod tests {
         assert!(clf.posteriors(narrow.view()).is_err());
         let geometry = Array2::<f32>::zeros((3, 5));
         assert!(inputs(narrow.view(), geometry.view(), Array2::zeros((3, 0)).view()).is_err());
+    }
+
+    /// Rows `softmax(sharpness * z)` for random logits `z`, and labels drawn from
+    /// `softmax(z)`: posteriors overconfident by exactly `sharpness`.
+    fn overconfident(n: usize, sharpness: f32, seed: u64) -> (Array2<f32>, Vec<usize>) {
+        use rand::RngExt;
+        let mut rng = StdRng::seed_from_u64(seed);
+        let logit = Normal::new(0.0f32, 1.5).unwrap();
+        let k = 6;
+        let mut p = Array2::zeros((n, k));
+        let mut y = Vec::new();
+        for i in 0..n {
+            let z: Vec<f32> = (0..k).map(|_| logit.sample(&mut rng)).collect();
+            let softmax = |a: f32| {
+                let e: Vec<f32> = z.iter().map(|&v| (a * v).exp()).collect();
+                let sum: f32 = e.iter().sum();
+                e.into_iter().map(move |v| v / sum)
+            };
+            let u: f32 = rng.random();
+            let mut acc = 0.0;
+            let label = softmax(1.0)
+                .position(|q| {
+                    acc += q;
+                    u < acc
+                })
+                .unwrap_or(k - 1);
+            y.push(label);
+            for (j, v) in softmax(sharpness).enumerate() {
+                p[[i, j]] = v;
+            }
+        }
+        (p, y)
+    }
+
+    #[test]
+    fn fitted_temperature_undoes_a_known_overconfidence() {
+        for (sharpness, seed) in [(3.0f32, 1), (1.0, 2), (0.5, 3)] {
+            let (p, y) = overconfident(4000, sharpness, seed);
+            let t = fit_temperature(p.view(), &y).unwrap();
+            assert!(
+                (t / sharpness as f64 - 1.0).abs() < 0.1,
+                "posteriors sharpened {sharpness}x give T = {t}"
+            );
+            let best = tempered_nll(p.view(), &y, t);
+            for other in [t * 0.8, t * 1.25, 1.0] {
+                assert!(best <= tempered_nll(p.view(), &y, other) + 1e-12);
+            }
+            // The NLL is that of the tempered rows, computed by hand.
+            let mut q = p.clone();
+            temper(&mut q, t);
+            let by_hand: f64 = y
+                .iter()
+                .enumerate()
+                .map(|(i, &c)| -(q[[i, c]] as f64).ln())
+                .sum::<f64>()
+                / y.len() as f64;
+            assert!((best - by_hand).abs() < 1e-4, "{best} against {by_hand}");
+        }
+        // A zero probability on the label costs 1e-30, not infinity.
+        let p = ndarray::array![[1.0f32, 0.0], [0.5, 0.5]];
+        let nll = tempered_nll(p.view(), &[1, 0], 1.0);
+        assert!(nll.is_finite() && nll > 30.0);
+        let t = fit_temperature(p.view(), &[1, 0]).unwrap();
+        assert!(
+            (t / TEMPERATURE_RANGE.1 - 1.0).abs() < 1e-6,
+            "one sure miss pushes T to the bound, got {t}"
+        );
+        assert!(fit_temperature(p.view(), &[1]).is_err());
+        assert!(fit_temperature(p.view(), &[1, 2]).is_err());
+    }
+
+    #[test]
+    fn temperature_reads_a_number_or_auto() {
+        let read = |text: &str| toml::from_str::<RecognizerConfig>(text);
+        assert_eq!(
+            read("temperature = 2.5").unwrap().temperature,
+            Temperature::Fixed(2.5)
+        );
+        assert_eq!(
+            read("temperature = 3").unwrap().temperature,
+            Temperature::Fixed(3.0)
+        );
+        assert_eq!(
+            read("temperature = \"auto\"").unwrap().temperature,
+            Temperature::Auto
+        );
+        let err = read("temperature = \"hot\"").unwrap_err().to_string();
+        assert!(err.contains("a number or \"auto\""), "{err}");
+        let auto = RecognizerConfig {
+            temperature: Temperature::Auto,
+            ..RecognizerConfig::default()
+        };
+        let json = serde_json::to_string(&auto).unwrap();
+        assert!(json.contains("\"temperature\":\"auto\""), "{json}");
+        assert_eq!(
+            serde_json::from_str::<RecognizerConfig>(&json).unwrap(),
+            auto
+        );
+        assert!(auto.validate().is_ok());
+        assert_eq!(auto.fit_settings(), RecognizerConfig::default());
     }
 }

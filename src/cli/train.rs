@@ -2,7 +2,7 @@
 
 use crate::algebra::dataset::Dataset;
 use crate::error::{Error, Result};
-use crate::learn::experiment::{train_parser, Appearance, Features};
+use crate::learn::experiment::{train_parser, Appearance, Features, ParsingTraining};
 use crate::learn::train::{Checkpoint, TrainOptions};
 use crate::learn::{Algo, PolicyKind, TrainConfig};
 use crate::report::log::LogWriter;
@@ -205,6 +205,12 @@ pub fn run(args: Args) -> Result<()> {
             "uas": {"train": outcome.train, "validation": outcome.validation, "test": outcome.test},
             "seconds": outcome.seconds,
         });
+        let mut v = v;
+        // The temperature the posteriors were read at: chosen by the fit with "auto".
+        let training = serde_json::from_value::<ParsingTraining>(model.header.training.clone());
+        if let Some(clf) = training.ok().and_then(|t| t.recognizer) {
+            v["recognizer_temperature"] = serde_json::json!(clf.temperature());
+        }
         println!("{v}");
     } else {
         println!(

@@ -10,7 +10,7 @@ use super::task::Task;
 use super::train::sample_indices;
 use super::train::{train, IterationRecord, Splits, TrainOptions, TrainOutcome};
 use crate::algebra::dataset::{Dataset, Expression, Split};
-use crate::algebra::recognize::{self, ExtraData, RecognizerConfig, SymbolClassifier};
+use crate::algebra::recognize::{self, ExtraData, RecognizerConfig, SymbolClassifier, Temperature};
 use crate::error::{Error, Result};
 use crate::eval::{Scores, Tally};
 use crate::nn::{Model, Policy};
@@ -149,7 +149,43 @@ impl Recognition {
             None => Recognition::fit_with(ds, cfg, extra.as_ref(), seed)?,
             Some(path) => Recognition::cached(ds, cfg, extra.as_ref(), seed, path)?,
         };
-        Ok(untempered.tempered(cfg.temperature))
+        let t = match cfg.temperature {
+            Temperature::Fixed(t) => t,
+            Temperature::Auto => untempered.fit_temperature(ds)?,
+        };
+        Ok(untempered.tempered(t))
+    }
+
+    /// The temperature of least negative log-likelihood on the training split's out-of-fold
+    /// posteriors (see [`recognize::fit_temperature`]).
+    pub fn fit_temperature(&self, ds: &Dataset) -> Result<f64> {
+        let (p, y) = self.out_of_fold(ds)?;
+        recognize::fit_temperature(p.view(), &y)
+    }
+
+    /// The training split's out-of-fold posteriors, stacked in split order, and their classes.
+    pub fn out_of_fold(&self, ds: &Dataset) -> Result<(Array2<f32>, Vec<usize>)> {
+        let mut rows = Vec::new();
+        let mut y = Vec::new();
+        for e in ds.split(Split::Train) {
+            let p = self.train_posteriors.get(&e.id).ok_or_else(|| {
+                Error::invalid(format!(
+                    "recognizer: no out-of-fold posteriors for training expression {}",
+                    e.id
+                ))
+            })?;
+            rows.push(p.view());
+            y.extend(e.symbols.iter().map(|s| s.class_id));
+        }
+        let p = ndarray::concatenate(Axis(0), &rows).map_err(|e| Error::invalid(e.to_string()))?;
+        if p.nrows() != y.len() {
+            return Err(Error::invalid(format!(
+                "recognizer: {} out-of-fold posterior rows for {} training symbols",
+                p.nrows(),
+                y.len()
+            )));
+        }
+        Ok((p, y))
     }
 
     /// The untempered fit in `path` when its key matches, else a new one written there.
