@@ -11,7 +11,9 @@
 # crohme-all imported into OUT/data). Rows (default: all): seq2seq, bilstm, seq2seq-gold,
 # bilstm-gold, seq2seq-tree, seq2seq-ink, seq2seq-lr01, seq2seq-ink-extra, bilstm-ink-extra,
 # seq2seq-ink-extra-t4 (posteriors at temperature 4; shares the ink-extra recognizers),
-# seq2seq-t2 (the default recognizer's posteriors at temperature 2).
+# seq2seq-t2 (the default recognizer's posteriors at temperature 2), seq2seq-auto,
+# seq2seq-ink-extra-auto, bilstm-ink-extra-auto (temperature "auto": each fold's recognizer
+# picks T by its out-of-fold NLL).
 # Each row and seed takes about 6-12 min (seq2seq) or 14-15 min (bilstm) on 2 cores, plus about
 # 20 min for the recognizers of an *-extra row; finished folds are reused when run again.
 # Output: OUT/<row>-s<seed>/cv.json (and each fold's model, log and result), OUT/crossval.md.
@@ -24,7 +26,7 @@ out="results/crossval"
 seeds="1 2"
 folds=10
 iterations=250
-rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2"
+rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto"
 while [ $# -gt 0 ]; do
     case "$1" in
         --data) data="${2:?--data needs a folder}"; shift ;;
@@ -34,7 +36,7 @@ while [ $# -gt 0 ]; do
         --folds) folds="${2:?--folds needs a number}"; shift ;;
         --rows) rows="${2:?--rows needs a list}"; shift ;;
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
-        -h|--help) sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "crossval.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
     shift
@@ -57,6 +59,9 @@ spec() {
         bilstm-ink-extra) echo "bilstm geometry posterior $out/config-ink-extra.toml" ;;
         seq2seq-t2) echo "seq2seq geometry posterior $out/config-t2.toml" ;;
         seq2seq-ink-extra-t4) echo "seq2seq geometry posterior $out/config-ink-extra-t4.toml" ;;
+        seq2seq-auto) echo "seq2seq geometry posterior $out/config-auto.toml" ;;
+        seq2seq-ink-extra-auto) echo "seq2seq geometry posterior $out/config-ink-extra-auto.toml" ;;
+        bilstm-ink-extra-auto) echo "bilstm geometry posterior $out/config-ink-extra-auto.toml" ;;
         *) echo "crossval.sh: unknown row $1" >&2; exit 2 ;;
     esac
 }
@@ -70,6 +75,7 @@ printf 'sl_iterations = 200\naggrevated_steps = 4\n' > "$base"
 { cat "$base"; printf '[recognizer]\nink = true\n'; } > "$out/config-ink.toml"
 { cat "$base"; printf 'lr_final = 0.1\n'; } > "$out/config-lr01.toml"
 { cat "$base"; printf '[recognizer]\ntemperature = 2.0\n'; } > "$out/config-t2.toml"
+{ cat "$base"; printf '[recognizer]\ntemperature = "auto"\n'; } > "$out/config-auto.toml"
 # A benchmark imported from ../shared/data/crohme into OUT/data, unless there already.
 imported() {
     local d="$out/data/$1"
@@ -84,7 +90,8 @@ case " $rows " in
     *-extra*)
         [ -n "$extra" ] || extra="$(imported crohme-all)"
         { cat "$out/config-ink.toml"; printf 'extra_data = "%s"\n' "$extra"; } > "$out/config-ink-extra.toml"
-        { cat "$out/config-ink-extra.toml"; echo 'temperature = 4.0'; } > "$out/config-ink-extra-t4.toml" ;;
+        { cat "$out/config-ink-extra.toml"; echo 'temperature = 4.0'; } > "$out/config-ink-extra-t4.toml"
+        { cat "$out/config-ink-extra.toml"; echo 'temperature = "auto"'; } > "$out/config-ink-extra-auto.toml" ;;
 esac
 
 compare=()
