@@ -214,7 +214,14 @@ fn plain_eq7_with_adam_stalls() {
 
 #[test]
 fn seq2seq_aggrevated_learns_to_parse() {
-    let mut cfg = config(Algo::Aggrevated, PolicyKind::Seq2Seq { hidden: 24 }, 80);
+    let mut cfg = config(
+        Algo::Aggrevated,
+        PolicyKind::Seq2Seq {
+            hidden: 24,
+            attention: false,
+        },
+        80,
+    );
     cfg.entropy = 0.2;
     let out = run(cfg);
     println!(

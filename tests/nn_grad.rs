@@ -122,6 +122,22 @@ fn pointer_seq2seq_eq7_eq8_and_scores() {
 }
 
 #[test]
+fn attention_seq2seq_eq7_eq8_and_scores() {
+    // Attention over the forward encoder's states, and over both encoders' with pointers:
+    // queries, softmax weights, contexts and the memory's gradient, with varying lengths.
+    let pol = attention_seq2seq(3, 2, 4, 0, true, categorical(4));
+    let batch =
+        EpisodeBatch::new(&episodes(7, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
+    expected_adv_check(&pol, &batch, 4, 44);
+    log_prob_adv_check(&pol, &batch, 45);
+    let pol = attention_seq2seq(3, 4, 3, 2, true, categorical(4));
+    let eps = pointer_episodes(8, 4, &[4, 6, 2], (3, &[3, 1, 4]), Some(4), 2);
+    let batch = EpisodeBatch::new(&eps).unwrap();
+    expected_adv_check(&pol, &batch, 4, 46);
+    log_prob_adv_check(&pol, &batch, 47);
+}
+
+#[test]
 fn masked_softmax_gives_illegal_actions_zero_probability_and_gradient() {
     let logits: Array3<f64> =
         Array3::from_shape_vec((1, 2, 4), vec![0.3, -1.0, 2.0, 0.5, 1.0, 1.0, 1.0, 1.0]).unwrap();

@@ -17,6 +17,7 @@ fn model() -> Model {
         hidden: 3,
         head: HeadConfig::Categorical { actions: 4 },
         pointers: 0,
+        attention: false,
     }
     .build()
     .unwrap();

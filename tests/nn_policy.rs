@@ -61,6 +61,12 @@ fn stepping_matches_batched_forward() {
     let eps = pointer_episodes(1, 4, &[4, 6, 2], (3, &[3, 1, 4]), Some(4), 2);
     let batch = EpisodeBatch::new(&eps).unwrap();
     assert_stepping_matches_forward(&pointer_seq2seq(3, 4, 5, 2, categorical(4)), &batch, 5);
+    let attending = attention_seq2seq(3, 4, 5, 2, true, categorical(4));
+    assert_stepping_matches_forward(&attending, &batch, 6);
+    let batch =
+        EpisodeBatch::new(&episodes(1, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
+    let attending = attention_seq2seq(3, 2, 5, 0, true, categorical(4));
+    assert_stepping_matches_forward(&attending, &batch, 7);
 
     let lp = lstm(2, 3, gaussian(2, 0.0));
     let batch = EpisodeBatch::new(&episodes(2, 2, &[3, 3], None, None)).unwrap();
@@ -211,7 +217,8 @@ fn pointers_read_both_encoders_at_their_positions() {
         obs_dim: 1,
         hidden: 2,
         head: categorical(2),
-        pointers: 2
+        pointers: 2,
+        attention: false,
     }
     .build()
     .is_err());
@@ -325,6 +332,7 @@ fn bad_input_is_an_error_not_a_panic() {
             hidden: 3,
             head: HeadConfig::Categorical { actions: 2 },
             pointers: 0,
+            attention: false,
         }
         .build()
         .err(),
@@ -334,6 +342,7 @@ fn bad_input_is_an_error_not_a_panic() {
             hidden: 3,
             head: HeadConfig::Categorical { actions: 0 },
             pointers: 0,
+            attention: false,
         }
         .build()
         .err(),

@@ -102,8 +102,14 @@ pub fn config(args: &RunArgs) -> Result<TrainConfig> {
             (PolicyArg::Seq2seq, PolicyKind::Seq2Seq { .. })
             | (PolicyArg::Bilstm, PolicyKind::Bilstm { .. })
             | (PolicyArg::Mlp, PolicyKind::Mlp { .. }) => c.policy.clone(),
-            (PolicyArg::Seq2seq, _) => PolicyKind::Seq2Seq { hidden: 64 },
-            (PolicyArg::Bilstm, _) => PolicyKind::Bilstm { hidden: 64 },
+            (PolicyArg::Seq2seq, _) => PolicyKind::Seq2Seq {
+                hidden: 64,
+                attention: false,
+            },
+            (PolicyArg::Bilstm, _) => PolicyKind::Bilstm {
+                hidden: 64,
+                attention: false,
+            },
             (PolicyArg::Mlp, _) => PolicyKind::Mlp { hidden: vec![1000] },
             (PolicyArg::Linear, _) => PolicyKind::Linear,
         };

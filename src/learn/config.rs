@@ -112,7 +112,10 @@ impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
             algo: Algo::Aggrevated,
-            policy: PolicyKind::Seq2Seq { hidden: 64 },
+            policy: PolicyKind::Seq2Seq {
+                hidden: 64,
+                attention: false,
+            },
             iterations: 200,
             episodes: 50,
             seed: 1,
@@ -239,7 +242,9 @@ impl TrainConfig {
             ));
         }
         match &self.policy {
-            PolicyKind::Seq2Seq { hidden } | PolicyKind::Bilstm { hidden } if *hidden == 0 => {
+            PolicyKind::Seq2Seq { hidden, .. } | PolicyKind::Bilstm { hidden, .. }
+                if *hidden == 0 =>
+            {
                 return bad(format!("{} hidden must be positive", self.policy.name()))
             }
             PolicyKind::Mlp { hidden } if hidden.contains(&0) => {

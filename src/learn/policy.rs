@@ -81,10 +81,20 @@ impl Actor for NnActor<'_> {
 #[serde(tag = "kind", rename_all = "lowercase")]
 pub enum PolicyKind {
     /// The paper's dual-LSTM: an encoder over the input sequence initialises the decoder.
-    Seq2Seq { hidden: usize },
+    /// `attention` (beyond the paper): the decoder also attends over the encoder's states.
+    Seq2Seq {
+        hidden: usize,
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        attention: bool,
+    },
     /// Beyond the paper: the dual-LSTM with a bidirectional encoder, whose states at the
-    /// positions of the observed items the decoder reads (Kiperwasser & Goldberg 2016).
-    Bilstm { hidden: usize },
+    /// positions of the observed items the decoder reads (Kiperwasser & Goldberg 2016);
+    /// `attention` as for seq2seq, over both encoders' states.
+    Bilstm {
+        hidden: usize,
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        attention: bool,
+    },
     /// Reactive MLP with ReLU hidden layers.
     Mlp { hidden: Vec<usize> },
     /// A linear softmax classifier (no hidden layer).
@@ -107,7 +117,8 @@ impl PolicyKind {
             actions: task.num_actions(),
         };
         Ok(match self {
-            PolicyKind::Seq2Seq { hidden } | PolicyKind::Bilstm { hidden } => {
+            PolicyKind::Seq2Seq { hidden, attention }
+            | PolicyKind::Bilstm { hidden, attention } => {
                 if task.context_dim() == 0 {
                     return Err(Error::invalid(
                         "a seq2seq policy needs a task with an input sequence",
@@ -129,6 +140,7 @@ impl PolicyKind {
                     hidden: *hidden,
                     head,
                     pointers,
+                    attention: *attention,
                 })
             }
             PolicyKind::Mlp { hidden } => Architecture::Mlp(MlpPolicyConfig {

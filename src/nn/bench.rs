@@ -266,6 +266,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
             actions: cfg.actions,
         },
         pointers: 0,
+        attention: false,
     }
     .build()?;
     let mlp = MlpPolicyConfig {

@@ -13,6 +13,7 @@
 //!
 //! Networks are generic over [`Real`] (`f32` for training, `f64` for gradient checks).
 
+pub mod attention;
 pub mod bench;
 mod common;
 pub mod gradcheck;

@@ -12,7 +12,7 @@
 //!
 //! // The paper's parsing policy, tiny: 2 episodes with 3- and 2-symbol inputs.
 //! let pol = Seq2SeqConfig { context_dim: 4, obs_dim: 3, hidden: 8,
-//!     head: HeadConfig::Categorical { actions: 4 }, pointers: 0 }.build()?;
+//!     head: HeadConfig::Categorical { actions: 4 }, pointers: 0, attention: false }.build()?;
 //! let params: Vec<f32> = pol.init_params(42);
 //! let episodes: Vec<Episode<f32>> = [3usize, 2].iter().map(|&n| Episode {
 //!     context: Some(Array2::from_elem((n, 4), 0.5)),      // one vector per input symbol
@@ -266,6 +266,7 @@ pub(crate) enum Cache<F> {
         enc: LstmCache<F>,
         dec: LstmCache<F>,
         pointed: Option<Box<super::seq2seq::Pointed<F>>>,
+        attended: Option<Box<super::attention::Attended<F>>>,
     },
 }
 

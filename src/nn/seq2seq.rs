@@ -7,13 +7,18 @@
 //! encoder is bidirectional, and the decoder reads the encoder's two states at each position in
 //! place of those values. The paper's decoder sees each item alone; these states tell it what
 //! surrounds the item in the whole input (the next operator, the matching bracket).
+//!
+//! With `attention` (after Luong et al. 2015), the decoder also attends over the encoder's
+//! states at every step (the forward encoder's, or both with pointers; see
+//! [`super::attention`]), and the output layer reads the decoder state and that context.
 
 use ndarray::{linalg::general_mat_mul, s, Array2, Array3, ArrayView2, ArrayView3, Axis};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
-use super::common::{check_positive, check_step_obs, head_ops, masked_d_out, reduce};
+use super::attention::Attention;
+use super::common::{check_positive, check_step_obs, head_ops, masked_d_out, reduce, step_dist};
 use super::heads::{DistBatch, Head, HeadConfig};
 use super::layers::Linear;
 use super::lstm::{lstm_step, Lstm, LstmCache};
@@ -39,6 +44,9 @@ pub struct Seq2SeqConfig {
     /// documentation); 0, the paper's policy, reads the observation as it is.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub pointers: usize,
+    /// Attention of the decoder over the encoder states (see the module documentation).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub attention: bool,
 }
 
 fn is_zero(v: &usize) -> bool {
@@ -63,8 +71,14 @@ impl Seq2SeqConfig {
             .then(|| Lstm::new(&mut layout, "enc_rev", self.context_dim, self.hidden));
         let dec_in = self.obs_dim - self.pointers + self.pointers * 2 * self.hidden;
         let decoder = Lstm::new(&mut layout, "dec", dec_in, self.hidden);
-        let out = Linear::new(&mut layout, "out", self.hidden, self.head.out_dim());
+        // The memory attended over: both encoders' states with pointers, else the forward's.
+        let width = if self.pointers > 0 { 2 } else { 1 } * self.hidden;
+        let out_in = self.hidden + if self.attention { width } else { 0 };
+        let out = Linear::new(&mut layout, "out", out_in, self.head.out_dim());
         let head = Head::new(&mut layout, self.head.clone());
+        let attention = self
+            .attention
+            .then(|| Attention::new(&mut layout, "att", self.hidden, width));
         Ok(Seq2SeqPolicy {
             config: self.clone(),
             layout,
@@ -73,6 +87,7 @@ impl Seq2SeqConfig {
             decoder,
             out,
             head,
+            attention,
         })
     }
 }
@@ -88,6 +103,7 @@ pub struct Seq2SeqPolicy {
     pub decoder: Lstm,
     pub out: Linear,
     head: Head,
+    pub attention: Option<Attention>,
 }
 
 impl Seq2SeqPolicy {
@@ -160,6 +176,14 @@ struct Encoding<F> {
     reverse: Option<Reverse<F>>,
 }
 
+/// The encoder states attention reads: the memory with pointers, else the forward states.
+fn attended_memory<'a, F: Real>(
+    forward: &'a LstmCache<F>,
+    pointed: Option<&'a Pointed<F>>,
+) -> ArrayView3<'a, F> {
+    pointed.map_or(forward.outputs(), |p| p.reverse.memory.view())
+}
+
 /// The backward-direction encoder's input and cache, and the memory `(Te, B, 2H)`: forward and
 /// backward state at every position.
 #[derive(Debug, Clone)]
@@ -226,6 +250,9 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         if let Some(r) = &self.reverse {
             r.init(&mut p, &mut rng);
         }
+        if let Some(a) = &self.attention {
+            a.query.init(&mut p, 1.0, &mut rng);
+        }
         p
     }
 
@@ -252,10 +279,15 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         }
         let enc = self.encode(params, ctx);
         let (h, c) = enc.forward.final_state();
+        let memory = match enc.reverse {
+            Some(r) => Some(r.memory),
+            None if self.attention.is_some() => Some(enc.forward.outputs().to_owned()),
+            None => None,
+        };
         Ok(StepState {
             batch,
             hc: Some((h.to_owned(), c.to_owned())),
-            memory: enc.reverse.map(|r| (r.memory, ctx.lengths.clone())),
+            memory: memory.map(|m| (m, ctx.lengths.clone())),
         })
     }
 
@@ -285,16 +317,35 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             }
             (None, _) => return Err(Error::invalid("step state has no encoder memory")),
         };
-        lstm_step(
-            &self.decoder,
-            &self.out,
-            &self.head,
+        let Some(att) = &self.attention else {
+            return lstm_step(
+                &self.decoder,
+                &self.out,
+                &self.head,
+                params,
+                h,
+                c,
+                obs,
+                legal,
+            );
+        };
+        let Some((memory, mem_lengths)) = &state.memory else {
+            return Err(Error::invalid("step state has no encoder memory"));
+        };
+        let x = obs.to_owned().insert_axis(Axis(0));
+        let zx = self.decoder.project(params, x.view());
+        self.decoder
+            .step(params, zx.index_axis(Axis(0), 0), h, c, |_| true);
+        let attended = att.forward(
             params,
-            h,
-            c,
-            obs,
-            legal,
-        )
+            h.view().insert_axis(Axis(0)),
+            memory.view(),
+            mem_lengths,
+        );
+        let o = self
+            .out
+            .forward(params, attended.joined.index_axis(Axis(0), 0));
+        step_dist(&self.head, params, o, legal)
     }
 
     fn forward(&self, params: &[F], batch: &EpisodeBatch<F>) -> Result<Trace<F>> {
@@ -329,14 +380,24 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             self.decoder
                 .forward(params, x, &batch.lengths, Some((h, c)))
         };
-        let out = self.out.forward3(params, dec.outputs());
+        let attended = self.attention.as_ref().map(|a| {
+            let memory = attended_memory(&enc, pointed.as_deref());
+            Box::new(a.forward(params, dec.outputs(), memory, &ctx.lengths))
+        });
+        let out_in = attended.as_ref().map_or(dec.outputs(), |a| a.joined.view());
+        let out = self.out.forward3(params, out_in);
         let dist = self
             .head
             .dist(params, out, batch.legal.as_ref(), &batch.lengths)?;
         Ok(Trace {
             dist,
             lengths: batch.lengths.clone(),
-            cache: Cache::Seq2Seq { enc, dec, pointed },
+            cache: Cache::Seq2Seq {
+                enc,
+                dec,
+                pointed,
+                attended,
+            },
         })
     }
 
@@ -349,7 +410,13 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         outs: &mut Vec<GradOut<F>>,
     ) -> Result<()> {
         check_backward(&self.layout, &self.head, params, batch, trace, channels)?;
-        let Cache::Seq2Seq { enc, dec, pointed } = &trace.cache else {
+        let Cache::Seq2Seq {
+            enc,
+            dec,
+            pointed,
+            attended,
+        } = &trace.cache
+        else {
             return Err(Error::invalid("trace is not from a seq2seq policy"));
         };
         let ctx = batch
@@ -359,15 +426,37 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         let lengths = &batch.lengths;
         // A pointer trace and the backward encoder come together (see `build`).
         let pointer = pointed.as_deref().zip(self.reverse.as_ref());
+        let h = self.config.hidden;
+        let attention = self.attention.as_ref().zip(attended.as_deref());
         for (i, ch) in channels.iter().enumerate() {
             let d_out = masked_d_out(ch.grad, lengths);
-            let dh = self.out.backward_input(params, d_out.view());
+            let d_in = self.out.backward_input(params, d_out.view());
+            // With attention, the output layer's input is [state | context]: the context's
+            // gradient goes to the queries (and so the states) and to the memory.
+            let (dh, dq, att_dmem) = match attention {
+                None => (d_in, None, None),
+                Some((a, at)) => {
+                    let memory = attended_memory(enc, pointed.as_deref());
+                    let mut dmem = Array3::zeros(memory.raw_dim());
+                    let dctx = d_in.slice(s![.., .., h..]);
+                    let dq = a.backward(at, dctx, memory, &ctx.lengths, &mut dmem);
+                    let mut dh = d_in.slice(s![.., .., ..h]).to_owned();
+                    dh += &a.backward_query(params, dq.view());
+                    (dh, Some(dq), Some(dmem))
+                }
+            };
             let ddec = self
                 .decoder
                 .backward(params, dec, lengths, Some(dh.view()), None);
             // With pointers, the memory's gradient: the decoder input's, scattered back.
             let dmem = pointer.map(|(p, _)| self.memory_grad(params, &ddec.dz, p));
-            let h = self.config.hidden;
+            let dmem = match (dmem, att_dmem) {
+                (Some(mut d), Some(a)) => {
+                    d += &a;
+                    Some(d)
+                }
+                (d, a) => d.or(a),
+            };
             let denc = self.encoder.backward(
                 params,
                 enc,
@@ -386,8 +475,11 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
                 )
             });
             let mut ops = Vec::new();
-            self.out
-                .grad_ops(dec.outputs(), d_out.view(), lengths, &mut ops);
+            let out_in = attended.as_ref().map_or(dec.outputs(), |a| a.joined.view());
+            self.out.grad_ops(out_in, d_out.view(), lengths, &mut ops);
+            if let (Some((a, _)), Some(dq)) = (attention, &dq) {
+                a.grad_ops(dec.outputs(), dq.view(), lengths, &mut ops);
+            }
             let dec_x = pointed
                 .as_ref()
                 .map_or(batch.obs.view(), |p| p.input.view());

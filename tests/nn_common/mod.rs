@@ -130,12 +130,25 @@ pub fn pointer_seq2seq(
     pointers: usize,
     head: HeadConfig,
 ) -> Seq2SeqPolicy {
+    attention_seq2seq(context_dim, obs_dim, hidden, pointers, false, head)
+}
+
+/// A seq2seq policy with `pointers` pointed values, attending over the encoder when `attention`.
+pub fn attention_seq2seq(
+    context_dim: usize,
+    obs_dim: usize,
+    hidden: usize,
+    pointers: usize,
+    attention: bool,
+    head: HeadConfig,
+) -> Seq2SeqPolicy {
     Seq2SeqConfig {
         context_dim,
         obs_dim,
         hidden,
         head,
         pointers,
+        attention,
     }
     .build()
     .unwrap()
