@@ -88,9 +88,8 @@ impl Attention {
         let (t_max, b, w) = dctx.dim();
         let mut dq = Array3::zeros((t_max, b, w));
         for t in 0..t_max {
-            for r in 0..b {
+            for (r, &len) in lengths.iter().enumerate().take(b) {
                 let dc = dctx.slice(s![t, r, ..]);
-                let len = lengths[r];
                 // d weight_i = dctx . m_i; through the softmax: a_i (d a_i - sum_j a_j d a_j).
                 let da: Vec<F> = (0..len)
                     .map(|i| dc.dot(&memory.slice(s![i, r, ..])))
