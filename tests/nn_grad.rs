@@ -18,7 +18,25 @@ fn expected_adv_check(
     actions: usize,
     seed: u64,
 ) {
-    let p = policy.init_params(seed);
+    expected_adv_check_at(policy, batch, actions, seed, policy.init_params(seed))
+}
+
+/// The initial parameters plus uniform noise: away from blocks that start at zero.
+fn perturbed(policy: &dyn Policy<f64>, seed: u64) -> Vec<f64> {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut p = policy.init_params(seed);
+    p.iter_mut().for_each(|v| *v += rng.random_range(-0.5..0.5));
+    p
+}
+
+fn expected_adv_check_at(
+    policy: &dyn Policy<f64>,
+    batch: &EpisodeBatch<f64>,
+    actions: usize,
+    seed: u64,
+    p: Vec<f64>,
+) {
     let adv = advantages3(seed + 1, batch, actions);
     let g = policy
         .gradients(&p, batch, &Objective::ExpectedAdvantage(&adv), None)
@@ -32,7 +50,15 @@ fn expected_adv_check(
 }
 
 fn log_prob_adv_check(policy: &dyn Policy<f64>, batch: &EpisodeBatch<f64>, seed: u64) {
-    let p = policy.init_params(seed);
+    log_prob_adv_check_at(policy, batch, seed, policy.init_params(seed))
+}
+
+fn log_prob_adv_check_at(
+    policy: &dyn Policy<f64>,
+    batch: &EpisodeBatch<f64>,
+    seed: u64,
+    p: Vec<f64>,
+) {
     let t0 = policy.forward(&p, batch).unwrap();
     let acts = Actions::from_episodes(
         &sample_actions(seed + 2, &t0.dist, &batch.lengths),
@@ -125,16 +151,21 @@ fn pointer_seq2seq_eq7_eq8_and_scores() {
 fn attention_seq2seq_eq7_eq8_and_scores() {
     // Attention over the forward encoder's states, and over both encoders' with pointers:
     // queries, softmax weights, contexts and the memory's gradient, with varying lengths.
+    // At the initial parameters (zero queries, uniform weights) and at perturbed ones.
     let pol = attention_seq2seq(3, 2, 4, 0, true, categorical(4));
     let batch =
         EpisodeBatch::new(&episodes(7, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
     expected_adv_check(&pol, &batch, 4, 44);
     log_prob_adv_check(&pol, &batch, 45);
+    expected_adv_check_at(&pol, &batch, 4, 44, perturbed(&pol, 1));
+    log_prob_adv_check_at(&pol, &batch, 45, perturbed(&pol, 2));
     let pol = attention_seq2seq(3, 4, 3, 2, true, categorical(4));
     let eps = pointer_episodes(8, 4, &[4, 6, 2], (3, &[3, 1, 4]), Some(4), 2);
     let batch = EpisodeBatch::new(&eps).unwrap();
     expected_adv_check(&pol, &batch, 4, 46);
     log_prob_adv_check(&pol, &batch, 47);
+    expected_adv_check_at(&pol, &batch, 4, 46, perturbed(&pol, 3));
+    log_prob_adv_check_at(&pol, &batch, 47, perturbed(&pol, 4));
 }
 
 #[test]

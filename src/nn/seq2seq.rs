@@ -250,9 +250,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         if let Some(r) = &self.reverse {
             r.init(&mut p, &mut rng);
         }
-        if let Some(a) = &self.attention {
-            a.query.init(&mut p, 1.0, &mut rng);
-        }
+        // The attention query starts at zero: uniform weights, the memory's mean as context.
         p
     }
 
