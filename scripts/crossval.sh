@@ -12,8 +12,8 @@
 # bilstm-gold, seq2seq-tree, seq2seq-ink, seq2seq-lr01, seq2seq-ink-extra, bilstm-ink-extra,
 # seq2seq-ink-extra-t4 (posteriors at temperature 4; shares the ink-extra recognizers),
 # seq2seq-t2 (the default recognizer's posteriors at temperature 2), seq2seq-auto,
-# seq2seq-ink-extra-auto, bilstm-ink-extra-auto (temperature "auto": each fold's recognizer
-# picks T by its out-of-fold NLL).
+# bilstm-auto, seq2seq-ink-extra-auto, bilstm-ink-extra-auto (temperature "auto": each fold's
+# recognizer picks T by its out-of-fold NLL).
 # Each row and seed takes about 6-12 min (seq2seq) or 14-15 min (bilstm) on 2 cores, plus about
 # 20 min for the recognizers of an *-extra row; finished folds are reused when run again.
 # Output: OUT/<row>-s<seed>/cv.json (and each fold's model, log and result), OUT/crossval.md.
@@ -26,7 +26,7 @@ out="results/crossval"
 seeds="1 2"
 folds=10
 iterations=250
-rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto"
+rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto"
 while [ $# -gt 0 ]; do
     case "$1" in
         --data) data="${2:?--data needs a folder}"; shift ;;
@@ -60,6 +60,7 @@ spec() {
         seq2seq-t2) echo "seq2seq geometry posterior $out/config-t2.toml" ;;
         seq2seq-ink-extra-t4) echo "seq2seq geometry posterior $out/config-ink-extra-t4.toml" ;;
         seq2seq-auto) echo "seq2seq geometry posterior $out/config-auto.toml" ;;
+        bilstm-auto) echo "bilstm geometry posterior $out/config-auto.toml" ;;
         seq2seq-ink-extra-auto) echo "seq2seq geometry posterior $out/config-ink-extra-auto.toml" ;;
         bilstm-ink-extra-auto) echo "bilstm geometry posterior $out/config-ink-extra-auto.toml" ;;
         *) echo "crossval.sh: unknown row $1" >&2; exit 2 ;;
