@@ -7,7 +7,7 @@
 use ndarray::{s, Array3, ArrayView3};
 
 use super::layers::Linear;
-use super::params::{GradOp, Layout};
+use super::params::Layout;
 use super::real::Real;
 
 /// The query layer of [`attend`]: decoder state `H` to memory width `W`.
@@ -108,21 +108,6 @@ impl Attention {
             }
         }
         dq
-    }
-
-    /// Gradient w.r.t. the decoder states through the queries.
-    pub(crate) fn backward_query<F: Real>(&self, params: &[F], dq: ArrayView3<F>) -> Array3<F> {
-        self.query.backward_input(params, dq)
-    }
-
-    pub(crate) fn grad_ops<'a, F: Real>(
-        &'a self,
-        h: ArrayView3<'a, F>,
-        dq: ArrayView3<'a, F>,
-        lengths: &'a [usize],
-        ops: &mut Vec<GradOp<'a, F>>,
-    ) {
-        self.query.grad_ops(h, dq, lengths, ops);
     }
 }
 

@@ -439,7 +439,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
                     let dctx = d_in.slice(s![.., .., h..]);
                     let dq = a.backward(at, dctx, memory, &ctx.lengths, &mut dmem);
                     let mut dh = d_in.slice(s![.., .., ..h]).to_owned();
-                    dh += &a.backward_query(params, dq.view());
+                    dh += &a.query.backward_input(params, dq.view());
                     (dh, Some(dq), Some(dmem))
                 }
             };
@@ -476,7 +476,8 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             let out_in = attended.as_ref().map_or(dec.outputs(), |a| a.joined.view());
             self.out.grad_ops(out_in, d_out.view(), lengths, &mut ops);
             if let (Some((a, _)), Some(dq)) = (attention, &dq) {
-                a.grad_ops(dec.outputs(), dq.view(), lengths, &mut ops);
+                a.query
+                    .grad_ops(dec.outputs(), dq.view(), lengths, &mut ops);
             }
             let dec_x = pointed
                 .as_ref()
