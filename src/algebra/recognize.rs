@@ -64,7 +64,8 @@ pub struct RecognizerConfig {
     /// split's out-of-fold posteriors best ([`fit_temperature`]). The fit does not depend on
     /// it (caches are shared). Under writer cross-validation on crohme-equations, "auto" (T
     /// about 2.2) raises seq2seq's pooled UAS from 0.823 / 0.843 / 0.834 to 0.841 / 0.846 /
-    /// 0.845 (seeds 1-3): a candidate default, not yet run in the table.
+    /// 0.845 (seeds 1-3), and bilstm's from 0.861 to 0.874 (seed 1): a candidate default,
+    /// not yet run in the table.
     #[serde(skip_serializing_if = "Temperature::is_untempered")]
     pub temperature: Temperature,
 }
