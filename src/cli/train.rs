@@ -7,6 +7,7 @@ use crate::learn::train::{Checkpoint, TrainOptions};
 use crate::learn::{Algo, PolicyKind, TrainConfig};
 use crate::report::log::LogWriter;
 use crate::report::runs::Inputs;
+use serde::Deserialize;
 use std::path::PathBuf;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -202,7 +203,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     model.save(&out)?;
     if args.json {
-        let v = serde_json::json!({
+        let mut v = serde_json::json!({
             "algo": cfg.algo.name(),
             "policy": cfg.policy.name(),
             "iterations": cfg.iterations,
@@ -211,9 +212,8 @@ pub fn run(args: Args) -> Result<()> {
             "uas": {"train": outcome.train, "validation": outcome.validation, "test": outcome.test},
             "seconds": outcome.seconds,
         });
-        let mut v = v;
         // The temperature the posteriors were read at: chosen by the fit with "auto".
-        let training = serde_json::from_value::<ParsingTraining>(model.header.training.clone());
+        let training = ParsingTraining::deserialize(&model.header.training);
         if let Some(clf) = training.ok().and_then(|t| t.recognizer) {
             v["recognizer_temperature"] = serde_json::json!(clf.temperature());
         }

@@ -10,7 +10,7 @@ use super::layers::Linear;
 use super::params::Layout;
 use super::real::Real;
 
-/// The query layer of [`attend`]: decoder state `H` to memory width `W`.
+/// The query layer of the attention: decoder state `H` to memory width `W`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Attention {
     pub query: Linear,

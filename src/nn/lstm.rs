@@ -94,6 +94,19 @@ impl Lstm {
             .expect("contiguous")
     }
 
+    /// One rollout step of every row on its observation `(B, in)`: updates `h`, `c` in place.
+    pub fn advance<F: Real>(
+        &self,
+        flat: &[F],
+        h: &mut Array2<F>,
+        c: &mut Array2<F>,
+        obs: ArrayView2<F>,
+    ) {
+        let x = obs.to_owned().insert_axis(Axis(0));
+        let zx = self.project(flat, x.view());
+        self.step(flat, zx.index_axis(Axis(0), 0), h, c, |_| true);
+    }
+
     /// One step for a batch: `zx` is this step's input projection `(B, 4H)`; updates `h`, `c`
     /// in place for rows whose `active` flag is set and returns the activated gates and
     /// `tanh(c)`. Inactive rows keep their state (sequences that already ended).
@@ -455,9 +468,7 @@ pub(crate) fn lstm_step<F: Real>(
     obs: ArrayView2<F>,
     legal: Option<ArrayView2<bool>>,
 ) -> Result<DistBatch<F>> {
-    let x = obs.to_owned().insert_axis(Axis(0));
-    let zx = lstm.project(params, x.view());
-    lstm.step(params, zx.index_axis(Axis(0), 0), h, c, |_| true);
+    lstm.advance(params, h, c, obs);
     let o = out.forward(params, h.view());
     step_dist(head, params, o, legal)
 }

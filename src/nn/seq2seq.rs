@@ -330,10 +330,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         let Some((memory, mem_lengths)) = &state.memory else {
             return Err(Error::invalid("step state has no encoder memory"));
         };
-        let x = obs.to_owned().insert_axis(Axis(0));
-        let zx = self.decoder.project(params, x.view());
-        self.decoder
-            .step(params, zx.index_axis(Axis(0), 0), h, c, |_| true);
+        self.decoder.advance(params, h, c, obs);
         let attended = att.forward(
             params,
             h.view().insert_axis(Axis(0)),
