@@ -328,6 +328,13 @@ fn configs_are_checked_once() {
         .unwrap_err()
         .to_string()
         .contains("aggrevated_steps"));
+    for p in [-0.1, 1.0, f64::NAN] {
+        let d = TrainConfig {
+            input_dropout: p,
+            ..ok.clone()
+        };
+        assert!(d.check().unwrap_err().to_string().contains("input_dropout"));
+    }
     let mut kl = ok;
     kl.natural.max_kl = 0.0;
     assert!(kl.check().unwrap_err().to_string().contains("natural"));
@@ -611,5 +618,111 @@ fn the_learning_rate_follows_its_cosine() {
         .check()
         .unwrap_err();
         assert!(e.to_string().contains("lr_final"), "{e}");
+    }
+}
+
+/// Input dropout zeroes about p of the feature values and scales the rest by 1 / (1 - p),
+/// leaves a seq2seq policy's pointer positions alone, drops the encoder context too, and is
+/// seeded.
+#[test]
+fn input_dropout_masks_features_not_pointers() {
+    use aggrevated::learn::policy::input_dropout;
+    use aggrevated::nn::{Episode, EpisodeBatch, HeadConfig, Seq2SeqConfig};
+    let (obs_dim, pointers, ctx_dim) = (40, 3, 30);
+    let pol = Seq2SeqConfig {
+        context_dim: ctx_dim,
+        obs_dim,
+        hidden: 4,
+        head: HeadConfig::Categorical { actions: 4 },
+        pointers,
+        attention: false,
+    }
+    .build()
+    .unwrap();
+    let episodes: Vec<Episode<f32>> = [60usize, 50]
+        .iter()
+        .map(|&n| Episode {
+            context: Some(Array2::from_shape_fn((n, ctx_dim), |(i, j)| {
+                1.0 + (i * ctx_dim + j) as f32
+            })),
+            obs: Array2::from_shape_fn((n, obs_dim), |(i, j)| {
+                if j < pointers {
+                    (i % n) as f32
+                } else {
+                    1.0 + (i + j) as f32
+                }
+            }),
+            legal: Some(Array2::from_elem((n, 4), true)),
+        })
+        .collect();
+    let batch = EpisodeBatch::new(&episodes).unwrap();
+    let p = 0.25;
+    let a = input_dropout(&pol, &batch, p, 9);
+    assert_eq!(a.obs, input_dropout(&pol, &batch, p, 9).obs);
+    assert_ne!(a.obs, input_dropout(&pol, &batch, p, 10).obs);
+    assert_eq!(input_dropout(&pol, &batch, 0.0, 9).obs, batch.obs);
+    assert_eq!(a.lengths, batch.lengths);
+    assert_eq!(a.legal, batch.legal);
+    let mut counts = [(0usize, 0usize); 2];
+    for (t, b, j) in ndarray::indices(batch.obs.dim()) {
+        let (orig, new) = (batch.obs[[t, b, j]], a.obs[[t, b, j]]);
+        if t >= batch.lengths[b] {
+            assert_eq!(new, 0.0, "padding stays zero");
+        } else if j < pointers {
+            assert_eq!(new, orig, "pointer ({t}, {b}, {j}) changed");
+        } else {
+            counts[0].0 += 1;
+            if new == 0.0 {
+                counts[0].1 += 1;
+            } else {
+                assert!((new - orig / (1.0 - p as f32)).abs() <= 1e-4 * orig.abs());
+            }
+        }
+    }
+    let (c, ac) = (batch.context.as_ref().unwrap(), a.context.as_ref().unwrap());
+    for (t, b, j) in ndarray::indices(c.seq.dim()) {
+        if t < c.lengths[b] {
+            counts[1].0 += 1;
+            let (orig, new) = (c.seq[[t, b, j]], ac.seq[[t, b, j]]);
+            if new == 0.0 {
+                counts[1].1 += 1;
+            } else {
+                assert!((new - orig / (1.0 - p as f32)).abs() <= 1e-4 * orig.abs());
+            }
+        }
+    }
+    for (n, dropped) in counts {
+        let share = dropped as f64 / n as f64;
+        println!("dropped {dropped} of {n} ({share:.3})");
+        assert!((share - p).abs() < 0.03, "dropped share {share}");
+    }
+}
+
+/// With input dropout the learners train on perturbed inputs: AggreVaTeD's and DAgger's first
+/// roll-in is the same as without (rollouts read clean inputs), their updates differ; SL's
+/// too; every run is reproducible.
+#[test]
+fn input_dropout_changes_the_updates_reproducibly() {
+    for algo in [Algo::Aggrevated, Algo::Sl, Algo::Dagger] {
+        let base = |p| TrainConfig {
+            input_dropout: p,
+            aggrevated_steps: 2,
+            ..config(algo, PolicyKind::Mlp { hidden: vec![16] }, 3)
+        };
+        let clean = run(base(0.0));
+        let dropped = run(base(0.3));
+        let again = run(base(0.3));
+        assert_eq!(dropped.best_params, again.best_params, "{algo:?}");
+        assert_ne!(
+            clean.history.last().unwrap().loss,
+            dropped.history.last().unwrap().loss,
+            "{algo:?}"
+        );
+        let first = |o: &TrainOutcome| o.history.iter().find_map(|r| r.loss);
+        assert_ne!(first(&clean), first(&dropped), "{algo:?}");
+        if algo != Algo::Sl {
+            let cost = |o: &TrainOutcome| o.history.iter().find_map(|r| r.train_cost);
+            assert_eq!(cost(&clean), cost(&dropped), "{algo:?}");
+        }
     }
 }

@@ -4,7 +4,7 @@
 //! natural gradient: preconditioned by the Fisher of the K trajectories' score vectors and
 //! scaled to a KL bound.
 
-use super::policy::{actions, advantages, episode_batch, NnActor};
+use super::policy::{actions, advantages, episode_batch, input_dropout, NnActor};
 use super::rollout::{rollout, Record, RollIn};
 use super::task::Task;
 use super::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
@@ -58,9 +58,16 @@ impl<T: Task> Learner<T> for AggreVaTeD {
         } else {
             None
         };
+        // Regular steps read inputs under dropout, a fresh mask each step.
+        let dropout = if natural { 0.0 } else { ctx.cfg.input_dropout };
+        let masked = |step: usize| {
+            (dropout > 0.0)
+                .then(|| input_dropout(ctx.policy, &batch, dropout, ctx.dropout_seed(step as u64)))
+        };
+        let first = masked(0);
         let g = ctx.policy.gradients(
             params,
-            &batch,
+            first.as_ref().unwrap_or(&batch),
             &Objective::ExpectedAdvantage(&adv),
             taken.as_ref(),
         )?;
@@ -79,9 +86,10 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                 let mut loss = stats.loss;
                 for step in 0..ctx.cfg.aggrevated_steps {
                     if step > 0 {
+                        let b = masked(step);
                         let g = ctx.policy.gradients(
                             params,
-                            &batch,
+                            b.as_ref().unwrap_or(&batch),
                             &Objective::ExpectedAdvantage(&adv),
                             None,
                         )?;

@@ -104,6 +104,17 @@ pub struct TrainConfig {
     /// seeds 1-3): 0.1 raises the pooled UAS in every seed, 0.823 / 0.843 / 0.834 to 0.832 /
     /// 0.850 / 0.841; on the 40-expression test split the mean stays 0.898.
     pub lr_final: f64,
+    /// Inverted dropout on the policy's inputs (observation features and the encoder's input
+    /// sequence; not a seq2seq policy's pointer positions) in the Adam updates of AggreVaTeD,
+    /// SL and DAgger: each value is zeroed with this probability and the rest scaled by
+    /// 1 / (1 - p), with a fresh seeded mask per step. Rollouts, the natural gradient and
+    /// evaluation read clean inputs. 0: none (the paper). Tried because seq2seq fits
+    /// crohme-equations' 321 training expressions almost exactly (0.2 wrong heads per
+    /// expression late in training) while validation UAS stays near 0.9; it lowers both: the
+    /// table's seq2seq (seeds 1-3) gets test UAS 0.869 / 0.869 / 0.884 at 0.2 against 0.897 /
+    /// 0.909 / 0.887 (validation 0.885 against 0.892), 0.854 at 0.4 (seed 1); with gold
+    /// classes 0.914 at 0.2 and 0.899 at 0.4, against 0.922.
+    pub input_dropout: f64,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
     pub recognizer: RecognizerConfig,
 }
@@ -156,6 +167,7 @@ impl Default for TrainConfig {
             eval_every: 1,
             average: 0.0,
             lr_final: 1.0,
+            input_dropout: 0.0,
             recognizer: RecognizerConfig::default(),
         }
     }
@@ -218,6 +230,12 @@ impl TrainConfig {
             return bad(format!(
                 "alpha initial {} and decay {} must be in [0, 1]",
                 a.initial, a.decay
+            ));
+        }
+        if !(self.input_dropout >= 0.0 && self.input_dropout < 1.0) {
+            return bad(format!(
+                "input_dropout must be in [0, 1), got {}",
+                self.input_dropout
             ));
         }
         if !(self.lr_final > 0.0 && self.lr_final <= 1.0) {

@@ -92,6 +92,7 @@ impl<T: Task> Learner<T> for Dagger {
                 params,
                 &batch,
                 ctx.step_scale(&ctx.cfg.adam),
+                (ctx.cfg.input_dropout, ctx.dropout_seed(s as u64)),
             )?;
             if last.skipped.is_some() {
                 break;

@@ -238,3 +238,37 @@ pub fn per_step(trajectories: &[&Trajectory], values: &[Vec<f32>]) -> Array2<f32
     }
     out
 }
+
+/// `batch` with inverted dropout of rate `p` on the policy's input features: each value of the
+/// observations (past the leading pointer positions of a seq2seq policy, which index the
+/// encoder and are not features) and of the encoder's input sequence is zeroed with
+/// probability `p`, the rest scaled by `1 / (1 - p)`. Seeded; `p = 0` returns a copy.
+pub fn input_dropout(
+    policy: &dyn Policy<f32>,
+    batch: &EpisodeBatch<f32>,
+    p: f64,
+    seed: u64,
+) -> EpisodeBatch<f32> {
+    use rand::{RngExt, SeedableRng};
+    let mut out = batch.clone();
+    if p <= 0.0 {
+        return out;
+    }
+    let pointers = match policy.architecture() {
+        Architecture::Seq2Seq(c) => c.pointers,
+        _ => 0,
+    };
+    let keep = 1.0 / (1.0 - p) as f32;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut drop = |v: &mut f32| {
+        *v = if rng.random_bool(p) { 0.0 } else { *v * keep };
+    };
+    out.obs
+        .slice_mut(ndarray::s![.., .., pointers..])
+        .iter_mut()
+        .for_each(&mut drop);
+    if let Some(c) = out.context.as_mut() {
+        c.seq.iter_mut().for_each(&mut drop);
+    }
+    out
+}

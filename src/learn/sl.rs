@@ -1,7 +1,7 @@
 //! Behaviour cloning (SL): maximum likelihood of the expert's actions on the expert's own
 //! trajectories of the training set.
 
-use super::policy::{actions, episode_batch, per_step};
+use super::policy::{actions, episode_batch, input_dropout, per_step};
 use super::rollout::{rollout, Record, RollIn, Trajectory};
 use super::task::Task;
 use super::train::{guarded_step, optimizer_state, Ctx, Learner, StepScale, UpdateStats};
@@ -27,9 +27,13 @@ pub(crate) fn likelihood_step(
     params: &mut [f32],
     batch: &[&Trajectory],
     scale: StepScale,
+    dropout: (f64, u64),
 ) -> Result<UpdateStats> {
     let k = batch.len() as f32;
-    let eb = episode_batch(batch, policy.context_dim().is_some())?;
+    let mut eb = episode_batch(batch, policy.context_dim().is_some())?;
+    if dropout.0 > 0.0 {
+        eb = input_dropout(policy, &eb, dropout.0, dropout.1);
+    }
     let labels = actions(batch, true)?;
     let weights: Vec<Vec<f32>> = batch.iter().map(|t| vec![-1.0 / k; t.len()]).collect();
     let adv = per_step(batch, &weights);
@@ -87,6 +91,7 @@ impl<T: Task> Learner<T> for Sl {
             params,
             &batch,
             ctx.step_scale(&ctx.cfg.adam),
+            (ctx.cfg.input_dropout, ctx.dropout_seed(0)),
         )?;
         stats.alpha = 1.0;
         Ok(stats)

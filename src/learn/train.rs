@@ -76,6 +76,11 @@ impl<T: Task> Ctx<'_, T> {
         }
     }
 
+    /// The seed of this iteration's `step`-th input-dropout mask.
+    pub fn dropout_seed(&self, step: u64) -> u64 {
+        self.seed ^ 0x6472_6f70_0000_0000 ^ step.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+    }
+
     /// K instance indices for this iteration: a seeded shuffle, cycled when K exceeds them.
     pub fn sample_instances(&self, salt: u64) -> Vec<usize> {
         sample_indices(self.task.len(), self.cfg.episodes, self.seed ^ salt)
