@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Cross-validation by writer of AggreVaTeD parsers on crohme-equations (`aggrevated cv`): each
 # row of the comparison trains one parser per writer fold, on the same folds, per seed; then
-# `aggrevated cv compare` sets the rows against the first (the table's seq2seq configuration).
+# `aggrevated cv compare` sets the rows against the first (by default seq2seq: the table's
+# seq2seq configuration with untempered posteriors, as measured before "auto" was the default;
+# seq2seq-auto is the table's configuration now).
 #
 #   scripts/crossval.sh [--data DIR] [--extra-data DIR] [--out DIR] [--seeds "1 2"] [--folds 10]
 #                       [--rows "a b ..."] [--iterations 250]
@@ -13,7 +15,8 @@
 # seq2seq-ink-extra-t4 (posteriors at temperature 4; shares the ink-extra recognizers),
 # seq2seq-t2 (the default recognizer's posteriors at temperature 2), seq2seq-auto,
 # bilstm-auto, seq2seq-ink-extra-auto, bilstm-ink-extra-auto (temperature "auto": each fold's
-# recognizer picks T by its out-of-fold NLL).
+# recognizer picks T by its out-of-fold NLL), seq2seq-auto-lr01, bilstm-auto-lr01 ("auto" and
+# the cosine learning rate to 0.1).
 # Each row and seed takes about 6-12 min (seq2seq) or 14-15 min (bilstm) on 2 cores, plus about
 # 20 min for the recognizers of an *-extra row; finished folds are reused when run again.
 # Output: OUT/<row>-s<seed>/cv.json (and each fold's model, log and result), OUT/crossval.md.
@@ -26,7 +29,7 @@ out="results/crossval"
 seeds="1 2"
 folds=10
 iterations=250
-rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto"
+rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto seq2seq-auto-lr01 bilstm-auto-lr01"
 while [ $# -gt 0 ]; do
     case "$1" in
         --data) data="${2:?--data needs a folder}"; shift ;;
@@ -36,13 +39,13 @@ while [ $# -gt 0 ]; do
         --folds) folds="${2:?--folds needs a number}"; shift ;;
         --rows) rows="${2:?--rows needs a list}"; shift ;;
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
-        -h|--help) sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "crossval.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
     shift
 done
 
-# The table's configuration for the recurrent policies, and the two variants' changes to it.
+# The table's configuration for the recurrent policies (untempered), and the variants of it.
 base="$out/config.toml"
 
 # row -> policy features appearance config
@@ -60,6 +63,8 @@ spec() {
         seq2seq-t2) echo "seq2seq geometry posterior $out/config-t2.toml" ;;
         seq2seq-ink-extra-t4) echo "seq2seq geometry posterior $out/config-ink-extra-t4.toml" ;;
         seq2seq-auto) echo "seq2seq geometry posterior $out/config-auto.toml" ;;
+        seq2seq-auto-lr01) echo "seq2seq geometry posterior $out/config-auto-lr01.toml" ;;
+        bilstm-auto-lr01) echo "bilstm geometry posterior $out/config-auto-lr01.toml" ;;
         bilstm-auto) echo "bilstm geometry posterior $out/config-auto.toml" ;;
         seq2seq-ink-extra-auto) echo "seq2seq geometry posterior $out/config-ink-extra-auto.toml" ;;
         bilstm-ink-extra-auto) echo "bilstm geometry posterior $out/config-ink-extra-auto.toml" ;;
@@ -72,11 +77,15 @@ for row in $rows; do spec "$row" > /dev/null; done
 cargo build --release --quiet
 bin=target/release/aggrevated
 mkdir -p "$out"
-printf 'sl_iterations = 200\naggrevated_steps = 4\n' > "$base"
-{ cat "$base"; printf '[recognizer]\nink = true\n'; } > "$out/config-ink.toml"
-{ cat "$base"; printf 'lr_final = 0.1\n'; } > "$out/config-lr01.toml"
-{ cat "$base"; printf '[recognizer]\ntemperature = 2.0\n'; } > "$out/config-t2.toml"
-{ cat "$base"; printf '[recognizer]\ntemperature = "auto"\n'; } > "$out/config-auto.toml"
+# Rows without a temperature in their name read the posteriors untempered, as they were
+# measured before "auto" became the default.
+train='sl_iterations = 200\naggrevated_steps = 4\n'
+printf "$train"'[recognizer]\ntemperature = 1.0\n' > "$base"
+printf "$train"'[recognizer]\nink = true\ntemperature = 1.0\n' > "$out/config-ink.toml"
+printf "$train"'lr_final = 0.1\n[recognizer]\ntemperature = 1.0\n' > "$out/config-lr01.toml"
+printf "$train"'[recognizer]\ntemperature = 2.0\n' > "$out/config-t2.toml"
+printf "$train"'[recognizer]\ntemperature = "auto"\n' > "$out/config-auto.toml"
+printf "$train"'lr_final = 0.1\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-lr01.toml"
 # A benchmark imported from ../shared/data/crohme into OUT/data, unless there already.
 imported() {
     local d="$out/data/$1"
@@ -90,9 +99,10 @@ imported() {
 case " $rows " in
     *-extra*)
         [ -n "$extra" ] || extra="$(imported crohme-all)"
-        { cat "$out/config-ink.toml"; printf 'extra_data = "%s"\n' "$extra"; } > "$out/config-ink-extra.toml"
-        { cat "$out/config-ink-extra.toml"; echo 'temperature = 4.0'; } > "$out/config-ink-extra-t4.toml"
-        { cat "$out/config-ink-extra.toml"; echo 'temperature = "auto"'; } > "$out/config-ink-extra-auto.toml" ;;
+        lend() { printf "$train"'[recognizer]\nink = true\n'; printf 'extra_data = "%s"\ntemperature = %s\n' "$extra" "$1"; }
+        lend 1.0 > "$out/config-ink-extra.toml"
+        lend 4.0 > "$out/config-ink-extra-t4.toml"
+        lend '"auto"' > "$out/config-ink-extra-auto.toml" ;;
 esac
 
 compare=()

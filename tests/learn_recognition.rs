@@ -246,6 +246,7 @@ fn temperature_tempers_every_split_and_shares_the_fit() {
     let quick = RecognizerConfig {
         hidden: vec![32],
         epochs: 3,
+        temperature: Temperature::UNTEMPERED,
         ..RecognizerConfig::default()
     };
     let warm = RecognizerConfig {

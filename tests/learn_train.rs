@@ -703,6 +703,17 @@ fn input_dropout_masks_features_not_pointers() {
 /// too; every run is reproducible.
 #[test]
 fn input_dropout_changes_the_updates_reproducibly() {
+    // Left out of written configs at 0, so configs from before it keep their model headers
+    // and cache keys.
+    let plain = serde_json::to_string(&TrainConfig::default()).unwrap();
+    assert!(!plain.contains("input_dropout"), "{plain}");
+    let set = TrainConfig {
+        input_dropout: 0.3,
+        ..TrainConfig::default()
+    };
+    let json = serde_json::to_string(&set).unwrap();
+    let back: TrainConfig = serde_json::from_str(&json).unwrap();
+    assert_eq!((back.input_dropout, back), (0.3, set));
     for algo in [Algo::Aggrevated, Algo::Sl, Algo::Dagger] {
         let base = |p| TrainConfig {
             input_dropout: p,

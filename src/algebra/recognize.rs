@@ -64,14 +64,14 @@ pub struct RecognizerConfig {
     /// split's out-of-fold posteriors best ([`fit_temperature`]). The fit does not depend on
     /// it (caches are shared). Under writer cross-validation on crohme-equations, "auto" (T
     /// about 2.2) raises seq2seq's pooled UAS from 0.823 / 0.843 / 0.834 to 0.841 / 0.846 /
-    /// 0.845 (seeds 1-3), and bilstm's from 0.861 to 0.874 (seed 1): a candidate default,
-    /// not yet run in the table.
-    #[serde(skip_serializing_if = "Temperature::is_untempered")]
+    /// 0.845 (seeds 1-3), and bilstm's from 0.861 to 0.874 (seed 1); so "auto" is the
+    /// default (`temperature = 1` reads the posteriors as they are).
+    #[serde(skip_serializing_if = "Temperature::is_default")]
     pub temperature: Temperature,
 }
 
 /// How the posteriors a parser reads are tempered (see [`temper`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum Temperature {
     /// This T; 1 leaves the posteriors as they are.
     Fixed(f64),
@@ -79,18 +79,16 @@ pub enum Temperature {
     /// the best T differs between recognizers (about 2 for the default one on crohme-equations,
     /// about 4 with `ink` and `extra_data`), and these posteriors are the held-out ones the
     /// parser trains on.
+    #[default]
     Auto,
 }
 
-impl Default for Temperature {
-    fn default() -> Self {
-        Temperature::Fixed(1.0)
-    }
-}
-
 impl Temperature {
-    fn is_untempered(&self) -> bool {
-        *self == Temperature::Fixed(1.0)
+    /// The posteriors as the recognizer gives them (the default before "auto").
+    pub const UNTEMPERED: Temperature = Temperature::Fixed(1.0);
+
+    fn is_default(&self) -> bool {
+        *self == Temperature::default()
     }
 }
 
@@ -1014,12 +1012,38 @@ mod tests {
             ..RecognizerConfig::default()
         };
         let json = serde_json::to_string(&auto).unwrap();
-        assert!(json.contains("\"temperature\":\"auto\""), "{json}");
         assert_eq!(
             serde_json::from_str::<RecognizerConfig>(&json).unwrap(),
             auto
         );
+        let warm = RecognizerConfig {
+            temperature: Temperature::Fixed(2.5),
+            ..RecognizerConfig::default()
+        };
+        let json = serde_json::to_string(&warm).unwrap();
+        assert!(json.contains("\"temperature\":2.5"), "{json}");
+        assert_eq!(
+            serde_json::from_str::<RecognizerConfig>(&json).unwrap(),
+            warm
+        );
         assert!(auto.validate().is_ok());
         assert_eq!(auto.fit_settings(), RecognizerConfig::default());
+        // "auto" is the default: a config without the key reads as it, and the default is
+        // left out when written, so cache keys of fits made before it are unchanged; T = 1
+        // is written out and read back.
+        assert_eq!(read("epochs = 3").unwrap().temperature, Temperature::Auto);
+        let default = serde_json::to_string(&RecognizerConfig::default()).unwrap();
+        assert!(!default.contains("temperature"), "{default}");
+        let one = RecognizerConfig {
+            temperature: Temperature::UNTEMPERED,
+            ..RecognizerConfig::default()
+        };
+        let json = serde_json::to_string(&one).unwrap();
+        assert!(json.contains("\"temperature\":1.0"), "{json}");
+        assert_eq!(
+            serde_json::from_str::<RecognizerConfig>(&json).unwrap(),
+            one
+        );
+        assert_eq!(one.fit_settings(), RecognizerConfig::default());
     }
 }

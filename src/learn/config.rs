@@ -114,6 +114,7 @@ pub struct TrainConfig {
     /// table's seq2seq (seeds 1-3) gets test UAS 0.869 / 0.869 / 0.884 at 0.2 against 0.897 /
     /// 0.909 / 0.887 (validation 0.885 against 0.892), 0.854 at 0.4 (seed 1); with gold
     /// classes 0.914 at 0.2 and 0.899 at 0.4, against 0.922.
+    #[serde(skip_serializing_if = "is_zero")]
     pub input_dropout: f64,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
     pub recognizer: RecognizerConfig,
@@ -171,6 +172,12 @@ impl Default for TrainConfig {
             recognizer: RecognizerConfig::default(),
         }
     }
+}
+
+/// Left out of serialised configs at its default, so that the model files and cache keys of
+/// configs from before the key existed stay the same.
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// A validated [`TrainConfig`]; only [`TrainConfig::check`] makes one.
