@@ -1016,34 +1016,28 @@ mod tests {
             serde_json::from_str::<RecognizerConfig>(&json).unwrap(),
             auto
         );
-        let warm = RecognizerConfig {
-            temperature: Temperature::Fixed(2.5),
-            ..RecognizerConfig::default()
-        };
-        let json = serde_json::to_string(&warm).unwrap();
-        assert!(json.contains("\"temperature\":2.5"), "{json}");
-        assert_eq!(
-            serde_json::from_str::<RecognizerConfig>(&json).unwrap(),
-            warm
-        );
         assert!(auto.validate().is_ok());
         assert_eq!(auto.fit_settings(), RecognizerConfig::default());
         // "auto" is the default: a config without the key reads as it, and the default is
-        // left out when written, so cache keys of fits made before it are unchanged; T = 1
-        // is written out and read back.
+        // left out when written, so cache keys of fits made before it are unchanged. A given
+        // T, 1 included, is written out and read back, and shares the fit settings.
         assert_eq!(read("epochs = 3").unwrap().temperature, Temperature::Auto);
         let default = serde_json::to_string(&RecognizerConfig::default()).unwrap();
         assert!(!default.contains("temperature"), "{default}");
-        let one = RecognizerConfig {
-            temperature: Temperature::UNTEMPERED,
-            ..RecognizerConfig::default()
-        };
-        let json = serde_json::to_string(&one).unwrap();
-        assert!(json.contains("\"temperature\":1.0"), "{json}");
-        assert_eq!(
-            serde_json::from_str::<RecognizerConfig>(&json).unwrap(),
-            one
-        );
-        assert_eq!(one.fit_settings(), RecognizerConfig::default());
+        for (t, written) in [(2.5, "2.5"), (1.0, "1.0")] {
+            let fixed = RecognizerConfig {
+                temperature: Temperature::Fixed(t),
+                ..RecognizerConfig::default()
+            };
+            let json = serde_json::to_string(&fixed).unwrap();
+            assert!(
+                json.contains(&format!("\"temperature\":{written}")),
+                "{json}"
+            );
+            let back: RecognizerConfig = serde_json::from_str(&json).unwrap();
+            assert_eq!(back, fixed);
+            assert_eq!(fixed.fit_settings(), RecognizerConfig::default());
+        }
+        assert_eq!(Temperature::UNTEMPERED, Temperature::Fixed(1.0));
     }
 }
