@@ -657,10 +657,15 @@ fn input_dropout_masks_features_not_pointers() {
         .collect();
     let batch = EpisodeBatch::new(&episodes).unwrap();
     let p = 0.25;
-    let a = input_dropout(&pol, &batch, p, 9);
-    assert_eq!(a.obs, input_dropout(&pol, &batch, p, 9).obs);
-    assert_ne!(a.obs, input_dropout(&pol, &batch, p, 10).obs);
-    assert_eq!(input_dropout(&pol, &batch, 0.0, 9).obs, batch.obs);
+    let dropped = |p: f64, seed: u64| {
+        let mut b = batch.clone();
+        input_dropout(&pol, &mut b, p, seed);
+        b
+    };
+    let a = dropped(p, 9);
+    assert_eq!(a.obs, dropped(p, 9).obs);
+    assert_ne!(a.obs, dropped(p, 10).obs);
+    assert_eq!(dropped(0.0, 9).obs, batch.obs);
     assert_eq!(a.lengths, batch.lengths);
     assert_eq!(a.legal, batch.legal);
     let mut counts = [(0usize, 0usize); 2];

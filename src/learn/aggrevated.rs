@@ -61,8 +61,11 @@ impl<T: Task> Learner<T> for AggreVaTeD {
         // Regular steps read inputs under dropout, a fresh mask each step.
         let dropout = if natural { 0.0 } else { ctx.cfg.input_dropout };
         let masked = |step: usize| {
-            (dropout > 0.0)
-                .then(|| input_dropout(ctx.policy, &batch, dropout, ctx.dropout_seed(step as u64)))
+            (dropout > 0.0).then(|| {
+                let mut b = batch.clone();
+                input_dropout(ctx.policy, &mut b, dropout, ctx.dropout_seed(step as u64));
+                b
+            })
         };
         let first = masked(0);
         let g = ctx.policy.gradients(

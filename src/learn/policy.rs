@@ -239,20 +239,14 @@ pub fn per_step(trajectories: &[&Trajectory], values: &[Vec<f32>]) -> Array2<f32
     out
 }
 
-/// `batch` with inverted dropout of rate `p` on the policy's input features: each value of the
+/// Inverted dropout of rate `p` on `batch`'s input features, in place: each value of the
 /// observations (past the leading pointer positions of a seq2seq policy, which index the
 /// encoder and are not features) and of the encoder's input sequence is zeroed with
-/// probability `p`, the rest scaled by `1 / (1 - p)`. Seeded; `p = 0` returns a copy.
-pub fn input_dropout(
-    policy: &dyn Policy<f32>,
-    batch: &EpisodeBatch<f32>,
-    p: f64,
-    seed: u64,
-) -> EpisodeBatch<f32> {
+/// probability `p`, the rest scaled by `1 / (1 - p)`. Seeded; `p = 0` leaves it as it is.
+pub fn input_dropout(policy: &dyn Policy<f32>, batch: &mut EpisodeBatch<f32>, p: f64, seed: u64) {
     use rand::{RngExt, SeedableRng};
-    let mut out = batch.clone();
     if p <= 0.0 {
-        return out;
+        return;
     }
     let pointers = match policy.architecture() {
         Architecture::Seq2Seq(c) => c.pointers,
@@ -263,12 +257,12 @@ pub fn input_dropout(
     let mut drop = |v: &mut f32| {
         *v = if rng.random_bool(p) { 0.0 } else { *v * keep };
     };
-    out.obs
+    batch
+        .obs
         .slice_mut(ndarray::s![.., .., pointers..])
         .iter_mut()
         .for_each(&mut drop);
-    if let Some(c) = out.context.as_mut() {
+    if let Some(c) = batch.context.as_mut() {
         c.seq.iter_mut().for_each(&mut drop);
     }
-    out
 }

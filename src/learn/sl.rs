@@ -31,9 +31,7 @@ pub(crate) fn likelihood_step(
 ) -> Result<UpdateStats> {
     let k = batch.len() as f32;
     let mut eb = episode_batch(batch, policy.context_dim().is_some())?;
-    if dropout.0 > 0.0 {
-        eb = input_dropout(policy, &eb, dropout.0, dropout.1);
-    }
+    input_dropout(policy, &mut eb, dropout.0, dropout.1);
     let labels = actions(batch, true)?;
     let weights: Vec<Vec<f32>> = batch.iter().map(|t| vec![-1.0 / k; t.len()]).collect();
     let adv = per_step(batch, &weights);
