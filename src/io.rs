@@ -32,3 +32,192 @@ fn temporary_name(path: &Path) -> PathBuf {
     name.push(format!(".{}.tmp", std::process::id()));
     path.with_file_name(name)
 }
+
+/// Serde for long `f32` vectors (parameters, optimizer moments) as one base64 string of their
+/// little-endian bytes: 5.3 characters a number against about 11 in a JSON array, and no float
+/// formatting, which made a checkpoint every few iterations a large share of a run. Reading
+/// takes either form, so files written as arrays still load.
+pub mod f32_base64 {
+    use serde::de::{SeqAccess, Visitor};
+    use serde::{Deserializer, Serializer};
+    use std::fmt;
+
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+
+    pub fn encode(values: &[f32]) -> String {
+        let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+        for chunk in bytes.chunks(3) {
+            let b = [
+                chunk[0],
+                *chunk.get(1).unwrap_or(&0),
+                *chunk.get(2).unwrap_or(&0),
+            ];
+            let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
+            for k in 0..4 {
+                if k <= chunk.len() {
+                    out.push(ALPHABET[(n >> (18 - 6 * k) & 63) as usize] as char);
+                } else {
+                    out.push('=');
+                }
+            }
+        }
+        out
+    }
+
+    pub fn decode(text: &str) -> Result<Vec<f32>, String> {
+        let text = text.as_bytes();
+        if !text.len().is_multiple_of(4) {
+            return Err(format!(
+                "base64 length {} is not a multiple of 4",
+                text.len()
+            ));
+        }
+        let mut bytes = Vec::with_capacity(text.len() / 4 * 3);
+        for (i, quad) in text.chunks(4).enumerate() {
+            let pad = quad.iter().rev().take_while(|&&c| c == b'=').count();
+            if pad > 2 || (pad > 0 && i + 1 != text.len() / 4) {
+                return Err("misplaced base64 padding".into());
+            }
+            let mut n = 0u32;
+            for &c in &quad[..4 - pad] {
+                let d = match c {
+                    b'A'..=b'Z' => c - b'A',
+                    b'a'..=b'z' => c - b'a' + 26,
+                    b'0'..=b'9' => c - b'0' + 52,
+                    b'+' => 62,
+                    b'/' => 63,
+                    _ => return Err(format!("{:?} is not a base64 character", c as char)),
+                };
+                n = n << 6 | d as u32;
+            }
+            n <<= 6 * pad;
+            bytes.extend_from_slice(&[(n >> 16) as u8, (n >> 8) as u8, n as u8][..3 - pad]);
+        }
+        if !bytes.len().is_multiple_of(4) {
+            return Err(format!("{} bytes are not whole f32 values", bytes.len()));
+        }
+        Ok(bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect())
+    }
+
+    pub fn serialize<S: Serializer>(values: &[f32], s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&encode(values))
+    }
+
+    struct F32s;
+
+    impl<'de> Visitor<'de> for F32s {
+        type Value = Vec<f32>;
+
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a base64 string of little-endian f32 values, or an array of numbers")
+        }
+
+        fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Vec<f32>, E> {
+            decode(v).map_err(E::custom)
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<f32>, A::Error> {
+            let mut out = Vec::with_capacity(seq.size_hint().unwrap_or(0));
+            while let Some(v) = seq.next_element::<f32>()? {
+                out.push(v);
+            }
+            Ok(out)
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f32>, D::Error> {
+        d.deserialize_any(F32s)
+    }
+
+    /// The same for an optional vector (`null` for none).
+    pub mod option {
+        use serde::{Deserialize, Deserializer, Serializer};
+
+        pub fn serialize<S: Serializer>(
+            values: &Option<Vec<f32>>,
+            s: S,
+        ) -> Result<S::Ok, S::Error> {
+            match values {
+                Some(v) => s.serialize_some(&super::encode(v)),
+                None => s.serialize_none(),
+            }
+        }
+
+        #[derive(Deserialize)]
+        struct Wrapped(#[serde(with = "super")] Vec<f32>);
+
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<f32>>, D::Error> {
+            Ok(Option::<Wrapped>::deserialize(d)?.map(|w| w.0))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::f32_base64::{decode, encode};
+
+    #[derive(serde::Serialize, serde::Deserialize, PartialEq, Debug)]
+    struct Holder {
+        #[serde(with = "super::f32_base64")]
+        v: Vec<f32>,
+        #[serde(with = "super::f32_base64::option")]
+        o: Option<Vec<f32>>,
+    }
+
+    #[test]
+    fn base64_round_trips_every_length_and_special_values() {
+        let pool = [
+            0.0,
+            -0.0,
+            1.5,
+            -3.25e-38,
+            f32::MAX,
+            f32::MIN_POSITIVE,
+            1e-45,
+            7.1,
+        ];
+        for n in 0..pool.len() {
+            let v = pool[..n].to_vec();
+            let back = decode(&encode(&v)).unwrap();
+            assert_eq!(
+                back.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                v.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+            );
+        }
+        // RFC 4648 test vector over raw bytes: 1.0f32 is 00 00 80 3f.
+        assert_eq!(encode(&[1.0]), "AACAPw==");
+    }
+
+    #[test]
+    fn serde_writes_strings_and_reads_strings_or_arrays() {
+        let h = Holder {
+            v: vec![0.25, -2.0, 3.0],
+            o: Some(vec![1.0]),
+        };
+        let json = serde_json::to_string(&h).unwrap();
+        assert_eq!(json, r#"{"v":"AACAPgAAAMAAAEBA","o":"AACAPw=="}"#);
+        assert_eq!(serde_json::from_str::<Holder>(&json).unwrap(), h);
+        let old: Holder = serde_json::from_str(r#"{"v":[0.25,-2.0,3.0],"o":[1.0]}"#).unwrap();
+        assert_eq!(old, h);
+        let none: Holder = serde_json::from_str(r#"{"v":[],"o":null}"#).unwrap();
+        assert_eq!(none.o, None);
+        // Through serde_json::Value too, as learner states travel.
+        let value = serde_json::to_value(&h).unwrap();
+        assert_eq!(serde_json::from_value::<Holder>(value).unwrap(), h);
+    }
+
+    #[test]
+    fn bad_base64_is_an_error() {
+        assert!(decode("AAC").unwrap_err().contains("multiple of 4"));
+        assert!(decode("AA*A")
+            .unwrap_err()
+            .contains("not a base64 character"));
+        assert!(decode("AA==AAAA").unwrap_err().contains("padding"));
+        assert!(decode("AAA=").unwrap_err().contains("whole f32"));
+        assert!(serde_json::from_str::<Holder>(r#"{"v":"AA*A","o":null}"#).is_err());
+    }
+}

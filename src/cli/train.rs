@@ -71,7 +71,7 @@ pub struct Args {
     #[arg(long)]
     pub resume: bool,
     /// Checkpoint every this many iterations (and after the last).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = crate::learn::train::DEFAULT_CHECKPOINT_EVERY)]
     pub checkpoint_every: usize,
     /// Print one JSON object at the end instead of the summary line; no progress bar.
     #[arg(long)]

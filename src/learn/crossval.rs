@@ -200,7 +200,7 @@ fn run_fold(
     let mut log_error = None;
     let options = TrainOptions {
         checkpoint: Some(ckpt),
-        checkpoint_every: 5,
+        checkpoint_every: super::train::DEFAULT_CHECKPOINT_EVERY,
         resume,
     };
     let (outcome, model) = train_parser(

@@ -287,13 +287,15 @@ pub struct Checkpoint {
     pub config: TrainConfig,
     /// Last completed iteration.
     pub iteration: usize,
+    #[serde(with = "crate::io::f32_base64")]
     pub params: Vec<f32>,
     pub best_iteration: usize,
     pub best_validation: Option<f64>,
     pub best_test: Option<f64>,
+    #[serde(with = "crate::io::f32_base64")]
     pub best_params: Vec<f32>,
     /// The moving average of the iterates, with `average` > 0.
-    #[serde(default)]
+    #[serde(default, with = "crate::io::f32_base64::option")]
     pub averaged: Option<Vec<f32>>,
     pub history: Vec<IterationRecord>,
     pub learner: serde_json::Value,
@@ -323,6 +325,11 @@ impl Checkpoint {
         Ok(c)
     }
 }
+
+/// Iterations between checkpoints unless told otherwise. Each is written and synced in full
+/// (12 MB for the bilstm policy on crohme-equations): every 5 iterations, with a second run
+/// beside it, that made a 30-iteration bilstm run take 42.6 s instead of 28.7 s.
+pub const DEFAULT_CHECKPOINT_EVERY: usize = 25;
 
 /// Where and how often to checkpoint, and what to resume from.
 #[derive(Clone, Debug, Default)]

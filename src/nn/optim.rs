@@ -175,7 +175,9 @@ impl AdamConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Adam {
     config: AdamConfig,
+    #[serde(with = "crate::io::f32_base64")]
     m: Vec<f32>,
+    #[serde(with = "crate::io::f32_base64")]
     v: Vec<f32>,
     t: u64,
 }
