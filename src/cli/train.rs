@@ -81,7 +81,7 @@ pub struct Args {
 /// A TOML config file; errors name its line.
 pub fn read_config(p: &std::path::Path) -> Result<TrainConfig> {
     let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
-    toml::from_str::<TrainConfig>(&text).map_err(|e| {
+    TrainConfig::from_toml(&text).map_err(|e| {
         let line = e
             .span()
             .map_or(1, |s| 1 + text[..s.start].matches('\n').count());

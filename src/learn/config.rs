@@ -216,7 +216,38 @@ impl std::ops::Deref for CheckedConfig {
     }
 }
 
+/// Sections of settings structs that a config file may give in part (see
+/// [`TrainConfig::from_toml`]). `[policy]` and `[natural.solver]` are tagged by `kind`, whose
+/// other keys depend on it, so they are read whole; `[recognizer]` fills its own gaps.
+const PARTIAL_SECTIONS: [&str; 4] = ["adam", "rl_adam", "natural", "alpha"];
+
 impl TrainConfig {
+    /// Reads a TOML config. Missing keys take the defaults, in sections too: `[adam] lr =
+    /// 0.01` keeps the default's gradient clipping, `[natural] max_kl = 0.05` its damping and
+    /// solver (these sections' keys were all required before).
+    pub fn from_toml(text: &str) -> std::result::Result<TrainConfig, toml::de::Error> {
+        let mut table: toml::Table = toml::from_str(text)?;
+        let defaults = toml::Table::try_from(TrainConfig::default())
+            .expect("the default config serializes to TOML");
+        for key in PARTIAL_SECTIONS {
+            if let (Some(toml::Value::Table(given)), Some(toml::Value::Table(default))) =
+                (table.get_mut(key), defaults.get(key))
+            {
+                for (k, v) in default {
+                    given.entry(k.clone()).or_insert_with(|| v.clone());
+                }
+            }
+        }
+        TrainConfig::deserialize(toml::Value::Table(table)).map_err(|merged| {
+            // Errors read from the text itself say where; one about a key filled in above
+            // cannot be, so it keeps the merged reading's message.
+            match toml::from_str::<TrainConfig>(text) {
+                Err(e) if !e.message().starts_with("missing field") => e,
+                _ => merged,
+            }
+        })
+    }
+
     /// Validates every hyperparameter once, before training.
     pub fn check(self) -> Result<CheckedConfig> {
         let bad = |m: String| Err(Error::invalid(format!("config: {m}")));
@@ -312,5 +343,60 @@ impl TrainConfig {
             config: self,
             natural,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn partial_sections_keep_the_defaults_of_their_other_keys() {
+        let c = TrainConfig::from_toml("[adam]\nlr = 0.01\n[natural]\nmax_kl = 0.05\n").unwrap();
+        let d = TrainConfig::default();
+        assert_eq!(c.adam.lr, 0.01);
+        assert_eq!(c.adam.clip_norm, d.adam.clip_norm);
+        assert_eq!(c.adam.beta2, d.adam.beta2);
+        assert_eq!(c.natural.max_kl, 0.05);
+        assert_eq!(c.natural.damping, d.natural.damping);
+        assert_eq!(c.natural.solver, d.natural.solver);
+        assert_eq!(c.rl_adam, d.rl_adam);
+        // A full config reads as before, and the empty file is the default.
+        assert_eq!(TrainConfig::from_toml("").unwrap(), d);
+        let full = toml::to_string(&d).unwrap();
+        assert_eq!(TrainConfig::from_toml(&full).unwrap(), d);
+        // A tagged section is read whole: the solver's own keys follow its kind.
+        let cg = "[natural.solver]\nkind = \"cg\"\niters = 7\n";
+        assert_eq!(
+            TrainConfig::from_toml(cg).unwrap().natural.solver,
+            Solver::Cg { iters: 7 }
+        );
+    }
+
+    #[test]
+    fn errors_in_partial_sections_still_say_where() {
+        let text = "iterations = 3\n[adam]\nlr = \"fast\"\n";
+        let e = TrainConfig::from_toml(text).unwrap_err();
+        assert_eq!(
+            e.span().map(|s| text[..s.start].matches('\n').count() + 1),
+            Some(3)
+        );
+        let text = "[natural]\nmax_kl = 0.05\nlambada = 1\n";
+        let e = TrainConfig::from_toml(text).unwrap_err();
+        assert!(e.message().contains("lambada"), "{}", e.message());
+        assert!(e.span().is_some());
+        // A misspelt key in a section is refused (sections read unknown keys silently before).
+        let text = "[adam]\nlearning_rate = 0.1\n";
+        let e = TrainConfig::from_toml(text).unwrap_err();
+        assert!(e.message().contains("learning_rate"), "{}", e.message());
+        assert_eq!(
+            e.span().map(|s| text[..s.start].matches('\n').count() + 1),
+            Some(2)
+        );
+        // Syntax errors come from the first reading.
+        assert!(TrainConfig::from_toml("[adam\n")
+            .unwrap_err()
+            .span()
+            .is_some());
     }
 }

@@ -409,6 +409,7 @@ pub enum Solver {
 
 /// Natural-gradient settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct NaturalConfig {
     /// Damping lambda added to the Fisher estimate.
     pub lambda: f64,

@@ -126,6 +126,7 @@ impl Sgd {
 
 /// Adam settings (Kingma & Ba 2015, bias-corrected).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AdamConfig {
     pub lr: f64,
     pub beta1: f64,
