@@ -77,7 +77,11 @@ pub struct TrainConfig {
     pub entropy: f64,
     pub adam: AdamConfig,
     /// Decoupled weight decay (AdamW): after each Adam step every parameter shrinks by
-    /// `lr * weight_decay`. 0: none.
+    /// `lr * weight_decay`. 0: none. On crohme-equations (the table's seq2seq, seeds 1-3) 0.1
+    /// gives test UAS 0.889 / 0.909 / 0.904 against 0.884 / 0.897 / 0.899 (validation 0.894
+    /// against 0.897); with `lr_final = 0.1` and 500 iterations 0.899 / 0.909 / 0.927
+    /// (validation 0.904), against 0.899 / 0.909 / 0.897 without it (0.902). Not checked by
+    /// cross-validation, so not the default.
     pub weight_decay: f64,
     /// Adam of the REINFORCE phase (RL, SL-RL), usually with a smaller step.
     pub rl_adam: AdamConfig,
