@@ -14,15 +14,24 @@ use crate::nn::{Adam, Fisher, Objective};
 pub struct AggreVaTeD {
     /// `None`: the natural gradient.
     adam: Option<Adam>,
+    /// The natural gradient's last K x P score matrix, written over by the next iteration:
+    /// allocated afresh (K = 50, MLP[1000]: about 100 MB) it cost 12 M page faults a run.
+    scores: Option<ndarray::Array2<f32>>,
 }
 
 impl AggreVaTeD {
     pub fn regular(adam: Adam) -> Self {
-        AggreVaTeD { adam: Some(adam) }
+        AggreVaTeD {
+            adam: Some(adam),
+            scores: None,
+        }
     }
 
     pub fn natural() -> Self {
-        AggreVaTeD { adam: None }
+        AggreVaTeD {
+            adam: None,
+            scores: None,
+        }
     }
 }
 
@@ -68,11 +77,12 @@ impl<T: Task> Learner<T> for AggreVaTeD {
             })
         };
         let first = masked(0);
-        let g = ctx.policy.gradients(
+        let g = ctx.policy.gradients_reusing(
             params,
             first.as_ref().unwrap_or(&batch),
             &Objective::ExpectedAdvantage(&adv),
             taken.as_ref(),
+            self.scores.take(),
         )?;
         let mut stats = UpdateStats {
             train_cost: refs.iter().map(|t| t.outcome.cost).sum::<f64>() / k as f64,
@@ -147,6 +157,7 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                         Ok(kl) => stats.kl = kl,
                         Err(e) => stats.skipped = Some(format!("natural step: {e}")),
                     }
+                    self.scores = Some(scores);
                 }
             }
         }
