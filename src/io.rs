@@ -33,6 +33,16 @@ fn temporary_name(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// `f32` values from their little-endian bytes; `None` when the bytes are not whole values.
+pub fn f32s_from_le_bytes(bytes: &[u8]) -> Option<Vec<f32>> {
+    bytes.len().is_multiple_of(4).then(|| {
+        bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect()
+    })
+}
+
 /// Serde for long `f32` vectors (parameters, optimizer moments) as one base64 string of their
 /// little-endian bytes: 5.3 characters a number against about 11 in a JSON array, and no float
 /// formatting, which made a checkpoint every few iterations a large share of a run. Reading
@@ -94,13 +104,8 @@ pub mod f32_base64 {
             n <<= 6 * pad;
             bytes.extend_from_slice(&[(n >> 16) as u8, (n >> 8) as u8, n as u8][..3 - pad]);
         }
-        if !bytes.len().is_multiple_of(4) {
-            return Err(format!("{} bytes are not whole f32 values", bytes.len()));
-        }
-        Ok(bytes
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect())
+        super::f32s_from_le_bytes(&bytes)
+            .ok_or_else(|| format!("{} bytes are not whole f32 values", bytes.len()))
     }
 
     pub fn serialize<S: Serializer>(values: &[f32], s: S) -> Result<S::Ok, S::Error> {

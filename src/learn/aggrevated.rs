@@ -121,6 +121,7 @@ impl<T: Task> Learner<T> for AggreVaTeD {
             None => {
                 // The gradient per step and trajectory, as the Fisher's 1 / (H sqrt K) scaling.
                 let grad: Vec<f32> = g.grad.iter().map(|v| v / (k * horizon)).collect();
+                let scores = g.scores.expect("scores were requested");
                 stats.grad_norm = grad.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
                 if !stats.loss.is_finite() || !stats.grad_norm.is_finite() {
                     stats.skipped = Some(format!(
@@ -131,7 +132,6 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                     // Every advantage is zero: the policy already agrees with the expert here.
                     stats.kl = 0.0;
                 } else {
-                    let scores = g.scores.expect("scores were requested");
                     let fisher = Fisher::new(
                         scores.view(),
                         Fisher::paper_scale(horizon.round() as usize, refs.len()),
@@ -157,8 +157,8 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                         Ok(kl) => stats.kl = kl,
                         Err(e) => stats.skipped = Some(format!("natural step: {e}")),
                     }
-                    self.scores = Some(scores);
                 }
+                self.scores = Some(scores);
             }
         }
         Ok(stats)

@@ -194,13 +194,8 @@ impl Model {
                 let v = serde_json::from_slice(&rest[..n])
                     .map_err(|e| bad(format!("bad policy header: {e}")))?;
                 let body = &rest[n..];
-                if body.len() % 4 != 0 {
-                    return Err(bad("parameter section is not a whole number of f32".into()));
-                }
-                let p = body
-                    .chunks_exact(4)
-                    .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
-                    .collect();
+                let p = crate::io::f32s_from_le_bytes(body)
+                    .ok_or_else(|| bad("parameter section is not a whole number of f32".into()))?;
                 (v, Some(p))
             } else {
                 let v = serde_json::from_slice(&bytes)
