@@ -153,3 +153,51 @@ fn reproducible_across_threads_and_runs() {
             .unwrap();
     assert_eq!(uniform.len(), 40);
 }
+
+/// The engine drops finished episodes from the policy's batch as it goes; a recurrent policy
+/// must then see exactly what it sees when each episode is rolled out alone.
+#[test]
+fn dropping_finished_episodes_leaves_each_episode_as_if_alone() {
+    use aggrevated::learn::policy::{NnActor, PolicyKind};
+    let features = FeatureSet::paper_seq2seq().with_pointers();
+    let t = parsing_task(features, 3, &TREES);
+    // Lengths 3, 2, 5, 6 repeated: the batch shrinks several times.
+    let many: Vec<usize> = (0..12).map(|i| i % t.len()).collect();
+    let rec = Record {
+        expert_q: false,
+        expert_action: false,
+    };
+    for kind in [
+        PolicyKind::Seq2Seq {
+            hidden: 8,
+            attention: false,
+        },
+        PolicyKind::Bilstm {
+            hidden: 8,
+            attention: true,
+        },
+    ] {
+        let policy = kind.architecture(&t).unwrap().build::<f32>().unwrap();
+        let params = policy.init_params(3);
+        let actor = NnActor {
+            policy: policy.as_ref(),
+            params: &params,
+        };
+        let run =
+            |threads, roll_in| rollout(&t, Some(&actor), &many, roll_in, rec, 7, threads).unwrap();
+        for roll_in in [RollIn::Greedy, RollIn::Mixture { alpha: 0.0 }] {
+            // One batch of 12 against 12 batches of one (each on its own thread).
+            let batched = run(1, roll_in);
+            let alone = run(many.len(), roll_in);
+            for (a, b) in batched.iter().zip(&alone) {
+                assert_eq!(a.actions, b.actions, "{}", kind.name());
+                assert_eq!(
+                    a.probs,
+                    b.probs,
+                    "{}: bit-identical probabilities",
+                    kind.name()
+                );
+            }
+        }
+    }
+}

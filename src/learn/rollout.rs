@@ -341,23 +341,43 @@ fn rollout_batch<T: Task, P: Actor>(
         Some(a) => Some(a.start(&states.iter().map(|s| task.context(s)).collect::<Vec<_>>())?),
         None => None,
     };
-    let mut obs = Array2::<f32>::zeros((b, od));
-    let mut legal = Array2::from_elem((b, na), false);
+    // `rows[i]`: the episode that row i of the actor's batch steps. Finished episodes are
+    // dropped from the batch once a fifth of its rows are finished, so that the policy does
+    // not step them; each row's arithmetic is the same whatever the batch (rows do not mix).
+    let mut rows: Vec<usize> = (0..b).collect();
     loop {
         let live: Vec<usize> = (0..b).filter(|&k| !task.is_done(&states[k])).collect();
         if live.is_empty() {
             break;
         }
-        obs.fill(0.0);
-        legal.fill(true);
-        for &k in &live {
+        if live.len() * 5 <= rows.len() * 4 {
+            if let (Some(a), Some(m)) = (actor, memory.as_mut()) {
+                let keep: Vec<usize> = rows
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, &k)| !task.is_done(&states[k]))
+                    .map(|(i, _)| i)
+                    .collect();
+                *m = a.select(m, &keep)?;
+            }
+            rows = live.clone();
+        }
+        let mut obs = Array2::<f32>::zeros((rows.len(), od));
+        let mut legal = Array2::from_elem((rows.len(), na), true);
+        // `slot[k]`: the row of live episode k.
+        let mut slot = vec![usize::MAX; b];
+        for (i, &k) in rows.iter().enumerate() {
+            slot[k] = i;
+            if task.is_done(&states[k]) {
+                continue;
+            }
             task.observe(
                 &states[k],
-                obs.row_mut(k).as_slice_mut().expect("contiguous"),
+                obs.row_mut(i).as_slice_mut().expect("contiguous"),
             );
             task.legal(
                 &states[k],
-                legal.row_mut(k).as_slice_mut().expect("contiguous"),
+                legal.row_mut(i).as_slice_mut().expect("contiguous"),
             );
         }
         let probs = match (actor, memory.as_mut()) {
@@ -365,10 +385,11 @@ fn rollout_batch<T: Task, P: Actor>(
             _ => None,
         };
         for &k in &live {
-            let lg = legal.row(k).to_slice().expect("contiguous");
+            let i = slot[k];
+            let lg = legal.row(i).to_slice().expect("contiguous");
             let pk = probs
                 .as_ref()
-                .map(|p| p.row(k).to_slice().expect("contiguous"));
+                .map(|p| p.row(i).to_slice().expect("contiguous"));
             let expert = (record.expert_action || matches!(roll_in, RollIn::Mixture { .. }))
                 .then(|| task.expert_action(&states[k]));
             let a = match roll_in {
@@ -393,7 +414,7 @@ fn rollout_batch<T: Task, P: Actor>(
                     }
                 }
             };
-            let o = obs.row(k).to_slice().expect("contiguous");
+            let o = obs.row(i).to_slice().expect("contiguous");
             recorders[k].step(task, &mut states[k], o, lg, pk, expert, a)?;
         }
     }
