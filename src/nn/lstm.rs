@@ -1,7 +1,11 @@
 //! LSTM layer (gates i, f, g, o; forget-gate bias 1) over masked time-major batches, with
 //! backpropagation through time.
 
-use ndarray::{linalg::general_mat_mul, s, Array2, Array3, ArrayView2, ArrayView3, Axis};
+use ndarray::{
+    linalg::general_mat_mul, s, Array2, Array3, ArrayView2, ArrayView3, ArrayViewMut1, Axis,
+};
+
+use super::params::sparse_rows;
 use rand::rngs::StdRng;
 use rand::RngExt;
 
@@ -94,6 +98,37 @@ impl Lstm {
             .expect("contiguous")
     }
 
+    /// [`Self::project`] at the valid steps only (`t < lengths[b]`); rows at padded steps are
+    /// zero. Each row is the same as `project`'s (rows do not mix in a product), and a batch
+    /// of episodes of mixed lengths is mostly padding.
+    pub fn project_valid<F: Real>(
+        &self,
+        flat: &[F],
+        x: ArrayView3<F>,
+        lengths: &[usize],
+    ) -> Array3<F> {
+        let (t, b, n) = x.dim();
+        let Some(rows) = sparse_rows(lengths, t, b) else {
+            return self.project(flat, x);
+        };
+        let x2 = x.into_shape_with_order((t * b, n)).expect("contiguous");
+        let bias = self.b.slice(flat);
+        let mut zc = Array2::from_shape_fn((rows.len(), 4 * self.hidden), |(_, j)| bias[j]);
+        general_mat_mul(
+            F::one(),
+            &x2.select(Axis(0), &rows),
+            &self.wx.view(flat),
+            F::one(),
+            &mut zc,
+        );
+        let mut z = Array2::zeros((t * b, 4 * self.hidden));
+        for (&r, zr) in rows.iter().zip(zc.outer_iter()) {
+            z.row_mut(r).assign(&zr);
+        }
+        z.into_shape_with_order((t, b, 4 * self.hidden))
+            .expect("contiguous")
+    }
+
     /// One rollout step of every row on its observation `(B, in)`: updates `h`, `c` in place.
     pub fn advance<F: Real>(
         &self,
@@ -109,7 +144,8 @@ impl Lstm {
 
     /// One step for a batch: `zx` is this step's input projection `(B, 4H)`; updates `h`, `c`
     /// in place for rows whose `active` flag is set and returns the activated gates and
-    /// `tanh(c)`. Inactive rows keep their state (sequences that already ended).
+    /// `tanh(c)` (zero for the other rows: sequences that already ended keep their state and
+    /// are not computed).
     pub fn step<F: Real>(
         &self,
         flat: &[F],
@@ -118,42 +154,70 @@ impl Lstm {
         c: &mut Array2<F>,
         active: impl Fn(usize) -> bool,
     ) -> (Array2<F>, Array2<F>) {
-        let hd = self.hidden;
-        let mut z = zx.to_owned();
-        general_mat_mul(F::one(), &h.view(), &self.wh.view(flat), F::one(), &mut z);
-        let mut tc = Array2::zeros(h.raw_dim());
-        for (row, ((mut zr, mut hr), (mut cr, mut tr))) in z
-            .outer_iter_mut()
-            .zip(h.outer_iter_mut())
-            .zip(c.outer_iter_mut().zip(tc.outer_iter_mut()))
-            .enumerate()
-        {
-            let zr = zr.as_slice_mut().expect("row");
-            let (zi, rest) = zr.split_at_mut(hd);
-            let (zf, rest) = rest.split_at_mut(hd);
-            let (zg, zo) = rest.split_at_mut(hd);
-            let on = active(row);
-            for j in 0..hd {
-                let i = sigmoid(zi[j]);
-                let f = sigmoid(zf[j]);
-                let g = tanh(zg[j]);
-                let o = sigmoid(zo[j]);
-                zi[j] = i;
-                zf[j] = f;
-                zg[j] = g;
-                zo[j] = o;
-                if on {
-                    let cn = f * cr[j] + i * g;
-                    let t = tanh(cn);
-                    cr[j] = cn;
-                    tr[j] = t;
-                    hr[j] = o * t;
-                } else {
-                    tr[j] = tanh(cr[j]);
-                }
+        let b = h.nrows();
+        let rows: Vec<usize> = (0..b).filter(|&r| active(r)).collect();
+        if rows.len() == b {
+            let mut z = zx.to_owned();
+            let mut tc = Array2::zeros(h.raw_dim());
+            general_mat_mul(F::one(), &h.view(), &self.wh.view(flat), F::one(), &mut z);
+            for (((zr, hr), cr), tr) in z
+                .outer_iter_mut()
+                .zip(h.outer_iter_mut())
+                .zip(c.outer_iter_mut())
+                .zip(tc.outer_iter_mut())
+            {
+                self.cell(zr, hr, cr, tr);
             }
+            return (z, tc);
+        }
+        // Only the active rows, gathered: the same arithmetic per row.
+        let mut zc = zx.select(Axis(0), &rows);
+        general_mat_mul(
+            F::one(),
+            &h.select(Axis(0), &rows),
+            &self.wh.view(flat),
+            F::one(),
+            &mut zc,
+        );
+        let mut z = Array2::zeros(zx.raw_dim());
+        let mut tc = Array2::zeros(h.raw_dim());
+        for (&r, zcr) in rows.iter().zip(zc.outer_iter()) {
+            let mut zr = z.row_mut(r);
+            zr.assign(&zcr);
+            self.cell(zr, h.row_mut(r), c.row_mut(r), tc.row_mut(r));
         }
         (z, tc)
+    }
+
+    /// One row's gates and state update: `z` (pre-activations in, activated gates out),
+    /// `h`, `c` updated, `tc` set to `tanh(c)`.
+    fn cell<F: Real>(
+        &self,
+        mut z: ArrayViewMut1<F>,
+        mut h: ArrayViewMut1<F>,
+        mut c: ArrayViewMut1<F>,
+        mut tc: ArrayViewMut1<F>,
+    ) {
+        let hd = self.hidden;
+        let z = z.as_slice_mut().expect("row");
+        let (zi, rest) = z.split_at_mut(hd);
+        let (zf, rest) = rest.split_at_mut(hd);
+        let (zg, zo) = rest.split_at_mut(hd);
+        for j in 0..hd {
+            let i = sigmoid(zi[j]);
+            let f = sigmoid(zf[j]);
+            let g = tanh(zg[j]);
+            let o = sigmoid(zo[j]);
+            zi[j] = i;
+            zf[j] = f;
+            zg[j] = g;
+            zo[j] = o;
+            let cn = f * c[j] + i * g;
+            let t = tanh(cn);
+            c[j] = cn;
+            tc[j] = t;
+            h[j] = o * t;
+        }
     }
 
     /// Forward over `(T, B, in)` from initial state `(h0, c0)` (zeros when `None`); sequence
@@ -167,7 +231,7 @@ impl Lstm {
     ) -> LstmCache<F> {
         let (t_max, b, _) = x.dim();
         let hd = self.hidden;
-        let zx = self.project(flat, x);
+        let zx = self.project_valid(flat, x, lengths);
         let mut gates = Array3::zeros((t_max, b, 4 * hd));
         let mut cs = Array3::zeros((t_max + 1, b, hd));
         let mut hs = Array3::zeros((t_max + 1, b, hd));
@@ -241,19 +305,18 @@ impl Lstm {
                     dc[[r, j]] = dcj * f;
                 }
             }
-            // dh_{t-1} = dz_t Wh^T for rows that stepped; held rows keep dh.
-            let mut dh_prev = Array2::zeros((b, hd));
+            // dh_{t-1} = dz_t Wh^T for rows that stepped (gathered); held rows keep dh.
+            let rows: Vec<usize> = (0..b).filter(|&r| t < lengths[r]).collect();
+            let mut dh_prev = Array2::zeros((rows.len(), hd));
             general_mat_mul(
                 one,
-                &dz.index_axis(Axis(0), t),
+                &dz.index_axis(Axis(0), t).select(Axis(0), &rows),
                 &wh.t(),
                 F::zero(),
                 &mut dh_prev,
             );
-            for (r, &len) in lengths.iter().enumerate() {
-                if t < len {
-                    dh.row_mut(r).assign(&dh_prev.row(r));
-                }
+            for (&r, d) in rows.iter().zip(dh_prev.outer_iter()) {
+                dh.row_mut(r).assign(&d);
             }
         }
         LstmDeltas {

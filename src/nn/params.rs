@@ -2,7 +2,7 @@
 //! a backward pass writes into (one summed vector, or one contiguous row per episode).
 
 use ndarray::{
-    linalg::general_mat_mul, s, Array2, ArrayView1, ArrayView2, ArrayView3, ArrayViewMut2,
+    linalg::general_mat_mul, s, Array2, ArrayView1, ArrayView2, ArrayView3, ArrayViewMut2, Axis,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -135,6 +135,20 @@ pub(crate) enum GradOp<'a, F> {
     },
 }
 
+/// The flat indices `t * b + r` of the valid steps (`t < lengths[r]`) of a time-major
+/// `(t, b, ..)` batch, in order; `None` when they are nearly all of it (gathering would not
+/// pay).
+pub(crate) fn sparse_rows(lengths: &[usize], t: usize, b: usize) -> Option<Vec<usize>> {
+    let rows: Vec<usize> = (0..t)
+        .flat_map(|s| {
+            (0..b)
+                .filter(move |&r| s < lengths[r])
+                .map(move |r| s * b + r)
+        })
+        .collect();
+    (rows.len() * 10 < t * b * 9).then_some(rows)
+}
+
 fn flat2<'a, F>(a: &ArrayView3<'a, F>) -> ArrayView2<'a, F> {
     let (t, b, n) = a.dim();
     (*a).into_shape_with_order((t * b, n))
@@ -154,10 +168,24 @@ impl<F: Real> GradOp<'_, F> {
         // gemm with beta = 0 does not read the output (matrixmultiply's contract).
         let beta = if overwrite { F::zero() } else { F::one() };
         match self {
-            GradOp::Weight { block, x, dy, .. } => {
+            GradOp::Weight {
+                block,
+                x,
+                dy,
+                lengths,
+            } => {
                 let mut w =
                     ArrayViewMut2::from_shape((block.rows, block.cols), out).expect("block");
-                general_mat_mul(F::one(), &flat2(x).t(), &flat2(dy), beta, &mut w);
+                let (t, b, _) = x.dim();
+                match sparse_rows(lengths, t, b) {
+                    // The valid steps gathered: padded ones add nothing but their cost.
+                    Some(rows) => {
+                        let xs = flat2(x).select(Axis(0), &rows);
+                        let ds = flat2(dy).select(Axis(0), &rows);
+                        general_mat_mul(F::one(), &xs.t(), &ds, beta, &mut w);
+                    }
+                    None => general_mat_mul(F::one(), &flat2(x).t(), &flat2(dy), beta, &mut w),
+                }
             }
             GradOp::Bias { dy, lengths, .. } => {
                 // Valid steps only, so that nothing at padded steps can leak in. Not
