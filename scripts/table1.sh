@@ -39,15 +39,15 @@ while [ $# -gt 0 ]; do
     shift
 done
 [ ${#data[@]} -gt 0 ] || data=(crohme synthetic)
-# Iteration budgets from measured per-iteration times on 2 cores (crohme-equations, K = 50,
-# recognizer-posterior inputs, three items per structure): seq2seq ~0.07 s (natural ~0.38 s,
-# DAgger ~1 s), MLP[1000] ~0.25 s (natural ~0.65 s); MLP rows get fewer iterations so that
-# the full script stays under an hour.
+# Every row has the same iteration budget (MLP rows had 150 of 250 while the script ran over
+# the hour). Measured times per run on 2 cores, 2 runs at once (crohme-equations, 250
+# iterations, K = 50): seq2seq 52 s (natural 71 s, DAgger 211 s), bilstm 136 s; MLP[1000]
+# 37 s per 150 iterations (natural 135 s). --mlp-iterations sets the MLP rows' apart.
 if [ $quick = 1 ]; then
     out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
     seeds="${seeds:-1}"
 else
-    out="${out:-results}"; iterations="${iterations:-250}"; mlp_iterations="${mlp_iterations:-150}"
+    out="${out:-results}"; iterations="${iterations:-250}"; mlp_iterations="${mlp_iterations:-$iterations}"
     seeds="${seeds:-1 2 3}"
 fi
 cores=$(nproc 2>/dev/null || echo 2)

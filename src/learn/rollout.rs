@@ -36,7 +36,8 @@ pub trait Actor: Sync {
     ) -> Result<Array2<f32>>;
 
     /// The memory of a batch whose row `i` continues row `rows[i]` of `memory` (rows may
-    /// repeat): how a beam search follows its surviving hypotheses.
+    /// repeat): how a beam search follows its surviving hypotheses, and how a rollout drops
+    /// its finished episodes. A row's probabilities must not depend on the other rows.
     fn select(&self, memory: &Self::Memory, rows: &[usize]) -> Result<Self::Memory>;
 }
 
