@@ -4,12 +4,10 @@
 use ndarray::{
     linalg::general_mat_mul, s, Array2, Array3, ArrayView2, ArrayView3, ArrayViewMut1, Axis,
 };
-
-use super::params::sparse_rows;
 use rand::rngs::StdRng;
 use rand::RngExt;
 
-use super::params::{Block, GradOp, Layout};
+use super::params::{sparse_rows, Block, GradOp, Layout};
 use super::real::{sigmoid, tanh, Real};
 
 /// One LSTM layer: `z = x Wx + h Wh + b`, gates `[i | f | g | o]` of width `hidden` each.
