@@ -346,32 +346,29 @@ fn rollout_batch<T: Task, P: Actor>(
     // dropped from the batch once a fifth of its rows are finished, so that the policy does
     // not step them; each row's arithmetic is the same whatever the batch (rows do not mix).
     let mut rows: Vec<usize> = (0..b).collect();
+    let mut obs = Array2::<f32>::zeros((b, od));
+    let mut legal = Array2::from_elem((b, na), false);
     loop {
-        let live: Vec<usize> = (0..b).filter(|&k| !task.is_done(&states[k])).collect();
-        if live.is_empty() {
+        // The batch rows whose episodes are still running.
+        let mut running: Vec<usize> = (0..rows.len())
+            .filter(|&i| !task.is_done(&states[rows[i]]))
+            .collect();
+        if running.is_empty() {
             break;
         }
-        if live.len() * 5 <= rows.len() * 4 {
+        if running.len() * 5 <= rows.len() * 4 {
             if let (Some(a), Some(m)) = (actor, memory.as_mut()) {
-                let keep: Vec<usize> = rows
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, &k)| !task.is_done(&states[k]))
-                    .map(|(i, _)| i)
-                    .collect();
-                *m = a.select(m, &keep)?;
+                *m = a.select(m, &running)?;
             }
-            rows = live.clone();
+            rows = running.iter().map(|&i| rows[i]).collect();
+            running = (0..rows.len()).collect();
+            obs = Array2::zeros((rows.len(), od));
+            legal = Array2::from_elem((rows.len(), na), false);
         }
-        let mut obs = Array2::<f32>::zeros((rows.len(), od));
-        let mut legal = Array2::from_elem((rows.len(), na), true);
-        // `slot[k]`: the row of live episode k.
-        let mut slot = vec![usize::MAX; b];
-        for (i, &k) in rows.iter().enumerate() {
-            slot[k] = i;
-            if task.is_done(&states[k]) {
-                continue;
-            }
+        obs.fill(0.0);
+        legal.fill(true);
+        for &i in &running {
+            let k = rows[i];
             task.observe(
                 &states[k],
                 obs.row_mut(i).as_slice_mut().expect("contiguous"),
@@ -385,8 +382,8 @@ fn rollout_batch<T: Task, P: Actor>(
             (Some(a), Some(m)) => Some(a.probs(m, obs.view(), legal.view())?),
             _ => None,
         };
-        for &k in &live {
-            let i = slot[k];
+        for &i in &running {
+            let k = rows[i];
             let lg = legal.row(i).to_slice().expect("contiguous");
             let pk = probs
                 .as_ref()

@@ -110,18 +110,11 @@ impl Lstm {
             return self.project(flat, x);
         };
         let x2 = x.into_shape_with_order((t * b, n)).expect("contiguous");
-        let bias = self.b.slice(flat);
-        let mut zc = Array2::from_shape_fn((rows.len(), 4 * self.hidden), |(_, j)| bias[j]);
-        general_mat_mul(
-            F::one(),
-            &x2.select(Axis(0), &rows),
-            &self.wx.view(flat),
-            F::one(),
-            &mut zc,
-        );
+        let valid = x2.select(Axis(0), &rows).insert_axis(Axis(1));
+        let zc = self.project(flat, valid.view());
         let mut z = Array2::zeros((t * b, 4 * self.hidden));
         for (&r, zr) in rows.iter().zip(zc.outer_iter()) {
-            z.row_mut(r).assign(&zr);
+            z.row_mut(r).assign(&zr.index_axis(Axis(0), 0));
         }
         z.into_shape_with_order((t, b, 4 * self.hidden))
             .expect("contiguous")
@@ -281,10 +274,9 @@ impl Lstm {
                 dh += &d.index_axis(Axis(0), t);
             }
             let mut dzt = dz.index_axis_mut(Axis(0), t);
-            for r in 0..b {
-                if t >= lengths[r] {
-                    continue; // state was held: dh, dc pass through unchanged, dz stays 0
-                }
+            // Rows that stepped at t; held rows pass dh, dc through unchanged, their dz stays 0.
+            let rows: Vec<usize> = (0..b).filter(|&r| t < lengths[r]).collect();
+            for &r in &rows {
                 let g = cache.gates.slice(s![t, r, ..]);
                 let g = g.as_slice().expect("row");
                 let tc = cache.tanh_c.slice(s![t, r, ..]);
@@ -304,7 +296,6 @@ impl Lstm {
                 }
             }
             // dh_{t-1} = dz_t Wh^T for rows that stepped (gathered); held rows keep dh.
-            let rows: Vec<usize> = (0..b).filter(|&r| t < lengths[r]).collect();
             let mut dh_prev = Array2::zeros((rows.len(), hd));
             general_mat_mul(
                 one,
