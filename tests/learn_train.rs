@@ -328,6 +328,15 @@ fn configs_are_checked_once() {
         .unwrap_err()
         .to_string()
         .contains("aggrevated_steps"));
+    let natural_steps = TrainConfig {
+        natural_steps: 0,
+        ..ok.clone()
+    };
+    assert!(natural_steps
+        .check()
+        .unwrap_err()
+        .to_string()
+        .contains("natural_steps"));
     for p in [-0.1, 1.0, f64::NAN] {
         let d = TrainConfig {
             input_dropout: p,
@@ -490,6 +499,34 @@ fn aggrevated_steps_per_iteration_are_taken() {
     assert_eq!(l1.len(), 4);
     assert_eq!(l1[0], l4[0]);
     assert_ne!(l1[1..], l4[1..]);
+}
+
+/// More natural steps per iteration: the same first loss and gradient (same start), a
+/// different run after it, a larger KL per iteration (the steps' sum), and reproducible.
+#[test]
+fn natural_steps_per_iteration_are_taken() {
+    let base = |steps| TrainConfig {
+        natural_steps: steps,
+        ..config(
+            Algo::AggrevatedNatural,
+            PolicyKind::Mlp { hidden: vec![16] },
+            4,
+        )
+    };
+    let one = run(base(1));
+    let three = run(base(3));
+    let again = run(base(3));
+    assert_eq!(three.best_params, again.best_params);
+    let col = |o: &aggrevated::learn::TrainOutcome,
+               f: fn(&aggrevated::learn::IterationRecord) -> Option<f64>| {
+        o.history.iter().filter_map(f).collect::<Vec<f64>>()
+    };
+    let (l1, l3) = (col(&one, |r| r.loss), col(&three, |r| r.loss));
+    assert_eq!(l1.len(), 4);
+    assert_eq!(l1[0], l3[0]);
+    assert_ne!(l1[1..], l3[1..]);
+    let (k1, k3) = (col(&one, |r| r.kl), col(&three, |r| r.kl));
+    assert!(k3[0] > k1[0], "{k3:?} vs {k1:?}");
 }
 
 /// With `average` beta, the policy evaluated and kept is the moving average of the iterates,

@@ -425,6 +425,33 @@ fn diagonal_damping_solves_the_diagonally_damped_system() {
     }
 }
 
+/// `step_overwriting` takes the step `step` takes, bit for bit, and leaves the scores as
+/// `S D^{-1/2}` under the diagonal damping (unchanged under the identity).
+#[test]
+fn overwriting_step_is_the_copying_step() {
+    let (k, d, c) = (5, 3 * 4096 + 17, 0.3);
+    let (s, g) = random(k, d, 23);
+    for damping in [Damping::Diagonal, Damping::Identity] {
+        for solver in [Solver::Woodbury, Solver::Cg { iters: 8 }] {
+            let ng = NaturalConfig {
+                lambda: 0.5,
+                max_kl: 0.01,
+                solver,
+                line_search: 0,
+                damping,
+            }
+            .build()
+            .unwrap();
+            let want = ng.step(&Fisher::new(s.view(), c).unwrap(), &g).unwrap();
+            let mut own = s.clone();
+            let got = ng.step_overwriting(own.view_mut(), c, &g).unwrap();
+            assert_eq!(got.direction, want.direction, "{damping:?} {solver:?}");
+            assert_eq!((got.eta, got.predicted_kl), (want.eta, want.predicted_kl));
+            assert_eq!(own == s, damping == Damping::Identity, "{damping:?}");
+        }
+    }
+}
+
 #[test]
 fn line_search_keeps_the_measured_kl_within_the_bound() {
     let pol = mlp(2, &[4], Activation::Tanh, categorical(3));

@@ -9,7 +9,7 @@ use super::rollout::{rollout, Record, RollIn};
 use super::task::Task;
 use super::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::error::Result;
-use crate::nn::{Adam, Fisher, Objective};
+use crate::nn::{Adam, EpisodeBatch, Fisher, Gradients, Objective};
 
 pub struct AggreVaTeD {
     /// `None`: the natural gradient.
@@ -119,50 +119,118 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                 }
             }
             None => {
-                // The gradient per step and trajectory, as the Fisher's 1 / (H sqrt K) scaling.
-                let grad: Vec<f32> = g.grad.iter().map(|v| v / (k * horizon)).collect();
-                let scores = g.scores.expect("scores were requested");
-                stats.grad_norm = grad.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
-                if !stats.loss.is_finite() || !stats.grad_norm.is_finite() {
-                    stats.skipped = Some(format!(
-                        "loss {} / gradient norm {} not finite",
-                        stats.loss, stats.grad_norm
-                    ));
-                } else if stats.grad_norm == 0.0 {
-                    // Every advantage is zero: the policy already agrees with the expert here.
-                    stats.kl = 0.0;
-                } else {
-                    let fisher = Fisher::new(
-                        scores.view(),
-                        Fisher::paper_scale(horizon.round() as usize, refs.len()),
-                    )?;
-                    let natural = &ctx.cfg.natural.config;
-                    let step = ctx.cfg.natural.step(&fisher, &grad).and_then(|mut step| {
-                        if natural.line_search == 0 {
-                            step.apply(params);
-                            Ok(step.predicted_kl as f64)
-                        } else {
-                            let kl = step.apply_within(
-                                ctx.policy,
-                                params,
-                                &batch,
-                                &g.trace,
-                                natural.max_kl as f32,
-                                natural.line_search,
-                            )?;
-                            Ok(kl as f64)
+                // Further natural steps refit the same states, as the Adam steps do: each at the
+                // current parameters, with the Fisher of the roll-in's actions scored there.
+                let taken = taken
+                    .as_ref()
+                    .expect("natural steps score the taken actions");
+                let mut first = Some(g);
+                stats.kl = 0.0;
+                for step in 0..ctx.cfg.natural_steps {
+                    let g = match first.take() {
+                        Some(g) => g,
+                        None => ctx.policy.gradients_reusing(
+                            params,
+                            &batch,
+                            &Objective::ExpectedAdvantage(&adv),
+                            Some(taken),
+                            self.scores.take(),
+                        )?,
+                    };
+                    let taken_step = self.natural_step(ctx, params, &batch, g, horizon, k)?;
+                    if step == 0 {
+                        stats.grad_norm = taken_step.grad_norm;
+                    }
+                    match taken_step.outcome {
+                        NaturalOutcome::Stepped(kl) => stats.kl += kl,
+                        NaturalOutcome::AtOptimum => break,
+                        NaturalOutcome::Skipped(why) => {
+                            stats.skipped = Some(if step == 0 {
+                                stats.kl = f64::NAN;
+                                why
+                            } else {
+                                format!("step {}: {why}", step + 1)
+                            });
+                            break;
                         }
-                    });
-                    match step {
-                        Ok(kl) => stats.kl = kl,
-                        Err(e) => stats.skipped = Some(format!("natural step: {e}")),
                     }
                 }
-                self.scores = Some(scores);
             }
         }
         Ok(stats)
     }
 
     optimizer_state!();
+}
+
+/// What one natural step did.
+enum NaturalOutcome {
+    /// Applied, with this KL (measured on the batch, or the quadratic model's without the line
+    /// search).
+    Stepped(f64),
+    /// Every advantage is zero: the policy already agrees with the expert here.
+    AtOptimum,
+    Skipped(String),
+}
+
+struct NaturalTaken {
+    grad_norm: f64,
+    outcome: NaturalOutcome,
+}
+
+impl AggreVaTeD {
+    /// One KL-bounded natural step from the gradients `g` (with scores) at `params`; keeps the
+    /// score matrix for the next solve to write over.
+    fn natural_step<T: Task>(
+        &mut self,
+        ctx: &Ctx<'_, T>,
+        params: &mut [f32],
+        batch: &EpisodeBatch<f32>,
+        g: Gradients<f32>,
+        horizon: f32,
+        k: f32,
+    ) -> Result<NaturalTaken> {
+        // The gradient per step and trajectory, as the Fisher's 1 / (H sqrt K) scaling.
+        let grad: Vec<f32> = g.grad.iter().map(|v| v / (k * horizon)).collect();
+        let mut scores = g.scores.expect("scores were requested");
+        let grad_norm = grad.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
+        let loss = g.loss as f64 / k as f64;
+        let outcome = if !loss.is_finite() || !grad_norm.is_finite() {
+            NaturalOutcome::Skipped(format!(
+                "loss {loss} / gradient norm {grad_norm} not finite"
+            ))
+        } else if grad_norm == 0.0 {
+            NaturalOutcome::AtOptimum
+        } else {
+            // The scores are written over (the next gradient refills the buffer anyway).
+            let scale = Fisher::paper_scale(horizon.round() as usize, batch.lengths.len());
+            let natural = &ctx.cfg.natural.config;
+            let step = ctx
+                .cfg
+                .natural
+                .step_overwriting(scores.view_mut(), scale, &grad)
+                .and_then(|mut step| {
+                    if natural.line_search == 0 {
+                        step.apply(params);
+                        Ok(step.predicted_kl as f64)
+                    } else {
+                        let kl = step.apply_within(
+                            ctx.policy,
+                            params,
+                            batch,
+                            &g.trace,
+                            natural.max_kl as f32,
+                            natural.line_search,
+                        )?;
+                        Ok(kl as f64)
+                    }
+                });
+            match step {
+                Ok(kl) => NaturalOutcome::Stepped(kl),
+                Err(e) => NaturalOutcome::Skipped(format!("natural step: {e}")),
+            }
+        };
+        self.scores = Some(scores);
+        Ok(NaturalTaken { grad_norm, outcome })
+    }
 }

@@ -94,6 +94,13 @@ pub struct TrainConfig {
     /// On crohme-equations, seq2seq (250 iterations, seeds 1-3) gets test UAS 0.887 with one
     /// step and 0.898 with four, but MLP[1000] at the same learning rate diverges with four.
     pub aggrevated_steps: usize,
+    /// KL-bounded steps of natural-gradient AggreVaTeD per iteration on the iteration's states
+    /// (the paper: 1), each with the gradient and Fisher at the current parameters. On
+    /// crohme-equations (seq2seq, 250 iterations, seeds 1-3) 4 steps learn faster (validation
+    /// UAS at iteration 60: 0.844 / 0.849 / 0.811 against 0.741 / 0.699 / 0.717) and end higher on
+    /// validation (0.885 against 0.868) but not on test (0.849 against 0.851), at about 4x the
+    /// time per iteration.
+    pub natural_steps: usize,
     /// Evaluate on validation and test every this many iterations (and at the end).
     pub eval_every: usize,
     /// Polyak averaging: when set to a decay beta in (0, 1), the policy evaluated, selected and
@@ -169,6 +176,7 @@ impl Default for TrainConfig {
             sl_iterations: 20,
             dagger_steps: 20,
             aggrevated_steps: 1,
+            natural_steps: 1,
             eval_every: 1,
             average: 0.0,
             lr_final: 1.0,
@@ -326,6 +334,9 @@ impl TrainConfig {
         }
         if self.aggrevated_steps == 0 {
             return bad("aggrevated_steps must be at least 1".into());
+        }
+        if self.natural_steps == 0 {
+            return bad("natural_steps must be at least 1".into());
         }
         if self.algo == Algo::Dagger && self.dagger_steps == 0 {
             return bad("dagger_steps must be at least 1".into());

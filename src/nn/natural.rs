@@ -8,7 +8,10 @@
 // `!(x > 0)` on purpose: NaN must fail these positivity checks.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView1, ArrayView2, ArrayViewMut1};
+use ndarray::{
+    linalg::general_mat_mul, s, Array1, Array2, ArrayView1, ArrayView2, ArrayViewMut1,
+    ArrayViewMut2,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -561,51 +564,80 @@ impl NaturalGradient {
         match self.config.damping {
             Damping::Identity => self.identity_step(fisher, g),
             Damping::Diagonal => {
-                // With D^{1/2} x = x', the system is (I' + lambda) x' = D^{-1/2} g for the
-                // Fisher I' of the scores S D^{-1/2}; g^T x and S x are unchanged.
-                check_g(fisher, g, F::c(self.config.lambda))?;
-                let c = fisher.scale.f64();
-                let mut diag = vec![0f64; fisher.dim()];
-                // Fixed column chunks in parallel, rows summed in order: thread-independent.
-                diag.par_chunks_mut(CHUNK).enumerate().for_each(|(i, out)| {
-                    let lo = i * CHUNK;
-                    let blk = fisher.scores.slice(s![.., lo..lo + out.len()]);
-                    for row in blk.rows() {
-                        for (d, v) in out.iter_mut().zip(row) {
-                            *d += c * c * v.f64() * v.f64();
-                        }
-                    }
-                });
-                let mean = diag.iter().sum::<f64>() / diag.len().max(1) as f64;
-                if !(mean.is_finite() && mean > 0.0) {
-                    return Err(Error::invalid(format!(
-                        "the Fisher diagonal has mean {mean}: no diagonal damping"
-                    )));
-                }
-                let inv_sqrt: Vec<F> = diag
-                    .iter()
-                    .map(|d| F::c(1.0 / (d + DIAGONAL_FLOOR * mean).sqrt()))
-                    .collect();
                 let mut scaled = fisher.scores.to_owned();
-                let d = fisher.dim();
-                scaled
-                    .as_slice_mut()
-                    .expect("a fresh array is contiguous")
-                    .par_chunks_mut(d.max(1))
-                    .for_each(|row| {
-                        for (v, w) in row.iter_mut().zip(&inv_sqrt) {
-                            *v *= *w;
-                        }
-                    });
-                let g2: Vec<F> = g.iter().zip(&inv_sqrt).map(|(a, w)| *a * *w).collect();
-                let inner = Fisher::new(scaled.view(), fisher.scale)?;
-                let mut step = self.identity_step(&inner, &g2)?;
-                for (x, w) in step.direction.iter_mut().zip(&inv_sqrt) {
-                    *x *= *w;
-                }
-                Ok(step)
+                self.diagonal_step(scaled.view_mut(), fisher.scale, g)
             }
         }
+    }
+
+    /// [`Self::step`] for scores the caller no longer needs: the diagonal damping rescales
+    /// them in place (to `S D^{-1/2}`) where `step` copies them. A K = 50 seq2seq score matrix
+    /// is about 260 MB, and its copy cost as much as the rest of the solve.
+    pub fn step_overwriting<F: Real>(
+        &self,
+        scores: ArrayViewMut2<F>,
+        scale: F,
+        g: &[F],
+    ) -> Result<NaturalStep<F>> {
+        match self.config.damping {
+            Damping::Identity => self.identity_step(&Fisher::new(scores.view(), scale)?, g),
+            Damping::Diagonal => self.diagonal_step(scores, scale, g),
+        }
+    }
+
+    /// With D^{1/2} x = x', the system is (I' + lambda) x' = D^{-1/2} g for the Fisher I' of
+    /// the scores S D^{-1/2} (written over `scores`); g^T x and S x are unchanged.
+    fn diagonal_step<F: Real>(
+        &self,
+        mut scores: ArrayViewMut2<F>,
+        scale: F,
+        g: &[F],
+    ) -> Result<NaturalStep<F>> {
+        let d = {
+            let fisher = Fisher::new(scores.view(), scale)?;
+            check_g(&fisher, g, F::c(self.config.lambda))?;
+            fisher.dim()
+        };
+        let c = scale.f64();
+        let mut diag = vec![0f64; d];
+        // Fixed column chunks in parallel, rows summed in order: thread-independent.
+        diag.par_chunks_mut(CHUNK).enumerate().for_each(|(i, out)| {
+            let lo = i * CHUNK;
+            let blk = scores.slice(s![.., lo..lo + out.len()]);
+            for row in blk.rows() {
+                for (d, v) in out.iter_mut().zip(row) {
+                    *d += c * c * v.f64() * v.f64();
+                }
+            }
+        });
+        let mean = diag.iter().sum::<f64>() / diag.len().max(1) as f64;
+        if !(mean.is_finite() && mean > 0.0) {
+            return Err(Error::invalid(format!(
+                "the Fisher diagonal has mean {mean}: no diagonal damping"
+            )));
+        }
+        let inv_sqrt: Vec<F> = diag
+            .iter()
+            .map(|d| F::c(1.0 / (d + DIAGONAL_FLOOR * mean).sqrt()))
+            .collect();
+        scores.rows_mut().into_iter().for_each(|mut row| {
+            row.as_slice_mut()
+                .expect("score rows are contiguous")
+                .par_chunks_mut(CHUNK)
+                .zip(inv_sqrt.par_chunks(CHUNK))
+                .for_each(|(r, w)| {
+                    for (v, w) in r.iter_mut().zip(w) {
+                        *v *= *w;
+                    }
+                });
+        });
+        let g2: Vec<F> = g.iter().zip(&inv_sqrt).map(|(a, w)| *a * *w).collect();
+        let inner = Fisher::new(scores.view(), scale)?;
+        let mut step = self.identity_step(&inner, &g2)?;
+        for (x, w) in step.direction.iter_mut().zip(&inv_sqrt) {
+            *x *= *w;
+        }
+        Ok(step)
     }
 
     fn identity_step<F: Real>(&self, fisher: &Fisher<F>, g: &[F]) -> Result<NaturalStep<F>> {
