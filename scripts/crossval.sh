@@ -16,7 +16,7 @@
 # seq2seq-t2 (the default recognizer's posteriors at temperature 2), seq2seq-auto,
 # bilstm-auto, seq2seq-ink-extra-auto, bilstm-ink-extra-auto (temperature "auto": each fold's
 # recognizer picks T by its out-of-fold NLL), seq2seq-auto-lr01, bilstm-auto-lr01 ("auto" and
-# the cosine learning rate to 0.1).
+# the cosine learning rate to 0.1), seq2seq-auto-jitter03 ("auto" and geometry_jitter = 0.3).
 # Each row and seed takes about 6-12 min (seq2seq) or 14-15 min (bilstm) on 2 cores, plus about
 # 20 min for the recognizers of an *-extra row; finished folds are reused when run again.
 # Output: OUT/<row>-s<seed>/cv.json (and each fold's model, log and result), OUT/crossval.md.
@@ -29,7 +29,7 @@ out="results/crossval"
 seeds="1 2"
 folds=10
 iterations=250
-rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto seq2seq-auto-lr01 bilstm-auto-lr01"
+rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto seq2seq-auto-lr01 bilstm-auto-lr01 seq2seq-auto-jitter03"
 while [ $# -gt 0 ]; do
     case "$1" in
         --data) data="${2:?--data needs a folder}"; shift ;;
@@ -66,6 +66,7 @@ spec() {
         seq2seq-auto-lr01) echo "seq2seq geometry posterior $out/config-auto-lr01.toml" ;;
         bilstm-auto-lr01) echo "bilstm geometry posterior $out/config-auto-lr01.toml" ;;
         bilstm-auto) echo "bilstm geometry posterior $out/config-auto.toml" ;;
+        seq2seq-auto-jitter03) echo "seq2seq geometry posterior $out/config-auto-jitter03.toml" ;;
         seq2seq-ink-extra-auto) echo "seq2seq geometry posterior $out/config-ink-extra-auto.toml" ;;
         bilstm-ink-extra-auto) echo "bilstm geometry posterior $out/config-ink-extra-auto.toml" ;;
         *) echo "crossval.sh: unknown row $1" >&2; exit 2 ;;
@@ -86,6 +87,7 @@ printf "$train"'lr_final = 0.1\n[recognizer]\ntemperature = 1.0\n' > "$out/confi
 printf "$train"'[recognizer]\ntemperature = 2.0\n' > "$out/config-t2.toml"
 printf "$train"'[recognizer]\ntemperature = "auto"\n' > "$out/config-auto.toml"
 printf "$train"'lr_final = 0.1\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-lr01.toml"
+printf "$train"'geometry_jitter = 0.3\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-jitter03.toml"
 # A benchmark imported from ../shared/data/crohme into OUT/data, unless there already.
 imported() {
     local d="$out/data/$1"

@@ -1,7 +1,7 @@
 //! The parsing task through the generic Task interface: the expert parses perfectly, Q* is
 //! the running loss plus the oracle cost, observations have the promised layout.
 
-use aggrevated::learn::{FeatureSet, ParseInstance, ParsingTask, Task};
+use aggrevated::learn::{FeatureSet, GeometryJitter, ParseInstance, ParsingTask, Task};
 use aggrevated::parse::ArcEager;
 use aggrevated::tree::DepTree;
 use ndarray::Array2;
@@ -226,4 +226,74 @@ fn bad_instances_are_refused_and_non_projective_ones_lifted() {
         t.step(&mut s, a);
     }
     assert_eq!(t.outcome(&s).cost, 1.0);
+}
+
+/// A jittered task's episodes read perturbed geometry, the same for the same reset seed and
+/// different for another, within the promised bounds; appearance, legal actions and Q* are
+/// those of the clean task.
+#[test]
+fn geometry_jitter_perturbs_only_the_geometry() {
+    let features = FeatureSet::paper_mlp().with_geometry();
+    let clean = task(features);
+    let j = 0.2f32;
+    let jittered = task(features)
+        .with_jitter(GeometryJitter { scale: j })
+        .unwrap();
+    let inst = &clean.instances()[2];
+    let a = GeometryJitter { scale: j }.apply(&inst.geometry, 5);
+    assert_eq!(a, GeometryJitter { scale: j }.apply(&inst.geometry, 5));
+    assert_ne!(a, GeometryJitter { scale: j }.apply(&inst.geometry, 6));
+    let limit = (2.0 * j).exp() * (1.0 + 1e-5);
+    for (g, o) in a.rows().into_iter().zip(inst.geometry.rows()) {
+        for c in [2, 3] {
+            let ratio = g[c] / o[c];
+            assert!(ratio > 0.0 && ratio <= limit && ratio >= 1.0 / limit, "{ratio}");
+        }
+        // The centre keeps its place in the box.
+        let rel = |r: ndarray::ArrayView1<f32>| (r[4] - r[1]) / r[3];
+        assert!((rel(g) - rel(o)).abs() < 1e-5);
+    }
+
+    let (na, od) = (clean.num_actions(), clean.obs_dim());
+    let (mut q0, mut q1) = (vec![0f32; na], vec![0f32; na]);
+    let (mut o0, mut o1) = (vec![0f32; od], vec![0f32; od]);
+    let mut s0 = clean.reset(2, 9);
+    let mut s1 = jittered.reset(2, 9);
+    let ctx0 = clean.context(&s0).unwrap().to_owned();
+    let ctx1 = jittered.context(&s1).unwrap().to_owned();
+    assert_eq!(ctx0.slice(ndarray::s![.., ..4]), ctx1.slice(ndarray::s![.., ..4]));
+    assert_ne!(ctx0.slice(ndarray::s![.., 4..]), ctx1.slice(ndarray::s![.., 4..]));
+    assert_eq!(
+        ctx1.slice(ndarray::s![.., 4..]),
+        GeometryJitter { scale: j }.apply(&inst.geometry, 9)
+    );
+    let mut geometry_differs = false;
+    while !clean.is_done(&s0) {
+        clean.observe(&s0, &mut o0);
+        jittered.observe(&s1, &mut o1);
+        // Slots are presence, 4 appearance values, 5 geometry values; each arc slot is
+        // followed by its direction flag.
+        for slot in 0..9 {
+            let at = if slot < 6 { slot * 10 } else { 60 + (slot - 6) * 11 };
+            assert_eq!(o0[at..at + 5], o1[at..at + 5]);
+            geometry_differs |= o0[at + 5..at + 10] != o1[at + 5..at + 10];
+        }
+        clean.expert_q(&s0, &mut q0);
+        jittered.expert_q(&s1, &mut q1);
+        assert_eq!(q0, q1);
+        let a = clean.expert_action(&s0);
+        assert_eq!(a, jittered.expert_action(&s1));
+        clean.step(&mut s0, a);
+        jittered.step(&mut s1, a);
+    }
+    assert!(geometry_differs);
+    assert_eq!(clean.outcome(&s0), jittered.outcome(&s1));
+
+    let no_geometry = task(FeatureSet::paper_mlp());
+    assert!(no_geometry
+        .with_jitter(GeometryJitter { scale: j })
+        .is_err());
+    assert!(task(features)
+        .with_jitter(GeometryJitter { scale: f32::NAN })
+        .is_err());
 }

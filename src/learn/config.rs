@@ -127,6 +127,13 @@ pub struct TrainConfig {
     /// classes 0.914 at 0.2 and 0.899 at 0.4, against 0.922.
     #[serde(skip_serializing_if = "is_zero")]
     pub input_dropout: f64,
+    /// Parsing, beyond the paper: each training episode reads its expression's geometry
+    /// perturbed by this scale (`learn::parsing::GeometryJitter`: the whole expression
+    /// stretched by up to `exp(j)` along each axis, each symbol resized by up to `exp(j / 2)`
+    /// and moved by up to `j / 2` median symbol heights), as another writer might have laid it
+    /// out. Evaluation reads the data as it is. 0: none.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub geometry_jitter: f64,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
     pub recognizer: RecognizerConfig,
 }
@@ -181,6 +188,7 @@ impl Default for TrainConfig {
             average: 0.0,
             lr_final: 1.0,
             input_dropout: 0.0,
+            geometry_jitter: 0.0,
             recognizer: RecognizerConfig::default(),
         }
     }
@@ -334,6 +342,12 @@ impl TrainConfig {
         }
         if self.aggrevated_steps == 0 {
             return bad("aggrevated_steps must be at least 1".into());
+        }
+        if !(self.geometry_jitter.is_finite() && self.geometry_jitter >= 0.0) {
+            return bad(format!(
+                "geometry_jitter must be finite and >= 0, got {}",
+                self.geometry_jitter
+            ));
         }
         if self.natural_steps == 0 {
             return bad("natural_steps must be at least 1".into());

@@ -149,7 +149,7 @@ impl<T: Task> Task for StackedTask<T> {
         }
     }
 
-    fn context(&self, s: &Self::State) -> Option<ArrayView2<'_, f32>> {
+    fn context<'a>(&'a self, s: &'a Self::State) -> Option<ArrayView2<'a, f32>> {
         self.contexts[s.instance].as_ref().map(|c| c.view())
     }
 

@@ -3,12 +3,12 @@
 
 use super::config::CheckedConfig;
 use super::ensemble::{EnsembleActor, StackedTask};
-use super::parsing::{instances, FeatureSet, ParseInstance, ParsingTask};
+use super::parsing::{instances, FeatureSet, GeometryJitter, ParseInstance, ParsingTask};
 use super::policy::{NnActor, PolicyKind};
 use super::rollout::{rollout, Record};
 use super::task::Task;
 use super::train::sample_indices;
-use super::train::{train, IterationRecord, Splits, TrainOptions, TrainOutcome};
+use super::train::{eval_seed, evaluate, train, IterationRecord, Splits, TrainOptions, TrainOutcome};
 use crate::algebra::dataset::{Dataset, Expression, Split};
 use crate::algebra::recognize::{self, ExtraData, RecognizerConfig, SymbolClassifier, Temperature};
 use crate::error::{Error, Result};
@@ -788,18 +788,38 @@ pub fn train_parser(
     let splits = parsing_splits(ds, set, appearance, recognition.as_ref())?;
     let policy = c.policy.architecture(&splits.train)?.build::<f32>()?;
     let init = policy.init_params(c.seed);
-    let outcome = train(
+    let jittered = if c.geometry_jitter > 0.0 {
+        let t = &splits.train;
+        let task = ParsingTask::new(t.system().clone(), t.instances().to_vec(), set)?;
+        Some(task.with_jitter(GeometryJitter {
+            scale: c.geometry_jitter as f32,
+        })?)
+    } else {
+        None
+    };
+    let mut outcome = train(
         cfg,
         policy.as_ref(),
         init,
         Splits {
-            train: &splits.train,
+            train: jittered.as_ref().unwrap_or(&splits.train),
             validation: &splits.validation,
             test: &splits.test,
         },
         options,
         on_record,
     )?;
+    if jittered.is_some() {
+        // The training UAS reported is of the training data as it is.
+        outcome.train = evaluate(
+            &splits.train,
+            policy.as_ref(),
+            &outcome.best_params,
+            c.algo,
+            eval_seed(c.seed),
+            c.threads,
+        )?;
+    }
     let model = parsing_model(
         policy.as_ref(),
         &outcome,

@@ -13,6 +13,9 @@ use crate::error::{Error, Result};
 use crate::parse::{ArcEager, Config, DynamicOracle, Transition};
 use crate::tree::DepTree;
 use ndarray::{Array2, ArrayView1, ArrayView2, ArrayViewMut1};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use std::sync::Arc;
 
 /// Columns of a token's geometry row, as the algebra data provides it: x-min, y-min, width,
 /// height, vertical centre, in units of the expression's median symbol height.
@@ -291,6 +294,49 @@ pub struct ParsingTask {
     obs_dim: usize,
     /// Action table index -> transition, precomputed.
     transitions: Vec<Transition>,
+    /// Per-episode random perturbation of the geometry (training roll-ins only).
+    jitter: Option<GeometryJitter>,
+}
+
+/// Beyond the paper: each episode reads its sentence's geometry perturbed as another writer
+/// might have laid it out: the whole expression stretched by `exp(u j)` horizontally and,
+/// independently, vertically, and each symbol resized by `exp(u j / 2)` about its centre and
+/// moved by `u j / 2` median symbol heights along each axis (every `u` uniform in [-1, 1],
+/// drawn from the episode's seed). The appearance, the gold tree and the oracle are unchanged.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GeometryJitter {
+    pub scale: f32,
+}
+
+impl GeometryJitter {
+    /// `geometry` perturbed, from `seed`.
+    pub fn apply(&self, geometry: &Array2<f32>, seed: u64) -> Array2<f32> {
+        let j = self.scale;
+        let mut rng = StdRng::seed_from_u64(seed);
+        let mut u = move || rng.random_range(-1.0f32..=1.0);
+        let (sx, sy) = ((u() * j).exp(), (u() * j).exp());
+        let mut out = geometry.clone();
+        for mut row in out.rows_mut() {
+            let (r, dx, dy) = ((u() * j / 2.0).exp(), u() * j / 2.0, u() * j / 2.0);
+            let cx = row[X_MIN] + row[WIDTH] / 2.0;
+            let w = row[WIDTH] * sx * r;
+            row[X_MIN] = sx * cx + dx - w / 2.0;
+            row[WIDTH] = w;
+            let yc = sy * row[Y_CENTRE] + dy;
+            let above = (row[Y_CENTRE] - row[Y_MIN]) * sy * r;
+            row[Y_MIN] = yc - above;
+            row[Y_CENTRE] = yc;
+            row[HEIGHT] *= sy * r;
+        }
+        out
+    }
+}
+
+/// An episode's own perturbed geometry and the encoder input built from it.
+#[derive(Debug)]
+pub struct Jittered {
+    geometry: Array2<f32>,
+    context: Array2<f32>,
 }
 
 /// A parser in the middle of a sentence.
@@ -300,6 +346,8 @@ pub struct ParseState {
     pub config: Config,
     /// Gold arcs lost so far (the sum of the costs of the actions taken).
     pub lost: u32,
+    /// The episode's perturbed geometry, under [`ParsingTask::with_jitter`].
+    pub jittered: Option<Arc<Jittered>>,
 }
 
 impl ParsingTask {
@@ -360,17 +408,7 @@ impl ParsingTask {
         }
         let contexts = instances
             .iter()
-            .map(|inst| {
-                if features.geometry {
-                    ndarray::concatenate(
-                        ndarray::Axis(1),
-                        &[inst.appearance.view(), inst.geometry.view()],
-                    )
-                    .expect("rows agree")
-                } else {
-                    inst.appearance.clone()
-                }
-            })
+            .map(|inst| context_of(inst, &inst.geometry, features))
             .collect();
         let transitions = (0..system.num_actions())
             .map(|a| system.transition(a).expect("in the table"))
@@ -385,7 +423,26 @@ impl ParsingTask {
             slot_dim,
             obs_dim,
             transitions,
+            jitter: None,
         })
+    }
+
+    /// Every episode started from now on reads its sentence's geometry perturbed by `jitter`
+    /// (see [`GeometryJitter`]); for a training task: evaluation tasks read the data as it is.
+    pub fn with_jitter(mut self, jitter: GeometryJitter) -> Result<Self> {
+        if !(jitter.scale.is_finite() && jitter.scale > 0.0) {
+            return Err(Error::invalid(format!(
+                "the geometry jitter must be finite and > 0, got {}",
+                jitter.scale
+            )));
+        }
+        if !self.features.geometry {
+            return Err(Error::invalid(
+                "the geometry jitter needs features that read the geometry",
+            ));
+        }
+        self.jitter = Some(jitter);
+        Ok(self)
     }
 
     pub fn system(&self) -> &ArcEager {
@@ -409,8 +466,22 @@ impl ParsingTask {
         self.transitions[action]
     }
 
+    /// The geometry episode `s` reads.
+    fn geometry<'a>(&'a self, s: &'a ParseState) -> &'a Array2<f32> {
+        match &s.jittered {
+            Some(j) => &j.geometry,
+            None => &self.instances[s.instance].geometry,
+        }
+    }
+
     /// Writes one item slot: presence, appearance, geometry (and nothing for an absent item).
-    fn write_slot(&self, inst: &ParseInstance, token: Option<u32>, out: &mut [f32]) {
+    fn write_slot(
+        &self,
+        inst: &ParseInstance,
+        geometry: &Array2<f32>,
+        token: Option<u32>,
+        out: &mut [f32],
+    ) {
         out.fill(0.0);
         let Some(t) = token else { return };
         let row = t as usize - 1;
@@ -419,19 +490,31 @@ impl ParsingTask {
         ArrayViewMut1::from(&mut out[1..1 + a]).assign(&inst.appearance.row(row));
         if self.features.geometry {
             ArrayViewMut1::from(&mut out[1 + a..1 + a + GEOMETRY_DIM])
-                .assign(&inst.geometry.row(row));
+                .assign(&geometry.row(row));
         }
+    }
+}
+
+/// The encoder input of a sentence: appearance, and `geometry` when the features read it.
+fn context_of(inst: &ParseInstance, geometry: &Array2<f32>, features: FeatureSet) -> Array2<f32> {
+    if features.geometry {
+        ndarray::concatenate(
+            ndarray::Axis(1),
+            &[inst.appearance.view(), geometry.view()],
+        )
+        .expect("rows agree")
+    } else {
+        inst.appearance.clone()
     }
 }
 
 /// Relative geometry of a left item and a right item: horizontal gap, vertical offset of the
 /// centres and of the tops, log height ratio, presence flag (all zero when either is absent).
-fn relative(inst: &ParseInstance, left: Option<u32>, right: Option<u32>, rel: &mut [f32]) {
+fn relative(g: &Array2<f32>, left: Option<u32>, right: Option<u32>, rel: &mut [f32]) {
     rel.fill(0.0);
     let (Some(l), Some(r)) = (left, right) else {
         return;
     };
-    let g = &inst.geometry;
     let (lr, rr) = (l as usize - 1, r as usize - 1);
     rel[0] = g[[rr, X_MIN]] - (g[[lr, X_MIN]] + g[[lr, WIDTH]]);
     rel[1] = g[[rr, Y_CENTRE]] - g[[lr, Y_CENTRE]];
@@ -463,16 +546,26 @@ impl Task for ParsingTask {
         self.contexts[0].ncols()
     }
 
-    fn reset(&self, i: usize, _seed: u64) -> ParseState {
+    fn reset(&self, i: usize, seed: u64) -> ParseState {
+        let inst = &self.instances[i];
+        let jittered = self.jitter.map(|j| {
+            let geometry = j.apply(&inst.geometry, seed);
+            let context = context_of(inst, &geometry, self.features);
+            Arc::new(Jittered { geometry, context })
+        });
         ParseState {
             instance: i,
-            config: Config::new(self.instances[i].len()),
+            config: Config::new(inst.len()),
             lost: 0,
+            jittered,
         }
     }
 
-    fn context(&self, s: &ParseState) -> Option<ArrayView2<'_, f32>> {
-        Some(self.contexts[s.instance].view())
+    fn context<'a>(&'a self, s: &'a ParseState) -> Option<ArrayView2<'a, f32>> {
+        Some(match &s.jittered {
+            Some(j) => j.context.view(),
+            None => self.contexts[s.instance].view(),
+        })
     }
 
     fn observe(&self, s: &ParseState, out: &mut [f32]) {
@@ -482,6 +575,7 @@ impl Task for ParsingTask {
             "observation buffer of the wrong width"
         );
         let inst = &self.instances[s.instance];
+        let geo = self.geometry(s);
         let c = &s.config;
         let f = self.features;
         let d = self.slot_dim;
@@ -499,27 +593,27 @@ impl Task for ParsingTask {
         for k in 0..f.stack {
             let tok = stack.len().checked_sub(k + 1).map(|i| stack[i]);
             point(tok);
-            self.write_slot(inst, tok, &mut out[at..at + d]);
+            self.write_slot(inst, geo, tok, &mut out[at..at + d]);
             at += d;
         }
         for k in 0..f.buffer {
             let tok = c.front().map(|b| b + k as u32).filter(|&t| c.in_buffer(t));
             point(tok);
-            self.write_slot(inst, tok, &mut out[at..at + d]);
+            self.write_slot(inst, geo, tok, &mut out[at..at + d]);
             at += d;
         }
         let arcs = c.arcs();
         for k in 0..f.arcs {
             let dep = arcs.len().checked_sub(k + 1).map(|i| arcs[i]);
             point(dep);
-            self.write_slot(inst, dep, &mut out[at..at + d]);
+            self.write_slot(inst, geo, dep, &mut out[at..at + d]);
             at += d;
             // Direction of the arc: 1 when the head is to the left of the dependent.
             out[at] = dep.map_or(0.0, |t| (c.head(t).unwrap_or(0) < t) as u8 as f32);
             at += 1;
         }
         if f.geometry {
-            relative(inst, c.top(), c.front(), &mut out[at..at + RELATIVE_DIM]);
+            relative(geo, c.top(), c.front(), &mut out[at..at + RELATIVE_DIM]);
             at += RELATIVE_DIM;
             let n = c.len().max(1) as f32;
             out[at] = stack.len() as f32 / n;
@@ -544,14 +638,14 @@ impl Task for ParsingTask {
             let s0_head = s0.and_then(|t| c.head(t)).filter(|&h| h > 0);
             for tok in [s0_head, s0_left, s0_right, b0_left] {
                 point(tok);
-                self.write_slot(inst, tok, &mut out[at..at + d]);
+                self.write_slot(inst, geo, tok, &mut out[at..at + d]);
                 at += d;
             }
             if f.geometry {
                 let s1 = stack.len().checked_sub(2).map(|i| stack[i]);
-                relative(inst, s1, c.front(), &mut out[at..at + RELATIVE_DIM]);
+                relative(geo, s1, c.front(), &mut out[at..at + RELATIVE_DIM]);
                 at += RELATIVE_DIM;
-                relative(inst, s0_head, c.front(), &mut out[at..at + RELATIVE_DIM]);
+                relative(geo, s0_head, c.front(), &mut out[at..at + RELATIVE_DIM]);
                 at += RELATIVE_DIM;
             }
         }

@@ -44,7 +44,7 @@ pub trait Task: Sync {
     fn reset(&self, i: usize, seed: u64) -> Self::State;
 
     /// The input sequence of the episode (`len x context_dim`), if the task has one.
-    fn context(&self, s: &Self::State) -> Option<ArrayView2<'_, f32>>;
+    fn context<'a>(&'a self, s: &'a Self::State) -> Option<ArrayView2<'a, f32>>;
 
     /// Writes the learner's observation of `s` into `out` (`obs_dim` values).
     fn observe(&self, s: &Self::State, out: &mut [f32]);
