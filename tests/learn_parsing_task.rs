@@ -247,7 +247,10 @@ fn geometry_jitter_perturbs_only_the_geometry() {
     for (g, o) in a.rows().into_iter().zip(inst.geometry.rows()) {
         for c in [2, 3] {
             let ratio = g[c] / o[c];
-            assert!(ratio > 0.0 && ratio <= limit && ratio >= 1.0 / limit, "{ratio}");
+            assert!(
+                ratio > 0.0 && ratio <= limit && ratio >= 1.0 / limit,
+                "{ratio}"
+            );
         }
         // The centre keeps its place in the box.
         let rel = |r: ndarray::ArrayView1<f32>| (r[4] - r[1]) / r[3];
@@ -261,8 +264,14 @@ fn geometry_jitter_perturbs_only_the_geometry() {
     let mut s1 = jittered.reset(2, 9);
     let ctx0 = clean.context(&s0).unwrap().to_owned();
     let ctx1 = jittered.context(&s1).unwrap().to_owned();
-    assert_eq!(ctx0.slice(ndarray::s![.., ..4]), ctx1.slice(ndarray::s![.., ..4]));
-    assert_ne!(ctx0.slice(ndarray::s![.., 4..]), ctx1.slice(ndarray::s![.., 4..]));
+    assert_eq!(
+        ctx0.slice(ndarray::s![.., ..4]),
+        ctx1.slice(ndarray::s![.., ..4])
+    );
+    assert_ne!(
+        ctx0.slice(ndarray::s![.., 4..]),
+        ctx1.slice(ndarray::s![.., 4..])
+    );
     assert_eq!(
         ctx1.slice(ndarray::s![.., 4..]),
         GeometryJitter { scale: j }.apply(&inst.geometry, 9)
@@ -274,7 +283,11 @@ fn geometry_jitter_perturbs_only_the_geometry() {
         // Slots are presence, 4 appearance values, 5 geometry values; each arc slot is
         // followed by its direction flag.
         for slot in 0..9 {
-            let at = if slot < 6 { slot * 10 } else { 60 + (slot - 6) * 11 };
+            let at = if slot < 6 {
+                slot * 10
+            } else {
+                60 + (slot - 6) * 11
+            };
             assert_eq!(o0[at..at + 5], o1[at..at + 5]);
             geometry_differs |= o0[at + 5..at + 10] != o1[at + 5..at + 10];
         }

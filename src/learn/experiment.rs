@@ -8,7 +8,9 @@ use super::policy::{NnActor, PolicyKind};
 use super::rollout::{rollout, Record};
 use super::task::Task;
 use super::train::sample_indices;
-use super::train::{eval_seed, evaluate, train, IterationRecord, Splits, TrainOptions, TrainOutcome};
+use super::train::{
+    eval_seed, evaluate, train, IterationRecord, Splits, TrainOptions, TrainOutcome,
+};
 use crate::algebra::dataset::{Dataset, Expression, Split};
 use crate::algebra::recognize::{self, ExtraData, RecognizerConfig, SymbolClassifier, Temperature};
 use crate::error::{Error, Result};

@@ -489,8 +489,7 @@ impl ParsingTask {
         let a = self.appearance_dim;
         ArrayViewMut1::from(&mut out[1..1 + a]).assign(&inst.appearance.row(row));
         if self.features.geometry {
-            ArrayViewMut1::from(&mut out[1 + a..1 + a + GEOMETRY_DIM])
-                .assign(&geometry.row(row));
+            ArrayViewMut1::from(&mut out[1 + a..1 + a + GEOMETRY_DIM]).assign(&geometry.row(row));
         }
     }
 }
@@ -498,11 +497,8 @@ impl ParsingTask {
 /// The encoder input of a sentence: appearance, and `geometry` when the features read it.
 fn context_of(inst: &ParseInstance, geometry: &Array2<f32>, features: FeatureSet) -> Array2<f32> {
     if features.geometry {
-        ndarray::concatenate(
-            ndarray::Axis(1),
-            &[inst.appearance.view(), geometry.view()],
-        )
-        .expect("rows agree")
+        ndarray::concatenate(ndarray::Axis(1), &[inst.appearance.view(), geometry.view()])
+            .expect("rows agree")
     } else {
         inst.appearance.clone()
     }
