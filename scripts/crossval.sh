@@ -17,7 +17,8 @@
 # bilstm-auto, seq2seq-ink-extra-auto, bilstm-ink-extra-auto (temperature "auto": each fold's
 # recognizer picks T by its out-of-fold NLL), seq2seq-auto-lr01, bilstm-auto-lr01 ("auto" and
 # the cosine learning rate to 0.1), seq2seq-auto-jitter03 ("auto" and geometry_jitter = 0.3).
-# Each row and seed takes about 6-12 min (seq2seq) or 14-15 min (bilstm) on 2 cores, plus about
+# Each row and seed takes about 3-4.5 min (seq2seq; 6-12 min before the LSTM passes skipped
+# their padded steps) or 14-15 min (bilstm, measured before that) on 2 cores, plus about
 # 20 min for the recognizers of an *-extra row; finished folds are reused when run again.
 # Output: OUT/<row>-s<seed>/cv.json (and each fold's model, log and result), OUT/crossval.md.
 set -euo pipefail

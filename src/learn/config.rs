@@ -131,7 +131,9 @@ pub struct TrainConfig {
     /// perturbed by this scale (`learn::parsing::GeometryJitter`: the whole expression
     /// stretched by up to `exp(j)` along each axis, each symbol resized by up to `exp(j / 2)`
     /// and moved by up to `j / 2` median symbol heights), as another writer might have laid it
-    /// out. Evaluation reads the data as it is. 0: none.
+    /// out. Evaluation reads the data as it is. 0: none. On crohme-equations (the table's
+    /// seq2seq, seeds 1-3) 0.3 gives writer cross-validation UAS 0.845 against 0.842 and test
+    /// UAS 0.909 against 0.909 (0.901 at 0.1); bilstm test 0.913 against 0.912.
     #[serde(skip_serializing_if = "is_zero")]
     pub geometry_jitter: f64,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
