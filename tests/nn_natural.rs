@@ -136,6 +136,7 @@ fn natural_step_is_invariant_to_a_scaled_layer_and_the_plain_gradient_is_not() {
         max_kl: 0.01,
         solver: Solver::Woodbury,
         line_search: 0,
+        expand: false,
         damping: Default::default(),
     }
     .build()
@@ -210,6 +211,7 @@ fn kl_step_size_and_measured_kl() {
         max_kl: delta,
         solver: Solver::Cg { iters: 20 },
         line_search: 0,
+        expand: false,
         damping: Default::default(),
     }
     .build()
@@ -241,6 +243,7 @@ fn invalid_natural_settings_are_errors() {
         max_kl: 0.01,
         solver: Solver::Woodbury,
         line_search: 0,
+        expand: false,
         damping: Default::default(),
     }
     .build()
@@ -250,6 +253,7 @@ fn invalid_natural_settings_are_errors() {
         max_kl: 0.0,
         solver: Solver::Woodbury,
         line_search: 0,
+        expand: false,
         damping: Default::default(),
     }
     .build()
@@ -259,6 +263,7 @@ fn invalid_natural_settings_are_errors() {
         max_kl: 0.01,
         solver: Solver::Cg { iters: 0 },
         line_search: 0,
+        expand: false,
         damping: Default::default(),
     }
     .build()
@@ -268,6 +273,7 @@ fn invalid_natural_settings_are_errors() {
         max_kl: 0.01,
         solver: Solver::Woodbury,
         line_search: 0,
+        expand: false,
         damping: Default::default(),
     }
     .build()
@@ -323,6 +329,7 @@ fn gram_space_cg_has_the_iterates_of_plain_cg() {
         max_kl: 0.01,
         solver: Solver::CgGram { iters: 0 },
         line_search: 0,
+        expand: false,
         damping: Default::default(),
     }
     .build()
@@ -343,6 +350,7 @@ fn predicted_kl_from_the_solvers_shortcuts_matches_a_direct_pass() {
             max_kl: 0.02,
             solver,
             line_search: 0,
+            expand: false,
             damping: Default::default(),
         }
         .build()
@@ -400,6 +408,7 @@ fn diagonal_damping_solves_the_diagonally_damped_system() {
             max_kl: 0.01,
             solver,
             line_search: 0,
+            expand: false,
             damping: Damping::Diagonal,
         }
         .build()
@@ -438,6 +447,7 @@ fn overwriting_step_is_the_copying_step() {
                 max_kl: 0.01,
                 solver,
                 line_search: 0,
+                expand: false,
                 damping,
             }
             .build()
@@ -472,6 +482,7 @@ fn line_search_keeps_the_measured_kl_within_the_bound() {
         max_kl: 50.0,
         solver: Solver::Woodbury,
         line_search: 0,
+        expand: false,
         damping: Damping::Identity,
     }
     .build()
@@ -490,17 +501,74 @@ fn line_search_keeps_the_measured_kl_within_the_bound() {
     let mut none = big.clone();
     let mut params = p.clone();
     assert!(none
-        .apply_within(&pol, &mut params, &batch, &before, bound, 0)
+        .apply_within(&pol, &mut params, &batch, &before, bound, 0, false)
         .is_err());
     assert_eq!(params, p, "a failed line search leaves the parameters");
 
     let mut step = big.clone();
     let kl = step
-        .apply_within(&pol, &mut params, &batch, &before, bound, 30)
+        .apply_within(&pol, &mut params, &batch, &before, bound, 30, false)
         .unwrap();
     assert!(kl <= bound && kl > 0.0, "measured {kl}");
     assert!((pol.kl(&p, &params, &batch).unwrap() - kl).abs() < 1e-12);
     assert!(step.eta < big.eta / 2.0);
     // Not needlessly short: the retries aim at 0.7 of the bound.
     assert!(kl > 0.01 * bound, "measured {kl}");
+}
+
+/// With `expand`, a line search whose accepted step falls far short of its aim takes one longer
+/// trial: never past the bound, never shorter than without it, and longer in some of these
+/// cases (which the test requires, so that it checks something).
+#[test]
+fn expanding_line_search_stays_within_the_bound_and_gets_closer_to_it() {
+    let pol = mlp(2, &[4], Activation::Tanh, categorical(3));
+    let k = 40;
+    let batch = EpisodeBatch::new(&episodes(7, 2, &vec![3; k], None, None)).unwrap();
+    let p = Policy::<f64>::init_params(&pol, 3);
+    let adv = ndarray::Array3::from_shape_fn((3, k, 3), |(t, b, a)| {
+        batch.obs[[t, b, 0]] * (a as f64 - 1.0)
+    });
+    let g = pol
+        .gradients(&p, &batch, &Objective::ExpectedAdvantage(&adv), None)
+        .unwrap();
+    let (s, _) = random(k, p.len(), 5);
+    let f = Fisher::new(s.view(), 1.0 / (k as f64).sqrt()).unwrap();
+    let before = pol.forward(&p, &batch).unwrap();
+    let mut expanded = 0;
+    for max_kl in [1.0, 10.0, 50.0, 200.0] {
+        let big = NaturalConfig {
+            lambda: 0.1,
+            max_kl,
+            solver: Solver::Woodbury,
+            line_search: 0,
+            expand: false,
+            damping: Damping::Identity,
+        }
+        .build()
+        .unwrap()
+        .step(&f, &g.grad)
+        .unwrap();
+        for bound in [1e-2, 1e-3, 1e-4] {
+            let run = |expand| {
+                let mut step = big.clone();
+                let mut q = p.clone();
+                let kl = step
+                    .apply_within(&pol, &mut q, &batch, &before, bound, 30, expand)
+                    .unwrap();
+                assert!((pol.kl(&p, &q, &batch).unwrap() - kl).abs() < 1e-12);
+                kl
+            };
+            let (plain, wide) = (run(false), run(true));
+            assert!(wide <= bound, "{wide} > {bound}");
+            assert!(wide >= plain, "{wide} < {plain}");
+            if wide > plain {
+                expanded += 1;
+                assert!(
+                    plain < 0.35 * bound,
+                    "expanded from {plain} (bound {bound})"
+                );
+            }
+        }
+    }
+    assert!(expanded > 0, "no case expanded");
 }

@@ -221,6 +221,7 @@ impl AggreVaTeD {
                             &g.trace,
                             natural.max_kl as f32,
                             natural.line_search,
+                            natural.expand,
                         )?;
                         Ok(kl as f64)
                     }

@@ -180,6 +180,7 @@ impl Default for TrainConfig {
                 max_kl: 0.02,
                 solver: Solver::Woodbury,
                 line_search: 10,
+                expand: false,
                 damping: Damping::Diagonal,
             },
             sl_iterations: 20,

@@ -407,6 +407,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
             max_kl: 0.01,
             solver,
             line_search: 0,
+            expand: false,
             damping: Default::default(),
         }
         .build()?;

@@ -425,6 +425,17 @@ pub struct NaturalConfig {
     /// model's KL can be far below the one the step takes (on crohme-equations, by ~1000x).
     #[serde(default)]
     pub line_search: usize,
+    /// With the line search: when the step it accepts has a measured KL below half the 0.7
+    /// `max_kl` it aims at, one more trial aims there by the power law through the last two
+    /// measurements, and is taken if it keeps the bound ([`NaturalStep::apply_within`]). The
+    /// first retry shrinks by the quadratic model, and a long step's KL falls faster than
+    /// eta^2 as it shortens (on crohme-equations, MLP[1000]: from ~500 to ~0.002, a tenth of
+    /// the bound, for a 200x shorter step). There (the table's configurations, seeds 1-3)
+    /// natural seq2seq gets validation / test UAS 0.873 / 0.864 against 0.868 / 0.851 without,
+    /// MLP[1000] 0.913 / 0.895 against 0.910 / 0.897: within the seeds' spread, so off by
+    /// default.
+    #[serde(default)]
+    pub expand: bool,
     /// What lambda multiplies: the identity (the paper) or the Fisher estimate's own diagonal.
     #[serde(default)]
     pub damping: Damping,
@@ -504,7 +515,12 @@ impl<F: Real> NaturalStep<F> {
     /// (p in [0.5, 2]); long steps' KL grows far more slowly than eta^2, so the quadratic
     /// model alone needs many retries.
     ///
+    /// With `expand`, an accepted step whose KL is below half that aim after a retry gets one
+    /// longer trial, aimed by the power law through the two measurements (p in [0.5, 4]),
+    /// taken if it keeps the bound.
+    ///
     /// `before` is the policy's trace on `batch` at `params` (the gradients' own).
+    #[allow(clippy::too_many_arguments)]
     pub fn apply_within(
         &mut self,
         policy: &dyn Policy<F>,
@@ -513,6 +529,7 @@ impl<F: Real> NaturalStep<F> {
         before: &Trace<F>,
         max_kl: F,
         retries: usize,
+        expand: bool,
     ) -> Result<F> {
         if before.lengths != batch.lengths {
             return Err(Error::invalid("the trace was computed on another batch"));
@@ -521,13 +538,31 @@ impl<F: Real> NaturalStep<F> {
         let steps: usize = before.lengths.iter().sum();
         let target = F::c(0.7) * max_kl;
         let mut last: Option<(F, F)> = None;
-        for _ in 0..=retries {
+        let measure = |eta: F, trial: &mut [F]| -> Result<F> {
             for ((t, p), x) in trial.iter_mut().zip(params.iter()).zip(&self.direction) {
-                *t = *p - self.eta * *x;
+                *t = *p - eta * *x;
             }
-            let after = policy.forward(&trial, batch)?;
-            let kl = before.dist.kl(&after.dist, &before.lengths)? / F::c(steps.max(1) as f64);
+            let after = policy.forward(trial, batch)?;
+            Ok(before.dist.kl(&after.dist, &before.lengths)? / F::c(steps.max(1) as f64))
+        };
+        for _ in 0..=retries {
+            let kl = measure(self.eta, &mut trial)?;
             if kl.is_finite() && kl <= max_kl {
+                if let Some((eta0, kl0)) = last.filter(|_| expand && kl < F::c(0.5) * target) {
+                    if kl0.is_finite() && kl0 > kl && kl > F::zero() {
+                        let p = ((kl0 / kl).ln() / (eta0 / self.eta).ln())
+                            .max(F::c(0.5))
+                            .min(F::c(4.0));
+                        let longer = self.eta * (target / kl).powf(F::one() / p);
+                        let mut wider = vec![F::zero(); trial.len()];
+                        let kl1 = measure(longer, &mut wider)?;
+                        if kl1.is_finite() && kl1 <= max_kl {
+                            self.eta = longer;
+                            params.copy_from_slice(&wider);
+                            return Ok(kl1);
+                        }
+                    }
+                }
                 params.copy_from_slice(&trial);
                 return Ok(kl);
             }
