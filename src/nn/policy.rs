@@ -47,6 +47,7 @@
 //!     max_kl: 0.01,
 //!     solver: Solver::Woodbury,
 //!     line_search: 0,
+//!     expand: false,
 //!     damping: Damping::Identity,
 //! }
 //! .build()?;
