@@ -462,8 +462,9 @@ fn overwriting_step_is_the_copying_step() {
     }
 }
 
-#[test]
-fn line_search_keeps_the_measured_kl_within_the_bound() {
+/// A small MLP policy, a batch of 40 episodes, its parameters and its Eq. 7 gradient: the
+/// line-search tests' setting.
+fn line_search_case() -> (MlpPolicy, EpisodeBatch<f64>, Vec<f64>, Gradients<f64>) {
     let pol = mlp(2, &[4], Activation::Tanh, categorical(3));
     let k = 40;
     let batch = EpisodeBatch::new(&episodes(7, 2, &vec![3; k], None, None)).unwrap();
@@ -474,6 +475,13 @@ fn line_search_keeps_the_measured_kl_within_the_bound() {
     let g = pol
         .gradients(&p, &batch, &Objective::ExpectedAdvantage(&adv), None)
         .unwrap();
+    (pol, batch, p, g)
+}
+
+#[test]
+fn line_search_keeps_the_measured_kl_within_the_bound() {
+    let (pol, batch, p, g) = line_search_case();
+    let k = batch.lengths.len();
     // A deliberately loose KL bound for the step size, a tight one for the line search.
     let (s, _) = random(k, p.len(), 5);
     let f = Fisher::new(s.view(), 1.0 / (k as f64).sqrt()).unwrap();
@@ -521,16 +529,8 @@ fn line_search_keeps_the_measured_kl_within_the_bound() {
 /// cases (which the test requires, so that it checks something).
 #[test]
 fn expanding_line_search_stays_within_the_bound_and_gets_closer_to_it() {
-    let pol = mlp(2, &[4], Activation::Tanh, categorical(3));
-    let k = 40;
-    let batch = EpisodeBatch::new(&episodes(7, 2, &vec![3; k], None, None)).unwrap();
-    let p = Policy::<f64>::init_params(&pol, 3);
-    let adv = ndarray::Array3::from_shape_fn((3, k, 3), |(t, b, a)| {
-        batch.obs[[t, b, 0]] * (a as f64 - 1.0)
-    });
-    let g = pol
-        .gradients(&p, &batch, &Objective::ExpectedAdvantage(&adv), None)
-        .unwrap();
+    let (pol, batch, p, g) = line_search_case();
+    let k = batch.lengths.len();
     let (s, _) = random(k, p.len(), 5);
     let f = Fisher::new(s.view(), 1.0 / (k as f64).sqrt()).unwrap();
     let before = pol.forward(&p, &batch).unwrap();
