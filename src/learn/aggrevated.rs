@@ -137,20 +137,21 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                             self.scores.take(),
                         )?,
                     };
-                    let taken_step = self.natural_step(ctx, params, &batch, g, horizon, k)?;
+                    let done = self.natural_step(ctx, params, &batch, g, horizon, k)?;
                     if step == 0 {
-                        stats.grad_norm = taken_step.grad_norm;
+                        stats.grad_norm = done.grad_norm;
                     }
-                    match taken_step.outcome {
+                    match done.outcome {
                         NaturalOutcome::Stepped(kl) => stats.kl += kl,
                         NaturalOutcome::AtOptimum => break,
+                        NaturalOutcome::Skipped(why) if step == 0 => {
+                            stats.kl = f64::NAN;
+                            stats.skipped = Some(why);
+                            break;
+                        }
                         NaturalOutcome::Skipped(why) => {
-                            stats.skipped = Some(if step == 0 {
-                                stats.kl = f64::NAN;
-                                why
-                            } else {
-                                format!("step {}: {why}", step + 1)
-                            });
+                            // The earlier steps of this iteration stand.
+                            stats.skipped = Some(format!("step {}: {why}", step + 1));
                             break;
                         }
                     }
@@ -173,6 +174,7 @@ enum NaturalOutcome {
     Skipped(String),
 }
 
+/// One natural step: the norm of the gradient it started from, and what it did.
 struct NaturalTaken {
     grad_norm: f64,
     outcome: NaturalOutcome,

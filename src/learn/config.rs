@@ -95,7 +95,8 @@ pub struct TrainConfig {
     /// step and 0.898 with four, but MLP[1000] at the same learning rate diverges with four.
     pub aggrevated_steps: usize,
     /// KL-bounded steps of natural-gradient AggreVaTeD per iteration on the iteration's states
-    /// (the paper: 1), each with the gradient and Fisher at the current parameters. On
+    /// (the paper: 1), each with the gradient and Fisher at the current parameters (the log's
+    /// `kl` is their sum, `grad_norm` the first step's). On
     /// crohme-equations (seq2seq, 250 iterations, seeds 1-3) 4 steps learn faster (validation
     /// UAS at iteration 60: 0.844 / 0.849 / 0.811 against 0.741 / 0.699 / 0.717) and end higher on
     /// validation (0.885 against 0.868) but not on test (0.849 against 0.851), at about 4x the
