@@ -134,7 +134,8 @@ pub struct TrainConfig {
     /// and moved by up to `j / 2` median symbol heights), as another writer might have laid it
     /// out. Evaluation reads the data as it is. 0: none. On crohme-equations (the table's
     /// seq2seq, seeds 1-3) 0.3 gives writer cross-validation UAS 0.845 against 0.842 and test
-    /// UAS 0.909 against 0.909 (0.901 at 0.1); bilstm test 0.913 against 0.912.
+    /// UAS 0.909 against 0.909 (0.901 at 0.1); bilstm test 0.913 against 0.912. With
+    /// `lr_final = 0.1` and 500 iterations as well, cross-validation gives 0.856 (test 0.904).
     #[serde(skip_serializing_if = "is_zero")]
     pub geometry_jitter: f64,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
