@@ -16,7 +16,9 @@
 # seq2seq-t2 (the default recognizer's posteriors at temperature 2), seq2seq-auto,
 # bilstm-auto, seq2seq-ink-extra-auto, bilstm-ink-extra-auto (temperature "auto": each fold's
 # recognizer picks T by its out-of-fold NLL), seq2seq-auto-lr01, bilstm-auto-lr01 ("auto" and
-# the cosine learning rate to 0.1), seq2seq-auto-jitter03 ("auto" and geometry_jitter = 0.3).
+# the cosine learning rate to 0.1), seq2seq-auto-jitter03 ("auto" and geometry_jitter = 0.3),
+# seq2seq-j03-lr01-500 (geometry_jitter = 0.3, lr_final = 0.1 and 500 iterations whatever
+# --iterations says).
 # Each row and seed takes about 3-4.5 min (seq2seq; 6-12 min before the LSTM passes skipped
 # their padded steps) or 14-15 min (bilstm, measured before that) on 2 cores, plus about
 # 20 min for the recognizers of an *-extra row; finished folds are reused when run again.
@@ -30,7 +32,7 @@ out="results/crossval"
 seeds="1 2"
 folds=10
 iterations=250
-rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto seq2seq-auto-lr01 bilstm-auto-lr01 seq2seq-auto-jitter03"
+rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto seq2seq-auto-lr01 bilstm-auto-lr01 seq2seq-auto-jitter03 seq2seq-j03-lr01-500"
 while [ $# -gt 0 ]; do
     case "$1" in
         --data) data="${2:?--data needs a folder}"; shift ;;
@@ -68,6 +70,7 @@ spec() {
         bilstm-auto-lr01) echo "bilstm geometry posterior $out/config-auto-lr01.toml" ;;
         bilstm-auto) echo "bilstm geometry posterior $out/config-auto.toml" ;;
         seq2seq-auto-jitter03) echo "seq2seq geometry posterior $out/config-auto-jitter03.toml" ;;
+        seq2seq-j03-lr01-500) echo "seq2seq geometry posterior $out/config-auto-jitter03-lr01.toml 500" ;;
         seq2seq-ink-extra-auto) echo "seq2seq geometry posterior $out/config-ink-extra-auto.toml" ;;
         bilstm-ink-extra-auto) echo "bilstm geometry posterior $out/config-ink-extra-auto.toml" ;;
         *) echo "crossval.sh: unknown row $1" >&2; exit 2 ;;
@@ -89,6 +92,7 @@ printf "$train"'[recognizer]\ntemperature = 2.0\n' > "$out/config-t2.toml"
 printf "$train"'[recognizer]\ntemperature = "auto"\n' > "$out/config-auto.toml"
 printf "$train"'lr_final = 0.1\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-lr01.toml"
 printf "$train"'geometry_jitter = 0.3\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-jitter03.toml"
+printf "$train"'geometry_jitter = 0.3\nlr_final = 0.1\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-jitter03-lr01.toml"
 # A benchmark imported from ../shared/data/crohme into OUT/data, unless there already.
 imported() {
     local d="$out/data/$1"
@@ -110,12 +114,12 @@ esac
 
 compare=()
 for row in $rows; do
-    read -r policy features appearance cfg <<< "$(spec "$row")"
+    read -r policy features appearance cfg row_iterations <<< "$(spec "$row")"
     dirs=""
     for seed in $seeds; do
         t0=$SECONDS
         "$bin" cv run --data "$data" --config "$cfg" --algo aggrevated --policy "$policy" \
-            --features "$features" --appearance "$appearance" --seed "$seed" --iterations "$iterations" \
+            --features "$features" --appearance "$appearance" --seed "$seed" --iterations "${row_iterations:-$iterations}" \
             --threads 1 --jobs 2 --folds "$folds" --recognizers "$out/recognizers" \
             --out "$out/$row-s$seed"
         echo "$row seed $seed: $((SECONDS - t0)) s"

@@ -101,6 +101,7 @@ pub struct TrainConfig {
     /// UAS at iteration 60: 0.844 / 0.849 / 0.811 against 0.741 / 0.699 / 0.717) and end higher on
     /// validation (0.885 against 0.868) but not on test (0.849 against 0.851), at about 4x the
     /// time per iteration.
+    #[serde(skip_serializing_if = "is_one")]
     pub natural_steps: usize,
     /// Evaluate on validation and test every this many iterations (and at the end).
     pub eval_every: usize,
@@ -201,6 +202,12 @@ impl Default for TrainConfig {
 
 /// Left out of serialised configs at its default, so that the model files and cache keys of
 /// configs from before the key existed stay the same.
+// Settings added after runs were stored are left out at their defaults, so that those runs'
+// configs (and the cross-validation fingerprints over them) read back unchanged.
+fn is_one(v: &usize) -> bool {
+    *v == 1
+}
+
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }

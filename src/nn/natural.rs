@@ -434,11 +434,16 @@ pub struct NaturalConfig {
     /// natural seq2seq gets validation / test UAS 0.873 / 0.864 against 0.868 / 0.851 without,
     /// MLP[1000] 0.913 / 0.895 against 0.910 / 0.897: within the seeds' spread, so off by
     /// default.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "is_false")]
     pub expand: bool,
     /// What lambda multiplies: the identity (the paper) or the Fisher estimate's own diagonal.
     #[serde(default)]
     pub damping: Damping,
+}
+
+/// Left out of a serialized config at its default (stored runs read back unchanged).
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 /// The damping term of the solve `(I + lambda D) x = g`.
