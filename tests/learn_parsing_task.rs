@@ -301,6 +301,10 @@ fn geometry_jitter_perturbs_only_the_geometry() {
     }
     assert!(geometry_differs);
     assert_eq!(clean.outcome(&s0), jittered.outcome(&s1));
+    let back = jittered.without_jitter();
+    let s2 = back.reset(2, 9);
+    assert!(s2.jittered.is_none());
+    assert_eq!(back.context(&s2).unwrap(), ctx0);
 
     let no_geometry = task(FeatureSet::paper_mlp());
     assert!(no_geometry

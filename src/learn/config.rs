@@ -202,14 +202,13 @@ impl Default for TrainConfig {
 
 /// Left out of serialised configs at its default, so that the model files and cache keys of
 /// configs from before the key existed stay the same.
-// Settings added after runs were stored are left out at their defaults, so that those runs'
-// configs (and the cross-validation fingerprints over them) read back unchanged.
-fn is_one(v: &usize) -> bool {
-    *v == 1
-}
-
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
+}
+
+/// As [`is_zero`], for counts whose default is 1.
+fn is_one(v: &usize) -> bool {
+    *v == 1
 }
 
 /// A validated [`TrainConfig`]; only [`TrainConfig::check`] makes one.

@@ -787,32 +787,30 @@ pub fn train_parser(
     } else {
         None
     };
-    let splits = parsing_splits(ds, set, appearance, recognition.as_ref())?;
+    let mut splits = parsing_splits(ds, set, appearance, recognition.as_ref())?;
     let policy = c.policy.architecture(&splits.train)?.build::<f32>()?;
     let init = policy.init_params(c.seed);
-    let jittered = if c.geometry_jitter > 0.0 {
-        let t = &splits.train;
-        let task = ParsingTask::new(t.system().clone(), t.instances().to_vec(), set)?;
-        Some(task.with_jitter(GeometryJitter {
+    let jitter = c.geometry_jitter > 0.0;
+    if jitter {
+        splits.train = splits.train.with_jitter(GeometryJitter {
             scale: c.geometry_jitter as f32,
-        })?)
-    } else {
-        None
-    };
+        })?;
+    }
     let mut outcome = train(
         cfg,
         policy.as_ref(),
         init,
         Splits {
-            train: jittered.as_ref().unwrap_or(&splits.train),
+            train: &splits.train,
             validation: &splits.validation,
             test: &splits.test,
         },
         options,
         on_record,
     )?;
-    if jittered.is_some() {
+    if jitter {
         // The training UAS reported is of the training data as it is.
+        splits.train = splits.train.without_jitter();
         outcome.train = evaluate(
             &splits.train,
             policy.as_ref(),

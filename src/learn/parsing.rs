@@ -445,6 +445,12 @@ impl ParsingTask {
         Ok(self)
     }
 
+    /// Episodes started from now on read the data as it is.
+    pub fn without_jitter(mut self) -> Self {
+        self.jitter = None;
+        self
+    }
+
     pub fn system(&self) -> &ArcEager {
         &self.system
     }
