@@ -3,12 +3,19 @@
 # every row, 3 seeds, on crohme-equations and the shipped synthetic set, then `aggrevated report`.
 #
 #   scripts/table1.sh [--quick] [--data synthetic|crohme|DIR]... [--out DIR]
-#                     [--iterations N] [--mlp-iterations N] [--seeds "1 2 3"] [--jobs N]
+#                     [--iterations N] [--mlp-iterations N] [--bilstm-iterations N]
+#                     [--seeds "1 2 3"] [--jobs N] [--extra-data DIR]
 #
 # --data (repeatable; default: crohme and synthetic): `synthetic` is the shipped set, `crohme`
 # imports crohme-equations from ../shared/data/crohme (skipped with a message when absent), and
 # DIR is either a prepared dataset (has dataset.json) or a CROHME folder to import.
 # --quick: 1 seed, a few iterations, out results/quick (a few minutes; checks the pipeline only).
+# The bilstm rows (beyond the paper) on crohme-equations take every setting that raised it under
+# writer cross-validation (scripts/crossval.sh, row bilstm-ink-extra-j03-lr01-500: 0.899 against
+# 0.866): geometry jitter 0.3, the cosine learning rate to 0.1, twice the iterations
+# (--bilstm-iterations) and a recognizer with pen features and crohme-all's symbols lent to it
+# (imported beside crohme-equations, or --extra-data DIR for a prepared crohme-equations). On
+# other datasets they take the seq2seq rows' settings. The report lists each row's settings.
 # --jobs: training runs at once (default: the number of cores), each with cores/jobs threads;
 # results do not depend on it (runs are reproducible whatever their thread count).
 # Output: OUT/table1.md, table1.csv, figure3.png, figure3.csv; runs in OUT/runs/<dataset>/, the
@@ -22,6 +29,8 @@ data=()
 out=""
 iterations=""
 mlp_iterations=""
+bilstm_iterations=""
+extra=""
 seeds=""
 jobs=""
 while [ $# -gt 0 ]; do
@@ -31,6 +40,8 @@ while [ $# -gt 0 ]; do
         --out) out="${2:?--out needs a folder}"; shift ;;
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
         --mlp-iterations) mlp_iterations="${2:?--mlp-iterations needs a number}"; shift ;;
+        --bilstm-iterations) bilstm_iterations="${2:?--bilstm-iterations needs a number}"; shift ;;
+        --extra-data) extra="${2:?--extra-data needs a folder}"; shift ;;
         --seeds) seeds="${2:?--seeds needs a list}"; shift ;;
         --jobs) jobs="${2:?--jobs needs a number}"; shift ;;
         -h|--help) awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"; exit 0 ;;
@@ -50,9 +61,10 @@ else
     out="${out:-results}"; iterations="${iterations:-250}"; mlp_iterations="${mlp_iterations:-$iterations}"
     seeds="${seeds:-1 2 3}"
 fi
+bilstm_iterations="${bilstm_iterations:-$((iterations * 2))}"
 cores=$(nproc 2>/dev/null || echo 2)
 jobs="${jobs:-$cores}"
-for n in "$iterations" "$mlp_iterations" "$jobs"; do
+for n in "$iterations" "$mlp_iterations" "$bilstm_iterations" "$jobs"; do
     case "$n" in ''|*[!0-9]*|0) echo "table1.sh: iterations and jobs must be positive numbers, got '$n'" >&2; exit 2 ;; esac
 done
 # SL-RL: behaviour cloning for 4/5 of the budget (SL alone needs ~200 iterations to converge
@@ -74,9 +86,14 @@ printf '# written by scripts/table1.sh\nsl_iterations = %d\n' "$sl_iterations" >
 # against 0.887 with the paper's one, crohme-equations, seeds 1-3); MLP[1000] diverges so.
 seq2seq_config="$runs/config-seq2seq.toml"
 { cat "$config"; echo 'aggrevated_steps = 4'; } > "$seq2seq_config"
+# The bilstm rows' settings on crohme-equations (with the lent pool's path added per dataset).
+bilstm_train=$(printf 'geometry_jitter = 0.3\nlr_final = 0.1\n')
+bilstm_recognizer=$(printf '[recognizer]\nink = true\ntemperature = "auto"\n')
 
-# Resolve each --data value to "name path" (importing CROHME as needed).
+# Resolve each --data value to "name path" (importing CROHME as needed); pools[name] is the
+# prepared dataset lent to that dataset's bilstm recognizer.
 datasets=()
+declare -A pools=()
 for d in "${data[@]}"; do
     case "$d" in
         synthetic) datasets+=("synthetic synthetic") ;;
@@ -85,11 +102,14 @@ for d in "${data[@]}"; do
             [ "$d" = crohme ] && src=../shared/data/crohme
             if [ -f "$src/dataset.json" ]; then
                 datasets+=("$(basename "$src") $src")
+                [ -n "$extra" ] && pools[$(basename "$src")]="$extra"
             elif [ -f "$src/manifest.tsv" ]; then
                 prepared="$out/data/crohme-equations"
-                echo "== importing crohme-equations from $src"
+                echo "== importing crohme-equations and crohme-all from $src"
                 "$bin" data import-crohme "$src" --benchmark crohme-equations --out "$prepared"
+                "$bin" data import-crohme "$src" --benchmark crohme-all --out "$out/data/crohme-all"
                 datasets+=("crohme-equations $prepared")
+                pools[crohme-equations]="${extra:-$out/data/crohme-all}"
             elif [ "$d" = crohme ]; then
                 echo "skipped crohme-equations: $src not found (pass --data DIR)"
             else
@@ -125,11 +145,15 @@ train_one() {
     local k=$1 name=$2 path=$3 dir=$4 algo=$5 policy=$6 inputs=$7 features=$8 appearance=$9
     local seed=${10} n=${11}
     local run="$dir/$algo-$policy-$inputs-s$seed" t0=$SECONDS
-    local cfg="$config"
+    local cfg="$config" cache="$dir/recognizers/s$seed.json"
     [ "$policy" = seq2seq ] || [ "$policy" = bilstm ] && cfg="$seq2seq_config"
+    if [ "$policy" = bilstm ] && [ -f "$dir/config-bilstm.toml" ]; then
+        cfg="$dir/config-bilstm.toml"
+        cache="$dir/recognizers/bilstm-s$seed.json"
+    fi
     if ! "$bin" train --data "$path" --config "$cfg" --algo "$algo" --policy "$policy" \
         --features "$features" --appearance "$appearance" --seed "$seed" --threads "$threads" \
-        --recognizer-cache "$dir/recognizers/s$seed.json" --iterations "$n" --json \
+        --recognizer-cache "$cache" --iterations "$n" --json \
         --out "$run.model" > "$run.json.tmp"; then
         echo "table1.sh: training failed: $run (log $run.csv)" >&2
         return 1
@@ -153,14 +177,20 @@ for ds in "${datasets[@]}"; do
     mkdir -p "$dir"
     # Only this script's own outputs: an earlier run must not leak into the table.
     find "$dir" -maxdepth 1 -type f \( -name '*.csv' -o -name '*.json' -o -name '*.model' -o -name '*.ckpt' \) -delete
-    rm -rf "$dir/recognizers" "$dir/ensembles" "$dir/evals"
+    rm -rf "$dir/recognizers" "$dir/ensembles" "$dir/evals" "$dir/config-bilstm.toml"
     mkdir -p "$dir/recognizers"
+    if [ -n "${pools[$name]:-}" ]; then
+        [ -f "${pools[$name]}/dataset.json" ] || { echo "table1.sh: ${pools[$name]} is not a prepared dataset" >&2; exit 2; }
+        { cat "$seq2seq_config"; echo "$bilstm_train"; echo "$bilstm_recognizer"
+          echo "extra_data = \"${pools[$name]}\""; } > "$dir/config-bilstm.toml"
+    fi
     for row in "${rows[@]}"; do
         read -r algo policy inputs <<< "$row"
         features="${inputs%%+*}"
         appearance=hog
         [ "$inputs" != "$features" ] && appearance="${inputs#*+}"
         n="$iterations"; [ "$policy" = mlp ] && n="$mlp_iterations"
+        [ "$policy" = bilstm ] && [ -f "$dir/config-bilstm.toml" ] && n="$bilstm_iterations"
         for seed in $seeds; do
             k=$((k + 1))
             [ $running -lt "$jobs" ] || reap

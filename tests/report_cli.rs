@@ -75,6 +75,11 @@ fn report_reads_what_train_writes() {
     assert!(md.contains("| 0.851 |") && md.contains("| 0.800 |"), "{md}");
     assert!(md.contains("| 1, 2 | 2 |"), "seeds and iterations: {md}");
     assert!(md.contains("12 s (0.2 min)"), "{md}");
+    // What the runs were set to beyond the defaults, from their summaries' configs.
+    assert!(
+        md.contains("Every row: episodes = 8, policy.hidden = [16], recognizer.epochs = 5, recognizer.folds = 3, recognizer.hidden = [32]."),
+        "{md}"
+    );
     let png = std::fs::read(out.join("figure3.png")).unwrap();
     assert!(
         png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 10_000,

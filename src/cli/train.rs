@@ -7,6 +7,7 @@ use crate::learn::train::{Checkpoint, TrainOptions};
 use crate::learn::{Algo, PolicyKind, TrainConfig};
 use crate::report::log::LogWriter;
 use crate::report::runs::Inputs;
+use clap::ValueEnum;
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -105,16 +106,10 @@ pub fn config(args: &RunArgs) -> Result<TrainConfig> {
             (PolicyArg::Seq2seq, PolicyKind::Seq2Seq { .. })
             | (PolicyArg::Bilstm, PolicyKind::Bilstm { .. })
             | (PolicyArg::Mlp, PolicyKind::Mlp { .. }) => c.policy.clone(),
-            (PolicyArg::Seq2seq, _) => PolicyKind::Seq2Seq {
-                hidden: 64,
-                attention: false,
-            },
-            (PolicyArg::Bilstm, _) => PolicyKind::Bilstm {
-                hidden: 64,
-                attention: false,
-            },
-            (PolicyArg::Mlp, _) => PolicyKind::Mlp { hidden: vec![1000] },
-            (PolicyArg::Linear, _) => PolicyKind::Linear,
+            (p, _) => {
+                let name = p.to_possible_value().expect("no skipped variants");
+                PolicyKind::named(name.get_name()).expect("every --policy has defaults")
+            }
         };
     }
     if let Some(n) = args.iterations {
@@ -213,6 +208,8 @@ pub fn run(args: Args) -> Result<()> {
             "best_iteration": outcome.best_iteration,
             "uas": {"train": outcome.train, "validation": outcome.validation, "test": outcome.test},
             "seconds": outcome.seconds,
+            // The whole checked config, so that a report can say what each run was set to.
+            "config": serde_json::to_value(cfg.get()).map_err(|e| Error::invalid(e.to_string()))?,
         });
         // The temperature the posteriors were read at: chosen by the fit with "auto".
         let training = ParsingTraining::deserialize(&model.header.training);

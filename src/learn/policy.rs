@@ -111,6 +111,24 @@ impl PolicyKind {
         }
     }
 
+    /// The default settings of the policy `train --policy NAME` picks: 64 LSTM units, the
+    /// paper's 1000 ReLU units for the MLP.
+    pub fn named(name: &str) -> Option<PolicyKind> {
+        Some(match name {
+            "seq2seq" => PolicyKind::Seq2Seq {
+                hidden: 64,
+                attention: false,
+            },
+            "bilstm" => PolicyKind::Bilstm {
+                hidden: 64,
+                attention: false,
+            },
+            "mlp" => PolicyKind::Mlp { hidden: vec![1000] },
+            "linear" => PolicyKind::Linear,
+            _ => return None,
+        })
+    }
+
     /// The architecture for `task`'s dimensions.
     pub fn architecture<T: Task>(&self, task: &T) -> Result<Architecture> {
         let head = HeadConfig::Categorical {

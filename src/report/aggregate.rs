@@ -3,6 +3,7 @@
 
 use super::paper::{algo_rank, paper_uas, policy_rank};
 use super::runs::{Inputs, Run, RunKey};
+use super::settings::{row_settings, RowSettings};
 use crate::learn::Algo;
 
 /// Mean and sample standard deviation (n - 1; `None` for a single value) of some values.
@@ -47,6 +48,8 @@ pub struct Row {
     pub seconds_mean: f64,
     pub seconds_total: f64,
     pub paper: Option<f64>,
+    /// What the runs were set to beyond the defaults.
+    pub settings: RowSettings,
 }
 
 impl Row {
@@ -105,6 +108,11 @@ pub fn rows(runs: &[Run]) -> Vec<Row> {
                 seconds_mean: seconds_total / g.len() as f64,
                 seconds_total,
                 paper: paper_uas(k.algo, &k.policy),
+                settings: row_settings(
+                    &g.iter()
+                        .map(|r| r.summary.config.as_ref())
+                        .collect::<Vec<_>>(),
+                ),
             }
         })
         .collect();

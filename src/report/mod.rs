@@ -14,6 +14,7 @@ pub mod figure;
 pub mod log;
 pub mod paper;
 pub mod runs;
+pub mod settings;
 pub mod summary;
 pub mod table;
 pub mod uncertainty;

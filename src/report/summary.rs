@@ -17,6 +17,8 @@ pub struct Summary {
     pub seconds: f64,
     /// The parser's inputs as run names spell them (`geometry+posterior`), when recorded.
     pub inputs: Option<String>,
+    /// The run's whole config, when recorded ([`super::settings`]).
+    pub config: Option<serde_json::Value>,
 }
 
 #[derive(Deserialize)]
@@ -29,6 +31,8 @@ struct Raw {
     seconds: f64,
     #[serde(default)]
     inputs: Option<String>,
+    #[serde(default)]
+    config: Option<serde_json::Value>,
 }
 
 // serde_json writes a NaN score as null: accept the null here, reject it below with a message.
@@ -79,5 +83,6 @@ pub fn parse_summary(file: &str, text: &str) -> Result<Summary> {
         best_iteration: raw.best_iteration,
         seconds: raw.seconds,
         inputs: raw.inputs,
+        config: raw.config,
     })
 }

@@ -5,6 +5,7 @@ use super::aggregate::{Row, Stat};
 use super::ensembles::EnsembleResult;
 use super::paper::{algo_label, Claim, BEYOND_CLAIMS, ORDER_CLAIMS};
 use super::runs::Inputs;
+use super::settings::{describe, RowSettings};
 use super::uncertainty::{RowDraws, DRAWS, SEED};
 use crate::error::{Error, Result};
 use std::fmt::Write;
@@ -108,6 +109,7 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
             );
         }
         s.push('\n');
+        settings(&mut s, &ds);
         sampling(&mut s, &ds, &notes.draws);
         ablation(&mut s, &ds);
         ordering(
@@ -142,6 +144,56 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
 
 /// The paper's inputs (HoG only) against each other input set, for each (algorithm, policy)
 /// run with both.
+/// Each row's settings beyond the defaults: those every row shares once, then each row's own.
+fn settings(s: &mut String, ds: &[&Row]) {
+    let same: Vec<&Vec<(String, String)>> = ds
+        .iter()
+        .filter_map(|r| match &r.settings {
+            RowSettings::Same(kv) => Some(kv),
+            _ => None,
+        })
+        .collect();
+    let Some(first) = same.first() else {
+        return;
+    };
+    let shared: Vec<(String, String)> = first
+        .iter()
+        .filter(|kv| same.iter().all(|o| o.contains(kv)))
+        .cloned()
+        .collect();
+    let _ = writeln!(s, "### Settings
+");
+    let _ = writeln!(
+        s,
+        "Each row's config beyond `TrainConfig::default()` and its policy's defaults, from the \
+         `config` of its runs' `train --json` summaries (algorithm, policy, iterations and seed \
+         are the table's columns). Every row: {}.\n",
+        describe(&shared)
+    );
+    for r in ds {
+        let own = match &r.settings {
+            RowSettings::Same(kv) => {
+                let own: Vec<(String, String)> =
+                    kv.iter().filter(|x| !shared.contains(x)).cloned().collect();
+                if own.is_empty() {
+                    continue;
+                }
+                describe(&own)
+            }
+            RowSettings::Differ(keys) => format!("the seeds differ in {}", keys.join(", ")),
+            RowSettings::Unrecorded => "not recorded (a summary without `config`)".into(),
+        };
+        let _ = writeln!(
+            s,
+            "- {} {} ({}): {own}",
+            algo_label(r.algo),
+            r.policy,
+            r.features.label()
+        );
+    }
+    s.push('\n');
+}
+
 fn ablation(s: &mut String, ds: &[&Row]) {
     let pairs: Vec<(&Row, &Row)> = ds
         .iter()

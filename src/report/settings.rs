@@ -1,0 +1,164 @@
+//! What each row's runs were set to beyond the defaults, from the `config` that `train --json`
+//! records, so that a table says which rows ran with settings of their own.
+
+use crate::learn::{PolicyKind, TrainConfig};
+use serde_json::Value;
+use std::collections::BTreeMap;
+
+/// Keys the table shows in columns of their own (or that cannot change a result).
+const COLUMNS: [&str; 5] = ["algo", "iterations", "seed", "threads", "policy.kind"];
+
+/// A row's settings beyond the defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RowSettings {
+    /// Every seed's `key = value` pairs (dotted keys, TOML values), sorted by key.
+    Same(Vec<(String, String)>),
+    /// The seeds' settings differ, in these keys.
+    Differ(Vec<String>),
+    /// A summary without `config` (written before `train --json` recorded it).
+    Unrecorded,
+}
+
+/// The settings of a run's `config` that differ from [`TrainConfig::default`] with its own
+/// policy's defaults ([`PolicyKind::named`]), leaving out [`COLUMNS`]. A key the run lacks but
+/// the default has (serialised only when set) reads `unset`.
+pub fn non_default(config: &Value) -> Vec<(String, String)> {
+    let mut default = TrainConfig::default();
+    let kind = config.pointer("/policy/kind").and_then(Value::as_str);
+    if let Some(p) = kind.and_then(PolicyKind::named) {
+        default.policy = p;
+    }
+    let default = serde_json::to_value(&default).expect("a config serialises");
+    let (mut ours, mut base) = (BTreeMap::new(), BTreeMap::new());
+    flatten("", config, &mut ours);
+    flatten("", &default, &mut base);
+    let mut out = Vec::new();
+    for (k, v) in &ours {
+        if base.get(k) != Some(v) && !COLUMNS.contains(&k.as_str()) {
+            out.push((k.clone(), v.clone()));
+        }
+    }
+    for k in base.keys() {
+        if !ours.contains_key(k) && !COLUMNS.contains(&k.as_str()) {
+            out.push((k.clone(), "unset".into()));
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The settings of a row from its runs' configs (`None`: not recorded).
+pub fn row_settings(configs: &[Option<&Value>]) -> RowSettings {
+    let Some(each) = configs.iter().copied().collect::<Option<Vec<&Value>>>() else {
+        return RowSettings::Unrecorded;
+    };
+    let each: Vec<Vec<(String, String)>> = each.into_iter().map(non_default).collect();
+    let Some(first) = each.first() else {
+        return RowSettings::Unrecorded;
+    };
+    if each.iter().all(|s| s == first) {
+        return RowSettings::Same(first.clone());
+    }
+    let mut keys: Vec<String> = each
+        .iter()
+        .flatten()
+        .filter(|kv| !each.iter().all(|s| s.contains(kv)))
+        .map(|(k, _)| k.clone())
+        .collect();
+    keys.sort();
+    keys.dedup();
+    RowSettings::Differ(keys)
+}
+
+/// Leaves of `v` as dotted keys and TOML-style values (arrays whole).
+fn flatten(prefix: &str, v: &Value, out: &mut BTreeMap<String, String>) {
+    match v {
+        Value::Object(m) => {
+            for (k, x) in m {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(&key, x, out);
+            }
+        }
+        x => {
+            out.insert(prefix.to_string(), x.to_string());
+        }
+    }
+}
+
+/// `key = value, ...` of some settings, `defaults` for none.
+pub fn describe(settings: &[(String, String)]) -> String {
+    if settings.is_empty() {
+        return "defaults".into();
+    }
+    settings
+        .iter()
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(toml: &str, policy: &str) -> Value {
+        let mut c = TrainConfig::from_toml(toml).unwrap();
+        c.policy = PolicyKind::named(policy).unwrap();
+        c.seed = 7;
+        c.iterations = 500;
+        serde_json::to_value(&c).unwrap()
+    }
+
+    #[test]
+    fn lists_only_what_differs_from_the_policys_defaults() {
+        let c = config(
+            "sl_iterations = 200\ngeometry_jitter = 0.3\n[adam]\nlr = 0.01\n[recognizer]\nink = true\nextra_data = \"pool\"\n",
+            "mlp",
+        );
+        let s = non_default(&c);
+        let keys: Vec<&str> = s.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(
+            keys,
+            [
+                "adam.lr",
+                "geometry_jitter",
+                "recognizer.extra_data",
+                "recognizer.ink",
+                "sl_iterations"
+            ]
+        );
+        assert_eq!(
+            describe(&s),
+            "adam.lr = 0.01, geometry_jitter = 0.3, recognizer.extra_data = \"pool\", recognizer.ink = true, sl_iterations = 200"
+        );
+        // The MLP's 1000 units are its default; other widths are settings.
+        let mut wide = c.clone();
+        wide["policy"]["hidden"] = serde_json::json!([512]);
+        assert!(non_default(&wide).contains(&("policy.hidden".into(), "[512]".into())));
+        assert_eq!(non_default(&config("", "bilstm")), []);
+        let mut gone = config("", "seq2seq");
+        gone.as_object_mut().unwrap().remove("entropy");
+        assert_eq!(non_default(&gone), [("entropy".into(), "unset".into())]);
+    }
+
+    #[test]
+    fn a_row_is_the_same_differs_or_unrecorded() {
+        let a = config("aggrevated_steps = 4\n", "seq2seq");
+        let mut b = a.clone();
+        b["seed"] = serde_json::json!(8);
+        assert_eq!(
+            row_settings(&[Some(&a), Some(&b)]),
+            RowSettings::Same(vec![("aggrevated_steps".into(), "4".into())])
+        );
+        let c = config("aggrevated_steps = 4\nlr_final = 0.1\n", "seq2seq");
+        assert_eq!(
+            row_settings(&[Some(&a), Some(&c)]),
+            RowSettings::Differ(vec!["lr_final".into()])
+        );
+        assert_eq!(row_settings(&[Some(&a), None]), RowSettings::Unrecorded);
+    }
+}
