@@ -125,6 +125,7 @@ fn fit(
 ) -> aggrevated::Result<TrainOutcome> {
     let splits = Splits {
         train: train_task,
+        train_scored: train_task,
         validation,
         test,
     };

@@ -8,7 +8,7 @@ use super::policy::{NnActor, PolicyKind};
 use super::rollout::{rollout, Record};
 use super::task::Task;
 use super::train::{
-    eval_seed, evaluate, sample_indices, train, with_threads, IterationRecord, Splits,
+    sample_indices, train, with_threads, IterationRecord, Splits,
     TrainOptions, TrainOutcome,
 };
 use crate::algebra::dataset::{Dataset, Expression, Split};
@@ -789,39 +789,31 @@ pub fn train_parser(
         } else {
             None
         };
-        let mut splits = parsing_splits(ds, set, appearance, recognition.as_ref())?;
+        let splits = parsing_splits(ds, set, appearance, recognition.as_ref())?;
         let policy = c.policy.architecture(&splits.train)?.build::<f32>()?;
         let init = policy.init_params(c.seed);
-        let jitter = c.geometry_jitter > 0.0;
-        if jitter {
-            splits.train = splits.train.with_jitter(GeometryJitter {
+        // Training episodes read the geometry jittered; the training UAS reported is of the
+        // training data as it is.
+        let jittered = if c.geometry_jitter > 0.0 {
+            Some(splits.train.clone().with_jitter(GeometryJitter {
                 scale: c.geometry_jitter as f32,
-            })?;
-        }
-        let mut outcome = train(
+            })?)
+        } else {
+            None
+        };
+        let outcome = train(
             cfg,
             policy.as_ref(),
             init,
             Splits {
-                train: &splits.train,
+                train: jittered.as_ref().unwrap_or(&splits.train),
+                train_scored: &splits.train,
                 validation: &splits.validation,
                 test: &splits.test,
             },
             options,
             on_record,
         )?;
-        if jitter {
-            // The training UAS reported is of the training data as it is.
-            splits.train = splits.train.without_jitter();
-            outcome.train = evaluate(
-                &splits.train,
-                policy.as_ref(),
-                &outcome.best_params,
-                c.algo,
-                eval_seed(c.seed),
-                c.threads,
-            )?;
-        }
         let model = parsing_model(
             policy.as_ref(),
             &outcome,

@@ -281,6 +281,7 @@ impl FeatureSet {
 }
 
 /// The arc-eager parsing task over a set of sentences.
+#[derive(Clone)]
 pub struct ParsingTask {
     system: ArcEager,
     instances: Vec<ParseInstance>,

@@ -345,6 +345,9 @@ pub struct TrainOptions {
 #[derive(Clone, Copy)]
 pub struct Splits<'a, T> {
     pub train: &'a T,
+    /// The training split as the outcome's training UAS scores it: `train` itself, or, when
+    /// training perturbs its episodes (geometry jitter), the same split as it is.
+    pub train_scored: &'a T,
     pub validation: &'a T,
     pub test: &'a T,
 }
@@ -373,6 +376,7 @@ pub fn train<T: Task>(
 ) -> Result<TrainOutcome> {
     let Splits {
         train,
+        train_scored,
         validation,
         test,
     } = tasks;
@@ -533,7 +537,7 @@ pub fn train<T: Task>(
     }
     let (validation_score, best_iteration, best_params, test_score) = best;
     let train_score = evaluate(
-        train,
+        train_scored,
         policy,
         &best_params,
         cfg.algo,
