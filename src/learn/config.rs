@@ -254,6 +254,26 @@ impl std::ops::Deref for CheckedConfig {
 const PARTIAL_SECTIONS: [&str; 4] = ["adam", "rl_adam", "natural", "alpha"];
 
 impl TrainConfig {
+    /// Whether `algo` reads the config's top-level `key` (a report lists only the settings that
+    /// took effect). Keys it does not know are taken to apply.
+    pub fn algo_reads(algo: Algo, key: &str) -> bool {
+        use Algo::*;
+        let adam = matches!(algo, Aggrevated | Sl | SlRl | Dagger);
+        match key {
+            "adam" | "input_dropout" => adam,
+            "weight_decay" | "lr_final" => adam || algo == Rl,
+            "rl_adam" => matches!(algo, Rl | SlRl),
+            "natural" | "natural_steps" => algo == AggrevatedNatural,
+            "aggrevated_steps" => algo == Aggrevated,
+            "entropy" => matches!(algo, Aggrevated | AggrevatedNatural),
+            "alpha" => matches!(algo, Aggrevated | AggrevatedNatural | Dagger),
+            "sl_iterations" => algo == SlRl,
+            "dagger_steps" => algo == Dagger,
+            "episodes" | "eval_every" | "average" | "geometry_jitter" => algo != Random,
+            _ => true,
+        }
+    }
+
     /// Reads a TOML config. Missing keys take the defaults, in sections too: `[adam] lr =
     /// 0.01` keeps the default's gradient clipping, `[natural] max_kl = 0.05` its damping and
     /// solver (these sections' keys were all required before).

@@ -8,8 +8,7 @@ use super::policy::{NnActor, PolicyKind};
 use super::rollout::{rollout, Record};
 use super::task::Task;
 use super::train::{
-    sample_indices, train, with_threads, IterationRecord, Splits,
-    TrainOptions, TrainOutcome,
+    sample_indices, train, with_threads, IterationRecord, Splits, TrainOptions, TrainOutcome,
 };
 use crate::algebra::dataset::{Dataset, Expression, Split};
 use crate::algebra::recognize::{self, ExtraData, RecognizerConfig, SymbolClassifier, Temperature};

@@ -112,6 +112,7 @@ pub fn rows(runs: &[Run]) -> Vec<Row> {
                     &g.iter()
                         .map(|r| r.summary.config.as_ref())
                         .collect::<Vec<_>>(),
+                    k.features.appearance.needs_recognizer(),
                 ),
             }
         })

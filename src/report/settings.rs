@@ -1,7 +1,7 @@
 //! What each row's runs were set to beyond the defaults, from the `config` that `train --json`
 //! records, so that a table says which rows ran with settings of their own.
 
-use crate::learn::{PolicyKind, TrainConfig};
+use crate::learn::{Algo, PolicyKind, TrainConfig};
 use serde_json::Value;
 use std::collections::BTreeMap;
 
@@ -20,9 +20,11 @@ pub enum RowSettings {
 }
 
 /// The settings of a run's `config` that differ from [`TrainConfig::default`] with its own
-/// policy's defaults ([`PolicyKind::named`]), leaving out [`COLUMNS`]. A key the run lacks but
-/// the default has (serialised only when set) reads `unset`.
-pub fn non_default(config: &Value) -> Vec<(String, String)> {
+/// policy's defaults ([`PolicyKind::named`]) and that its algorithm reads
+/// ([`TrainConfig::algo_reads`]; the recognizer's only when `recognized`, the parser reading
+/// its posteriors), leaving out [`COLUMNS`]. A key the run lacks but the default has
+/// (serialised only when set) reads `unset`.
+pub fn non_default(config: &Value, recognized: bool) -> Vec<(String, String)> {
     let mut default = TrainConfig::default();
     let kind = config.pointer("/policy/kind").and_then(Value::as_str);
     if let Some(p) = kind.and_then(PolicyKind::named) {
@@ -32,14 +34,23 @@ pub fn non_default(config: &Value) -> Vec<(String, String)> {
     let (mut ours, mut base) = (BTreeMap::new(), BTreeMap::new());
     flatten("", config, &mut ours);
     flatten("", &default, &mut base);
+    let algo: Option<Algo> = config
+        .get("algo")
+        .and_then(|a| serde_json::from_value(a.clone()).ok());
+    let shown = |k: &str| {
+        let top = k.split('.').next().unwrap_or(k);
+        !COLUMNS.contains(&k)
+            && algo.is_none_or(|a| TrainConfig::algo_reads(a, top))
+            && (recognized || top != "recognizer")
+    };
     let mut out = Vec::new();
     for (k, v) in &ours {
-        if base.get(k) != Some(v) && !COLUMNS.contains(&k.as_str()) {
+        if base.get(k) != Some(v) && shown(k) {
             out.push((k.clone(), v.clone()));
         }
     }
     for k in base.keys() {
-        if !ours.contains_key(k) && !COLUMNS.contains(&k.as_str()) {
+        if !ours.contains_key(k) && shown(k) {
             out.push((k.clone(), "unset".into()));
         }
     }
@@ -47,12 +58,16 @@ pub fn non_default(config: &Value) -> Vec<(String, String)> {
     out
 }
 
-/// The settings of a row from its runs' configs (`None`: not recorded).
-pub fn row_settings(configs: &[Option<&Value>]) -> RowSettings {
+/// The settings of a row from its runs' configs (`None`: not recorded); `recognized` as for
+/// [`non_default`].
+pub fn row_settings(configs: &[Option<&Value>], recognized: bool) -> RowSettings {
     let Some(each) = configs.iter().copied().collect::<Option<Vec<&Value>>>() else {
         return RowSettings::Unrecorded;
     };
-    let each: Vec<Vec<(String, String)>> = each.into_iter().map(non_default).collect();
+    let each: Vec<Vec<(String, String)>> = each
+        .into_iter()
+        .map(|c| non_default(c, recognized))
+        .collect();
     let Some(first) = each.first() else {
         return RowSettings::Unrecorded;
     };
@@ -119,30 +134,41 @@ mod tests {
             "sl_iterations = 200\ngeometry_jitter = 0.3\n[adam]\nlr = 0.01\n[recognizer]\nink = true\nextra_data = \"pool\"\n",
             "mlp",
         );
-        let s = non_default(&c);
+        let s = non_default(&c, true);
         let keys: Vec<&str> = s.iter().map(|(k, _)| k.as_str()).collect();
+        // sl_iterations is SL-RL's: regular AggreVaTeD does not read it.
         assert_eq!(
             keys,
             [
                 "adam.lr",
                 "geometry_jitter",
                 "recognizer.extra_data",
-                "recognizer.ink",
-                "sl_iterations"
+                "recognizer.ink"
             ]
         );
         assert_eq!(
             describe(&s),
-            "adam.lr = 0.01, geometry_jitter = 0.3, recognizer.extra_data = \"pool\", recognizer.ink = true, sl_iterations = 200"
+            "adam.lr = 0.01, geometry_jitter = 0.3, recognizer.extra_data = \"pool\", recognizer.ink = true"
         );
+        // Without posteriors the recognizer's settings do not count.
+        assert_eq!(
+            describe(&non_default(&c, false)),
+            "adam.lr = 0.01, geometry_jitter = 0.3"
+        );
+        let mut slrl = c.clone();
+        slrl["algo"] = serde_json::json!("sl-rl");
+        assert!(non_default(&slrl, true).contains(&("sl_iterations".into(), "200".into())));
         // The MLP's 1000 units are its default; other widths are settings.
         let mut wide = c.clone();
         wide["policy"]["hidden"] = serde_json::json!([512]);
-        assert!(non_default(&wide).contains(&("policy.hidden".into(), "[512]".into())));
-        assert_eq!(non_default(&config("", "bilstm")), []);
+        assert!(non_default(&wide, true).contains(&("policy.hidden".into(), "[512]".into())));
+        assert_eq!(non_default(&config("", "bilstm"), true), []);
         let mut gone = config("", "seq2seq");
         gone.as_object_mut().unwrap().remove("entropy");
-        assert_eq!(non_default(&gone), [("entropy".into(), "unset".into())]);
+        assert_eq!(
+            non_default(&gone, true),
+            [("entropy".into(), "unset".into())]
+        );
     }
 
     #[test]
@@ -151,14 +177,17 @@ mod tests {
         let mut b = a.clone();
         b["seed"] = serde_json::json!(8);
         assert_eq!(
-            row_settings(&[Some(&a), Some(&b)]),
+            row_settings(&[Some(&a), Some(&b)], true),
             RowSettings::Same(vec![("aggrevated_steps".into(), "4".into())])
         );
         let c = config("aggrevated_steps = 4\nlr_final = 0.1\n", "seq2seq");
         assert_eq!(
-            row_settings(&[Some(&a), Some(&c)]),
+            row_settings(&[Some(&a), Some(&c)], true),
             RowSettings::Differ(vec!["lr_final".into()])
         );
-        assert_eq!(row_settings(&[Some(&a), None]), RowSettings::Unrecorded);
+        assert_eq!(
+            row_settings(&[Some(&a), None], true),
+            RowSettings::Unrecorded
+        );
     }
 }

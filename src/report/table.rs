@@ -161,14 +161,24 @@ fn settings(s: &mut String, ds: &[&Row]) {
         .filter(|kv| same.iter().all(|o| o.contains(kv)))
         .cloned()
         .collect();
-    let _ = writeln!(s, "### Settings
-");
     let _ = writeln!(
         s,
-        "Each row's config beyond `TrainConfig::default()` and its policy's defaults, from the \
-         `config` of its runs' `train --json` summaries (algorithm, policy, iterations and seed \
-         are the table's columns). Every row: {}.\n",
-        describe(&shared)
+        "### Settings
+"
+    );
+    let every = if shared.is_empty() {
+        "Rows not listed ran with the defaults.".to_string()
+    } else {
+        format!(
+            "Every row: {}; rows not listed, nothing more.",
+            describe(&shared)
+        )
+    };
+    let _ = writeln!(
+        s,
+        "Each row's config beyond `TrainConfig::default()` and its policy's defaults, as far as \
+         its algorithm reads it, from the `config` of its runs' `train --json` summaries \
+         (algorithm, policy, iterations and seed are the table's columns). {every}\n"
     );
     for r in ds {
         let own = match &r.settings {
