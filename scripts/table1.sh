@@ -52,8 +52,9 @@ done
 [ ${#data[@]} -gt 0 ] || data=(crohme synthetic)
 # Every row has the same iteration budget (MLP rows had 150 of 250 while the script ran over
 # the hour). Measured times per run on 2 cores, 2 runs at once (crohme-equations, 250
-# iterations, K = 50): seq2seq 52 s (natural 71 s, DAgger 211 s), bilstm 136 s; MLP[1000]
-# 37 s per 150 iterations (natural 135 s). --mlp-iterations sets the MLP rows' apart.
+# iterations, K = 50; results/s14/table): seq2seq 39-70 s (natural 57 s, DAgger 196 s), bilstm
+# 116 s, MLP[1000] 68 s (natural 150 s); the bilstm rows at 500 iterations 200 s, plus about
+# 185 s for each seed's lent recognizer. --mlp-iterations sets the MLP rows' apart.
 if [ $quick = 1 ]; then
     out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
     seeds="${seeds:-1}"
