@@ -863,3 +863,46 @@ pub fn expression_heads<'a>(
     }
     (per_expression, per_class)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::train::{eval_seed, evaluate};
+    use crate::learn::{PolicyKind, TrainConfig};
+
+    /// Under geometry jitter the training UAS reported is of the training split as it is (the
+    /// jittered split is what training reads, not what it is scored on).
+    #[test]
+    fn jittered_training_reports_the_clean_training_uas() {
+        let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic"));
+        let ds = Dataset::load(dir).unwrap();
+        let cfg = TrainConfig {
+            iterations: 3,
+            episodes: 8,
+            threads: 1,
+            geometry_jitter: 0.3,
+            policy: PolicyKind::Mlp { hidden: vec![16] },
+            ..TrainConfig::default()
+        }
+        .check()
+        .unwrap();
+        let (features, appearance) = (Features::Geometry, Appearance::Gold);
+        let options = TrainOptions::default();
+        let (outcome, _) =
+            train_parser(&ds, &cfg, features, appearance, None, &options, |_| {}).unwrap();
+        let splits = parsing_splits(&ds, features.set(&cfg.policy), appearance, None).unwrap();
+        let policy = cfg.policy.architecture(&splits.train).unwrap();
+        let policy = policy.build::<f32>().unwrap();
+        let score = |task: &ParsingTask| {
+            let p = &outcome.best_params;
+            evaluate(task, policy.as_ref(), p, cfg.algo, eval_seed(1), 1).unwrap()
+        };
+        assert_eq!(outcome.train, score(&splits.train));
+        let jittered = splits
+            .train
+            .clone()
+            .with_jitter(GeometryJitter { scale: 0.3 })
+            .unwrap();
+        assert_ne!(outcome.train, score(&jittered));
+    }
+}
