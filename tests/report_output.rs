@@ -155,6 +155,10 @@ fn csv_has_one_line_per_row() {
     assert!((a[7].parse::<f64>().unwrap() - sd).abs() < 1e-12);
     assert_eq!(&a[12], "0.924");
     assert_eq!(&a[15], "13");
+    assert_eq!(
+        &a[18], "unrecorded",
+        "the fixture's summaries carry no config"
+    );
     let s = recs.iter().find(|x| &x[1] == "sl").unwrap();
     assert_eq!(&s[7], "", "no std for one seed");
     let n = recs.iter().find(|x| &x[1] == "sl-rl").unwrap();

@@ -382,7 +382,7 @@ fn ordering(s: &mut String, ds: &[&Row], draws: &[RowDraws], claims: &[Claim], t
 }
 
 /// The CSV header of `table1.csv`.
-pub const TABLE_COLUMNS: [&str; 18] = [
+pub const TABLE_COLUMNS: [&str; 19] = [
     "dataset",
     "algo",
     "policy",
@@ -401,10 +401,12 @@ pub const TABLE_COLUMNS: [&str; 18] = [
     "seconds_mean",
     "seconds_total",
     "label",
+    "settings",
 ];
 
 /// One line per row; seeds, iterations and best iterations joined by `;`; an empty std for a
-/// single seed, an empty paper value where the paper has none.
+/// single seed, an empty paper value where the paper has none; `settings` as the markdown's
+/// (`key = value` joined by `; `, empty for the defaults).
 pub fn csv(rows: &[Row]) -> Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::new());
     let err = |e: csv::Error| Error::invalid(format!("table1.csv: {e}"));
@@ -431,6 +433,15 @@ pub fn csv(rows: &[Row]) -> Result<Vec<u8>> {
             r.seconds_mean.to_string(),
             r.seconds_total.to_string(),
             algo_label(r.algo).to_string(),
+            match &r.settings {
+                RowSettings::Same(kv) => kv
+                    .iter()
+                    .map(|(k, v)| format!("{k} = {v}"))
+                    .collect::<Vec<_>>()
+                    .join("; "),
+                RowSettings::Differ(keys) => format!("seeds differ: {}", keys.join("; ")),
+                RowSettings::Unrecorded => "unrecorded".into(),
+            },
         ])
         .map_err(err)?;
     }
