@@ -11,8 +11,8 @@
 # DIR is either a prepared dataset (has dataset.json) or a CROHME folder to import.
 # --quick: 1 seed, a few iterations, out results/quick (a few minutes; checks the pipeline only).
 # The bilstm rows (beyond the paper) on crohme-equations take every setting that raised it under
-# writer cross-validation (scripts/crossval.sh, row bilstm-ink-extra-j03-lr01-500: 0.899 against
-# 0.866): geometry jitter 0.3, the cosine learning rate to 0.1, twice the iterations
+# writer cross-validation (scripts/crossval.sh, row bilstm-ink-extra-j03-lr01-500: 0.898 against
+# 0.870, seeds 1-2): geometry jitter 0.3, the cosine learning rate to 0.1, twice the iterations
 # (--bilstm-iterations) and a recognizer with pen features and crohme-all's symbols lent to it
 # (imported beside crohme-equations, or --extra-data DIR for a prepared crohme-equations). On
 # other datasets they take the seq2seq rows' settings. The report lists each row's settings.
