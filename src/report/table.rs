@@ -142,8 +142,6 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
     s
 }
 
-/// The paper's inputs (HoG only) against each other input set, for each (algorithm, policy)
-/// run with both.
 /// Each row's settings beyond the defaults: those every row shares once, then each row's own.
 fn settings(s: &mut String, ds: &[&Row]) {
     let same: Vec<&Vec<(String, String)>> = ds
@@ -204,6 +202,8 @@ fn settings(s: &mut String, ds: &[&Row]) {
     s.push('\n');
 }
 
+/// The paper's inputs (HoG only) against each other input set, for each (algorithm, policy)
+/// run with both.
 fn ablation(s: &mut String, ds: &[&Row]) {
     let pairs: Vec<(&Row, &Row)> = ds
         .iter()
