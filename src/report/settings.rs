@@ -104,16 +104,14 @@ fn flatten(prefix: &str, v: &Value, out: &mut BTreeMap<String, String>) {
     }
 }
 
-/// `key = value, ...` of some settings, `defaults` for none.
-pub fn describe(settings: &[(String, String)]) -> String {
-    if settings.is_empty() {
-        return "defaults".into();
-    }
+/// `key = value` of some settings joined by `sep` (empty for none): the markdown joins them by
+/// `, `, the CSV by `; `.
+pub fn describe(settings: &[(String, String)], sep: &str) -> String {
     settings
         .iter()
         .map(|(k, v)| format!("{k} = {v}"))
         .collect::<Vec<_>>()
-        .join(", ")
+        .join(sep)
 }
 
 #[cfg(test)]
@@ -147,12 +145,12 @@ mod tests {
             ]
         );
         assert_eq!(
-            describe(&s),
+            describe(&s, ", "),
             "adam.lr = 0.01, geometry_jitter = 0.3, recognizer.extra_data = \"pool\", recognizer.ink = true"
         );
         // Without posteriors the recognizer's settings do not count.
         assert_eq!(
-            describe(&non_default(&c, false)),
+            describe(&non_default(&c, false), ", "),
             "adam.lr = 0.01, geometry_jitter = 0.3"
         );
         let mut slrl = c.clone();

@@ -169,7 +169,7 @@ fn settings(s: &mut String, ds: &[&Row]) {
     } else {
         format!(
             "Every row: {}; rows not listed, nothing more.",
-            describe(&shared)
+            describe(&shared, ", ")
         )
     };
     let _ = writeln!(
@@ -186,7 +186,7 @@ fn settings(s: &mut String, ds: &[&Row]) {
                 if own.is_empty() {
                     continue;
                 }
-                describe(&own)
+                describe(&own, ", ")
             }
             RowSettings::Differ(keys) => format!("the seeds differ in {}", keys.join(", ")),
             RowSettings::Unrecorded => "not recorded (a summary without `config`)".into(),
@@ -434,11 +434,7 @@ pub fn csv(rows: &[Row]) -> Result<Vec<u8>> {
             r.seconds_total.to_string(),
             algo_label(r.algo).to_string(),
             match &r.settings {
-                RowSettings::Same(kv) => kv
-                    .iter()
-                    .map(|(k, v)| format!("{k} = {v}"))
-                    .collect::<Vec<_>>()
-                    .join("; "),
+                RowSettings::Same(kv) => describe(kv, "; "),
                 RowSettings::Differ(keys) => format!("seeds differ: {}", keys.join("; ")),
                 RowSettings::Unrecorded => "unrecorded".into(),
             },
