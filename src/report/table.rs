@@ -245,7 +245,6 @@ fn ablation(s: &mut String, ds: &[&Row]) {
     s.push('\n');
 }
 
-/// Whether our rows keep the paper's order, per feature set.
 /// Ensembles of this dataset's models, against their members alone.
 fn ensembles<'a>(s: &mut String, es: impl Iterator<Item = &'a EnsembleResult>) {
     let es: Vec<&EnsembleResult> = es.collect();
@@ -322,6 +321,7 @@ fn sampling(s: &mut String, ds: &[&Row], draws: &[RowDraws]) {
     s.push('\n');
 }
 
+/// Whether our rows keep the paper's order, per feature set.
 fn ordering(s: &mut String, ds: &[&Row], draws: &[RowDraws], claims: &[Claim], title: &str) {
     let mut lines = Vec::new();
     let mut inputs: Vec<Inputs> = Vec::new();
