@@ -80,16 +80,28 @@ bin="${CARGO_TARGET_DIR:-target}/release/aggrevated"
 
 runs="$out/runs"
 mkdir -p "$runs"
+# --quick checks the pipeline, not the recognizer: its fits take 6 epochs instead of 60 (the
+# crohme-equations bilstm row's lent recognizer took 3.5 of --quick's 4.4 min at 60).
+recognizer_quick=""
+[ $quick = 1 ] && recognizer_quick="epochs = 6"
 # SL-RL switches from SL to REINFORCE after sl_iterations; must stay below the iterations.
 config="$runs/config.toml"
-printf '# written by scripts/table1.sh\nsl_iterations = %d\n' "$sl_iterations" > "$config"
 # Regular AggreVaTeD takes 4 Adam steps per iteration with the seq2seq policy (test UAS 0.898
 # against 0.887 with the paper's one, crohme-equations, seeds 1-3); MLP[1000] diverges so.
 seq2seq_config="$runs/config-seq2seq.toml"
-{ cat "$config"; echo 'aggrevated_steps = 4'; } > "$seq2seq_config"
 # The bilstm rows' settings on crohme-equations (with the lent pool's path added per dataset).
 bilstm_train=$(printf 'geometry_jitter = 0.3\nlr_final = 0.1\n')
-bilstm_recognizer=$(printf '[recognizer]\nink = true\ntemperature = "auto"\n')
+bilstm_recognizer=$(printf 'ink = true\ntemperature = "auto"\n')
+# A config file: top-level keys, then the [recognizer] lines (none: no section).
+write_config() {
+    local file=$1 top=$2 recognizer=$3
+    { echo '# written by scripts/table1.sh'; echo "$top"
+      if [ -n "$recognizer" ]; then printf '[recognizer]\n%s\n' "$recognizer"; fi; } > "$file"
+}
+top="sl_iterations = $sl_iterations"
+seq2seq_top="$top"$'\n''aggrevated_steps = 4'
+write_config "$config" "$top" "$recognizer_quick"
+write_config "$seq2seq_config" "$seq2seq_top" "$recognizer_quick"
 
 # Resolve each --data value to "name path" (importing CROHME as needed); pools[name] is the
 # prepared dataset lent to that dataset's bilstm recognizer.
@@ -124,8 +136,8 @@ done
 
 # Table 1's rows (algo policy inputs) with our inputs: the class posteriors of the symbol
 # recognizer plus geometry; then the ablation's rows with the paper's inputs (HoG of the latest
-# items), and the perfect-recognition diagnostic (gold classes) that bounds what recognition
-# costs; then, beyond the paper, AggreVaTeD with the bilstm policy (the seq2seq policy whose
+# items) and AggreVaTeD's with HoG + geometry (what the geometry adds without the recognizer),
+# and the perfect-recognition diagnostic (gold classes) that bounds what recognition costs; then, beyond the paper, AggreVaTeD with the bilstm policy (the seq2seq policy whose
 # decoder reads a bidirectional encoder at the items), with posteriors and with gold classes.
 # Inputs are spelled as in run names: features[+appearance].
 rows=(
@@ -134,7 +146,8 @@ rows=(
     "sl-rl seq2seq geometry+posterior" "rl seq2seq geometry+posterior"
     "dagger seq2seq geometry+posterior" "sl seq2seq geometry+posterior"
     "sl mlp geometry+posterior" "random seq2seq geometry+posterior"
-    "aggrevated seq2seq paper" "sl seq2seq paper" "aggrevated seq2seq geometry+gold"
+    "aggrevated seq2seq paper" "aggrevated seq2seq geometry" "sl seq2seq paper"
+    "aggrevated seq2seq geometry+gold"
     "aggrevated bilstm geometry+posterior" "aggrevated bilstm geometry+gold"
 )
 total=$(( ${#datasets[@]} * ${#rows[@]} * $(echo $seeds | wc -w) ))
@@ -182,8 +195,8 @@ for ds in "${datasets[@]}"; do
     mkdir -p "$dir/recognizers"
     if [ -n "${pools[$name]:-}" ]; then
         [ -f "${pools[$name]}/dataset.json" ] || { echo "table1.sh: ${pools[$name]} is not a prepared dataset" >&2; exit 2; }
-        { cat "$seq2seq_config"; echo "$bilstm_train"; echo "$bilstm_recognizer"
-          echo "extra_data = \"${pools[$name]}\""; } > "$dir/config-bilstm.toml"
+        write_config "$dir/config-bilstm.toml" "$seq2seq_top"$'\n'"$bilstm_train" \
+            "$bilstm_recognizer"$'\n'"extra_data = \"${pools[$name]}\""$'\n'"$recognizer_quick"
     fi
     for row in "${rows[@]}"; do
         read -r algo policy inputs <<< "$row"
