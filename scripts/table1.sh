@@ -54,7 +54,8 @@ done
 # the hour). Measured times per run on 2 cores, 2 runs at once (crohme-equations, 250
 # iterations, K = 50; results/s14/table): seq2seq 39-70 s (natural 57 s, DAgger 196 s), bilstm
 # 116 s, MLP[1000] 68 s (natural 150 s); the bilstm rows at 500 iterations 200 s, plus about
-# 185 s for each seed's lent recognizer. --mlp-iterations sets the MLP rows' apart.
+# 185 s for each seed's lent recognizer; seq2seq from HoG + geometry 96 s (results/s16/table).
+# --mlp-iterations sets the MLP rows' apart.
 if [ $quick = 1 ]; then
     out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
     seeds="${seeds:-1}"
@@ -137,8 +138,9 @@ done
 # Table 1's rows (algo policy inputs) with our inputs: the class posteriors of the symbol
 # recognizer plus geometry; then the ablation's rows with the paper's inputs (HoG of the latest
 # items) and AggreVaTeD's with HoG + geometry (what the geometry adds without the recognizer),
-# and the perfect-recognition diagnostic (gold classes) that bounds what recognition costs; then, beyond the paper, AggreVaTeD with the bilstm policy (the seq2seq policy whose
-# decoder reads a bidirectional encoder at the items), with posteriors and with gold classes.
+# and the perfect-recognition diagnostic (gold classes) that bounds what recognition costs;
+# then, beyond the paper, AggreVaTeD with the bilstm policy (the seq2seq policy whose decoder
+# reads a bidirectional encoder at the items), with posteriors and with gold classes.
 # Inputs are spelled as in run names: features[+appearance].
 rows=(
     "aggrevated seq2seq geometry+posterior" "aggrevated-natural seq2seq geometry+posterior"
@@ -195,8 +197,9 @@ for ds in "${datasets[@]}"; do
     mkdir -p "$dir/recognizers"
     if [ -n "${pools[$name]:-}" ]; then
         [ -f "${pools[$name]}/dataset.json" ] || { echo "table1.sh: ${pools[$name]} is not a prepared dataset" >&2; exit 2; }
-        write_config "$dir/config-bilstm.toml" "$seq2seq_top"$'\n'"$bilstm_train" \
-            "$bilstm_recognizer"$'\n'"extra_data = \"${pools[$name]}\""$'\n'"$recognizer_quick"
+        recognizer="$bilstm_recognizer"$'\n'"extra_data = \"${pools[$name]}\""
+        [ -n "$recognizer_quick" ] && recognizer+=$'\n'"$recognizer_quick"
+        write_config "$dir/config-bilstm.toml" "$seq2seq_top"$'\n'"$bilstm_train" "$recognizer"
     fi
     for row in "${rows[@]}"; do
         read -r algo policy inputs <<< "$row"
