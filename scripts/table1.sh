@@ -9,7 +9,8 @@
 # --data (repeatable; default: crohme and synthetic): `synthetic` is the shipped set, `crohme`
 # imports crohme-equations from ../shared/data/crohme (skipped with a message when absent), and
 # DIR is either a prepared dataset (has dataset.json) or a CROHME folder to import.
-# --quick: 1 seed, a few iterations, out results/quick (a few minutes; checks the pipeline only).
+# --quick: 1 seed, a few iterations, recognizers fitted for 6 epochs, out results/quick (about
+# a minute on a built tree; checks the pipeline only).
 # The bilstm rows (beyond the paper) on crohme-equations take every setting that raised it under
 # writer cross-validation (scripts/crossval.sh, row bilstm-ink-extra-j03-lr01-500: 0.898 against
 # 0.870, seeds 1-2): geometry jitter 0.3, the cosine learning rate to 0.1, twice the iterations
@@ -81,28 +82,28 @@ bin="${CARGO_TARGET_DIR:-target}/release/aggrevated"
 
 runs="$out/runs"
 mkdir -p "$runs"
-# --quick checks the pipeline, not the recognizer: its fits take 6 epochs instead of 60 (the
-# crohme-equations bilstm row's lent recognizer took 3.5 of --quick's 4.4 min at 60).
-recognizer_quick=""
-[ $quick = 1 ] && recognizer_quick="epochs = 6"
-# SL-RL switches from SL to REINFORCE after sl_iterations; must stay below the iterations.
 config="$runs/config.toml"
-# Regular AggreVaTeD takes 4 Adam steps per iteration with the seq2seq policy (test UAS 0.898
-# against 0.887 with the paper's one, crohme-equations, seeds 1-3); MLP[1000] diverges so.
 seq2seq_config="$runs/config-seq2seq.toml"
-# The bilstm rows' settings on crohme-equations (with the lent pool's path added per dataset).
-bilstm_train=$(printf 'geometry_jitter = 0.3\nlr_final = 0.1\n')
-bilstm_recognizer=$(printf 'ink = true\ntemperature = "auto"\n')
 # A config file: top-level keys, then the [recognizer] lines (none: no section).
 write_config() {
     local file=$1 top=$2 recognizer=$3
     { echo '# written by scripts/table1.sh'; echo "$top"
       if [ -n "$recognizer" ]; then printf '[recognizer]\n%s\n' "$recognizer"; fi; } > "$file"
 }
+# --quick checks the pipeline, not the recognizer: its fits take 6 epochs instead of 60 (the
+# crohme-equations bilstm row's lent recognizer took 3.5 of --quick's 4.4 min at 60).
+recognizer_quick=""
+[ $quick = 1 ] && recognizer_quick="epochs = 6"
+# SL-RL switches from SL to REINFORCE after sl_iterations; must stay below the iterations.
 top="sl_iterations = $sl_iterations"
+# Regular AggreVaTeD takes 4 Adam steps per iteration with the seq2seq policy (test UAS 0.898
+# against 0.887 with the paper's one, crohme-equations, seeds 1-3); MLP[1000] diverges so.
 seq2seq_top="$top"$'\n''aggrevated_steps = 4'
 write_config "$config" "$top" "$recognizer_quick"
 write_config "$seq2seq_config" "$seq2seq_top" "$recognizer_quick"
+# The bilstm rows' settings on crohme-equations (with the lent pool's path added per dataset).
+bilstm_train=$(printf 'geometry_jitter = 0.3\nlr_final = 0.1\n')
+bilstm_recognizer=$(printf 'ink = true\ntemperature = "auto"\n')
 
 # Resolve each --data value to "name path" (importing CROHME as needed); pools[name] is the
 # prepared dataset lent to that dataset's bilstm recognizer.
