@@ -159,11 +159,7 @@ fn settings(s: &mut String, ds: &[&Row]) {
         .filter(|kv| same.iter().all(|o| o.contains(kv)))
         .cloned()
         .collect();
-    let _ = writeln!(
-        s,
-        "### Settings
-"
-    );
+    let _ = writeln!(s, "### Settings\n");
     let every = if shared.is_empty() {
         "Rows not listed ran with the defaults.".to_string()
     } else {
