@@ -1,7 +1,9 @@
 //! The parsing task through the generic Task interface: the expert parses perfectly, Q* is
 //! the running loss plus the oracle cost, observations have the promised layout.
 
-use aggrevated::learn::{FeatureSet, GeometryJitter, ParseInstance, ParsingTask, Task};
+use aggrevated::learn::{
+    FeatureOverrides, FeatureSet, GeometryJitter, ParseInstance, ParsingTask, Task,
+};
 use aggrevated::parse::ArcEager;
 use aggrevated::tree::DepTree;
 use ndarray::Array2;
@@ -111,6 +113,56 @@ fn observation_layout() {
     let g = task(FeatureSet::paper_mlp().with_geometry());
     assert_eq!(g.obs_dim(), 9 * (1 + 4 + 5) + 3 + 5 + 4);
     assert_eq!(g.context_dim(), 9);
+}
+
+#[test]
+fn previous_action_is_one_hot_after_the_items() {
+    let set = FeatureOverrides {
+        previous_action: true,
+        ..FeatureOverrides::default()
+    }
+    .apply(FeatureSet::paper_seq2seq());
+    let t = task(set);
+    let plain = task(FeatureSet::paper_seq2seq());
+    let n = t.num_actions();
+    assert_eq!(t.obs_dim(), plain.obs_dim() + n);
+    let (mut s, mut p) = (t.reset(2, 0), plain.reset(2, 0));
+    let (mut obs, mut base) = (vec![9f32; t.obs_dim()], vec![0f32; plain.obs_dim()]);
+    let mut last = None;
+    while !t.is_done(&s) {
+        t.observe(&s, &mut obs);
+        plain.observe(&p, &mut base);
+        assert_eq!(
+            &obs[..base.len()],
+            &base[..],
+            "the items come first, unchanged"
+        );
+        let hot: Vec<f32> = (0..n).map(|a| (Some(a) == last) as u8 as f32).collect();
+        assert_eq!(&obs[base.len()..], &hot[..], "after {last:?}");
+        let a = t.expert_action(&s);
+        t.step(&mut s, a);
+        plain.step(&mut p, a);
+        last = Some(a);
+    }
+    assert!(last.is_some());
+}
+
+#[test]
+fn feature_overrides_change_only_the_counts_they_give() {
+    let wide = FeatureOverrides {
+        buffer: Some(6),
+        arcs: Some(0),
+        ..FeatureOverrides::default()
+    };
+    let set = wide.apply(FeatureSet::paper_mlp().with_geometry());
+    assert_eq!((set.stack, set.buffer, set.arcs), (3, 6, 0));
+    assert!(set.geometry && !set.previous_action && !set.tree);
+    assert_eq!(task(set).obs_dim(), 9 * (1 + 4 + 5) + 5 + 4);
+    assert!(FeatureOverrides::default().is_empty());
+    assert_eq!(
+        FeatureOverrides::default().apply(FeatureSet::paper_seq2seq()),
+        FeatureSet::paper_seq2seq()
+    );
 }
 
 #[test]

@@ -370,6 +370,35 @@ fn configs_are_checked_once() {
     assert!(kl.check().unwrap_err().to_string().contains("natural"));
 }
 
+/// `[features]` may give some of its keys, is left out of written configs when empty (so
+/// older configs keep their model headers and cache keys), and is checked before training.
+#[test]
+fn feature_overrides_read_in_part_and_checked() {
+    use aggrevated::learn::FeatureOverrides;
+    let plain = serde_json::to_string(&TrainConfig::default()).unwrap();
+    assert!(!plain.contains("features"), "{plain}");
+    let c = TrainConfig::from_toml("[features]\nbuffer = 6\nprevious_action = true\n").unwrap();
+    assert_eq!(
+        c.features,
+        FeatureOverrides {
+            buffer: Some(6),
+            previous_action: true,
+            ..FeatureOverrides::default()
+        }
+    );
+    let toml = toml::to_string(&c).unwrap();
+    assert_eq!(TrainConfig::from_toml(&toml).unwrap(), c, "{toml}");
+    assert!(c.check().is_ok());
+    let e = TrainConfig::from_toml("[features]\nstack = 1\nqueue = 2\n").unwrap_err();
+    assert!(e.to_string().contains("queue"), "{e}");
+    let wide = TrainConfig::from_toml("[features]\narcs = 17\n").unwrap();
+    let e = wide.check().unwrap_err().to_string();
+    assert!(
+        e.contains("features.arcs must be at most 16, got 17"),
+        "{e}"
+    );
+}
+
 /// Stopping after `k` iterations and resuming from the checkpoint gives the same run as going
 /// straight through, for every learner that carries state.
 #[test]

@@ -1,5 +1,6 @@
 //! Training hyperparameters, validated once before training into a [`CheckedConfig`].
 
+use super::parsing::FeatureOverrides;
 use super::policy::PolicyKind;
 use crate::algebra::recognize::RecognizerConfig;
 use crate::error::{Error, Result};
@@ -140,6 +141,13 @@ pub struct TrainConfig {
     /// `lr_final = 0.1` and 500 iterations as well, cross-validation gives 0.856 (test 0.904).
     #[serde(skip_serializing_if = "is_zero")]
     pub geometry_jitter: f64,
+    /// Parsing, beyond the paper: other item counts than `--features`' and the transition
+    /// taken last (`[features] stack = 1`, `buffer = 6`, `previous_action = true`). Left out
+    /// when empty, as `input_dropout`. Measured on crohme-equations (the table's seq2seq,
+    /// seeds 1-3, validation / test UAS against 0.896 / 0.909): `previous_action` 0.895 /
+    /// 0.903.
+    #[serde(skip_serializing_if = "FeatureOverrides::is_empty")]
+    pub features: FeatureOverrides,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
     pub recognizer: RecognizerConfig,
 }
@@ -196,6 +204,7 @@ impl Default for TrainConfig {
             lr_final: 1.0,
             input_dropout: 0.0,
             geometry_jitter: 0.0,
+            features: FeatureOverrides::default(),
             recognizer: RecognizerConfig::default(),
         }
     }
@@ -269,7 +278,9 @@ impl TrainConfig {
             "alpha" => matches!(algo, Aggrevated | AggrevatedNatural | Dagger),
             "sl_iterations" => algo == SlRl,
             "dagger_steps" => algo == Dagger,
-            "episodes" | "eval_every" | "average" | "geometry_jitter" => algo != Random,
+            "episodes" | "eval_every" | "average" | "geometry_jitter" | "features" => {
+                algo != Random
+            }
             _ => true,
         }
     }
@@ -321,6 +332,15 @@ impl TrainConfig {
                 "alpha initial {} and decay {} must be in [0, 1]",
                 a.initial, a.decay
             ));
+        }
+        let f = self.features;
+        for (name, n) in [("stack", f.stack), ("buffer", f.buffer), ("arcs", f.arcs)] {
+            if let Some(n) = n.filter(|&n| n > FeatureOverrides::MAX_ITEMS) {
+                return bad(format!(
+                    "features.{name} must be at most {}, got {n}",
+                    FeatureOverrides::MAX_ITEMS
+                ));
+            }
         }
         if !(self.input_dropout >= 0.0 && self.input_dropout < 1.0) {
             return bad(format!(

@@ -777,7 +777,7 @@ pub fn train_parser(
 ) -> Result<(TrainOutcome, Model)> {
     with_threads(cfg.get().threads, move || {
         let c = cfg.get();
-        let set = features.set(&c.policy);
+        let set = c.features.apply(features.set(&c.policy));
         let recognition = if appearance.needs_recognizer() {
             Some(Recognition::fit_cached(
                 ds,

@@ -17,7 +17,9 @@ pub mod task;
 pub mod train;
 
 pub use config::{Algo, AlphaSchedule, CheckedConfig, TrainConfig};
-pub use parsing::{FeatureSet, GeometryJitter, ParseInstance, ParseState, ParsingTask};
+pub use parsing::{
+    FeatureOverrides, FeatureSet, GeometryJitter, ParseInstance, ParseState, ParsingTask,
+};
 pub use policy::PolicyKind;
 pub use task::{Outcome, Task};
 pub use train::{train, IterationRecord, TrainOutcome};

@@ -221,6 +221,9 @@ pub struct FeatureSet {
     /// (-1 when absent), for a policy that reads a bidirectional encoder there.
     #[serde(default)]
     pub pointers: bool,
+    /// Beyond the paper: the transition taken last, one-hot (all zero at the first step).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub previous_action: bool,
 }
 
 impl FeatureSet {
@@ -233,6 +236,7 @@ impl FeatureSet {
             geometry: false,
             tree: false,
             pointers: false,
+            previous_action: false,
         }
     }
 
@@ -245,6 +249,7 @@ impl FeatureSet {
             geometry: false,
             tree: false,
             pointers: false,
+            previous_action: false,
         }
     }
 
@@ -277,6 +282,43 @@ impl FeatureSet {
 
     fn slots(&self) -> usize {
         self.stack + self.buffer + self.arcs
+    }
+}
+
+/// Config `[features]`, beyond the paper: changes to the feature set `--features` picks (the
+/// item counts of the paper's or of ours, and whether the transition taken last is read).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeatureOverrides {
+    /// Items read from the top of the stack, the front of the buffer, the latest arcs, in
+    /// place of `--features`' counts.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stack: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub buffer: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arcs: Option<usize>,
+    /// [`FeatureSet::previous_action`].
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub previous_action: bool,
+}
+
+impl FeatureOverrides {
+    /// The most items one structure may give (a wider window is more likely a typo).
+    pub const MAX_ITEMS: usize = 16;
+
+    pub fn is_empty(&self) -> bool {
+        *self == FeatureOverrides::default()
+    }
+
+    pub fn apply(&self, set: FeatureSet) -> FeatureSet {
+        FeatureSet {
+            stack: self.stack.unwrap_or(set.stack),
+            buffer: self.buffer.unwrap_or(set.buffer),
+            arcs: self.arcs.unwrap_or(set.arcs),
+            previous_action: set.previous_action || self.previous_action,
+            ..set
+        }
     }
 }
 
@@ -349,6 +391,8 @@ pub struct ParseState {
     pub lost: u32,
     /// The episode's perturbed geometry, under [`ParsingTask::with_jitter`].
     pub jittered: Option<Arc<Jittered>>,
+    /// The action taken last (none at the first step).
+    pub last: Option<usize>,
 }
 
 impl ParsingTask {
@@ -406,6 +450,9 @@ impl ParsingTask {
             if features.geometry {
                 obs_dim += 2 * RELATIVE_DIM;
             }
+        }
+        if features.previous_action {
+            obs_dim += system.num_actions();
         }
         let contexts = instances
             .iter()
@@ -561,6 +608,7 @@ impl Task for ParsingTask {
             config: Config::new(inst.len()),
             lost: 0,
             jittered,
+            last: None,
         }
     }
 
@@ -652,6 +700,14 @@ impl Task for ParsingTask {
                 at += RELATIVE_DIM;
             }
         }
+        if f.previous_action {
+            let n = self.system.num_actions();
+            out[at..at + n].fill(0.0);
+            if let Some(a) = s.last {
+                out[at + a] = 1.0;
+            }
+            at += n;
+        }
         debug_assert_eq!(np + at, self.obs_dim);
         debug_assert_eq!(pointed, np);
     }
@@ -673,6 +729,7 @@ impl Task for ParsingTask {
                 panic!("illegal action {t:?} taken: learners must respect the mask")
             });
         self.system.apply(&mut s.config, t).expect("legal");
+        s.last = Some(action);
         s.lost += cost;
         cost as f64
     }
