@@ -155,6 +155,14 @@ fn run_names_split_from_the_right() {
     );
     assert_eq!(run_name(&k), "dagger-seq2seq-tree+posterior-s2");
     assert_eq!(k.features.label(), "recognizer posterior + geometry + tree");
+    // Dashes in the features as well as the algorithm: the policy splits them.
+    let k = parse_run_name("d", "sl-rl-seq2seq-paper-geometry-s4").unwrap();
+    assert_eq!(
+        (k.algo, k.policy.as_str(), k.features, k.seed),
+        (Algo::SlRl, "seq2seq", Features::PaperGeometry.into(), 4)
+    );
+    assert_eq!(run_name(&k), "sl-rl-seq2seq-paper-geometry-s4");
+    assert_eq!(k.features.label(), "HoG + geometry, the paper's items");
     let k = parse_run_name("d", "aggrevated-bilstm-geometry+gold-s1").unwrap();
     assert_eq!((k.algo, k.policy.as_str()), (Algo::Aggrevated, "bilstm"));
     assert_eq!(run_name(&k), "aggrevated-bilstm-geometry+gold-s1");
@@ -166,6 +174,8 @@ fn run_names_split_from_the_right() {
         "aggrevated-seq2seq-geometry-s",
         "aggrevated-seq2seq-geometry-s-1",
         "aggrevated-seq2seq-geometry+pixels-s1",
+        "aggrevated-seq2seq-paper-hog-s1",
+        "aggrevated-mlp-seq2seq-paper-s1",
         "seq2seq-geometry-s1",
     ] {
         assert_eq!(parse_run_name("d", bad), None, "{bad}");

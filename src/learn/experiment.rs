@@ -34,6 +34,10 @@ pub enum Features {
     /// Geometry plus the partial tree around the decision: head and outermost dependents of
     /// the stack top, leftmost dependent of the buffer front.
     Tree,
+    /// The paper's items (the latest of each for the seq2seq decoder, three for the MLP) with
+    /// their geometry and structure, as `geometry` adds them: what the geometry alone adds to
+    /// the paper's inputs.
+    PaperGeometry,
 }
 
 impl Features {
@@ -45,14 +49,15 @@ impl Features {
     /// and 2). The bilstm policy reads the same items, with their positions first.
     pub fn set(self, policy: &PolicyKind) -> FeatureSet {
         let base = match (self, policy) {
-            (Features::Paper, PolicyKind::Seq2Seq { .. } | PolicyKind::Bilstm { .. }) => {
-                FeatureSet::paper_seq2seq()
-            }
+            (
+                Features::Paper | Features::PaperGeometry,
+                PolicyKind::Seq2Seq { .. } | PolicyKind::Bilstm { .. },
+            ) => FeatureSet::paper_seq2seq(),
             _ => FeatureSet::paper_mlp(),
         };
         let set = match self {
             Features::Paper => base,
-            Features::Geometry => base.with_geometry(),
+            Features::Geometry | Features::PaperGeometry => base.with_geometry(),
             Features::Tree => base.with_geometry().with_tree(),
         };
         match policy {
@@ -872,6 +877,20 @@ mod tests {
 
     /// Under geometry jitter the training UAS reported is of the training split as it is (the
     /// jittered split is what training reads, not what it is scored on).
+    #[test]
+    fn paper_geometry_adds_geometry_to_the_papers_items() {
+        let seq2seq = PolicyKind::named("seq2seq").unwrap();
+        let mlp = PolicyKind::named("mlp").unwrap();
+        let s = Features::PaperGeometry.set(&seq2seq);
+        assert_eq!(s, Features::Paper.set(&seq2seq).with_geometry());
+        assert_eq!((s.stack, s.buffer, s.arcs, s.geometry), (1, 1, 1, true));
+        let m = Features::PaperGeometry.set(&mlp);
+        assert_eq!(m, Features::Geometry.set(&mlp));
+        assert_eq!((m.stack, m.buffer, m.arcs), (3, 3, 3));
+        let bilstm = Features::PaperGeometry.set(&PolicyKind::named("bilstm").unwrap());
+        assert_eq!(bilstm, s.with_pointers());
+    }
+
     #[test]
     fn jittered_training_reports_the_clean_training_uas() {
         let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic"));

@@ -79,6 +79,7 @@ impl Inputs {
             Features::Paper if self.appearance == Appearance::Hog => "HoG (paper)".into(),
             Features::Paper => appearance.into(),
             Features::Geometry => format!("{appearance} + geometry"),
+            Features::PaperGeometry => format!("{appearance} + geometry, the paper's items"),
             Features::Tree => format!("{appearance} + geometry + tree"),
         }
     }
@@ -94,17 +95,19 @@ impl Inputs {
         let f = match self.features {
             Features::Tree => 0,
             Features::Geometry => 1,
-            Features::Paper => 2,
+            Features::PaperGeometry => 2,
+            Features::Paper => 3,
         };
         if *self == Inputs::PAPER {
             100
         } else {
-            a * 3 + f
+            a * 4 + f
         }
     }
 }
 
-/// `algo-policy-features-sSEED` to its parts (the algorithm name may itself contain dashes).
+/// `algo-policy-features-sSEED` to its parts. The algorithm and the features may themselves
+/// contain dashes (`sl-rl`, `paper-geometry`); the policy, which never does, splits them.
 pub fn parse_run_name(dataset: &str, stem: &str) -> Option<RunKey> {
     let parts: Vec<&str> = stem.split('-').collect();
     if parts.len() < 4 {
@@ -116,12 +119,10 @@ pub fn parse_run_name(dataset: &str, stem: &str) -> Option<RunKey> {
         return None;
     }
     let seed = seed.parse().ok()?;
-    let features = Inputs::parse(parts[n - 2])?;
-    let policy = parts[n - 3];
-    if !POLICIES.contains(&policy) {
-        return None;
-    }
-    let algo = <Algo as ValueEnum>::from_str(&parts[..n - 3].join("-"), false).ok()?;
+    let at = (1..n - 2).find(|&i| POLICIES.contains(&parts[i]))?;
+    let policy = parts[at];
+    let features = Inputs::parse(&parts[at + 1..n - 1].join("-"))?;
+    let algo = <Algo as ValueEnum>::from_str(&parts[..at].join("-"), false).ok()?;
     Some(RunKey {
         dataset: dataset.to_string(),
         algo,
@@ -147,6 +148,7 @@ pub fn features_name(f: Features) -> &'static str {
         Features::Paper => "paper",
         Features::Geometry => "geometry",
         Features::Tree => "tree",
+        Features::PaperGeometry => "paper-geometry",
     }
 }
 
