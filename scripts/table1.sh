@@ -55,8 +55,8 @@ done
 # the hour). Measured times per run on 2 cores, 2 runs at once (crohme-equations, 250
 # iterations, K = 50; results/s14/table): seq2seq 39-70 s (natural 57 s, DAgger 196 s), bilstm
 # 116 s, MLP[1000] 68 s (natural 150 s); the bilstm rows at 500 iterations 200 s, plus about
-# 185 s for each seed's lent recognizer; seq2seq from HoG + geometry 96 s (results/s16/table), from
-# HoG + geometry of the latest items 44 s alone (results/s17).
+# 185 s for each seed's lent recognizer; seq2seq from HoG + geometry of the latest items 47-60 s
+# (results/s17/table, where every run took about 20% longer than the same run in s16's).
 # --mlp-iterations sets the MLP rows' apart.
 if [ $quick = 1 ]; then
     out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
@@ -139,10 +139,10 @@ done
 
 # Table 1's rows (algo policy inputs) with our inputs: the class posteriors of the symbol
 # recognizer plus geometry; then the ablation's rows with the paper's inputs (HoG of the latest
-# items), AggreVaTeD's with HoG + geometry of the same items (what the geometry adds alone) and
-# with HoG + geometry of our three items per structure (what our features add without the
-# recognizer), and the perfect-recognition diagnostic (gold classes) that bounds what
-# recognition costs;
+# items) and AggreVaTeD's with HoG + geometry of the same items (what the geometry adds alone;
+# our three items per structure, `--features geometry --appearance hog`, were a row until
+# session 17: 0.827 on crohme-equations, results/s17/table), and the perfect-recognition
+# diagnostic (gold classes) that bounds what recognition costs;
 # then, beyond the paper, AggreVaTeD with the bilstm policy (the seq2seq policy whose decoder
 # reads a bidirectional encoder at the items), with posteriors and with gold classes.
 # Inputs are spelled as in run names: features[+appearance].
@@ -152,8 +152,7 @@ rows=(
     "sl-rl seq2seq geometry+posterior" "rl seq2seq geometry+posterior"
     "dagger seq2seq geometry+posterior" "sl seq2seq geometry+posterior"
     "sl mlp geometry+posterior" "random seq2seq geometry+posterior"
-    "aggrevated seq2seq paper" "aggrevated seq2seq paper-geometry"
-    "aggrevated seq2seq geometry" "sl seq2seq paper"
+    "aggrevated seq2seq paper" "aggrevated seq2seq paper-geometry" "sl seq2seq paper"
     "aggrevated seq2seq geometry+gold"
     "aggrevated bilstm geometry+posterior" "aggrevated bilstm geometry+gold"
 )
