@@ -875,8 +875,6 @@ mod tests {
     use crate::learn::train::{eval_seed, evaluate};
     use crate::learn::{PolicyKind, TrainConfig};
 
-    /// Under geometry jitter the training UAS reported is of the training split as it is (the
-    /// jittered split is what training reads, not what it is scored on).
     #[test]
     fn paper_geometry_adds_geometry_to_the_papers_items() {
         let seq2seq = PolicyKind::named("seq2seq").unwrap();
@@ -891,6 +889,8 @@ mod tests {
         assert_eq!(bilstm, s.with_pointers());
     }
 
+    /// Under geometry jitter the training UAS reported is of the training split as it is (the
+    /// jittered split is what training reads, not what it is scored on).
     #[test]
     fn jittered_training_reports_the_clean_training_uas() {
         let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic"));
