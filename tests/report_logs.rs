@@ -133,7 +133,7 @@ fn bad_summaries_are_errors_with_file_and_line() {
 }
 
 #[test]
-fn run_names_split_from_the_right() {
+fn run_names_split_at_the_policy() {
     let k = parse_run_name("crohme", "aggrevated-natural-seq2seq-geometry-s3").unwrap();
     assert_eq!(k.algo, Algo::AggrevatedNatural);
     assert_eq!(k.policy, "seq2seq");
