@@ -13,6 +13,7 @@ pub mod error;
 pub mod eval;
 pub mod io;
 pub mod learn;
+pub mod malloc;
 pub mod nn;
 pub mod parse;
 pub mod report;
