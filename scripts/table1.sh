@@ -55,8 +55,9 @@ done
 # the hour). Measured times per run on 2 cores, 2 runs at once (crohme-equations, 250
 # iterations, K = 50; results/s14/table): seq2seq 39-70 s (natural 57 s, DAgger 196 s), bilstm
 # 116 s, MLP[1000] 68 s (natural 150 s); the bilstm rows at 500 iterations 200 s, plus about
-# 185 s for each seed's lent recognizer; seq2seq from HoG + geometry of the latest items 47-60 s
-# (results/s17/table, where every run took about 20% longer than the same run in s16's).
+# 185 s for each seed's lent recognizer. With the allocator settings of src/malloc.rs
+# (results/s18/table-malloc): seq2seq 36 s (from HoG + geometry of the latest items 42 s),
+# DAgger 134 s, natural MLP 154 s.
 # --mlp-iterations sets the MLP rows' apart.
 if [ $quick = 1 ]; then
     out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
