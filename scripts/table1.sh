@@ -55,7 +55,7 @@ done
 # the hour). Measured times per run on 2 cores, 2 runs at once (crohme-equations, 250
 # iterations, K = 50; results/s14/table): seq2seq 39-70 s (natural 57 s, DAgger 196 s), bilstm
 # 116 s, MLP[1000] 68 s (natural 150 s); the bilstm rows at 500 iterations 200 s, plus about
-# 185 s for each seed's lent recognizer. With the allocator settings of src/malloc.rs
+# 185 s for each seed's lent recognizer. With the allocator settings of src/process.rs
 # (results/s18/table-malloc): seq2seq 36 s (from HoG + geometry of the latest items 42 s),
 # DAgger 134 s, natural MLP 154 s.
 # --mlp-iterations sets the MLP rows' apart.

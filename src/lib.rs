@@ -13,9 +13,9 @@ pub mod error;
 pub mod eval;
 pub mod io;
 pub mod learn;
-pub mod malloc;
 pub mod nn;
 pub mod parse;
+pub mod process;
 pub mod report;
 pub mod tree;
 

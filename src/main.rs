@@ -1,7 +1,8 @@
 use clap::Parser;
 
 fn main() {
-    aggrevated::malloc::keep_freed_memory();
+    aggrevated::process::keep_freed_memory();
+    aggrevated::process::end_quietly_on_closed_pipe();
     let cli = aggrevated::cli::Cli::parse();
     if let Err(e) = aggrevated::cli::run(cli) {
         eprintln!("error: {e}");

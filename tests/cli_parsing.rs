@@ -152,3 +152,30 @@ fn errors_name_file_and_line_and_exit_non_zero() {
         stderr(&o)
     );
 }
+
+#[test]
+#[cfg(unix)]
+fn a_closed_pipe_ends_the_output_without_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    // The reading end is gone before the command starts (as after `| head` has read its
+    // lines), so its first write meets a closed pipe.
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let s = sample();
+    let o = bin()
+        .args(["eval", "--gold"])
+        .arg(&s)
+        .arg("--pred")
+        .arg(&s)
+        .stdout(writer)
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert!(!e.contains("panicked"), "{e}");
+    assert_eq!(
+        o.status.signal(),
+        Some(13),
+        "ended by SIGPIPE: {:?}",
+        o.status
+    );
+}

@@ -1,6 +1,6 @@
-//! The C allocator's settings for training's allocation pattern.
+//! Process-wide settings the binary makes first, before any thread starts.
 //!
-//! Every gradient pass allocates and frees buffers of hundreds of KB to a few MB (LSTM
+//! The C allocator, for training's allocation pattern: every gradient pass allocates and frees buffers of hundreds of KB to a few MB (LSTM
 //! activations, minibatch matrices). glibc's defaults give the larger ones their own `mmap` and
 //! return freed memory at the heap's top to the kernel, so each pass faults the same pages in
 //! again, zeroed by the kernel: measured on a 40-iteration crohme-equations run, 8.6 s of system
@@ -16,6 +16,20 @@ pub fn keep_freed_memory() {
         unsafe {
             libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
             libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
+        }
+    }
+}
+
+/// Writing to a closed pipe ends the process quietly, as it does for other command-line tools
+/// (`aggrevated eval ... | head`). Rust ignores SIGPIPE, so each `println!` after the reader
+/// has gone would panic instead. Files are written whole or not at all (a temporary file
+/// renamed into place), so ending mid-output loses none.
+pub fn end_quietly_on_closed_pipe() {
+    #[cfg(unix)]
+    {
+        // SAFETY: restores the default action of one signal; called before any thread starts.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
         }
     }
 }
