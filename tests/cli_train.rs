@@ -151,6 +151,23 @@ fn train_then_eval_the_model() {
     });
     assert_eq!(all, n);
     assert_eq!(right as f64 / all as f64, test_uas);
+    // Per gold relation, and split by whether the recognizer was right: every symbol once,
+    // and the correct heads add up to the UAS.
+    let heads_of = |parts: Vec<&serde_json::Value>| {
+        parts.iter().fold((0.0, 0), |(r, a), c| {
+            let s = c["symbols"].as_u64().unwrap();
+            (r + c["uas"].as_f64().unwrap() * s as f64, a + s)
+        })
+    };
+    let relations = e["per_relation"].as_object().unwrap();
+    assert!(relations.contains_key("juxt") && relations.contains_key("ROOT"));
+    let (r, a) = heads_of(relations.values().collect());
+    assert_eq!(a, n);
+    assert!((r - right as f64).abs() < 1e-6, "{r} against {right}");
+    let rec = &e["recognition"];
+    let (r, a) = heads_of(vec![&rec["recognized"], &rec["misrecognized"]]);
+    assert_eq!(a, n);
+    assert!((r - right as f64).abs() < 1e-6, "{r} against {right}");
 
     // An ensemble of the model with itself decides as the model: the same UAS.
     let e = eval_ensemble(&[model.as_path(), model.as_path()]);
@@ -164,6 +181,19 @@ fn train_then_eval_the_model() {
     let p = parse_test_split_and_score(&dir, &model);
     assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
     assert_eq!(p["sentences"], 40);
+    // The symbols `eval` counts as recognized are those whose XPOS (the recognizer's class)
+    // is their FORM (the gold class) in `parse`'s output.
+    let agree = std::fs::read_to_string(dir.join("pred.conllu"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .filter(|l| {
+            let f: Vec<&str> = l.split('\t').collect();
+            f[1] == f[4]
+        })
+        .count();
+    assert_eq!(Some(agree as u64), rec["recognized"]["symbols"].as_u64());
+    assert!(rec["misrecognized"]["symbols"].as_u64().unwrap() > 0);
 
     // Resuming a finished run with more iterations continues it.
     let o = bin()

@@ -5,7 +5,8 @@ use crate::algebra::dataset::{Dataset, Split};
 use crate::conllu;
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, Punct};
-use crate::learn::experiment::{expression_heads, score_parses, ParsingEnsemble};
+use crate::learn::experiment::{expression_heads, score_parses, HeadCount, ParsingEnsemble};
+use crate::learn::parsing::instances;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -87,31 +88,42 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
     let task = ensemble.task(&ds, split)?;
     let parses = ensemble.parse(&task, args.threads, args.beam as usize)?;
     let s = score_parses(&task.members()[0], &parses);
-    // Head accuracy per symbol class, and correct heads per expression (what a bootstrap
-    // over the split's expressions needs); instances follow the split's expression order.
-    let (per_expression, per_class) = expression_heads(&ds, split, &parses);
-    if args.json {
-        let classes: serde_json::Map<String, serde_json::Value> = per_class
-            .iter()
-            .map(|(k, &(n, ok))| {
+    // Head accuracy per symbol class, per gold relation and by whether the recognizer got the
+    // symbol right, and correct heads per expression (what a bootstrap over the split's
+    // expressions needs); instances follow the split's expression order.
+    let recognized = ensemble.recognized(&instances(&ds, split)?)?;
+    let b = expression_heads(&ds, split, &parses, recognized.as_deref());
+    let counts = |m: &std::collections::BTreeMap<&str, HeadCount>| {
+        m.iter()
+            .map(|(k, c)| {
                 (
                     k.to_string(),
-                    serde_json::json!({"symbols": n, "uas": ok as f64 / n as f64}),
+                    serde_json::json!({"symbols": c.symbols, "uas": c.uas()}),
                 )
             })
-            .collect();
-        let v = serde_json::json!({
+            .collect::<serde_json::Map<String, serde_json::Value>>()
+    };
+    if args.json {
+        let mut v = serde_json::json!({
             "uas": s.uas,
             "exact_match": s.exact_match,
             "symbols": s.tokens,
             "expressions": s.sentences,
             "split": split.as_str(),
-            "per_class": classes,
-            "per_expression": per_expression,
+            "per_class": counts(&b.per_class),
+            "per_relation": counts(&b.per_relation),
+            "per_expression": b.per_expression,
             "members": models.len(),
             "beam": args.beam,
             "models": models,
         });
+        if let Some((hit, miss)) = b.recognition {
+            v["recognition"] = serde_json::json!({
+                "accuracy": hit.symbols as f64 / (hit.symbols + miss.symbols).max(1) as f64,
+                "recognized": {"symbols": hit.symbols, "uas": hit.uas()},
+                "misrecognized": {"symbols": miss.symbols, "uas": miss.uas()},
+            });
+        }
         println!("{v}");
     } else {
         println!(
@@ -127,9 +139,27 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
             s.uas,
             s.exact_match
         );
+        if let Some((hit, miss)) = b.recognition {
+            let wrong = |c: HeadCount| c.symbols - c.correct;
+            println!(
+                "  recognizer: {} of {} symbols right ({:.3}); head accuracy {:.3} where right, \
+                 {:.3} where wrong; wrong heads: {} at recognized symbols, {} at misrecognized",
+                hit.symbols,
+                hit.symbols + miss.symbols,
+                hit.symbols as f64 / (hit.symbols + miss.symbols).max(1) as f64,
+                hit.uas(),
+                miss.uas(),
+                wrong(hit),
+                wrong(miss)
+            );
+        }
+        println!("  head accuracy per gold relation (symbols):");
+        for (relation, c) in &b.per_relation {
+            println!("    {relation:<12} {:.3} ({})", c.uas(), c.symbols);
+        }
         println!("  head accuracy per symbol class (symbols):");
-        for (class, (n, ok)) in &per_class {
-            println!("    {class:<12} {:.3} ({n})", *ok as f64 / *n as f64);
+        for (class, c) in &b.per_class {
+            println!("    {class:<12} {:.3} ({})", c.uas(), c.symbols);
         }
     }
     Ok(())

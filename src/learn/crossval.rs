@@ -232,7 +232,7 @@ fn run_fold(
     let ensemble = ParsingEnsemble::load(std::slice::from_ref(&model_path))?;
     let task = ensemble.task(&fold_ds, Split::Test)?;
     let parses = ensemble.parse(&task, cfg.threads, 1)?;
-    let (heads, _) = expression_heads(&fold_ds, Split::Test, &parses);
+    let heads = expression_heads(&fold_ds, Split::Test, &parses, None).per_expression;
     let (right, all) = heads
         .iter()
         .fold((0, 0), |(r, a), h| (r + h.correct, a + h.symbols));

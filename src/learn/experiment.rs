@@ -839,34 +839,76 @@ pub struct ExpressionHeads {
     pub symbols: usize,
 }
 
-/// Correct heads per expression of `split` (in its order) and per symbol class (symbols,
-/// correct), from `parses` of that split.
+/// Symbols and correct heads among them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct HeadCount {
+    pub symbols: usize,
+    pub correct: usize,
+}
+
+impl HeadCount {
+    fn add(&mut self, ok: bool) {
+        self.symbols += 1;
+        self.correct += ok as usize;
+    }
+
+    /// Correct heads / symbols (0 with no symbols).
+    pub fn uas(&self) -> f64 {
+        if self.symbols == 0 {
+            0.0
+        } else {
+            self.correct as f64 / self.symbols as f64
+        }
+    }
+}
+
+/// Where the heads of a split's parses are right: per expression (in split order, what a
+/// bootstrap over expressions needs), per gold symbol class, per gold relation, and, given
+/// the class each symbol was recognized as, split by whether the recognizer was right.
+#[derive(Clone, Debug, Default)]
+pub struct HeadBreakdown<'a> {
+    pub per_expression: Vec<ExpressionHeads>,
+    pub per_class: std::collections::BTreeMap<&'a str, HeadCount>,
+    pub per_relation: std::collections::BTreeMap<&'a str, HeadCount>,
+    /// Heads of symbols the recognizer got right, and of those it got wrong.
+    pub recognition: Option<(HeadCount, HeadCount)>,
+}
+
+/// The [`HeadBreakdown`] of `parses` of `split`; `recognized` holds, per expression in split
+/// order, the class each symbol was recognized as (`None` for parsers without a recognizer).
 pub fn expression_heads<'a>(
     ds: &'a Dataset,
     split: Split,
     parses: &[DepTree],
-) -> (
-    Vec<ExpressionHeads>,
-    std::collections::BTreeMap<&'a str, (usize, usize)>,
-) {
-    let mut per_class: std::collections::BTreeMap<&str, (usize, usize)> = Default::default();
-    let mut per_expression = Vec::new();
-    for (e, p) in ds.split(split).zip(parses) {
+    recognized: Option<&[Vec<String>]>,
+) -> HeadBreakdown<'a> {
+    let mut out = HeadBreakdown {
+        recognition: recognized.map(|_| Default::default()),
+        ..Default::default()
+    };
+    for (k, (e, p)) in ds.split(split).zip(parses).enumerate() {
         let mut right = 0;
         for (i, sym) in e.symbols.iter().enumerate() {
-            let ok = (p.head(i + 1) == e.tree.head(i + 1)) as usize;
-            let c = per_class.entry(sym.class.as_str()).or_default();
-            c.0 += 1;
-            c.1 += ok;
-            right += ok;
+            let ok = p.head(i + 1) == e.tree.head(i + 1);
+            out.per_class.entry(sym.class.as_str()).or_default().add(ok);
+            let relation = e.tree.label(i + 1).unwrap_or("_");
+            out.per_relation.entry(relation).or_default().add(ok);
+            if let (Some((hit, miss)), Some(r)) = (&mut out.recognition, recognized) {
+                if r[k][i] == sym.class {
+                    hit.add(ok)
+                } else {
+                    miss.add(ok)
+                }
+            }
+            right += ok as usize;
         }
-        per_expression.push(ExpressionHeads {
+        out.per_expression.push(ExpressionHeads {
             id: e.id.clone(),
             correct: right,
             symbols: e.len(),
         });
     }
-    (per_expression, per_class)
+    out
 }
 
 #[cfg(test)]
