@@ -7,24 +7,11 @@ use aggrevated::report::aggregate::rows;
 use aggrevated::report::runs::discover;
 use aggrevated::report::uncertainty::{read_scores, row_draws};
 use aggrevated::report::{write_report, ReportOptions};
-use report_common::{flat, temp_dir, write_run};
+use report_common::{flat, temp_dir, write_eval_with, write_run};
 use std::path::Path;
 
-/// Writes `dir/dataset/evals/stem.test.json` with (correct, symbols) per expression.
 fn write_eval(dir: &Path, dataset: &str, stem: &str, heads: &[(usize, usize)], ids: &[&str]) {
-    let d = dir.join(dataset).join("evals");
-    std::fs::create_dir_all(&d).unwrap();
-    let (right, all): (usize, usize) = heads.iter().fold((0, 0), |(r, a), &(c, n)| (r + c, a + n));
-    let per: Vec<serde_json::Value> = heads
-        .iter()
-        .zip(ids)
-        .map(|(&(c, n), id)| serde_json::json!({"id": id, "correct": c, "symbols": n}))
-        .collect();
-    let v = serde_json::json!({
-        "uas": right as f64 / all as f64, "split": "test", "per_expression": per,
-        "exact_match": 0.0, "symbols": all, "expressions": heads.len(),
-    });
-    std::fs::write(d.join(format!("{stem}.test.json")), v.to_string()).unwrap();
+    write_eval_with(dir, dataset, stem, heads, ids, serde_json::json!({}));
 }
 
 const IDS: [&str; 2] = ["e1", "e2"];

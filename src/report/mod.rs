@@ -5,11 +5,12 @@
 //! Input: a folder with one subfolder per dataset holding `<algo>-<policy>-<features>-s<seed>.csv`
 //! (the `train` log) and `.json` (the `train --json` summary) per run ([`runs`]), and
 //! optionally an `ensembles` folder of `eval --json` outputs ([`ensembles`]) and an `evals`
-//! folder of each run's test evaluation ([`uncertainty`]).
+//! folder of each run's test evaluation ([`uncertainty`], [`errors`]).
 
 pub mod aggregate;
 pub mod crossval;
 pub mod ensembles;
+pub mod errors;
 pub mod figure;
 pub mod log;
 pub mod paper;
@@ -54,12 +55,18 @@ pub fn write_report(o: &ReportOptions) -> Result<ReportFiles> {
         .collect::<Result<Vec<_>>>()?;
     let draws =
         uncertainty::row_draws(&rows, &all, &scores, uncertainty::DRAWS, uncertainty::SEED)?;
+    let found = all
+        .iter()
+        .map(errors::read_breakdown)
+        .collect::<Result<Vec<_>>>()?;
+    let breakdowns = errors::row_breakdowns(&rows, &all, &found);
     std::fs::create_dir_all(&o.out).map_err(|e| crate::Error::io(&o.out, e))?;
     let notes = table::TableNotes {
         runs: o.runs.display().to_string(),
         wall_seconds: o.wall_seconds,
         ensembles: ensembles::discover(&o.runs)?,
         draws,
+        breakdowns,
     };
     let mut files = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {

@@ -3,6 +3,7 @@
 
 use super::aggregate::{Row, Stat};
 use super::ensembles::EnsembleResult;
+use super::errors::RowBreakdown;
 use super::paper::{algo_label, Claim, BEYOND_CLAIMS, ORDER_CLAIMS};
 use super::runs::Inputs;
 use super::settings::{describe, RowSettings};
@@ -51,6 +52,8 @@ pub struct TableNotes {
     pub ensembles: Vec<EnsembleResult>,
     /// Rows' test UAS on resampled test splits ([`super::uncertainty`]).
     pub draws: Vec<RowDraws>,
+    /// Where rows' heads go wrong on the test split ([`super::errors`]).
+    pub breakdowns: Vec<RowBreakdown>,
 }
 
 pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
@@ -111,6 +114,7 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
         s.push('\n');
         settings(&mut s, &ds);
         sampling(&mut s, &ds, &notes.draws);
+        wrong_heads(&mut s, &ds, &notes.breakdowns);
         ablation(&mut s, &ds);
         ordering(
             &mut s,
@@ -313,6 +317,84 @@ fn sampling(s: &mut String, ds: &[&Row], draws: &[RowDraws]) {
             r.features.label(),
             r.test.mean
         );
+    }
+    s.push('\n');
+}
+
+/// Head accuracy per gold relation, and how much of the error the recognizer explains.
+fn wrong_heads(s: &mut String, ds: &[&Row], breakdowns: &[RowBreakdown]) {
+    let with: Vec<(&Row, &RowBreakdown)> = ds
+        .iter()
+        .filter_map(|r| breakdowns.iter().find(|b| b.of(r)).map(|b| (*r, b)))
+        .collect();
+    if with.is_empty() {
+        return;
+    }
+    // Relations in order of how many symbols carry them (the first row's counts; every row
+    // scores the same test symbols).
+    let mut relations: Vec<(&str, usize)> = with[0]
+        .1
+        .breakdown
+        .per_relation
+        .iter()
+        .map(|(k, h)| (k.as_str(), h.symbols))
+        .collect();
+    relations.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+    let seeds = with[0].0.seeds.len().max(1);
+    let _ = writeln!(s, "### Where the heads go wrong (test split)\n");
+    let _ = writeln!(
+        s,
+        "Head accuracy per gold relation (symbols per seed in brackets), over the row's seeds \
+         (`evals/*.test.json`). For rows that read a recognizer's posteriors: its symbol \
+         accuracy, head accuracy where it was right and where it was wrong, and the share of \
+         the wrong heads that are at misrecognized symbols (the rest a perfect recognizer \
+         would not obviously mend).\n"
+    );
+    let mut head = "| algorithm | policy | features |".to_string();
+    for (k, n) in &relations {
+        let _ = write!(head, " {k} ({}) |", n / seeds);
+    }
+    head.push_str(
+        " recognizer accuracy | heads where right / wrong | wrong heads at misrecognized |",
+    );
+    let _ = writeln!(s, "{head}");
+    let _ = writeln!(
+        s,
+        "|---|---|---|{}---|---|---|",
+        "---|".repeat(relations.len())
+    );
+    for (r, b) in with {
+        let mut line = format!(
+            "| {} | {} | {} |",
+            algo_label(r.algo),
+            r.policy,
+            r.features.label()
+        );
+        for (k, _) in &relations {
+            match b.breakdown.per_relation.get(*k) {
+                Some(h) => {
+                    let _ = write!(line, " {:.3} |", h.uas());
+                }
+                None => line.push_str(" – |"),
+            }
+        }
+        match (
+            b.breakdown.recognition,
+            b.breakdown.wrong_at_misrecognized(),
+        ) {
+            (Some((hit, miss)), Some(share)) => {
+                let _ = write!(
+                    line,
+                    " {:.3} | {:.3} / {:.3} | {:.0}% |",
+                    hit.symbols as f64 / (hit.symbols + miss.symbols).max(1) as f64,
+                    hit.uas(),
+                    miss.uas(),
+                    100.0 * share
+                );
+            }
+            _ => line.push_str(" – | – | – |"),
+        }
+        let _ = writeln!(s, "{line}");
     }
     s.push('\n');
 }

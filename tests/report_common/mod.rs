@@ -79,3 +79,31 @@ pub fn write_run(
 pub fn flat(n: usize, validation: f64, test: f64) -> Vec<(Option<f64>, Option<f64>)> {
     (0..=n).map(|_| (Some(validation), Some(test))).collect()
 }
+
+/// Writes `dir/dataset/evals/stem.test.json`, an `eval --json --split test` output with
+/// (correct, symbols) per expression and the keys of `extra` besides.
+pub fn write_eval_with(
+    dir: &Path,
+    dataset: &str,
+    stem: &str,
+    heads: &[(usize, usize)],
+    ids: &[&str],
+    extra: serde_json::Value,
+) {
+    let d = dir.join(dataset).join("evals");
+    std::fs::create_dir_all(&d).unwrap();
+    let (right, all): (usize, usize) = heads.iter().fold((0, 0), |(r, a), &(c, n)| (r + c, a + n));
+    let per: Vec<serde_json::Value> = heads
+        .iter()
+        .zip(ids)
+        .map(|(&(c, n), id)| serde_json::json!({"id": id, "correct": c, "symbols": n}))
+        .collect();
+    let mut v = serde_json::json!({
+        "uas": right as f64 / all as f64, "split": "test", "per_expression": per,
+        "exact_match": 0.0, "symbols": all, "expressions": heads.len(),
+    });
+    for (k, x) in extra.as_object().expect("an object of extra keys") {
+        v[k] = x.clone();
+    }
+    std::fs::write(d.join(format!("{stem}.test.json")), v.to_string()).unwrap();
+}

@@ -1,0 +1,210 @@
+//! Where a row's heads go wrong on the test split: head accuracy per gold relation, and for
+//! parsers that read a recognizer's posteriors, how much of the error falls on symbols the
+//! recognizer got wrong.
+//!
+//! Why: a row's UAS alone cannot say whether the parser or its recognizer is short. On
+//! crohme-equations most wrong heads of AggreVaTeD seq2seq are at symbols the recognizer got
+//! right (structure: flat juxtaposition chains, the operator a bracket attaches to), which no
+//! better recognizer would mend.
+//!
+//! Input: the same `evals/<run>.test.json` as [`super::uncertainty`], with the
+//! `per_relation` and `recognition` keys of `eval --json`; runs whose evaluation lacks them
+//! (written before `eval` had them) are left out.
+
+use super::aggregate::Row;
+use super::runs::{Inputs, Run};
+use super::uncertainty::eval_path;
+use crate::error::{Error, Result};
+use crate::learn::Algo;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+
+/// Symbols and correct heads, summed over a row's seeds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Heads {
+    pub symbols: usize,
+    pub correct: usize,
+}
+
+impl Heads {
+    pub fn uas(&self) -> f64 {
+        self.correct as f64 / self.symbols.max(1) as f64
+    }
+
+    fn add(&mut self, o: Heads) {
+        self.symbols += o.symbols;
+        self.correct += o.correct;
+    }
+}
+
+/// One run's (or, summed, one row's) breakdown.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Breakdown {
+    pub per_relation: BTreeMap<String, Heads>,
+    /// Symbols the recognizer got right, and those it got wrong.
+    pub recognition: Option<(Heads, Heads)>,
+}
+
+impl Breakdown {
+    pub fn total(&self) -> Heads {
+        let mut t = Heads::default();
+        for h in self.per_relation.values() {
+            t.add(*h);
+        }
+        t
+    }
+
+    /// Share of the wrong heads that are at misrecognized symbols.
+    pub fn wrong_at_misrecognized(&self) -> Option<f64> {
+        let (hit, miss) = self.recognition?;
+        let wrong = (hit.symbols - hit.correct) + (miss.symbols - miss.correct);
+        Some((miss.symbols - miss.correct) as f64 / wrong.max(1) as f64)
+    }
+
+    fn add(&mut self, o: &Breakdown) {
+        for (k, h) in &o.per_relation {
+            self.per_relation.entry(k.clone()).or_default().add(*h);
+        }
+        self.recognition = match (self.recognition, o.recognition) {
+            (Some((a, b)), Some((c, d))) => {
+                let (mut hit, mut miss) = (a, b);
+                hit.add(c);
+                miss.add(d);
+                Some((hit, miss))
+            }
+            _ => None,
+        };
+    }
+}
+
+#[derive(Deserialize)]
+struct Count {
+    symbols: usize,
+    uas: f64,
+}
+
+impl Count {
+    fn heads(&self) -> Heads {
+        Heads {
+            symbols: self.symbols,
+            correct: (self.uas * self.symbols as f64).round() as usize,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+struct Recognition {
+    recognized: Count,
+    misrecognized: Count,
+}
+
+#[derive(Deserialize)]
+struct EvalFile {
+    uas: f64,
+    symbols: usize,
+    #[serde(default)]
+    per_relation: Option<BTreeMap<String, Count>>,
+    #[serde(default)]
+    recognition: Option<Recognition>,
+}
+
+/// The breakdown of `run`'s test evaluation; `None` when it has no evaluation or one without
+/// `per_relation`. An error when the counts do not add up to the evaluation's own.
+pub fn read_breakdown(run: &Run) -> Result<Option<Breakdown>> {
+    let path = eval_path(run);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let f: EvalFile = serde_json::from_str(&text).map_err(|e| {
+        Error::parse(
+            path.display(),
+            e.line().max(1),
+            format!("not an `eval --json` output: {e}"),
+        )
+    })?;
+    let Some(relations) = f.per_relation else {
+        return Ok(None);
+    };
+    let b = Breakdown {
+        per_relation: relations.into_iter().map(|(k, c)| (k, c.heads())).collect(),
+        recognition: f
+            .recognition
+            .map(|r| (r.recognized.heads(), r.misrecognized.heads())),
+    };
+    let total = b.total();
+    let right = (f.uas * f.symbols as f64).round() as usize;
+    let bad = |what: &str, h: Heads| {
+        Err(Error::parse(
+            path.display(),
+            1,
+            format!(
+                "{what} count {} symbols with {} correct heads, the evaluation {} with {right}",
+                h.symbols, h.correct, f.symbols
+            ),
+        ))
+    };
+    if total
+        != (Heads {
+            symbols: f.symbols,
+            correct: right,
+        })
+    {
+        return bad("per_relation's", total);
+    }
+    if let Some((mut hit, miss)) = b.recognition {
+        hit.add(miss);
+        if hit != total {
+            return bad("recognition's", hit);
+        }
+    }
+    Ok(Some(b))
+}
+
+/// A row's breakdown, summed over its seeds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RowBreakdown {
+    pub dataset: String,
+    pub algo: Algo,
+    pub policy: String,
+    pub features: Inputs,
+    pub breakdown: Breakdown,
+}
+
+impl RowBreakdown {
+    /// Whether this is the breakdown of `row`.
+    pub fn of(&self, row: &Row) -> bool {
+        self.dataset == row.dataset
+            && self.algo == row.algo
+            && self.policy == row.policy
+            && self.features == row.features
+    }
+}
+
+/// Each row's breakdown, summed over its seeds, for rows whose every run has one. `found[i]`
+/// belongs to `runs[i]`.
+pub fn row_breakdowns(
+    rows: &[Row],
+    runs: &[Run],
+    found: &[Option<Breakdown>],
+) -> Vec<RowBreakdown> {
+    rows.iter()
+        .filter_map(|row| {
+            let mut sum: Option<Breakdown> = None;
+            for (_, b) in runs.iter().zip(found).filter(|(r, _)| row.includes(&r.key)) {
+                let b = b.as_ref()?;
+                match &mut sum {
+                    None => sum = Some(b.clone()),
+                    Some(s) => s.add(b),
+                }
+            }
+            Some(RowBreakdown {
+                dataset: row.dataset.clone(),
+                algo: row.algo,
+                policy: row.policy.clone(),
+                features: row.features,
+                breakdown: sum?,
+            })
+        })
+        .collect()
+}
