@@ -17,6 +17,7 @@
 # bilstm-auto, seq2seq-ink-extra-auto, bilstm-ink-extra-auto (temperature "auto": each fold's
 # recognizer picks T by its out-of-fold NLL), seq2seq-auto-lr01, bilstm-auto-lr01 ("auto" and
 # the cosine learning rate to 0.1), seq2seq-auto-jitter03 ("auto" and geometry_jitter = 0.3),
+# seq2seq-auto-labels ("auto", and the labelled parser of config [features] labels = true),
 # seq2seq-j03-lr01-500 and bilstm-j03-lr01-500 (geometry_jitter = 0.3, lr_final = 0.1 and 500
 # iterations whatever --iterations says), seq2seq-ink-extra-j03-lr01-500 and
 # bilstm-ink-extra-j03-lr01-500 (the same with the ink-extra-auto recognizer).
@@ -34,7 +35,7 @@ out="results/crossval"
 seeds="1 2"
 folds=10
 iterations=250
-rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto seq2seq-auto-lr01 bilstm-auto-lr01 seq2seq-auto-jitter03 seq2seq-j03-lr01-500 bilstm-j03-lr01-500 seq2seq-ink-extra-j03-lr01-500 bilstm-ink-extra-j03-lr01-500"
+rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto seq2seq-auto-lr01 bilstm-auto-lr01 seq2seq-auto-jitter03 seq2seq-auto-labels seq2seq-j03-lr01-500 bilstm-j03-lr01-500 seq2seq-ink-extra-j03-lr01-500 bilstm-ink-extra-j03-lr01-500"
 while [ $# -gt 0 ]; do
     case "$1" in
         --data) data="${2:?--data needs a folder}"; shift ;;
@@ -72,6 +73,7 @@ spec() {
         bilstm-auto-lr01) echo "bilstm geometry posterior $out/config-auto-lr01.toml" ;;
         bilstm-auto) echo "bilstm geometry posterior $out/config-auto.toml" ;;
         seq2seq-auto-jitter03) echo "seq2seq geometry posterior $out/config-auto-jitter03.toml" ;;
+        seq2seq-auto-labels) echo "seq2seq geometry posterior $out/config-auto-labels.toml" ;;
         seq2seq-j03-lr01-500) echo "seq2seq geometry posterior $out/config-auto-jitter03-lr01.toml 500" ;;
         bilstm-j03-lr01-500) echo "bilstm geometry posterior $out/config-auto-jitter03-lr01.toml 500" ;;
         seq2seq-ink-extra-j03-lr01-500) echo "seq2seq geometry posterior $out/config-ink-extra-auto-jitter03-lr01.toml 500" ;;
@@ -97,6 +99,7 @@ printf "$train"'[recognizer]\ntemperature = 2.0\n' > "$out/config-t2.toml"
 printf "$train"'[recognizer]\ntemperature = "auto"\n' > "$out/config-auto.toml"
 printf "$train"'lr_final = 0.1\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-lr01.toml"
 printf "$train"'geometry_jitter = 0.3\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-jitter03.toml"
+printf "$train"'[features]\nlabels = true\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-labels.toml"
 printf "$train"'geometry_jitter = 0.3\nlr_final = 0.1\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-jitter03-lr01.toml"
 # A benchmark imported from ../shared/data/crohme into OUT/data, unless there already.
 imported() {

@@ -276,6 +276,52 @@ fn bilstm_trains_with_the_natural_gradient_and_reproduces() {
     assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
 }
 
+/// A labelled parser (config `[features] labels = true`) chooses relations too: `eval` and
+/// `parse` reproduce its test UAS, and `parse` writes the relations it chose.
+#[test]
+fn a_labelled_parser_writes_its_relations() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-labelled-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("l.model");
+    let cfg = dir.join("small.toml");
+    std::fs::write(
+        &cfg,
+        "sl_iterations = 3\n[policy]\nkind = \"seq2seq\"\nhidden = 8\n[features]\nlabels = true\n\
+         [recognizer]\nhidden = [32]\nepochs = 5\nfolds = 3\n",
+    )
+    .unwrap();
+    let o = bin()
+        .args(["train", "--algo", "sl", "--policy", "seq2seq"])
+        .args(["--iterations", "4", "--episodes", "8", "--json", "--out"])
+        .arg(&model)
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let v = ok(&o);
+    assert_eq!(v["config"]["features"]["labels"], true, "{v}");
+    let test_uas = v["uas"]["test"].as_f64().unwrap();
+    assert_eq!(
+        eval_ensemble(&[model.as_path()])["uas"].as_f64().unwrap(),
+        test_uas
+    );
+    let p = parse_test_split_and_score(&dir, &model);
+    assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
+    // Relations, not `_`: LAS is scored against the gold ones (and cannot pass UAS).
+    let las = p["las"].as_f64().unwrap();
+    assert!(las > 0.0 && las <= test_uas, "{p}");
+    let pred = std::fs::read_to_string(dir.join("pred.conllu")).unwrap();
+    let relations: std::collections::BTreeSet<&str> = pred
+        .lines()
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(|l| l.split('\t').nth(7).unwrap())
+        .collect();
+    assert!(
+        relations.contains("ROOT") && !relations.contains("_"),
+        "{relations:?}"
+    );
+}
+
 /// A parser that reads the class posteriors of its symbol recognizer stores the recognizer:
 /// `eval --model` and `parse` reproduce the test UAS of training from HoG alone.
 #[test]

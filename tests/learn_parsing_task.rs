@@ -366,3 +366,87 @@ fn geometry_jitter_perturbs_only_the_geometry() {
         .with_jitter(GeometryJitter { scale: f32::NAN })
         .is_err());
 }
+
+#[test]
+fn labels_are_chosen_and_read_one_hot_after_the_items() {
+    // Gold x <-arg- + -arg-> y, with `juxt` on one instance's arc.
+    let tree = |heads: &[usize], labels: &[&str]| {
+        DepTree::new(
+            heads.to_vec(),
+            Some(labels.iter().map(|s| s.to_string()).collect()),
+        )
+        .unwrap()
+    };
+    let labelled = |heads: &[usize], labels: &[&str]| {
+        let mut i = instance(heads, 4);
+        i.gold = tree(heads, labels);
+        i
+    };
+    let inst = vec![
+        labelled(&[2, 0, 2], &["arg", "ROOT", "arg"]),
+        labelled(&[0, 1, 2, 1], &["ROOT", "juxt", "Sub", "juxt"]),
+    ];
+    let system = ArcEager::labelled(["arg", "juxt", "Sub"], "ROOT");
+    let nl = system.num_labels();
+    let set = FeatureOverrides {
+        labels: true,
+        ..FeatureOverrides::default()
+    }
+    .apply(FeatureSet::paper_seq2seq());
+    let t = ParsingTask::new(system.clone(), inst.clone(), set).unwrap();
+    let plain =
+        ParsingTask::new(system.clone(), inst.clone(), FeatureSet::paper_seq2seq()).unwrap();
+    assert_eq!(
+        t.obs_dim(),
+        plain.obs_dim() + 2 * nl,
+        "the stack top and the latest arc"
+    );
+    assert_eq!(t.num_actions(), 2 + 2 * nl);
+    let label = |name: &str| system.labels().iter().position(|l| l == name).unwrap();
+    // Instance 1 by the expert: SHIFT 1, RIGHT-ARC(juxt) 1 -> 2, RIGHT-ARC(Sub) 2 -> 3,
+    // REDUCE 3, REDUCE 2, RIGHT-ARC(juxt) 1 -> 4.
+    let mut s = t.reset(1, 0);
+    let mut p = plain.reset(1, 0);
+    let (mut obs, mut base) = (vec![9f32; t.obs_dim()], vec![0f32; plain.obs_dim()]);
+    let mut seen = Vec::new();
+    while !t.is_done(&s) {
+        t.observe(&s, &mut obs);
+        plain.observe(&p, &mut base);
+        assert_eq!(
+            &obs[..base.len()],
+            &base[..],
+            "the items come first, unchanged"
+        );
+        seen.push(obs[base.len()..].to_vec());
+        let a = t.expert_action(&s);
+        t.step(&mut s, a);
+        plain.step(&mut p, a);
+    }
+    assert_eq!(t.outcome(&s).cost, 0.0, "the expert parses perfectly");
+    let hot = |top: Option<&str>, arc: Option<&str>| {
+        let mut v = vec![0f32; 2 * nl];
+        if let Some(l) = top {
+            v[label(l)] = 1.0;
+        }
+        if let Some(l) = arc {
+            v[nl + label(l)] = 1.0;
+        }
+        v
+    };
+    assert_eq!(
+        seen,
+        [
+            hot(None, None),
+            hot(None, None), // token 1 is the root: no head, and no arc yet
+            hot(Some("juxt"), Some("juxt")),
+            hot(Some("Sub"), Some("Sub")),
+            hot(Some("juxt"), Some("Sub")), // 3 reduced: the stack top is 2 again
+            hot(None, Some("Sub")),
+        ]
+    );
+    // An unlabelled system cannot give labels.
+    let e = ParsingTask::new(ArcEager::unlabelled(), inst, set)
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("reads arc labels"), "{e}");
+}

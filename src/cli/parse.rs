@@ -115,7 +115,8 @@ fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
 }
 
 /// One parsed expression: FORM is the symbol's class as the input gives it, XPOS the class
-/// the parser's recognizer saw (`_` for parsers that read no posteriors).
+/// the parser's recognizer saw (`_` for parsers that read no posteriors), DEPREL the relation
+/// a labelled parser chose (`_` for unlabelled ones).
 fn sentence(item: &Item, tree: &DepTree, recognized: Option<&[String]>) -> Sentence {
     let mut comments = vec![format!("# sent_id = {}", item.id)];
     comments.extend(item.comment.clone());
@@ -132,7 +133,7 @@ fn sentence(item: &Item, tree: &DepTree, recognized: Option<&[String]>) -> Sente
                 xpos: recognized.map_or("_".into(), |r| r[i].replace(char::is_whitespace, "_")),
                 feats: "_".into(),
                 head: tree.head(i + 1),
-                deprel: "_".into(),
+                deprel: tree.label(i + 1).unwrap_or("_").into(),
                 deps: "_".into(),
                 misc: "_".into(),
                 line: 0,

@@ -10,6 +10,7 @@ use super::task::Task;
 use super::train::{
     sample_indices, train, with_threads, IterationRecord, Splits, TrainOptions, TrainOutcome,
 };
+use crate::algebra::convert::{DEP_LABELS, ROOT};
 use crate::algebra::dataset::{Dataset, Expression, Split};
 use crate::algebra::recognize::{self, ExtraData, RecognizerConfig, SymbolClassifier, Temperature};
 use crate::error::{Error, Result};
@@ -418,7 +419,17 @@ fn split_task_with(
             split.as_str()
         )));
     }
-    ParsingTask::new(ArcEager::unlabelled(), inst, features)
+    ParsingTask::new(system(features), inst, features)
+}
+
+/// The transition system a feature set parses with: unlabelled arc-eager (the experiments score
+/// heads), or labelled with the algebra conversion's relations when it reads labels.
+pub fn system(features: FeatureSet) -> ArcEager {
+    if features.labels {
+        ArcEager::labelled(DEP_LABELS, ROOT)
+    } else {
+        ArcEager::unlabelled()
+    }
 }
 
 /// The three tasks; with posterior appearance, `recognition` must be given.
@@ -483,7 +494,7 @@ pub fn parsing_model(
     appearance: Appearance,
     recognition: Option<&Recognition>,
 ) -> Result<Model> {
-    let system = ArcEager::unlabelled();
+    let system = system(features);
     let actions = (0..system.num_actions())
         .map(|a| format!("{:?}", system.transition(a).expect("in the table")))
         .collect();
@@ -602,7 +613,25 @@ impl ParsingModel {
                     ))
                 }
             };
-        let task = ParsingTask::new(ArcEager::unlabelled(), instances, t.features)?;
+        let system = system(t.features);
+        let instances = if system.is_labelled() {
+            // The stand-in gold trees of sentences to parse carry no labels; a labelled
+            // oracle needs some (its costs are meaningless here anyway).
+            instances
+                .into_iter()
+                .map(|mut inst| {
+                    if inst.gold.labels().is_none() {
+                        let root = vec![ROOT.to_string(); inst.len()];
+                        inst.gold = DepTree::new(inst.gold.heads().to_vec(), Some(root))
+                            .map_err(|e| Error::invalid(format!("{}: {e}", inst.id)))?;
+                    }
+                    Ok(inst)
+                })
+                .collect::<Result<_>>()?
+        } else {
+            instances
+        };
+        let task = ParsingTask::new(system, instances, t.features)?;
         self.model.check_dims(task.obs_dim(), task.num_actions())?;
         Ok(task)
     }

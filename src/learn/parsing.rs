@@ -224,6 +224,13 @@ pub struct FeatureSet {
     /// Beyond the paper: the transition taken last, one-hot (all zero at the first step).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub previous_action: bool,
+    /// Beyond the paper: the parser also chooses each arc's relation (labelled arc-eager, whose
+    /// dynamic oracle counts a wrong label on a gold arc as one more lost arc), and reads the
+    /// relation of each stack and arc item, one-hot, after everything else. Whether the
+    /// stack top hangs from its head by juxtaposition or as a subscript says what the next
+    /// symbol on the baseline attaches to; an unlabelled parser has to infer it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub labels: bool,
 }
 
 impl FeatureSet {
@@ -237,6 +244,7 @@ impl FeatureSet {
             tree: false,
             pointers: false,
             previous_action: false,
+            labels: false,
         }
     }
 
@@ -250,6 +258,7 @@ impl FeatureSet {
             tree: false,
             pointers: false,
             previous_action: false,
+            labels: false,
         }
     }
 
@@ -301,6 +310,9 @@ pub struct FeatureOverrides {
     /// [`FeatureSet::previous_action`].
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub previous_action: bool,
+    /// [`FeatureSet::labels`].
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub labels: bool,
 }
 
 impl FeatureOverrides {
@@ -317,6 +329,7 @@ impl FeatureOverrides {
             buffer: self.buffer.unwrap_or(set.buffer),
             arcs: self.arcs.unwrap_or(set.arcs),
             previous_action: set.previous_action || self.previous_action,
+            labels: set.labels || self.labels,
             ..set
         }
     }
@@ -453,6 +466,14 @@ impl ParsingTask {
         }
         if features.previous_action {
             obs_dim += system.num_actions();
+        }
+        if features.labels {
+            if !system.is_labelled() {
+                return Err(Error::invalid(
+                    "the feature set reads arc labels and the transition system has none",
+                ));
+            }
+            obs_dim += (features.stack + features.arcs) * system.num_labels();
         }
         let contexts = instances
             .iter()
@@ -707,6 +728,19 @@ impl Task for ParsingTask {
                 out[at + a] = 1.0;
             }
             at += n;
+        }
+        if f.labels {
+            let nl = self.system.num_labels();
+            let stack_items =
+                (0..f.stack).map(|k| stack.len().checked_sub(k + 1).map(|i| stack[i]));
+            let arc_items = (0..f.arcs).map(|k| arcs.len().checked_sub(k + 1).map(|i| arcs[i]));
+            for tok in stack_items.chain(arc_items) {
+                out[at..at + nl].fill(0.0);
+                if let Some(l) = tok.and_then(|t| c.label(t)) {
+                    out[at + l as usize] = 1.0;
+                }
+                at += nl;
+            }
         }
         debug_assert_eq!(np + at, self.obs_dim);
         debug_assert_eq!(pointed, np);
