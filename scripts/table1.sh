@@ -86,10 +86,17 @@ runs="$out/runs"
 mkdir -p "$runs"
 config="$runs/config.toml"
 seq2seq_config="$runs/config-seq2seq.toml"
-# A config file: top-level keys, then the [recognizer] lines (none: no section).
+# Every row's parser chooses each arc's relation too and reads the relations of its stack and
+# arc items (config [features] labels = true; the random baseline stays unlabelled): under
+# writer cross-validation AggreVaTeD seq2seq 0.857 against 0.842 (seeds 1-3, ahead in every
+# resampled draw, 9 of 10 folds; scripts/crossval.sh --rows "seq2seq-auto seq2seq-auto-labels"),
+# and on the test split AggreVaTeD MLP 0.928 against 0.907.
+features_section=$'[features]\nlabels = true'
+# A config file: top-level keys, the [features] section, then the [recognizer] lines (none: no
+# section).
 write_config() {
     local file=$1 top=$2 recognizer=$3
-    { echo '# written by scripts/table1.sh'; echo "$top"
+    { echo '# written by scripts/table1.sh'; echo "$top"; echo "$features_section"
       if [ -n "$recognizer" ]; then printf '[recognizer]\n%s\n' "$recognizer"; fi; } > "$file"
 }
 # --quick checks the pipeline, not the recognizer: its fits take 6 epochs instead of 60 (the

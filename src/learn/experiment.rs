@@ -811,7 +811,12 @@ pub fn train_parser(
 ) -> Result<(TrainOutcome, Model)> {
     with_threads(cfg.get().threads, move || {
         let c = cfg.get();
-        let set = c.features.apply(features.set(&c.policy));
+        let mut set = c.features.apply(features.set(&c.policy));
+        if c.algo == super::Algo::Random {
+            // The random baseline draws uniformly over the unlabelled transitions: labels would
+            // only change how often it draws an arc (and it reads no observation).
+            set.labels = false;
+        }
         let recognition = if appearance.needs_recognizer() {
             Some(Recognition::fit_cached(
                 ds,
@@ -994,5 +999,49 @@ mod tests {
             .with_jitter(GeometryJitter { scale: 0.3 })
             .unwrap();
         assert_ne!(outcome.train, score(&jittered));
+    }
+
+    #[test]
+    fn labels_widen_the_actions_except_for_the_random_baseline() {
+        let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic"));
+        let ds = Dataset::load(dir).unwrap();
+        let labels = crate::learn::FeatureOverrides {
+            labels: true,
+            ..Default::default()
+        };
+        let actions = |algo| {
+            let cfg = TrainConfig {
+                algo,
+                iterations: 1,
+                episodes: 4,
+                threads: 1,
+                features: labels,
+                policy: PolicyKind::Mlp { hidden: vec![8] },
+                ..TrainConfig::default()
+            }
+            .check()
+            .unwrap();
+            let options = TrainOptions::default();
+            let (_, model) = train_parser(
+                &ds,
+                &cfg,
+                Features::Geometry,
+                Appearance::Gold,
+                None,
+                &options,
+                |_| {},
+            )
+            .unwrap();
+            model.header.actions.len()
+        };
+        let n = system(labels.apply(Features::Geometry.set(&PolicyKind::Mlp { hidden: vec![8] })))
+            .num_actions();
+        assert_eq!(n, 2 + 2 * DEP_LABELS.len());
+        assert_eq!(actions(crate::learn::Algo::Sl), n);
+        assert_eq!(
+            actions(crate::learn::Algo::Random),
+            4,
+            "uniform over the unlabelled ones"
+        );
     }
 }
