@@ -2,13 +2,19 @@
 # Table 1 and Figure 3 of Deeply AggreVaTeD (Sun et al., ICML 2017) on handwritten algebra:
 # every row, 3 seeds, on crohme-equations and the shipped synthetic set, then `aggrevated report`.
 #
-#   scripts/table1.sh [--quick] [--data synthetic|crohme|DIR]... [--out DIR]
+#   scripts/table1.sh [--quick] [--labels] [--data synthetic|crohme|DIR]... [--out DIR]
 #                     [--iterations N] [--mlp-iterations N] [--bilstm-iterations N]
 #                     [--seeds "1 2 3"] [--jobs N] [--extra-data DIR]
 #
 # --data (repeatable; default: crohme and synthetic): `synthetic` is the shipped set, `crohme`
 # imports crohme-equations from ../shared/data/crohme (skipped with a message when absent), and
 # DIR is either a prepared dataset (has dataset.json) or a CROHME folder to import.
+# --labels (beyond the paper): every row's parser is labelled, choosing each arc's relation and
+# reading the relations of its stack and arc items (config [features] labels = true; the random
+# baseline stays unlabelled). Under writer cross-validation it raised AggreVaTeD seq2seq to 0.857
+# from 0.842 (scripts/crossval.sh --rows "seq2seq-auto seq2seq-auto-labels", seeds 1-3); its
+# whole table: results of session 19 in the README. By default the parsers are unlabelled, as
+# the paper's.
 # --quick: 1 seed, a few iterations, recognizers fitted for 6 epochs, out results/quick (about
 # a minute on a built tree; checks the pipeline only).
 # The bilstm rows (beyond the paper) on crohme-equations take every setting that raised it under
@@ -26,6 +32,7 @@ set -euo pipefail
 
 cd "$(dirname "$0")/.."
 quick=0
+labels=0
 data=()
 out=""
 iterations=""
@@ -37,6 +44,7 @@ jobs=""
 while [ $# -gt 0 ]; do
     case "$1" in
         --quick) quick=1 ;;
+        --labels) labels=1 ;;
         --data) data+=("${2:?--data needs a value}"); shift ;;
         --out) out="${2:?--out needs a folder}"; shift ;;
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
@@ -86,17 +94,14 @@ runs="$out/runs"
 mkdir -p "$runs"
 config="$runs/config.toml"
 seq2seq_config="$runs/config-seq2seq.toml"
-# Every row's parser chooses each arc's relation too and reads the relations of its stack and
-# arc items (config [features] labels = true; the random baseline stays unlabelled): under
-# writer cross-validation AggreVaTeD seq2seq 0.857 against 0.842 (seeds 1-3, ahead in every
-# resampled draw, 9 of 10 folds; scripts/crossval.sh --rows "seq2seq-auto seq2seq-auto-labels"),
-# and on the test split AggreVaTeD MLP 0.928 against 0.907.
-features_section=$'[features]\nlabels = true'
-# A config file: top-level keys, the [features] section, then the [recognizer] lines (none: no
-# section).
+features_section=""
+[ $labels = 1 ] && features_section=$'[features]\nlabels = true'
+# A config file: top-level keys, the [features] section (--labels), then the [recognizer] lines
+# (none: no section).
 write_config() {
     local file=$1 top=$2 recognizer=$3
-    { echo '# written by scripts/table1.sh'; echo "$top"; echo "$features_section"
+    { echo '# written by scripts/table1.sh'; echo "$top"
+      if [ -n "$features_section" ]; then echo "$features_section"; fi
       if [ -n "$recognizer" ]; then printf '[recognizer]\n%s\n' "$recognizer"; fi; } > "$file"
 }
 # --quick checks the pipeline, not the recognizer: its fits take 6 epochs instead of 60 (the

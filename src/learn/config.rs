@@ -141,11 +141,13 @@ pub struct TrainConfig {
     /// `lr_final = 0.1` and 500 iterations as well, cross-validation gives 0.856 (test 0.904).
     #[serde(skip_serializing_if = "is_zero")]
     pub geometry_jitter: f64,
-    /// Parsing, beyond the paper: other item counts than `--features`' and the transition
-    /// taken last (`[features] stack = 1`, `buffer = 6`, `previous_action = true`). Left out
-    /// when empty, as `input_dropout`. Measured on crohme-equations (the table's seq2seq,
-    /// seeds 1-3, validation / test UAS against 0.896 / 0.909): `previous_action` 0.895 /
-    /// 0.903.
+    /// Parsing, beyond the paper: other item counts than `--features`', the transition taken
+    /// last (`[features] stack = 1`, `buffer = 6`, `previous_action = true`), and a labelled
+    /// parser that reads its items' relations (`labels = true`). Left out when empty, as
+    /// `input_dropout`. Measured on crohme-equations (seq2seq with `aggrevated_steps = 4`,
+    /// seeds 1-3, validation / test UAS against 0.896 / 0.909 unlabelled): `previous_action`
+    /// 0.895 / 0.903; `labels` 0.912 / 0.907, and under writer cross-validation 0.857 against
+    /// 0.842; the MLP with `labels` 0.917 / 0.928 against 0.907 on test.
     #[serde(skip_serializing_if = "FeatureOverrides::is_empty")]
     pub features: FeatureOverrides,
     /// Parsing: the symbol recognizer whose posteriors `--appearance posterior|both` reads.
