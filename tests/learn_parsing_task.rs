@@ -126,9 +126,23 @@ fn previous_action_is_one_hot_after_the_items() {
     let plain = task(FeatureSet::paper_seq2seq());
     let n = t.num_actions();
     assert_eq!(t.obs_dim(), plain.obs_dim() + n);
-    let (mut s, mut p) = (t.reset(2, 0), plain.reset(2, 0));
-    let (mut obs, mut base) = (vec![9f32; t.obs_dim()], vec![0f32; plain.obs_dim()]);
+    let steps = expert_extras(&t, &plain, 2);
+    assert!(steps.len() > 1);
     let mut last = None;
+    for (extra, a) in steps {
+        let hot: Vec<f32> = (0..n).map(|b| (Some(b) == last) as u8 as f32).collect();
+        assert_eq!(extra, hot, "after {last:?}");
+        last = Some(a);
+    }
+}
+
+/// Walks the expert through `instance` in `t` and in `plain` (the same task without some
+/// trailing features): per step, the features `t` adds after `plain`'s (which come first,
+/// unchanged) and the action taken.
+fn expert_extras(t: &ParsingTask, plain: &ParsingTask, instance: usize) -> Vec<(Vec<f32>, usize)> {
+    let (mut s, mut p) = (t.reset(instance, 0), plain.reset(instance, 0));
+    let (mut obs, mut base) = (vec![9f32; t.obs_dim()], vec![0f32; plain.obs_dim()]);
+    let mut out = Vec::new();
     while !t.is_done(&s) {
         t.observe(&s, &mut obs);
         plain.observe(&p, &mut base);
@@ -137,14 +151,13 @@ fn previous_action_is_one_hot_after_the_items() {
             &base[..],
             "the items come first, unchanged"
         );
-        let hot: Vec<f32> = (0..n).map(|a| (Some(a) == last) as u8 as f32).collect();
-        assert_eq!(&obs[base.len()..], &hot[..], "after {last:?}");
         let a = t.expert_action(&s);
+        out.push((obs[base.len()..].to_vec(), a));
         t.step(&mut s, a);
         plain.step(&mut p, a);
-        last = Some(a);
     }
-    assert!(last.is_some());
+    assert_eq!(t.outcome(&s).cost, 0.0, "the expert parses perfectly");
+    out
 }
 
 #[test]
@@ -405,24 +418,10 @@ fn labels_are_chosen_and_read_one_hot_after_the_items() {
     let label = |name: &str| system.labels().iter().position(|l| l == name).unwrap();
     // Instance 1 by the expert: SHIFT 1, RIGHT-ARC(juxt) 1 -> 2, RIGHT-ARC(Sub) 2 -> 3,
     // REDUCE 3, REDUCE 2, RIGHT-ARC(juxt) 1 -> 4.
-    let mut s = t.reset(1, 0);
-    let mut p = plain.reset(1, 0);
-    let (mut obs, mut base) = (vec![9f32; t.obs_dim()], vec![0f32; plain.obs_dim()]);
-    let mut seen = Vec::new();
-    while !t.is_done(&s) {
-        t.observe(&s, &mut obs);
-        plain.observe(&p, &mut base);
-        assert_eq!(
-            &obs[..base.len()],
-            &base[..],
-            "the items come first, unchanged"
-        );
-        seen.push(obs[base.len()..].to_vec());
-        let a = t.expert_action(&s);
-        t.step(&mut s, a);
-        plain.step(&mut p, a);
-    }
-    assert_eq!(t.outcome(&s).cost, 0.0, "the expert parses perfectly");
+    let seen: Vec<Vec<f32>> = expert_extras(&t, &plain, 1)
+        .into_iter()
+        .map(|(extra, _)| extra)
+        .collect();
     let hot = |top: Option<&str>, arc: Option<&str>| {
         let mut v = vec![0f32; 2 * nl];
         if let Some(l) = top {

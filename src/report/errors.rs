@@ -13,7 +13,7 @@
 
 use super::aggregate::Row;
 use super::runs::{Inputs, Run};
-use super::uncertainty::eval_path;
+use super::uncertainty::read_eval;
 use crate::error::{Error, Result};
 use crate::learn::Algo;
 use serde::Deserialize;
@@ -111,18 +111,9 @@ struct EvalFile {
 /// The breakdown of `run`'s test evaluation; `None` when it has no evaluation or one without
 /// `per_relation`. An error when the counts do not add up to the evaluation's own.
 pub fn read_breakdown(run: &Run) -> Result<Option<Breakdown>> {
-    let path = eval_path(run);
-    if !path.exists() {
+    let Some((path, f)) = read_eval::<EvalFile>(run, "with per-relation counts")? else {
         return Ok(None);
-    }
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    let f: EvalFile = serde_json::from_str(&text).map_err(|e| {
-        Error::parse(
-            path.display(),
-            e.line().max(1),
-            format!("not an `eval --json` output: {e}"),
-        )
-    })?;
+    };
     let Some(relations) = f.per_relation else {
         return Ok(None);
     };

@@ -68,21 +68,33 @@ pub fn eval_path(run: &Run) -> PathBuf {
     dir.join("evals").join(format!("{stem}.test.json"))
 }
 
-/// The test evaluation of `run`, `None` when it has none; an error when it is malformed or does
-/// not describe the run's chosen policy.
-pub fn read_scores(run: &Run) -> Result<Option<ExpressionScores>> {
+/// The test evaluation of `run` read as `T` with its path, `None` when it has none; `what` says
+/// in the error what the file should have held.
+pub fn read_eval<T: serde::de::DeserializeOwned>(
+    run: &Run,
+    what: &str,
+) -> Result<Option<(PathBuf, T)>> {
     let path = eval_path(run);
     if !path.exists() {
         return Ok(None);
     }
     let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    let f: EvalFile = serde_json::from_str(&text).map_err(|e| {
+    let f = serde_json::from_str(&text).map_err(|e| {
         Error::parse(
             path.display(),
             e.line().max(1),
-            format!("not an `eval --json` output with per-expression counts: {e}"),
+            format!("not an `eval --json` output {what}: {e}"),
         )
     })?;
+    Ok(Some((path, f)))
+}
+
+/// The test evaluation of `run`, `None` when it has none; an error when it is malformed or does
+/// not describe the run's chosen policy.
+pub fn read_scores(run: &Run) -> Result<Option<ExpressionScores>> {
+    let Some((path, f)) = read_eval::<EvalFile>(run, "with per-expression counts")? else {
+        return Ok(None);
+    };
     let bad = |m: String| Err(Error::parse(path.display(), 1, m));
     if f.split != "test" {
         return bad(format!("split is {:?}, expected \"test\"", f.split));
