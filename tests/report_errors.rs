@@ -3,8 +3,9 @@
 
 mod report_common;
 
+use aggrevated::learn::experiment::{HeadCount as Heads, RecognitionHeads};
 use aggrevated::report::aggregate::rows;
-use aggrevated::report::errors::{read_breakdown, row_breakdowns, Heads};
+use aggrevated::report::errors::{read_breakdown, row_breakdowns};
 use aggrevated::report::runs::discover;
 use aggrevated::report::{write_report, ReportOptions};
 use report_common::{flat, temp_dir, write_eval_with, write_run};
@@ -91,19 +92,19 @@ fn relations_and_recognition_are_summed_over_seeds() {
     );
     assert_eq!(
         sum.recognition,
-        Some((
-            Heads {
+        Some(RecognitionHeads {
+            recognized: Heads {
                 symbols: 14,
                 correct: 12
             },
-            Heads {
+            misrecognized: Heads {
                 symbols: 2,
                 correct: 1
             }
-        ))
+        })
     );
     // Three wrong heads, one of them at a misrecognized symbol.
-    assert!((sum.wrong_at_misrecognized().unwrap() - 1.0 / 3.0).abs() < 1e-12);
+    assert!((sum.recognition.unwrap().wrong_at_misrecognized() - 1.0 / 3.0).abs() < 1e-12);
 
     let md = report(&dir);
     let at = md.find("### Where the heads go wrong").expect(&md);

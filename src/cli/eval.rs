@@ -117,9 +117,10 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
             "beam": args.beam,
             "models": models,
         });
-        if let Some((hit, miss)) = b.recognition {
+        if let Some(r) = b.recognition {
+            let (hit, miss) = (r.recognized, r.misrecognized);
             v["recognition"] = serde_json::json!({
-                "accuracy": hit.symbols as f64 / (hit.symbols + miss.symbols).max(1) as f64,
+                "accuracy": r.accuracy(),
                 "recognized": {"symbols": hit.symbols, "uas": hit.uas()},
                 "misrecognized": {"symbols": miss.symbols, "uas": miss.uas()},
             });
@@ -139,18 +140,18 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
             s.uas,
             s.exact_match
         );
-        if let Some((hit, miss)) = b.recognition {
-            let wrong = |c: HeadCount| c.symbols - c.correct;
+        if let Some(r) = b.recognition {
+            let (hit, miss) = (r.recognized, r.misrecognized);
             println!(
                 "  recognizer: {} of {} symbols right ({:.3}); head accuracy {:.3} where right, \
                  {:.3} where wrong; wrong heads: {} at recognized symbols, {} at misrecognized",
                 hit.symbols,
-                hit.symbols + miss.symbols,
-                hit.symbols as f64 / (hit.symbols + miss.symbols).max(1) as f64,
+                r.total().symbols,
+                r.accuracy(),
                 hit.uas(),
                 miss.uas(),
-                wrong(hit),
-                wrong(miss)
+                hit.wrong(),
+                miss.wrong()
             );
         }
         println!("  head accuracy per gold relation (symbols):");

@@ -894,6 +894,47 @@ impl HeadCount {
             self.correct as f64 / self.symbols as f64
         }
     }
+
+    pub fn wrong(&self) -> usize {
+        self.symbols - self.correct
+    }
+
+    /// Adds another count's symbols and heads (another seed's, another split's).
+    pub fn merge(&mut self, o: HeadCount) {
+        self.symbols += o.symbols;
+        self.correct += o.correct;
+    }
+}
+
+/// Heads of the symbols a recognizer got right, and of those it got wrong.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RecognitionHeads {
+    pub recognized: HeadCount,
+    pub misrecognized: HeadCount,
+}
+
+impl RecognitionHeads {
+    /// Every symbol's heads, whatever the recognizer made of it.
+    pub fn total(&self) -> HeadCount {
+        let mut t = self.recognized;
+        t.merge(self.misrecognized);
+        t
+    }
+
+    /// The recognizer's symbol accuracy.
+    pub fn accuracy(&self) -> f64 {
+        self.recognized.symbols as f64 / self.total().symbols.max(1) as f64
+    }
+
+    /// Share of the wrong heads that are at misrecognized symbols.
+    pub fn wrong_at_misrecognized(&self) -> f64 {
+        self.misrecognized.wrong() as f64 / self.total().wrong().max(1) as f64
+    }
+
+    pub fn merge(&mut self, o: RecognitionHeads) {
+        self.recognized.merge(o.recognized);
+        self.misrecognized.merge(o.misrecognized);
+    }
 }
 
 /// Where the heads of a split's parses are right: per expression (in split order, what a
@@ -904,8 +945,8 @@ pub struct HeadBreakdown<'a> {
     pub per_expression: Vec<ExpressionHeads>,
     pub per_class: std::collections::BTreeMap<&'a str, HeadCount>,
     pub per_relation: std::collections::BTreeMap<&'a str, HeadCount>,
-    /// Heads of symbols the recognizer got right, and of those it got wrong.
-    pub recognition: Option<(HeadCount, HeadCount)>,
+    /// Heads split by whether the recognizer got the symbol right.
+    pub recognition: Option<RecognitionHeads>,
 }
 
 /// The [`HeadBreakdown`] of `parses` of `split`; `recognized` holds, per expression in split
@@ -927,11 +968,11 @@ pub fn expression_heads<'a>(
             out.per_class.entry(sym.class.as_str()).or_default().add(ok);
             let relation = e.tree.label(i + 1).unwrap_or("_");
             out.per_relation.entry(relation).or_default().add(ok);
-            if let (Some((hit, miss)), Some(r)) = (&mut out.recognition, recognized) {
+            if let (Some(h), Some(r)) = (&mut out.recognition, recognized) {
                 if r[k][i] == sym.class {
-                    hit.add(ok)
+                    h.recognized.add(ok)
                 } else {
-                    miss.add(ok)
+                    h.misrecognized.add(ok)
                 }
             }
             right += ok as usize;

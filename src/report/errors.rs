@@ -15,62 +15,36 @@ use super::aggregate::Row;
 use super::runs::{Inputs, Run};
 use super::uncertainty::read_eval;
 use crate::error::{Error, Result};
+use crate::learn::experiment::{HeadCount, RecognitionHeads};
 use crate::learn::Algo;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
-/// Symbols and correct heads, summed over a row's seeds.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Heads {
-    pub symbols: usize,
-    pub correct: usize,
-}
-
-impl Heads {
-    pub fn uas(&self) -> f64 {
-        self.correct as f64 / self.symbols.max(1) as f64
-    }
-
-    fn add(&mut self, o: Heads) {
-        self.symbols += o.symbols;
-        self.correct += o.correct;
-    }
-}
-
 /// One run's (or, summed, one row's) breakdown.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Breakdown {
-    pub per_relation: BTreeMap<String, Heads>,
-    /// Symbols the recognizer got right, and those it got wrong.
-    pub recognition: Option<(Heads, Heads)>,
+    pub per_relation: BTreeMap<String, HeadCount>,
+    /// Heads split by whether the recognizer got the symbol right.
+    pub recognition: Option<RecognitionHeads>,
 }
 
 impl Breakdown {
-    pub fn total(&self) -> Heads {
-        let mut t = Heads::default();
+    pub fn total(&self) -> HeadCount {
+        let mut t = HeadCount::default();
         for h in self.per_relation.values() {
-            t.add(*h);
+            t.merge(*h);
         }
         t
     }
 
-    /// Share of the wrong heads that are at misrecognized symbols.
-    pub fn wrong_at_misrecognized(&self) -> Option<f64> {
-        let (hit, miss) = self.recognition?;
-        let wrong = (hit.symbols - hit.correct) + (miss.symbols - miss.correct);
-        Some((miss.symbols - miss.correct) as f64 / wrong.max(1) as f64)
-    }
-
-    fn add(&mut self, o: &Breakdown) {
+    fn merge(&mut self, o: &Breakdown) {
         for (k, h) in &o.per_relation {
-            self.per_relation.entry(k.clone()).or_default().add(*h);
+            self.per_relation.entry(k.clone()).or_default().merge(*h);
         }
         self.recognition = match (self.recognition, o.recognition) {
-            (Some((a, b)), Some((c, d))) => {
-                let (mut hit, mut miss) = (a, b);
-                hit.add(c);
-                miss.add(d);
-                Some((hit, miss))
+            (Some(mut a), Some(b)) => {
+                a.merge(b);
+                Some(a)
             }
             _ => None,
         };
@@ -84,8 +58,8 @@ struct Count {
 }
 
 impl Count {
-    fn heads(&self) -> Heads {
-        Heads {
+    fn heads(&self) -> HeadCount {
+        HeadCount {
             symbols: self.symbols,
             correct: (self.uas * self.symbols as f64).round() as usize,
         }
@@ -119,13 +93,14 @@ pub fn read_breakdown(run: &Run) -> Result<Option<Breakdown>> {
     };
     let b = Breakdown {
         per_relation: relations.into_iter().map(|(k, c)| (k, c.heads())).collect(),
-        recognition: f
-            .recognition
-            .map(|r| (r.recognized.heads(), r.misrecognized.heads())),
+        recognition: f.recognition.map(|r| RecognitionHeads {
+            recognized: r.recognized.heads(),
+            misrecognized: r.misrecognized.heads(),
+        }),
     };
     let total = b.total();
     let right = (f.uas * f.symbols as f64).round() as usize;
-    let bad = |what: &str, h: Heads| {
+    let bad = |what: &str, h: HeadCount| {
         Err(Error::parse(
             path.display(),
             1,
@@ -136,17 +111,16 @@ pub fn read_breakdown(run: &Run) -> Result<Option<Breakdown>> {
         ))
     };
     if total
-        != (Heads {
+        != (HeadCount {
             symbols: f.symbols,
             correct: right,
         })
     {
         return bad("per_relation's", total);
     }
-    if let Some((mut hit, miss)) = b.recognition {
-        hit.add(miss);
-        if hit != total {
-            return bad("recognition's", hit);
+    if let Some(r) = b.recognition {
+        if r.total() != total {
+            return bad("recognition's", r.total());
         }
     }
     Ok(Some(b))
@@ -186,7 +160,7 @@ pub fn row_breakdowns(
                 let b = b.as_ref()?;
                 match &mut sum {
                     None => sum = Some(b.clone()),
-                    Some(s) => s.add(b),
+                    Some(s) => s.merge(b),
                 }
             }
             Some(RowBreakdown {

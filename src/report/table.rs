@@ -378,21 +378,18 @@ fn wrong_heads(s: &mut String, ds: &[&Row], breakdowns: &[RowBreakdown]) {
                 None => line.push_str(" – |"),
             }
         }
-        match (
-            b.breakdown.recognition,
-            b.breakdown.wrong_at_misrecognized(),
-        ) {
-            (Some((hit, miss)), Some(share)) => {
+        match b.breakdown.recognition {
+            Some(r) => {
                 let _ = write!(
                     line,
                     " {:.3} | {:.3} / {:.3} | {:.0}% |",
-                    hit.symbols as f64 / (hit.symbols + miss.symbols).max(1) as f64,
-                    hit.uas(),
-                    miss.uas(),
-                    100.0 * share
+                    r.accuracy(),
+                    r.recognized.uas(),
+                    r.misrecognized.uas(),
+                    100.0 * r.wrong_at_misrecognized()
                 );
             }
-            _ => line.push_str(" – | – | – |"),
+            None => line.push_str(" – | – | – |"),
         }
         let _ = writeln!(s, "{line}");
     }
