@@ -71,7 +71,7 @@ fn rows_group_seeds_and_follow_the_papers_order() {
     let r = rows(&runs);
     let keys: Vec<(&str, Algo, &str)> = r
         .iter()
-        .map(|r| (r.dataset.as_str(), r.algo, r.policy.as_str()))
+        .map(|r| (r.id.dataset.as_str(), r.id.algo, r.id.policy.as_str()))
         .collect();
     assert_eq!(
         keys,
@@ -95,8 +95,8 @@ fn rows_group_seeds_and_follow_the_papers_order() {
     assert_eq!((a.seconds_mean, a.seconds_total), (15.0, 30.0));
     assert_eq!(a.iterations, [2]);
     assert_eq!(a.paper, Some(0.924));
-    assert_eq!(a.features, Features::Geometry.into());
-    assert_eq!(r[0].features, Features::Paper.into());
+    assert_eq!(a.id.features, Features::Geometry.into());
+    assert_eq!(r[0].id.features, Features::Paper.into());
     assert_eq!(r[2].paper, Some(0.325));
     assert_eq!(r[3].iterations, [0], "random runs no iteration");
     assert_eq!(r[3].paper, Some(0.150));
@@ -115,7 +115,7 @@ fn log_files_directly_in_the_folder_form_one_dataset() {
     let runs = discover(&dir.join("")).unwrap();
     assert_eq!(runs.len(), 1);
     assert_eq!(
-        runs[0].key.dataset,
+        runs[0].key.row.dataset,
         dir.file_name().unwrap().to_str().unwrap()
     );
 }

@@ -135,36 +135,42 @@ fn bad_summaries_are_errors_with_file_and_line() {
 #[test]
 fn run_names_split_at_the_policy() {
     let k = parse_run_name("crohme", "aggrevated-natural-seq2seq-geometry-s3").unwrap();
-    assert_eq!(k.algo, Algo::AggrevatedNatural);
-    assert_eq!(k.policy, "seq2seq");
-    assert_eq!(k.features, Features::Geometry.into());
-    assert_eq!((k.seed, k.dataset.as_str()), (3, "crohme"));
+    assert_eq!(k.row.algo, Algo::AggrevatedNatural);
+    assert_eq!(k.row.policy, "seq2seq");
+    assert_eq!(k.row.features, Features::Geometry.into());
+    assert_eq!((k.seed, k.row.dataset.as_str()), (3, "crohme"));
     assert_eq!(run_name(&k), "aggrevated-natural-seq2seq-geometry-s3");
     let k = parse_run_name("d", "sl-rl-mlp-paper-s10").unwrap();
     assert_eq!(
-        (k.algo, k.features, k.seed),
+        (k.row.algo, k.row.features, k.seed),
         (Algo::SlRl, Inputs::PAPER, 10)
     );
     let k = parse_run_name("d", "dagger-seq2seq-tree+posterior-s2").unwrap();
     assert_eq!(
-        k.features,
+        k.row.features,
         Inputs {
             features: Features::Tree,
             appearance: Appearance::Posterior
         }
     );
     assert_eq!(run_name(&k), "dagger-seq2seq-tree+posterior-s2");
-    assert_eq!(k.features.label(), "recognizer posterior + geometry + tree");
+    assert_eq!(
+        k.row.features.label(),
+        "recognizer posterior + geometry + tree"
+    );
     // Dashes in the features as well as the algorithm: the policy splits them.
     let k = parse_run_name("d", "sl-rl-seq2seq-paper-geometry-s4").unwrap();
     assert_eq!(
-        (k.algo, k.policy.as_str(), k.features, k.seed),
+        (k.row.algo, k.row.policy.as_str(), k.row.features, k.seed),
         (Algo::SlRl, "seq2seq", Features::PaperGeometry.into(), 4)
     );
     assert_eq!(run_name(&k), "sl-rl-seq2seq-paper-geometry-s4");
-    assert_eq!(k.features.label(), "HoG + geometry, the paper's items");
+    assert_eq!(k.row.features.label(), "HoG + geometry, the paper's items");
     let k = parse_run_name("d", "aggrevated-bilstm-geometry+gold-s1").unwrap();
-    assert_eq!((k.algo, k.policy.as_str()), (Algo::Aggrevated, "bilstm"));
+    assert_eq!(
+        (k.row.algo, k.row.policy.as_str()),
+        (Algo::Aggrevated, "bilstm")
+    );
     assert_eq!(run_name(&k), "aggrevated-bilstm-geometry+gold-s1");
     for bad in [
         "boosting-seq2seq-geometry-s1",

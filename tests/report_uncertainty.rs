@@ -47,9 +47,12 @@ fn intervals_shares_and_orderings_come_from_resampled_expressions() {
     assert_eq!(draws.len(), 2);
     let agg = draws
         .iter()
-        .find(|d| d.policy == "seq2seq" && d.algo.name() == "aggrevated");
+        .find(|d| d.row.policy == "seq2seq" && d.row.algo.name() == "aggrevated");
     let agg = agg.unwrap();
-    let dagger = draws.iter().find(|d| d.algo.name() == "dagger").unwrap();
+    let dagger = draws
+        .iter()
+        .find(|d| d.row.algo.name() == "dagger")
+        .unwrap();
     // Two expressions drawn with replacement: both e1 (1.0) a quarter of the time, both e2 (0)
     // a quarter, one of each (0.5) half.
     assert!((agg.share_at_least(1.0) - 0.25).abs() < 0.03);

@@ -1,10 +1,9 @@
 //! From runs to table rows: group by (dataset, algorithm, policy, features), mean and sample
 //! standard deviation over seeds of the scores of the policy chosen on validation.
 
-use super::paper::{algo_rank, paper_uas, policy_rank};
-use super::runs::{Inputs, Run, RunKey};
+use super::paper::paper_uas;
+use super::runs::{RowId, Run, RunKey};
 use super::settings::{row_settings, RowSettings};
-use crate::learn::Algo;
 
 /// Mean and sample standard deviation (n - 1; `None` for a single value) of some values.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -31,10 +30,7 @@ pub fn mean_std(xs: &[f64]) -> Option<Stat> {
 /// One row of Table 1.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
-    pub dataset: String,
-    pub algo: Algo,
-    pub policy: String,
-    pub features: Inputs,
+    pub id: RowId,
     /// Seeds, ascending.
     pub seeds: Vec<u64>,
     pub test: Stat,
@@ -55,10 +51,7 @@ pub struct Row {
 impl Row {
     /// Whether the run of `key` is one of this row's seeds.
     pub fn includes(&self, key: &RunKey) -> bool {
-        key.dataset == self.dataset
-            && key.algo == self.algo
-            && key.policy == self.policy
-            && key.features == self.features
+        key.row == self.id
     }
 }
 
@@ -66,14 +59,7 @@ impl Row {
 pub fn rows(runs: &[Run]) -> Vec<Row> {
     let mut groups: Vec<Vec<&Run>> = Vec::new();
     for r in runs {
-        let same = |g: &Vec<&Run>| {
-            let k = &g[0].key;
-            k.dataset == r.key.dataset
-                && k.algo == r.key.algo
-                && k.policy == r.key.policy
-                && k.features == r.key.features
-        };
-        match groups.iter_mut().find(|g| same(g)) {
+        match groups.iter_mut().find(|g| g[0].key.row == r.key.row) {
             Some(g) => g.push(r),
             None => groups.push(vec![r]),
         }
@@ -95,10 +81,7 @@ pub fn rows(runs: &[Run]) -> Vec<Row> {
             iterations.dedup();
             let seconds_total: f64 = g.iter().map(|r| r.summary.seconds).sum();
             Row {
-                dataset: k.dataset.clone(),
-                algo: k.algo,
-                policy: k.policy.clone(),
-                features: k.features,
+                id: k.row.clone(),
                 seeds: g.iter().map(|r| r.key.seed).collect(),
                 test: stat(&|r| r.summary.test),
                 validation: stat(&|r| r.summary.validation),
@@ -107,32 +90,17 @@ pub fn rows(runs: &[Run]) -> Vec<Row> {
                 best_iterations: g.iter().map(|r| r.summary.best_iteration).collect(),
                 seconds_mean: seconds_total / g.len() as f64,
                 seconds_total,
-                paper: paper_uas(k.algo, &k.policy),
+                paper: paper_uas(k.row.algo, &k.row.policy),
                 settings: row_settings(
                     &g.iter()
                         .map(|r| r.summary.config.as_ref())
                         .collect::<Vec<_>>(),
-                    k.features.appearance.needs_recognizer(),
+                    k.row.features.appearance.needs_recognizer(),
                 ),
             }
         })
         .collect();
-    out.sort_by(|a, b| {
-        (
-            &a.dataset,
-            algo_rank(a.algo),
-            policy_rank(&a.policy),
-            &a.policy,
-            a.features.rank(),
-        )
-            .cmp(&(
-                &b.dataset,
-                algo_rank(b.algo),
-                policy_rank(&b.policy),
-                &b.policy,
-                b.features.rank(),
-            ))
-    });
+    out.sort_by(|a, b| a.id.order().cmp(&b.id.order()));
     out
 }
 

@@ -12,11 +12,10 @@
 //! (written before `eval` had them) are left out.
 
 use super::aggregate::Row;
-use super::runs::{Inputs, Run};
+use super::runs::{RowId, Run};
 use super::uncertainty::read_eval;
 use crate::error::{Error, Result};
 use crate::learn::experiment::{HeadCount, RecognitionHeads};
-use crate::learn::Algo;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
@@ -129,20 +128,14 @@ pub fn read_breakdown(run: &Run) -> Result<Option<Breakdown>> {
 /// A row's breakdown, summed over its seeds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RowBreakdown {
-    pub dataset: String,
-    pub algo: Algo,
-    pub policy: String,
-    pub features: Inputs,
+    pub row: RowId,
     pub breakdown: Breakdown,
 }
 
 impl RowBreakdown {
     /// Whether this is the breakdown of `row`.
     pub fn of(&self, row: &Row) -> bool {
-        self.dataset == row.dataset
-            && self.algo == row.algo
-            && self.policy == row.policy
-            && self.features == row.features
+        self.row == row.id
     }
 }
 
@@ -164,10 +157,7 @@ pub fn row_breakdowns(
                 }
             }
             Some(RowBreakdown {
-                dataset: row.dataset.clone(),
-                algo: row.algo,
-                policy: row.policy.clone(),
-                features: row.features,
+                row: row.id.clone(),
                 breakdown: sum?,
             })
         })

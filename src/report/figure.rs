@@ -28,7 +28,7 @@ pub struct Panel {
 /// The panels of Figure 3 for one policy and feature set: every dataset with a regular or a
 /// natural AggreVaTeD run of them.
 pub fn panels(runs: &[Run], policy: &str, features: Inputs) -> Vec<Panel> {
-    let mut datasets: Vec<&str> = runs.iter().map(|r| r.key.dataset.as_str()).collect();
+    let mut datasets: Vec<&str> = runs.iter().map(|r| r.key.row.dataset.as_str()).collect();
     datasets.sort_unstable();
     datasets.dedup();
     datasets
@@ -40,10 +40,10 @@ pub fn panels(runs: &[Run], policy: &str, features: Inputs) -> Vec<Panel> {
                     let group: Vec<&Run> = runs
                         .iter()
                         .filter(|r| {
-                            r.key.dataset == d
-                                && r.key.algo == algo
-                                && r.key.policy == policy
-                                && r.key.features == features
+                            r.key.row.dataset == d
+                                && r.key.row.algo == algo
+                                && r.key.row.policy == policy
+                                && r.key.row.features == features
                         })
                         .collect();
                     let points = mean_curve(&group);

@@ -2,6 +2,7 @@
 //! `train` log) with `<same stem>.json` (the `train --json` summary) beside it.
 
 use super::log::read_log;
+use super::paper::{algo_rank, policy_rank};
 use super::summary::{read_summary, Summary};
 use crate::error::{Error, Result};
 use crate::learn::experiment::{Appearance, Features};
@@ -12,14 +13,35 @@ use std::path::{Path, PathBuf};
 /// Policies a run name may carry (the names `train` gives them).
 pub const POLICIES: [&str; 4] = ["seq2seq", "bilstm", "mlp", "linear"];
 
-/// What a run's file name says about it.
+/// What a run's file name says about it: its table row and seed.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct RunKey {
+    pub row: RowId,
+    pub seed: u64,
+}
+
+/// What identifies a table row: the seeds of a row share it, and its breakdowns and resampled
+/// draws are matched to it by it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RowId {
     pub dataset: String,
     pub algo: Algo,
     pub policy: String,
     pub features: Inputs,
-    pub seed: u64,
+}
+
+impl RowId {
+    /// Where the row stands in a table: datasets in name order, then the paper's order of
+    /// algorithms and policies, then inputs.
+    pub fn order(&self) -> (&str, usize, usize, &str, usize) {
+        (
+            &self.dataset,
+            algo_rank(self.algo),
+            policy_rank(&self.policy),
+            &self.policy,
+            self.features.rank(),
+        )
+    }
 }
 
 /// What a run's parser read: the items (`--features`) and each symbol's appearance
@@ -124,10 +146,12 @@ pub fn parse_run_name(dataset: &str, stem: &str) -> Option<RunKey> {
     let features = Inputs::parse(&parts[at + 1..n - 1].join("-"))?;
     let algo = <Algo as ValueEnum>::from_str(&parts[..at].join("-"), false).ok()?;
     Some(RunKey {
-        dataset: dataset.to_string(),
-        algo,
-        policy: policy.to_string(),
-        features,
+        row: RowId {
+            dataset: dataset.to_string(),
+            algo,
+            policy: policy.to_string(),
+            features,
+        },
         seed,
     })
 }
@@ -136,9 +160,9 @@ pub fn parse_run_name(dataset: &str, stem: &str) -> Option<RunKey> {
 pub fn run_name(key: &RunKey) -> String {
     format!(
         "{}-{}-{}-s{}",
-        key.algo.name(),
-        key.policy,
-        key.features.name(),
+        key.row.algo.name(),
+        key.row.policy,
+        key.row.features.name(),
         key.seed
     )
 }
@@ -168,24 +192,24 @@ impl Run {
         let history = read_log(&csv)?;
         let summary = read_summary(&json)?;
         let at = |what: &str| Error::parse(json.display(), 1, what.to_string());
-        if summary.algo != key.algo.name() {
+        if summary.algo != key.row.algo.name() {
             return Err(at(&format!(
                 "algo is {:?} but the file name says {:?}",
                 summary.algo,
-                key.algo.name()
+                key.row.algo.name()
             )));
         }
-        if summary.policy != key.policy {
+        if summary.policy != key.row.policy {
             return Err(at(&format!(
                 "policy is {:?} but the file name says {:?}",
-                summary.policy, key.policy
+                summary.policy, key.row.policy
             )));
         }
         if let Some(inputs) = &summary.inputs {
-            if *inputs != key.features.name() {
+            if *inputs != key.row.features.name() {
                 return Err(at(&format!(
                     "inputs are {inputs:?} but the file name says {:?}",
-                    key.features.name()
+                    key.row.features.name()
                 )));
             }
         }

@@ -36,7 +36,7 @@ fn iterations(r: &Row) -> String {
 }
 
 fn datasets(rows: &[Row]) -> Vec<&str> {
-    let mut d: Vec<&str> = rows.iter().map(|r| r.dataset.as_str()).collect();
+    let mut d: Vec<&str> = rows.iter().map(|r| r.id.dataset.as_str()).collect();
     d.dedup();
     d
 }
@@ -76,7 +76,7 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
         notes.runs
     );
     for d in datasets(rows) {
-        let ds: Vec<&Row> = rows.iter().filter(|r| r.dataset == d).collect();
+        let ds: Vec<&Row> = rows.iter().filter(|r| r.id.dataset == d).collect();
         let _ = writeln!(s, "## {d}\n");
         let _ = writeln!(
             s,
@@ -97,9 +97,9 @@ pub fn markdown(rows: &[Row], notes: &TableNotes) -> String {
             let _ = writeln!(
                 s,
                 "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} |",
-                algo_label(r.algo),
-                r.policy,
-                r.features.label(),
+                algo_label(r.id.algo),
+                r.id.policy,
+                r.id.features.label(),
                 format_stat(&r.test),
                 paper,
                 diff,
@@ -194,9 +194,9 @@ fn settings(s: &mut String, ds: &[&Row]) {
         let _ = writeln!(
             s,
             "- {} {} ({}): {own}",
-            algo_label(r.algo),
-            r.policy,
-            r.features.label()
+            algo_label(r.id.algo),
+            r.id.policy,
+            r.id.features.label()
         );
     }
     s.push('\n');
@@ -207,11 +207,13 @@ fn settings(s: &mut String, ds: &[&Row]) {
 fn ablation(s: &mut String, ds: &[&Row]) {
     let pairs: Vec<(&Row, &Row)> = ds
         .iter()
-        .filter(|r| r.features == Inputs::PAPER)
+        .filter(|r| r.id.features == Inputs::PAPER)
         .flat_map(|p| {
             ds.iter()
                 .filter(move |g| {
-                    g.features != Inputs::PAPER && g.algo == p.algo && g.policy == p.policy
+                    g.id.features != Inputs::PAPER
+                        && g.id.algo == p.id.algo
+                        && g.id.policy == p.id.policy
                 })
                 .map(move |g| (*p, *g))
         })
@@ -232,11 +234,11 @@ fn ablation(s: &mut String, ds: &[&Row]) {
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} | {:+.3} | {} / {} |",
-            algo_label(p.algo),
-            p.policy,
+            algo_label(p.id.algo),
+            p.id.policy,
             format_stat(&p.test),
             format_stat(&g.test),
-            g.features.label(),
+            g.id.features.label(),
             g.test.mean - p.test.mean,
             seeds(p),
             seeds(g)
@@ -312,9 +314,9 @@ fn sampling(s: &mut String, ds: &[&Row], draws: &[RowDraws]) {
         let _ = writeln!(
             s,
             "| {} | {} | {} | {:.3} | {lo:.3} – {hi:.3} | {paper} | {share} |",
-            algo_label(r.algo),
-            r.policy,
-            r.features.label(),
+            algo_label(r.id.algo),
+            r.id.policy,
+            r.id.features.label(),
             r.test.mean
         );
     }
@@ -366,9 +368,9 @@ fn wrong_heads(s: &mut String, ds: &[&Row], breakdowns: &[RowBreakdown]) {
     for (r, b) in with {
         let mut line = format!(
             "| {} | {} | {} |",
-            algo_label(r.algo),
-            r.policy,
-            r.features.label()
+            algo_label(r.id.algo),
+            r.id.policy,
+            r.id.features.label()
         );
         for (k, _) in &relations {
             match b.breakdown.per_relation.get(*k) {
@@ -401,15 +403,15 @@ fn ordering(s: &mut String, ds: &[&Row], draws: &[RowDraws], claims: &[Claim], t
     let mut lines = Vec::new();
     let mut inputs: Vec<Inputs> = Vec::new();
     for r in ds {
-        if !inputs.contains(&r.features) {
-            inputs.push(r.features);
+        if !inputs.contains(&r.id.features) {
+            inputs.push(r.id.features);
         }
     }
     inputs.sort_by_key(|i| i.rank());
     for features in inputs {
         let find = |(algo, policy): (crate::learn::Algo, &str)| {
             ds.iter()
-                .find(|r| r.algo == algo && r.policy == policy && r.features == features)
+                .find(|r| r.id.algo == algo && r.id.policy == policy && r.id.features == features)
         };
         for &(hi, lo) in claims {
             let (Some(h), Some(l)) = (find(hi), find(lo)) else {
@@ -436,10 +438,10 @@ fn ordering(s: &mut String, ds: &[&Row], draws: &[RowDraws], claims: &[Claim], t
             };
             lines.push(format!(
                 "- {} {} > {} {} ({}): {:.3} vs {:.3}, {verdict}{share}",
-                algo_label(h.algo),
-                h.policy,
-                algo_label(l.algo),
-                l.policy,
+                algo_label(h.id.algo),
+                h.id.policy,
+                algo_label(l.id.algo),
+                l.id.policy,
                 features.label(),
                 h.test.mean,
                 l.test.mean
@@ -490,10 +492,10 @@ pub fn csv(rows: &[Row]) -> Result<Vec<u8>> {
     let opt = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
     for r in rows {
         w.write_record([
-            r.dataset.clone(),
-            r.algo.name().to_string(),
-            r.policy.clone(),
-            r.features.name(),
+            r.id.dataset.clone(),
+            r.id.algo.name().to_string(),
+            r.id.policy.clone(),
+            r.id.features.name(),
             r.seeds.len().to_string(),
             join(r.seeds.iter().map(|s| s.to_string()).collect()),
             r.test.mean.to_string(),
@@ -507,7 +509,7 @@ pub fn csv(rows: &[Row]) -> Result<Vec<u8>> {
             join(r.best_iterations.iter().map(|s| s.to_string()).collect()),
             r.seconds_mean.to_string(),
             r.seconds_total.to_string(),
-            algo_label(r.algo).to_string(),
+            algo_label(r.id.algo).to_string(),
             match &r.settings {
                 RowSettings::Same(kv) => describe(kv, "; "),
                 RowSettings::Differ(keys) => format!("seeds differ: {}", keys.join("; ")),

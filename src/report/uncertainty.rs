@@ -11,9 +11,8 @@
 //! UAS: the saved model is the policy the run chose.
 
 use super::aggregate::Row;
-use super::runs::{Inputs, Run};
+use super::runs::{RowId, Run};
 use crate::error::{Error, Result};
-use crate::learn::Algo;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use serde::Deserialize;
@@ -132,10 +131,7 @@ pub fn read_scores(run: &Run) -> Result<Option<ExpressionScores>> {
 /// A row's test UAS under resampled test splits.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RowDraws {
-    pub dataset: String,
-    pub algo: Algo,
-    pub policy: String,
-    pub features: Inputs,
+    pub row: RowId,
     /// Test expressions resampled in each draw.
     pub expressions: usize,
     /// Mean over the row's seeds of the UAS on each draw, in draw order.
@@ -145,10 +141,7 @@ pub struct RowDraws {
 impl RowDraws {
     /// Whether these are the draws of `row`.
     pub fn of(&self, row: &Row) -> bool {
-        self.dataset == row.dataset
-            && self.algo == row.algo
-            && self.policy == row.policy
-            && self.features == row.features
+        self.row == row.id
     }
 
     /// The central `level` interval (percentiles) of the draws.
@@ -205,12 +198,12 @@ pub fn row_draws(
     seed: u64,
 ) -> Result<Vec<RowDraws>> {
     let mut out = Vec::new();
-    let mut datasets: Vec<&str> = rows.iter().map(|r| r.dataset.as_str()).collect();
+    let mut datasets: Vec<&str> = rows.iter().map(|r| r.id.dataset.as_str()).collect();
     datasets.dedup();
     for (d_index, dataset) in datasets.into_iter().enumerate() {
         let mut ids: Option<&[String]> = None;
         let mut members: Vec<(&Row, Vec<&ExpressionScores>)> = Vec::new();
-        for r in rows.iter().filter(|r| r.dataset == dataset) {
+        for r in rows.iter().filter(|r| r.id.dataset == dataset) {
             let of_row: Vec<(&Run, &Option<ExpressionScores>)> = runs
                 .iter()
                 .zip(scores)
@@ -251,10 +244,7 @@ pub fn row_draws(
                 })
                 .collect();
             out.push(RowDraws {
-                dataset: dataset.to_string(),
-                algo: row.algo,
-                policy: row.policy.clone(),
-                features: row.features,
+                row: row.id.clone(),
                 expressions: n,
                 draws,
             });
@@ -269,10 +259,12 @@ mod tests {
 
     fn draws(v: &[f64]) -> RowDraws {
         RowDraws {
-            dataset: "d".into(),
-            algo: Algo::Aggrevated,
-            policy: "seq2seq".into(),
-            features: Inputs::PAPER,
+            row: RowId {
+                dataset: "d".into(),
+                algo: crate::learn::Algo::Aggrevated,
+                policy: "seq2seq".into(),
+                features: super::super::runs::Inputs::PAPER,
+            },
             expressions: 3,
             draws: v.to_vec(),
         }

@@ -64,8 +64,8 @@ pub fn write_run(
     let best = best.expect("a fixture with a validation score");
     let key = aggrevated::report::runs::parse_run_name(dataset, stem).expect("a fixture run name");
     let json = serde_json::json!({
-        "algo": key.algo.name(),
-        "policy": key.policy,
+        "algo": key.row.algo.name(),
+        "policy": key.row.policy,
         "iterations": scores.len() - 1,
         "best_iteration": best.iteration,
         "uas": {"train": best.test.unwrap() + 0.01, "validation": best.validation, "test": best.test},
