@@ -368,7 +368,7 @@ fn geometry_jitter_perturbs_only_the_geometry() {
     assert_eq!(clean.outcome(&s0), jittered.outcome(&s1));
     let back = jittered.without_jitter();
     let s2 = back.reset(2, 9);
-    assert!(s2.jittered.is_none());
+    assert!(s2.perturbed.is_none());
     assert_eq!(back.context(&s2).unwrap(), ctx0);
 
     let no_geometry = task(FeatureSet::paper_mlp());
@@ -448,4 +448,112 @@ fn labels_are_chosen_and_read_one_hot_after_the_items() {
         .err()
         .unwrap();
     assert!(e.to_string().contains("reads arc labels"), "{e}");
+}
+
+/// Under appearance resampling every symbol an episode reads looks like some symbol of its own
+/// class (with p = 1, drawn afresh per seed, the same for the same seed); geometry, Q* and the
+/// expert's parse are the clean task's, and the jitter draws the same geometry with it as
+/// without it.
+#[test]
+fn appearance_resampling_reads_symbols_of_the_same_class() {
+    let features = FeatureSet::paper_mlp().with_geometry();
+    let inst: Vec<ParseInstance> = [&[2, 0, 2][..], &[0, 1], &[2, 4, 2, 0, 4]]
+        .iter()
+        .enumerate()
+        .map(|(k, h)| {
+            let mut i = instance(h, 4);
+            i.appearance += 100.0 * k as f32;
+            i
+        })
+        .collect();
+    // Classes 0-2 over the ten symbols: each class has symbols in two sentences at least.
+    let classes = vec![vec![0, 1, 2], vec![2, 0], vec![1, 1, 0, 2, 0]];
+    let clean = ParsingTask::new(ArcEager::unlabelled(), inst.clone(), features).unwrap();
+    let resampled = clean
+        .clone()
+        .with_resampled_appearance(1.0, classes.clone())
+        .unwrap();
+    let rows_of = |c: usize| -> Vec<Vec<f32>> {
+        let mut v = Vec::new();
+        for (k, cs) in classes.iter().enumerate() {
+            for (t, &ct) in cs.iter().enumerate() {
+                if ct == c {
+                    v.push(inst[k].appearance.row(t).to_vec());
+                }
+            }
+        }
+        v
+    };
+    let mut moved = 0;
+    for seed in 0..8u64 {
+        let s = resampled.reset(2, seed);
+        let ctx = resampled.context(&s).unwrap().to_owned();
+        assert_eq!(ctx, resampled.context(&resampled.reset(2, seed)).unwrap());
+        let clean_ctx = clean.context(&clean.reset(2, seed)).unwrap().to_owned();
+        assert_eq!(
+            ctx.slice(ndarray::s![.., 4..]),
+            clean_ctx.slice(ndarray::s![.., 4..])
+        );
+        for (t, &c) in classes[2].iter().enumerate() {
+            let row = ctx.slice(ndarray::s![t, ..4]).to_vec();
+            assert!(rows_of(c).contains(&row), "token {t} reads another class");
+            moved += (row != inst[2].appearance.row(t).to_vec()) as usize;
+        }
+    }
+    assert!(moved > 0, "p = 1 never drew another symbol");
+
+    // The observation's appearance slots follow the episode's context; Q* is the clean one.
+    let (na, od) = (clean.num_actions(), clean.obs_dim());
+    let (mut q0, mut q1) = (vec![0f32; na], vec![0f32; na]);
+    let mut o = vec![0f32; od];
+    let (mut s0, mut s1) = (clean.reset(2, 3), resampled.reset(2, 3));
+    let ctx = resampled.context(&s1).unwrap().to_owned();
+    while !clean.is_done(&s0) {
+        resampled.observe(&s1, &mut o);
+        let top = s1.config.stack().last().copied();
+        if let Some(t) = top {
+            assert_eq!(o[0], 1.0);
+            assert_eq!(
+                o[1..5],
+                ctx.slice(ndarray::s![t as usize - 1, ..4]).to_vec()[..]
+            );
+        }
+        clean.expert_q(&s0, &mut q0);
+        resampled.expert_q(&s1, &mut q1);
+        assert_eq!(q0, q1);
+        let a = clean.expert_action(&s0);
+        assert_eq!(a, resampled.expert_action(&s1));
+        clean.step(&mut s0, a);
+        resampled.step(&mut s1, a);
+    }
+    assert_eq!(clean.outcome(&s0), resampled.outcome(&s1));
+
+    // With the jitter as well, the geometry is the jitter's alone.
+    let jitter = GeometryJitter { scale: 0.2 };
+    let both = clean
+        .clone()
+        .with_jitter(jitter)
+        .unwrap()
+        .with_resampled_appearance(0.5, classes.clone())
+        .unwrap();
+    let ctx = both.context(&both.reset(2, 4)).unwrap().to_owned();
+    assert_eq!(
+        ctx.slice(ndarray::s![.., 4..]),
+        jitter.apply(&inst[2].geometry, 4)
+    );
+    assert!(both.without_jitter().reset(2, 4).perturbed.is_none());
+
+    for p in [0.0, 1.5, f32::NAN] {
+        assert!(clean
+            .clone()
+            .with_resampled_appearance(p, classes.clone())
+            .is_err());
+    }
+    assert!(clean
+        .clone()
+        .with_resampled_appearance(0.5, classes[..2].to_vec())
+        .is_err());
+    let mut short = classes.clone();
+    short[1].pop();
+    assert!(clean.with_resampled_appearance(0.5, short).is_err());
 }

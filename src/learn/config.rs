@@ -141,6 +141,13 @@ pub struct TrainConfig {
     /// `lr_final = 0.1` and 500 iterations as well, cross-validation gives 0.856 (test 0.904).
     #[serde(skip_serializing_if = "is_zero")]
     pub geometry_jitter: f64,
+    /// Parsing, beyond the paper: each training episode reads each symbol's appearance, with
+    /// this probability, from a training symbol of the same gold class drawn at random
+    /// (`learn::parsing::AppearanceResample`), as the recognizer saw another writing of it: the
+    /// parser otherwise sees the same posteriors for an expression in every episode, and fits
+    /// them. Evaluation reads the data as it is. 0: none.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub appearance_resample: f64,
     /// Parsing, beyond the paper: other item counts than `--features`', the transition taken
     /// last (`[features] stack = 1`, `buffer = 6`, `previous_action = true`), and a labelled
     /// parser that reads its items' relations (`labels = true`). Left out when empty, as
@@ -206,6 +213,7 @@ impl Default for TrainConfig {
             lr_final: 1.0,
             input_dropout: 0.0,
             geometry_jitter: 0.0,
+            appearance_resample: 0.0,
             features: FeatureOverrides::default(),
             recognizer: RecognizerConfig::default(),
         }
@@ -280,9 +288,12 @@ impl TrainConfig {
             "alpha" => matches!(algo, Aggrevated | AggrevatedNatural | Dagger),
             "sl_iterations" => algo == SlRl,
             "dagger_steps" => algo == Dagger,
-            "episodes" | "eval_every" | "average" | "geometry_jitter" | "features" => {
-                algo != Random
-            }
+            "episodes"
+            | "eval_every"
+            | "average"
+            | "geometry_jitter"
+            | "appearance_resample"
+            | "features" => algo != Random,
             _ => true,
         }
     }
@@ -401,6 +412,12 @@ impl TrainConfig {
             return bad(format!(
                 "geometry_jitter must be finite and >= 0, got {}",
                 self.geometry_jitter
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.appearance_resample) {
+            return bad(format!(
+                "appearance_resample must be a probability in [0, 1], got {}",
+                self.appearance_resample
             ));
         }
         if self.natural_steps == 0 {

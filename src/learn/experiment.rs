@@ -830,12 +830,23 @@ pub fn train_parser(
         let splits = parsing_splits(ds, set, appearance, recognition.as_ref())?;
         let policy = c.policy.architecture(&splits.train)?.build::<f32>()?;
         let init = policy.init_params(c.seed);
-        // Training episodes read the geometry jittered; the training UAS reported is of the
-        // training data as it is.
-        let jittered = if c.geometry_jitter > 0.0 {
-            Some(splits.train.clone().with_jitter(GeometryJitter {
-                scale: c.geometry_jitter as f32,
-            })?)
+        // Training episodes read the geometry jittered and the appearance resampled; the
+        // training UAS reported is of the training data as it is.
+        let jittered = if c.geometry_jitter > 0.0 || c.appearance_resample > 0.0 {
+            let mut t = splits.train.clone();
+            if c.geometry_jitter > 0.0 {
+                t = t.with_jitter(GeometryJitter {
+                    scale: c.geometry_jitter as f32,
+                })?;
+            }
+            if c.appearance_resample > 0.0 {
+                let classes = ds
+                    .split(Split::Train)
+                    .map(|e| e.symbols.iter().map(|s| s.class_id).collect())
+                    .collect();
+                t = t.with_resampled_appearance(c.appearance_resample as f32, classes)?;
+            }
+            Some(t)
         } else {
             None
         };

@@ -352,6 +352,8 @@ pub struct ParsingTask {
     transitions: Vec<Transition>,
     /// Per-episode random perturbation of the geometry (training roll-ins only).
     jitter: Option<GeometryJitter>,
+    /// Per-episode resampling of the symbols' appearance (training roll-ins only).
+    resample: Option<Arc<AppearanceResample>>,
 }
 
 /// Beyond the paper: each episode reads its sentence's geometry perturbed as another writer
@@ -388,10 +390,47 @@ impl GeometryJitter {
     }
 }
 
-/// An episode's own perturbed geometry and the encoder input built from it.
+/// Beyond the paper: each episode reads each symbol's appearance, with probability `p`, from
+/// a symbol of the same gold class drawn from all the task's sentences (from the episode's
+/// seed), as the recognizer saw another writing of it. The parser fits the training split's
+/// appearance closely (with HoG beside the posteriors it fits the training writers, and loses
+/// on new ones); these episodes show it the recognition errors of other writings. Geometry, the
+/// gold tree and the oracle are unchanged.
+#[derive(Clone, Debug)]
+pub struct AppearanceResample {
+    p: f32,
+    /// Each sentence's gold class per token.
+    classes: Vec<Vec<usize>>,
+    /// Each class's symbols: (sentence, token row).
+    pool: Vec<Vec<(u32, u32)>>,
+}
+
+/// Keeps the resampling's draws apart from the geometry jitter's, which use the seed as it is.
+const RESAMPLE_STREAM: u64 = 0x5EED_A99E_A4A4_CE01;
+
+impl AppearanceResample {
+    /// Sentence `i`'s appearance with its symbols resampled, from `seed`.
+    fn apply(&self, instances: &[ParseInstance], i: usize, seed: u64) -> Array2<f32> {
+        let mut rng = StdRng::seed_from_u64(seed ^ RESAMPLE_STREAM);
+        let mut out = instances[i].appearance.clone();
+        for (t, &c) in self.classes[i].iter().enumerate() {
+            if rng.random::<f32>() < self.p {
+                let pool = &self.pool[c];
+                let (j, r) = pool[rng.random_range(0..pool.len())];
+                out.row_mut(t)
+                    .assign(&instances[j as usize].appearance.row(r as usize));
+            }
+        }
+        out
+    }
+}
+
+/// An episode's own perturbed geometry and appearance (each `None`: the sentence's own) and
+/// the encoder input built from them.
 #[derive(Debug)]
-pub struct Jittered {
-    geometry: Array2<f32>,
+pub struct Perturbed {
+    geometry: Option<Array2<f32>>,
+    appearance: Option<Array2<f32>>,
     context: Array2<f32>,
 }
 
@@ -402,8 +441,9 @@ pub struct ParseState {
     pub config: Config,
     /// Gold arcs lost so far (the sum of the costs of the actions taken).
     pub lost: u32,
-    /// The episode's perturbed geometry, under [`ParsingTask::with_jitter`].
-    pub jittered: Option<Arc<Jittered>>,
+    /// The episode's perturbed geometry and appearance, under [`ParsingTask::with_jitter`] or
+    /// [`ParsingTask::with_resampled_appearance`].
+    pub perturbed: Option<Arc<Perturbed>>,
     /// The action taken last (none at the first step).
     pub last: Option<usize>,
 }
@@ -477,7 +517,7 @@ impl ParsingTask {
         }
         let contexts = instances
             .iter()
-            .map(|inst| context_of(inst, &inst.geometry, features))
+            .map(|inst| context_of(&inst.appearance, &inst.geometry, features))
             .collect();
         let transitions = (0..system.num_actions())
             .map(|a| system.transition(a).expect("in the table"))
@@ -493,6 +533,7 @@ impl ParsingTask {
             obs_dim,
             transitions,
             jitter: None,
+            resample: None,
         })
     }
 
@@ -514,9 +555,47 @@ impl ParsingTask {
         Ok(self)
     }
 
+    /// Every episode started from now on reads each symbol's appearance, with probability
+    /// `p`, from another symbol of its class (see [`AppearanceResample`]); `classes` gives each
+    /// sentence's gold class per token. For a training task, as the jitter.
+    pub fn with_resampled_appearance(mut self, p: f32, classes: Vec<Vec<usize>>) -> Result<Self> {
+        if !(p > 0.0 && p <= 1.0) {
+            return Err(Error::invalid(format!(
+                "the appearance resampling probability must be in (0, 1], got {p}"
+            )));
+        }
+        if classes.len() != self.instances.len() {
+            return Err(Error::invalid(format!(
+                "classes for {} sentences, the task has {}",
+                classes.len(),
+                self.instances.len()
+            )));
+        }
+        let mut pool: Vec<Vec<(u32, u32)>> = Vec::new();
+        for (i, (inst, cs)) in self.instances.iter().zip(&classes).enumerate() {
+            if cs.len() != inst.len() {
+                return Err(Error::invalid(format!(
+                    "{}: classes for {} tokens, the sentence has {}",
+                    inst.id,
+                    cs.len(),
+                    inst.len()
+                )));
+            }
+            for (t, &c) in cs.iter().enumerate() {
+                if pool.len() <= c {
+                    pool.resize_with(c + 1, Vec::new);
+                }
+                pool[c].push((i as u32, t as u32));
+            }
+        }
+        self.resample = Some(Arc::new(AppearanceResample { p, classes, pool }));
+        Ok(self)
+    }
+
     /// Episodes started from now on read the data as it is.
     pub fn without_jitter(mut self) -> Self {
         self.jitter = None;
+        self.resample = None;
         self
     }
 
@@ -543,16 +622,24 @@ impl ParsingTask {
 
     /// The geometry episode `s` reads.
     fn geometry<'a>(&'a self, s: &'a ParseState) -> &'a Array2<f32> {
-        match &s.jittered {
-            Some(j) => &j.geometry,
+        match s.perturbed.as_deref().and_then(|p| p.geometry.as_ref()) {
+            Some(g) => g,
             None => &self.instances[s.instance].geometry,
+        }
+    }
+
+    /// The appearance episode `s` reads.
+    fn appearance<'a>(&'a self, s: &'a ParseState) -> &'a Array2<f32> {
+        match s.perturbed.as_deref().and_then(|p| p.appearance.as_ref()) {
+            Some(a) => a,
+            None => &self.instances[s.instance].appearance,
         }
     }
 
     /// Writes one item slot: presence, appearance, geometry (and nothing for an absent item).
     fn write_slot(
         &self,
-        inst: &ParseInstance,
+        appearance: &Array2<f32>,
         geometry: &Array2<f32>,
         token: Option<u32>,
         out: &mut [f32],
@@ -562,20 +649,24 @@ impl ParsingTask {
         let row = t as usize - 1;
         out[0] = 1.0;
         let a = self.appearance_dim;
-        ArrayViewMut1::from(&mut out[1..1 + a]).assign(&inst.appearance.row(row));
+        ArrayViewMut1::from(&mut out[1..1 + a]).assign(&appearance.row(row));
         if self.features.geometry {
             ArrayViewMut1::from(&mut out[1 + a..1 + a + GEOMETRY_DIM]).assign(&geometry.row(row));
         }
     }
 }
 
-/// The encoder input of a sentence: appearance, and `geometry` when the features read it.
-fn context_of(inst: &ParseInstance, geometry: &Array2<f32>, features: FeatureSet) -> Array2<f32> {
+/// The encoder input of a sentence: appearance, and geometry when the features read it.
+fn context_of(
+    appearance: &Array2<f32>,
+    geometry: &Array2<f32>,
+    features: FeatureSet,
+) -> Array2<f32> {
     if features.geometry {
-        ndarray::concatenate(ndarray::Axis(1), &[inst.appearance.view(), geometry.view()])
+        ndarray::concatenate(ndarray::Axis(1), &[appearance.view(), geometry.view()])
             .expect("rows agree")
     } else {
-        inst.appearance.clone()
+        appearance.clone()
     }
 }
 
@@ -619,23 +710,35 @@ impl Task for ParsingTask {
 
     fn reset(&self, i: usize, seed: u64) -> ParseState {
         let inst = &self.instances[i];
-        let jittered = self.jitter.map(|j| {
-            let geometry = j.apply(&inst.geometry, seed);
-            let context = context_of(inst, &geometry, self.features);
-            Arc::new(Jittered { geometry, context })
+        let perturbed = (self.jitter.is_some() || self.resample.is_some()).then(|| {
+            let geometry = self.jitter.map(|j| j.apply(&inst.geometry, seed));
+            let appearance = self
+                .resample
+                .as_ref()
+                .map(|r| r.apply(&self.instances, i, seed));
+            let context = context_of(
+                appearance.as_ref().unwrap_or(&inst.appearance),
+                geometry.as_ref().unwrap_or(&inst.geometry),
+                self.features,
+            );
+            Arc::new(Perturbed {
+                geometry,
+                appearance,
+                context,
+            })
         });
         ParseState {
             instance: i,
             config: Config::new(inst.len()),
             lost: 0,
-            jittered,
+            perturbed,
             last: None,
         }
     }
 
     fn context<'a>(&'a self, s: &'a ParseState) -> Option<ArrayView2<'a, f32>> {
-        Some(match &s.jittered {
-            Some(j) => j.context.view(),
+        Some(match &s.perturbed {
+            Some(p) => p.context.view(),
             None => self.contexts[s.instance].view(),
         })
     }
@@ -646,8 +749,8 @@ impl Task for ParsingTask {
             self.obs_dim,
             "observation buffer of the wrong width"
         );
-        let inst = &self.instances[s.instance];
         let geo = self.geometry(s);
+        let look = self.appearance(s);
         let c = &s.config;
         let f = self.features;
         let d = self.slot_dim;
@@ -665,20 +768,20 @@ impl Task for ParsingTask {
         for k in 0..f.stack {
             let tok = stack.len().checked_sub(k + 1).map(|i| stack[i]);
             point(tok);
-            self.write_slot(inst, geo, tok, &mut out[at..at + d]);
+            self.write_slot(look, geo, tok, &mut out[at..at + d]);
             at += d;
         }
         for k in 0..f.buffer {
             let tok = c.front().map(|b| b + k as u32).filter(|&t| c.in_buffer(t));
             point(tok);
-            self.write_slot(inst, geo, tok, &mut out[at..at + d]);
+            self.write_slot(look, geo, tok, &mut out[at..at + d]);
             at += d;
         }
         let arcs = c.arcs();
         for k in 0..f.arcs {
             let dep = arcs.len().checked_sub(k + 1).map(|i| arcs[i]);
             point(dep);
-            self.write_slot(inst, geo, dep, &mut out[at..at + d]);
+            self.write_slot(look, geo, dep, &mut out[at..at + d]);
             at += d;
             // Direction of the arc: 1 when the head is to the left of the dependent.
             out[at] = dep.map_or(0.0, |t| (c.head(t).unwrap_or(0) < t) as u8 as f32);
@@ -710,7 +813,7 @@ impl Task for ParsingTask {
             let s0_head = s0.and_then(|t| c.head(t)).filter(|&h| h > 0);
             for tok in [s0_head, s0_left, s0_right, b0_left] {
                 point(tok);
-                self.write_slot(inst, geo, tok, &mut out[at..at + d]);
+                self.write_slot(look, geo, tok, &mut out[at..at + d]);
                 at += d;
             }
             if f.geometry {
