@@ -21,7 +21,8 @@
 # seq2seq-j03-lr01-500 and bilstm-j03-lr01-500 (geometry_jitter = 0.3, lr_final = 0.1 and 500
 # iterations whatever --iterations says), seq2seq-ink-extra-j03-lr01-500 and
 # bilstm-ink-extra-j03-lr01-500 (the same with the ink-extra-auto recognizer),
-# seq2seq-ink-extra-j03-lr01-500-labels (and the labelled parser).
+# seq2seq-ink-extra-j03-lr01-500-labels (and the labelled parser),
+# seq2seq-ink-extra-j03-lr01-500-labels-rs03 and -rs06 (and appearance_resample = 0.3 or 0.6).
 # Each row and seed takes about 3-4.5 min (seq2seq; 6-12 min before the LSTM passes skipped
 # their padded steps) or 11 min (bilstm) on 2 cores, about twice that for the 500-iteration
 # rows, plus about 17 min for the recognizers of an *-extra row (bilstm-ink-extra-j03-lr01-500:
@@ -36,7 +37,7 @@ out="results/crossval"
 seeds="1 2"
 folds=10
 iterations=250
-rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto seq2seq-auto-lr01 bilstm-auto-lr01 seq2seq-auto-jitter03 seq2seq-auto-labels seq2seq-j03-lr01-500 bilstm-j03-lr01-500 seq2seq-ink-extra-j03-lr01-500 seq2seq-ink-extra-j03-lr01-500-labels bilstm-ink-extra-j03-lr01-500"
+rows="seq2seq bilstm seq2seq-gold bilstm-gold seq2seq-tree seq2seq-ink seq2seq-lr01 seq2seq-ink-extra bilstm-ink-extra seq2seq-ink-extra-t4 seq2seq-t2 seq2seq-auto bilstm-auto seq2seq-ink-extra-auto bilstm-ink-extra-auto seq2seq-auto-lr01 bilstm-auto-lr01 seq2seq-auto-jitter03 seq2seq-auto-labels seq2seq-j03-lr01-500 bilstm-j03-lr01-500 seq2seq-ink-extra-j03-lr01-500 seq2seq-ink-extra-j03-lr01-500-labels seq2seq-ink-extra-j03-lr01-500-labels-rs03 seq2seq-ink-extra-j03-lr01-500-labels-rs06 bilstm-ink-extra-j03-lr01-500"
 while [ $# -gt 0 ]; do
     case "$1" in
         --data) data="${2:?--data needs a folder}"; shift ;;
@@ -79,6 +80,7 @@ spec() {
         bilstm-j03-lr01-500) echo "bilstm geometry posterior $out/config-auto-jitter03-lr01.toml 500" ;;
         seq2seq-ink-extra-j03-lr01-500) echo "seq2seq geometry posterior $out/config-ink-extra-auto-jitter03-lr01.toml 500" ;;
         seq2seq-ink-extra-j03-lr01-500-labels) echo "seq2seq geometry posterior $out/config-ink-extra-auto-jitter03-lr01-labels.toml 500" ;;
+        seq2seq-ink-extra-j03-lr01-500-labels-rs0[36]) echo "seq2seq geometry posterior $out/config-ink-extra-auto-jitter03-lr01-labels-${1##*-}.toml 500" ;;
         bilstm-ink-extra-j03-lr01-500) echo "bilstm geometry posterior $out/config-ink-extra-auto-jitter03-lr01.toml 500" ;;
         seq2seq-ink-extra-auto) echo "seq2seq geometry posterior $out/config-ink-extra-auto.toml" ;;
         bilstm-ink-extra-auto) echo "bilstm geometry posterior $out/config-ink-extra-auto.toml" ;;
@@ -122,7 +124,10 @@ case " $rows " in
         lend '"auto"' > "$out/config-ink-extra-auto.toml"
         { printf 'geometry_jitter = 0.3\nlr_final = 0.1\n'; lend '"auto"'; } > "$out/config-ink-extra-auto-jitter03-lr01.toml"
         { printf 'geometry_jitter = 0.3\nlr_final = 0.1\n'; printf "$train"'[features]\nlabels = true\n'
-          printf '[recognizer]\nink = true\nextra_data = "%s"\ntemperature = "auto"\n' "$extra"; } > "$out/config-ink-extra-auto-jitter03-lr01-labels.toml" ;;
+          printf '[recognizer]\nink = true\nextra_data = "%s"\ntemperature = "auto"\n' "$extra"; } > "$out/config-ink-extra-auto-jitter03-lr01-labels.toml"
+        for p in 3 6; do
+            { printf 'appearance_resample = 0.%s\n' $p; cat "$out/config-ink-extra-auto-jitter03-lr01-labels.toml"; } > "$out/config-ink-extra-auto-jitter03-lr01-labels-rs0$p.toml"
+        done ;;
 esac
 
 compare=()

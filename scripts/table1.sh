@@ -2,7 +2,7 @@
 # Table 1 and Figure 3 of Deeply AggreVaTeD (Sun et al., ICML 2017) on handwritten algebra:
 # every row, 3 seeds, on crohme-equations and the shipped synthetic set, then `aggrevated report`.
 #
-#   scripts/table1.sh [--quick] [--labels] [--data synthetic|crohme|DIR]... [--out DIR]
+#   scripts/table1.sh [--quick] [--labels] [--tuned] [--data synthetic|crohme|DIR]... [--out DIR]
 #                     [--iterations N] [--mlp-iterations N] [--bilstm-iterations N]
 #                     [--seeds "1 2 3"] [--jobs N] [--extra-data DIR]
 #
@@ -15,6 +15,12 @@
 # from 0.842 (scripts/crossval.sh --rows "seq2seq-auto seq2seq-auto-labels", seeds 1-3); its
 # whole table: results of session 19 in the README. By default the parsers are unlabelled, as
 # the paper's.
+# --tuned (beyond the paper): every learned row takes every setting that raised AggreVaTeD
+# seq2seq under writer cross-validation (scripts/crossval.sh, row
+# seq2seq-ink-extra-j03-lr01-500-labels-rs06): the labelled parser, geometry jitter 0.3, the
+# cosine learning rate to 0.1, appearance_resample = 0.6, 500 iterations (--iterations) and,
+# where a pool is lent (crohme-equations), the ink + pool recognizer; the bilstm rows too. By
+# default every row has the paper's configuration (and the bilstm rows theirs, below).
 # --quick: 1 seed, a few iterations, recognizers fitted for 6 epochs, out results/quick (about
 # a minute on a built tree; checks the pipeline only).
 # The bilstm rows (beyond the paper) on crohme-equations take every setting that raised it under
@@ -33,6 +39,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 quick=0
 labels=0
+tuned=0
 data=()
 out=""
 iterations=""
@@ -45,6 +52,7 @@ while [ $# -gt 0 ]; do
     case "$1" in
         --quick) quick=1 ;;
         --labels) labels=1 ;;
+        --tuned) tuned=1 ;;
         --data) data+=("${2:?--data needs a value}"); shift ;;
         --out) out="${2:?--out needs a folder}"; shift ;;
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
@@ -59,6 +67,10 @@ while [ $# -gt 0 ]; do
     shift
 done
 [ ${#data[@]} -gt 0 ] || data=(crohme synthetic)
+if [ $tuned = 1 ]; then
+    labels=1
+    [ $quick = 1 ] || iterations="${iterations:-500}"
+fi
 # Every row has the same iteration budget (MLP rows had 150 of 250 while the script ran over
 # the hour). Measured times per run on 2 cores, 2 runs at once (crohme-equations, 250
 # iterations, K = 50; results/s14/table): seq2seq 39-70 s (natural 57 s, DAgger 196 s), bilstm
@@ -74,7 +86,7 @@ else
     out="${out:-results}"; iterations="${iterations:-250}"; mlp_iterations="${mlp_iterations:-$iterations}"
     seeds="${seeds:-1 2 3}"
 fi
-bilstm_iterations="${bilstm_iterations:-$((iterations * 2))}"
+bilstm_iterations="${bilstm_iterations:-$((tuned == 1 ? iterations : iterations * 2))}"
 cores=$(nproc 2>/dev/null || echo 2)
 jobs="${jobs:-$cores}"
 for n in "$iterations" "$mlp_iterations" "$bilstm_iterations" "$jobs"; do
@@ -110,11 +122,15 @@ recognizer_quick=""
 [ $quick = 1 ] && recognizer_quick="epochs = 6"
 # SL-RL switches from SL to REINFORCE after sl_iterations; must stay below the iterations.
 top="sl_iterations = $sl_iterations"
+[ $tuned = 1 ] && top+=$'\ngeometry_jitter = 0.3\nlr_final = 0.1\nappearance_resample = 0.6'
 # Regular AggreVaTeD takes 4 Adam steps per iteration with the seq2seq policy (test UAS 0.898
 # against 0.887 with the paper's one, crohme-equations, seeds 1-3); MLP[1000] diverges so.
 seq2seq_top="$top"$'\n''aggrevated_steps = 4'
 write_config "$config" "$top" "$recognizer_quick"
 write_config "$seq2seq_config" "$seq2seq_top" "$recognizer_quick"
+for f in "$config" "$seq2seq_config"; do
+    grep -v '^geometry_jitter' "$f" > "${f%.toml}-hog.toml"
+done
 # The bilstm rows' settings on crohme-equations (with the lent pool's path added per dataset).
 bilstm_train=$(printf 'geometry_jitter = 0.3\nlr_final = 0.1\n')
 bilstm_recognizer=$(printf 'ink = true\ntemperature = "auto"\n')
@@ -180,10 +196,17 @@ train_one() {
     local run="$dir/$algo-$policy-$inputs-s$seed" t0=$SECONDS
     local cfg="$config" cache="$dir/recognizers/s$seed.json"
     [ "$policy" = seq2seq ] || [ "$policy" = bilstm ] && cfg="$seq2seq_config"
-    if [ "$policy" = bilstm ] && [ -f "$dir/config-bilstm.toml" ]; then
+    if [ -f "$dir/config-tuned.toml" ]; then
+        # --tuned with a lent pool: every row reads the lent recognizer.
+        cfg="$dir/config-tuned.toml"
+        [ "$policy" = seq2seq ] || [ "$policy" = bilstm ] && cfg="$dir/config-tuned-seq2seq.toml"
+        cache="$dir/recognizers/lent-s$seed.json"
+    elif [ "$policy" = bilstm ] && [ -f "$dir/config-bilstm.toml" ]; then
         cfg="$dir/config-bilstm.toml"
         cache="$dir/recognizers/bilstm-s$seed.json"
     fi
+    # --tuned: the paper's inputs read no geometry to jitter.
+    [ $tuned = 1 ] && [ "$features" = paper ] && cfg="${cfg%.toml}-hog.toml"
     if ! "$bin" train --data "$path" --config "$cfg" --algo "$algo" --policy "$policy" \
         --features "$features" --appearance "$appearance" --seed "$seed" --threads "$threads" \
         --recognizer-cache "$cache" --iterations "$n" --json \
@@ -210,13 +233,22 @@ for ds in "${datasets[@]}"; do
     mkdir -p "$dir"
     # Only this script's own outputs: an earlier run must not leak into the table.
     find "$dir" -maxdepth 1 -type f \( -name '*.csv' -o -name '*.json' -o -name '*.model' -o -name '*.ckpt' \) -delete
-    rm -rf "$dir/recognizers" "$dir/ensembles" "$dir/evals" "$dir/config-bilstm.toml"
+    rm -rf "$dir/recognizers" "$dir/ensembles" "$dir/evals" "$dir/config-bilstm.toml" \
+        "$dir"/config-tuned*.toml
     mkdir -p "$dir/recognizers"
     if [ -n "${pools[$name]:-}" ]; then
         [ -f "${pools[$name]}/dataset.json" ] || { echo "table1.sh: ${pools[$name]} is not a prepared dataset" >&2; exit 2; }
         recognizer="$bilstm_recognizer"$'\n'"extra_data = \"${pools[$name]}\""
         [ -n "$recognizer_quick" ] && recognizer+=$'\n'"$recognizer_quick"
-        write_config "$dir/config-bilstm.toml" "$seq2seq_top"$'\n'"$bilstm_train" "$recognizer"
+        if [ $tuned = 1 ]; then
+            write_config "$dir/config-tuned.toml" "$top" "$recognizer"
+            write_config "$dir/config-tuned-seq2seq.toml" "$seq2seq_top" "$recognizer"
+            for f in "$dir/config-tuned.toml" "$dir/config-tuned-seq2seq.toml"; do
+                grep -v '^geometry_jitter' "$f" > "${f%.toml}-hog.toml"
+            done
+        else
+            write_config "$dir/config-bilstm.toml" "$seq2seq_top"$'\n'"$bilstm_train" "$recognizer"
+        fi
     fi
     for row in "${rows[@]}"; do
         read -r algo policy inputs <<< "$row"
