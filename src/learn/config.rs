@@ -145,7 +145,10 @@ pub struct TrainConfig {
     /// this probability, from a training symbol of the same gold class drawn at random
     /// (`learn::parsing::AppearanceResample`), as the recognizer saw another writing of it: the
     /// parser otherwise sees the same posteriors for an expression in every episode, and fits
-    /// them. Evaluation reads the data as it is. 0: none.
+    /// them. Evaluation reads the data as it is. 0: none. On crohme-equations, seq2seq with
+    /// the bilstm rows' settings and labels: 0.6 gives writer cross-validation UAS 0.889
+    /// against 0.882 (seeds 1-3, higher in each) and test UAS 0.926 against 0.920 (0.3: 0.914;
+    /// validation 0.922 either way against 0.915).
     #[serde(skip_serializing_if = "is_zero")]
     pub appearance_resample: f64,
     /// Parsing, beyond the paper: other item counts than `--features`', the transition taken
