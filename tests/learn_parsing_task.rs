@@ -366,7 +366,7 @@ fn geometry_jitter_perturbs_only_the_geometry() {
     }
     assert!(geometry_differs);
     assert_eq!(clean.outcome(&s0), jittered.outcome(&s1));
-    let back = jittered.without_jitter();
+    let back = jittered.unperturbed();
     let s2 = back.reset(2, 9);
     assert!(s2.perturbed.is_none());
     assert_eq!(back.context(&s2).unwrap(), ctx0);
@@ -541,7 +541,7 @@ fn appearance_resampling_reads_symbols_of_the_same_class() {
         ctx.slice(ndarray::s![.., 4..]),
         jitter.apply(&inst[2].geometry, 4)
     );
-    assert!(both.without_jitter().reset(2, 4).perturbed.is_none());
+    assert!(both.unperturbed().reset(2, 4).perturbed.is_none());
 
     for p in [0.0, 1.5, f32::NAN] {
         assert!(clean

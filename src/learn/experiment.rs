@@ -832,7 +832,7 @@ pub fn train_parser(
         let init = policy.init_params(c.seed);
         // Training episodes read the geometry jittered and the appearance resampled; the
         // training UAS reported is of the training data as it is.
-        let jittered = if c.geometry_jitter > 0.0 || c.appearance_resample > 0.0 {
+        let perturbed = if c.geometry_jitter > 0.0 || c.appearance_resample > 0.0 {
             let mut t = splits.train.clone();
             if c.geometry_jitter > 0.0 {
                 t = t.with_jitter(GeometryJitter {
@@ -855,7 +855,7 @@ pub fn train_parser(
             policy.as_ref(),
             init,
             Splits {
-                train: jittered.as_ref().unwrap_or(&splits.train),
+                train: perturbed.as_ref().unwrap_or(&splits.train),
                 train_scored: &splits.train,
                 validation: &splits.validation,
                 test: &splits.test,

@@ -593,7 +593,7 @@ impl ParsingTask {
     }
 
     /// Episodes started from now on read the data as it is.
-    pub fn without_jitter(mut self) -> Self {
+    pub fn unperturbed(mut self) -> Self {
         self.jitter = None;
         self.resample = None;
         self
