@@ -109,12 +109,14 @@ seq2seq_config="$runs/config-seq2seq.toml"
 features_section=""
 [ $labels = 1 ] && features_section=$'[features]\nlabels = true'
 # A config file: top-level keys, the [features] section (--labels), then the [recognizer] lines
-# (none: no section).
+# (none: no section). With --tuned also its twin FILE-hog.toml without the geometry jitter, for
+# the paper's inputs, which read no geometry.
 write_config() {
     local file=$1 top=$2 recognizer=$3
     { echo '# written by scripts/table1.sh'; echo "$top"
       if [ -n "$features_section" ]; then echo "$features_section"; fi
       if [ -n "$recognizer" ]; then printf '[recognizer]\n%s\n' "$recognizer"; fi; } > "$file"
+    if [ $tuned = 1 ]; then grep -v '^geometry_jitter' "$file" > "${file%.toml}-hog.toml"; fi
 }
 # --quick checks the pipeline, not the recognizer: its fits take 6 epochs instead of 60 (the
 # crohme-equations bilstm row's lent recognizer took 3.5 of --quick's 4.4 min at 60).
@@ -128,9 +130,6 @@ top="sl_iterations = $sl_iterations"
 seq2seq_top="$top"$'\n''aggrevated_steps = 4'
 write_config "$config" "$top" "$recognizer_quick"
 write_config "$seq2seq_config" "$seq2seq_top" "$recognizer_quick"
-for f in "$config" "$seq2seq_config"; do
-    grep -v '^geometry_jitter' "$f" > "${f%.toml}-hog.toml"
-done
 # The bilstm rows' settings on crohme-equations (with the lent pool's path added per dataset).
 bilstm_train=$(printf 'geometry_jitter = 0.3\nlr_final = 0.1\n')
 bilstm_recognizer=$(printf 'ink = true\ntemperature = "auto"\n')
@@ -205,7 +204,7 @@ train_one() {
         cfg="$dir/config-bilstm.toml"
         cache="$dir/recognizers/bilstm-s$seed.json"
     fi
-    # --tuned: the paper's inputs read no geometry to jitter.
+    # --tuned: the paper's inputs read no geometry to jitter (write_config's twin).
     [ $tuned = 1 ] && [ "$features" = paper ] && cfg="${cfg%.toml}-hog.toml"
     if ! "$bin" train --data "$path" --config "$cfg" --algo "$algo" --policy "$policy" \
         --features "$features" --appearance "$appearance" --seed "$seed" --threads "$threads" \
@@ -243,9 +242,6 @@ for ds in "${datasets[@]}"; do
         if [ $tuned = 1 ]; then
             write_config "$dir/config-tuned.toml" "$top" "$recognizer"
             write_config "$dir/config-tuned-seq2seq.toml" "$seq2seq_top" "$recognizer"
-            for f in "$dir/config-tuned.toml" "$dir/config-tuned-seq2seq.toml"; do
-                grep -v '^geometry_jitter' "$f" > "${f%.toml}-hog.toml"
-            done
         else
             write_config "$dir/config-bilstm.toml" "$seq2seq_top"$'\n'"$bilstm_train" "$recognizer"
         fi
