@@ -2,44 +2,45 @@
 # Table 1 and Figure 3 of Deeply AggreVaTeD (Sun et al., ICML 2017) on handwritten algebra:
 # every row, 3 seeds, on crohme-equations and the shipped synthetic set, then `aggrevated report`.
 #
-#   scripts/table1.sh [--quick] [--labels] [--tuned] [--data synthetic|crohme|DIR]... [--out DIR]
-#                     [--iterations N] [--mlp-iterations N] [--bilstm-iterations N]
-#                     [--seeds "1 2 3"] [--jobs N] [--extra-data DIR]
+#   scripts/table1.sh [--quick] [--paper-settings] [--labels] [--bilstm]
+#                     [--data synthetic|crohme|DIR]... [--out DIR] [--iterations N]
+#                     [--mlp-iterations N] [--bilstm-iterations N] [--seeds "1 2 3"] [--jobs N]
+#                     [--extra-data DIR]
 #
 # --data (repeatable; default: crohme and synthetic): `synthetic` is the shipped set, `crohme`
 # imports crohme-equations from ../shared/data/crohme (skipped with a message when absent), and
 # DIR is either a prepared dataset (has dataset.json) or a CROHME folder to import.
-# --labels (beyond the paper): every row's parser is labelled, choosing each arc's relation and
-# reading the relations of its stack and arc items (config [features] labels = true; the random
-# baseline stays unlabelled). Under writer cross-validation it raised AggreVaTeD seq2seq to 0.857
-# from 0.842 (scripts/crossval.sh --rows "seq2seq-auto seq2seq-auto-labels", seeds 1-3); its
-# whole table: results of session 19 in the README. By default the parsers are unlabelled, as
-# the paper's.
-# --tuned (beyond the paper): every learned row takes every setting that raised AggreVaTeD
-# seq2seq under writer cross-validation (scripts/crossval.sh, row
-# seq2seq-ink-extra-j03-lr01-500-labels-rs06): the labelled parser, geometry jitter 0.3, the
-# cosine learning rate to 0.1, appearance_resample = 0.6, 500 iterations (--iterations) and,
-# where a pool is lent (crohme-equations), the ink + pool recognizer; the bilstm rows too. By
-# default every row has the paper's configuration (and the bilstm rows theirs, below).
+# Settings (beyond the paper, the default): every learned row takes every setting that raised
+# AggreVaTeD seq2seq under writer cross-validation (scripts/crossval.sh, row
+# seq2seq-ink-extra-j03-lr01-500-labels-rs06: 0.889 against 0.842 for the paper's settings):
+# the labelled parser, geometry jitter 0.3 (not on the paper's HoG inputs, which read no
+# geometry), the cosine learning rate to 0.1, appearance_resample = 0.6, and, where a pool is
+# lent (crohme-equations: crohme-all, or --extra-data DIR), the ink + pool recognizer. Iterations:
+# 500 on crohme-equations (the cross-validated budget) and 250 on the synthetic set, which keeps
+# the whole table inside the hour (--iterations sets both). The random baseline stays unlabelled.
+# --paper-settings: every row with the paper's configuration, 250 iterations (the default table
+# until session 20); --labels then labels every parser but the random baseline's.
+# --bilstm (beyond the paper): also AggreVaTeD with the bilstm policy (the seq2seq policy whose
+# decoder reads a bidirectional encoder at the items), with posteriors and with gold classes;
+# about 20 more minutes on crohme-equations. Under --paper-settings they take, on
+# crohme-equations, the settings that raised them under writer cross-validation (row
+# bilstm-ink-extra-j03-lr01-500: 0.898 against 0.870, seeds 1-2): geometry jitter 0.3, the
+# cosine rate to 0.1, twice the iterations (--bilstm-iterations) and the ink + pool recognizer.
 # --quick: 1 seed, a few iterations, recognizers fitted for 6 epochs, out results/quick (about
 # a minute on a built tree; checks the pipeline only).
-# The bilstm rows (beyond the paper) on crohme-equations take every setting that raised it under
-# writer cross-validation (scripts/crossval.sh, row bilstm-ink-extra-j03-lr01-500: 0.898 against
-# 0.870, seeds 1-2): geometry jitter 0.3, the cosine learning rate to 0.1, twice the iterations
-# (--bilstm-iterations) and a recognizer with pen features and crohme-all's symbols lent to it
-# (imported beside crohme-equations, or --extra-data DIR for a prepared crohme-equations). On
-# other datasets they take the seq2seq rows' settings. The report lists each row's settings.
 # --jobs: training runs at once (default: the number of cores), each with cores/jobs threads;
 # results do not depend on it (runs are reproducible whatever their thread count).
-# Output: OUT/table1.md, table1.csv, figure3.png, figure3.csv; runs in OUT/runs/<dataset>/, the
-# ensembles of their models (eval --model repeated) in OUT/runs/<dataset>/ensembles/, each run's
-# test evaluation per expression (for the report's bootstrap) in OUT/runs/<dataset>/evals/.
+# Output: OUT/table1.md, table1.csv, figure3.png, figure3.csv; runs in OUT/runs/<dataset>/ with
+# the configs they read, the ensembles of their models (eval --model repeated) in
+# OUT/runs/<dataset>/ensembles/, each run's test evaluation per expression (for the report's
+# bootstrap) in OUT/runs/<dataset>/evals/.
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
 quick=0
+paper=0
 labels=0
-tuned=0
+bilstm=0
 data=()
 out=""
 iterations=""
@@ -51,8 +52,10 @@ jobs=""
 while [ $# -gt 0 ]; do
     case "$1" in
         --quick) quick=1 ;;
+        --paper-settings) paper=1 ;;
         --labels) labels=1 ;;
-        --tuned) tuned=1 ;;
+        --bilstm) bilstm=1 ;;
+        --tuned) ;; # the default since session 21
         --data) data+=("${2:?--data needs a value}"); shift ;;
         --out) out="${2:?--out needs a folder}"; shift ;;
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
@@ -67,35 +70,32 @@ while [ $# -gt 0 ]; do
     shift
 done
 [ ${#data[@]} -gt 0 ] || data=(crohme synthetic)
-if [ $tuned = 1 ]; then
-    labels=1
-    [ $quick = 1 ] || iterations="${iterations:-500}"
-fi
-# Every row has the same iteration budget (MLP rows had 150 of 250 while the script ran over
-# the hour). Measured times per run on 2 cores, 2 runs at once (crohme-equations, 250
-# iterations, K = 50; results/s14/table): seq2seq 39-70 s (natural 57 s, DAgger 196 s), bilstm
-# 116 s, MLP[1000] 68 s (natural 150 s); the bilstm rows at 500 iterations 200 s, plus about
-# 185 s for each seed's lent recognizer. With the allocator settings of src/process.rs
-# (results/s18/table-malloc): seq2seq 36 s (from HoG + geometry of the latest items 42 s),
-# DAgger 134 s, natural MLP 154 s.
-# --mlp-iterations sets the MLP rows' apart.
+[ $paper = 1 ] || labels=1
 if [ $quick = 1 ]; then
     out="${out:-results/quick}"; iterations="${iterations:-8}"; mlp_iterations="${mlp_iterations:-3}"
     seeds="${seeds:-1}"
 else
-    out="${out:-results}"; iterations="${iterations:-250}"; mlp_iterations="${mlp_iterations:-$iterations}"
-    seeds="${seeds:-1 2 3}"
+    out="${out:-results}"; seeds="${seeds:-1 2 3}"
 fi
-bilstm_iterations="${bilstm_iterations:-$((tuned == 1 ? iterations : iterations * 2))}"
 cores=$(nproc 2>/dev/null || echo 2)
 jobs="${jobs:-$cores}"
-for n in "$iterations" "$mlp_iterations" "$bilstm_iterations" "$jobs"; do
+for n in $iterations $mlp_iterations $bilstm_iterations "$jobs"; do
     case "$n" in ''|*[!0-9]*|0) echo "table1.sh: iterations and jobs must be positive numbers, got '$n'" >&2; exit 2 ;; esac
 done
-# SL-RL: behaviour cloning for 4/5 of the budget (SL alone needs ~200 iterations to converge
-# here; with 20, REINFORCE started from a 0.44-UAS policy and never recovered), then REINFORCE.
-sl_iterations=$((iterations * 4 / 5))
 threads=$(( cores / jobs > 0 ? cores / jobs : 1 ))
+# Measured times per run on 2 cores, 2 runs at once, 500 iterations on crohme-equations with
+# this script's settings (results/s20/table-tuned): seq2seq 76 s, its natural gradient 102 s,
+# DAgger 312 s, MLP 128 s (natural 353 s), SL 30 s, the paper's HoG inputs 97 s, bilstm 208 s,
+# plus about 200 s for each seed's ink + pool recognizer; under --paper-settings (250
+# iterations, results/s18/table-malloc) seq2seq 36 s, DAgger 134 s, natural MLP 154 s.
+
+# A dataset's iteration budget: --iterations, else 250 under --paper-settings or on the
+# synthetic set, else 500.
+budget() {
+    if [ -n "$iterations" ]; then echo "$iterations"
+    elif [ $paper = 1 ] || [ "$1" = synthetic ]; then echo 250
+    else echo 500; fi
+}
 
 echo "== building (cargo build --release)"
 cargo build --release
@@ -104,38 +104,34 @@ bin="${CARGO_TARGET_DIR:-target}/release/aggrevated"
 
 runs="$out/runs"
 mkdir -p "$runs"
-config="$runs/config.toml"
-seq2seq_config="$runs/config-seq2seq.toml"
 features_section=""
 [ $labels = 1 ] && features_section=$'[features]\nlabels = true'
-# A config file: top-level keys, the [features] section (--labels), then the [recognizer] lines
-# (none: no section). With --tuned also its twin FILE-hog.toml without the geometry jitter, for
-# the paper's inputs, which read no geometry.
+# A config file: top-level keys, the [features] section (labels), then the [recognizer] lines
+# (none: no section). Without --paper-settings also its twin FILE-hog.toml without the geometry
+# jitter, for the paper's inputs, which read no geometry.
 write_config() {
     local file=$1 top=$2 recognizer=$3
     { echo '# written by scripts/table1.sh'; echo "$top"
       if [ -n "$features_section" ]; then echo "$features_section"; fi
       if [ -n "$recognizer" ]; then printf '[recognizer]\n%s\n' "$recognizer"; fi; } > "$file"
-    if [ $tuned = 1 ]; then grep -v '^geometry_jitter' "$file" > "${file%.toml}-hog.toml"; fi
+    if [ $paper = 0 ]; then grep -v '^geometry_jitter' "$file" > "${file%.toml}-hog.toml"; fi
 }
 # --quick checks the pipeline, not the recognizer: its fits take 6 epochs instead of 60 (the
 # crohme-equations bilstm row's lent recognizer took 3.5 of --quick's 4.4 min at 60).
 recognizer_quick=""
 [ $quick = 1 ] && recognizer_quick="epochs = 6"
-# SL-RL switches from SL to REINFORCE after sl_iterations; must stay below the iterations.
-top="sl_iterations = $sl_iterations"
-[ $tuned = 1 ] && top+=$'\ngeometry_jitter = 0.3\nlr_final = 0.1\nappearance_resample = 0.6'
+tuned_top=""
+[ $paper = 0 ] && tuned_top=$'\ngeometry_jitter = 0.3\nlr_final = 0.1\nappearance_resample = 0.6'
 # Regular AggreVaTeD takes 4 Adam steps per iteration with the seq2seq policy (test UAS 0.898
 # against 0.887 with the paper's one, crohme-equations, seeds 1-3); MLP[1000] diverges so.
-seq2seq_top="$top"$'\n''aggrevated_steps = 4'
-write_config "$config" "$top" "$recognizer_quick"
-write_config "$seq2seq_config" "$seq2seq_top" "$recognizer_quick"
-# The bilstm rows' settings on crohme-equations (with the lent pool's path added per dataset).
+seq2seq_steps=$'\naggrevated_steps = 4'
+# The recognizer of a lent pool: pen features, crohme-all's symbols, a fitted temperature.
+pool_recognizer=$(printf 'ink = true\ntemperature = "auto"\n')
+# --paper-settings: the bilstm rows' own training settings on crohme-equations.
 bilstm_train=$(printf 'geometry_jitter = 0.3\nlr_final = 0.1\n')
-bilstm_recognizer=$(printf 'ink = true\ntemperature = "auto"\n')
 
 # Resolve each --data value to "name path" (importing CROHME as needed); pools[name] is the
-# prepared dataset lent to that dataset's bilstm recognizer.
+# prepared dataset lent to that dataset's recognizer.
 datasets=()
 declare -A pools=()
 for d in "${data[@]}"; do
@@ -166,23 +162,27 @@ done
 [ ${#datasets[@]} -gt 0 ] || { echo "table1.sh: no dataset to run" >&2; exit 1; }
 
 # Table 1's rows (algo policy inputs) with our inputs: the class posteriors of the symbol
-# recognizer plus geometry; then the ablation's rows with the paper's inputs (HoG of the latest
+# recognizer plus geometry; the ablation's rows with the paper's inputs (HoG of the latest
 # items) and AggreVaTeD's with HoG + geometry of the same items (what the geometry adds alone;
 # our three items per structure, `--features geometry --appearance hog`, were a row until
 # session 17: 0.827 on crohme-equations, results/s17/table), and the perfect-recognition
-# diagnostic (gold classes) that bounds what recognition costs;
-# then, beyond the paper, AggreVaTeD with the bilstm policy (the seq2seq policy whose decoder
-# reads a bidirectional encoder at the items), with posteriors and with gold classes.
-# Inputs are spelled as in run names: features[+appearance].
+# diagnostic (gold classes) that bounds what recognition costs. Inputs are spelled as in run
+# names: features[+appearance]. The order is the order of the runs (the report sorts the rows
+# itself): the random baseline first, since its runs fit each seed's recognizer for the rows
+# after them (cached), then the rows that read no recognizer, which keep both cores busy while
+# the last seed's recognizer is fitted, then the rest longest first, so that short runs fill the
+# end.
 rows=(
-    "aggrevated seq2seq geometry+posterior" "aggrevated-natural seq2seq geometry+posterior"
-    "aggrevated mlp geometry+posterior" "aggrevated-natural mlp geometry+posterior"
-    "sl-rl seq2seq geometry+posterior" "rl seq2seq geometry+posterior"
-    "dagger seq2seq geometry+posterior" "sl seq2seq geometry+posterior"
-    "sl mlp geometry+posterior" "random seq2seq geometry+posterior"
-    "aggrevated seq2seq paper" "aggrevated seq2seq paper-geometry" "sl seq2seq paper"
-    "aggrevated seq2seq geometry+gold"
-    "aggrevated bilstm geometry+posterior" "aggrevated bilstm geometry+gold"
+    "random seq2seq geometry+posterior"
+    "aggrevated seq2seq paper" "aggrevated seq2seq paper-geometry"
+    "aggrevated-natural mlp geometry+posterior" "dagger seq2seq geometry+posterior"
+)
+[ $bilstm = 1 ] && rows+=("aggrevated bilstm geometry+posterior" "aggrevated bilstm geometry+gold")
+rows+=(
+    "aggrevated mlp geometry+posterior" "aggrevated-natural seq2seq geometry+posterior"
+    "sl mlp geometry+posterior" "aggrevated seq2seq geometry+posterior"
+    "aggrevated seq2seq geometry+gold" "sl seq2seq paper" "sl-rl seq2seq geometry+posterior"
+    "sl seq2seq geometry+posterior" "rl seq2seq geometry+posterior"
 )
 total=$(( ${#datasets[@]} * ${#rows[@]} * $(echo $seeds | wc -w) ))
 k=0
@@ -193,19 +193,16 @@ train_one() {
     local k=$1 name=$2 path=$3 dir=$4 algo=$5 policy=$6 inputs=$7 features=$8 appearance=$9
     local seed=${10} n=${11}
     local run="$dir/$algo-$policy-$inputs-s$seed" t0=$SECONDS
-    local cfg="$config" cache="$dir/recognizers/s$seed.json"
-    [ "$policy" = seq2seq ] || [ "$policy" = bilstm ] && cfg="$seq2seq_config"
-    if [ -f "$dir/config-tuned.toml" ]; then
-        # --tuned with a lent pool: every row reads the lent recognizer.
-        cfg="$dir/config-tuned.toml"
-        [ "$policy" = seq2seq ] || [ "$policy" = bilstm ] && cfg="$dir/config-tuned-seq2seq.toml"
-        cache="$dir/recognizers/lent-s$seed.json"
-    elif [ "$policy" = bilstm ] && [ -f "$dir/config-bilstm.toml" ]; then
+    local cfg="$dir/config.toml" cache="$dir/recognizers/s$seed.json"
+    [ "$policy" = seq2seq ] || [ "$policy" = bilstm ] && cfg="$dir/config-seq2seq.toml"
+    if [ $paper = 1 ] && [ "$policy" = bilstm ] && [ -f "$dir/config-bilstm.toml" ]; then
         cfg="$dir/config-bilstm.toml"
         cache="$dir/recognizers/bilstm-s$seed.json"
+    elif [ $paper = 0 ] && [ -n "${pools[$name]:-}" ]; then
+        cache="$dir/recognizers/lent-s$seed.json"
     fi
-    # --tuned: the paper's inputs read no geometry to jitter (write_config's twin).
-    [ $tuned = 1 ] && [ "$features" = paper ] && cfg="${cfg%.toml}-hog.toml"
+    # The paper's inputs read no geometry to jitter (write_config's twin).
+    [ $paper = 0 ] && [ "$features" = paper ] && cfg="${cfg%.toml}-hog.toml"
     if ! "$bin" train --data "$path" --config "$cfg" --algo "$algo" --policy "$policy" \
         --features "$features" --appearance "$appearance" --seed "$seed" --threads "$threads" \
         --recognizer-cache "$cache" --iterations "$n" --json \
@@ -231,28 +228,40 @@ for ds in "${datasets[@]}"; do
     dir="$runs/$name"
     mkdir -p "$dir"
     # Only this script's own outputs: an earlier run must not leak into the table.
-    find "$dir" -maxdepth 1 -type f \( -name '*.csv' -o -name '*.json' -o -name '*.model' -o -name '*.ckpt' \) -delete
-    rm -rf "$dir/recognizers" "$dir/ensembles" "$dir/evals" "$dir/config-bilstm.toml" \
-        "$dir"/config-tuned*.toml
+    find "$dir" -maxdepth 1 -type f \( -name '*.csv' -o -name '*.json' -o -name '*.model' \
+        -o -name '*.ckpt' -o -name '*.toml' \) -delete
+    rm -rf "$dir/recognizers" "$dir/ensembles" "$dir/evals"
     mkdir -p "$dir/recognizers"
+    n_ds=$(budget "$name")
+    n_mlp="${mlp_iterations:-$n_ds}"
+    n_bilstm="${bilstm_iterations:-$n_ds}"
+    # SL-RL: behaviour cloning for 4/5 of the budget (SL alone needs ~200 iterations to converge
+    # here; with 20, REINFORCE started from a 0.44-UAS policy and never recovered), then
+    # REINFORCE; must stay below the iterations.
+    top="sl_iterations = $((n_ds * 4 / 5))$tuned_top"
+    recognizer="$recognizer_quick"
     if [ -n "${pools[$name]:-}" ]; then
         [ -f "${pools[$name]}/dataset.json" ] || { echo "table1.sh: ${pools[$name]} is not a prepared dataset" >&2; exit 2; }
-        recognizer="$bilstm_recognizer"$'\n'"extra_data = \"${pools[$name]}\""
-        [ -n "$recognizer_quick" ] && recognizer+=$'\n'"$recognizer_quick"
-        if [ $tuned = 1 ]; then
-            write_config "$dir/config-tuned.toml" "$top" "$recognizer"
-            write_config "$dir/config-tuned-seq2seq.toml" "$seq2seq_top" "$recognizer"
+        lent="$pool_recognizer"$'\n'"extra_data = \"${pools[$name]}\""
+        [ -n "$recognizer_quick" ] && lent+=$'\n'"$recognizer_quick"
+        if [ $paper = 1 ]; then
+            write_config "$dir/config-bilstm.toml" "$top$seq2seq_steps"$'\n'"$bilstm_train" "$lent"
+            n_bilstm="${bilstm_iterations:-$((n_ds * 2))}"
         else
-            write_config "$dir/config-bilstm.toml" "$seq2seq_top"$'\n'"$bilstm_train" "$recognizer"
+            # Every row reads the lent recognizer.
+            recognizer="$lent"
         fi
     fi
+    write_config "$dir/config.toml" "$top" "$recognizer"
+    write_config "$dir/config-seq2seq.toml" "$top$seq2seq_steps" "$recognizer"
     for row in "${rows[@]}"; do
         read -r algo policy inputs <<< "$row"
         features="${inputs%%+*}"
         appearance=hog
         [ "$inputs" != "$features" ] && appearance="${inputs#*+}"
-        n="$iterations"; [ "$policy" = mlp ] && n="$mlp_iterations"
-        [ "$policy" = bilstm ] && [ -f "$dir/config-bilstm.toml" ] && n="$bilstm_iterations"
+        n="$n_ds"
+        [ "$policy" = mlp ] && n="$n_mlp"
+        [ "$policy" = bilstm ] && n="$n_bilstm"
         for seed in $seeds; do
             k=$((k + 1))
             [ $running -lt "$jobs" ] || reap
@@ -296,8 +305,12 @@ for ds in "${datasets[@]}"; do
         label="${e%%:*}"
         models=()
         for prefix in ${e#*:}; do
-            for seed in $seeds; do models+=(--model "$dir/$prefix-s$seed.model"); done
+            for seed in $seeds; do
+                if [ -f "$dir/$prefix-s$seed.model" ]; then models+=(--model "$dir/$prefix-s$seed.model"); fi
+            done
         done
+        # Without --bilstm there are no bilstm models to ensemble.
+        [ ${#models[@]} -gt 0 ] || continue
         for split in validation test; do
             "$bin" eval --data "$path" --split "$split" --threads "$cores" --json "${models[@]}" \
                 > "$dir/ensembles/$label.$split.json.tmp"
