@@ -1,9 +1,12 @@
-//! `aggrevated control`: list the control environments, roll out simple policies.
+//! `aggrevated control`: list the control environments, roll out simple policies, train the
+//! DQN experts of the discrete ones.
 
+use crate::control::dqn::{train_dqn, DqnConfig, DqnExpert};
 use crate::control::{self, EnvId, EnvVisitor, RolloutStats, SimplePolicy};
 use crate::{Error, Result};
 use clap::Subcommand;
 use serde::Serialize;
+use std::path::{Path, PathBuf};
 
 #[derive(Subcommand, Debug)]
 pub enum ControlCommand {
@@ -31,6 +34,81 @@ pub enum ControlCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Trains a DQN expert for a discrete environment (CartPole-v1, Acrobot-v1,
+    /// Acrobot-POMDP, whose expert sees the full state) and writes it as JSON; `train --env`
+    /// reads its Q-network as Q*. Prints the greedy return of each evaluation.
+    Expert {
+        #[arg(long)]
+        env: String,
+        /// A TOML file with any DQN keys (hidden, steps, buffer, batch, gamma, lr, clip_norm,
+        /// learning_starts, train_every, target_every, epsilon_start, epsilon_end,
+        /// epsilon_fraction, eval_every, eval_episodes, seed); the flags override it.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Environment steps in all.
+        #[arg(long)]
+        steps: Option<usize>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// The expert file (default models/<env>-dqn.json).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print one JSON object at the end (keys env, best_return, best_step, steps, seconds,
+        /// out) instead of the progress lines.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// DQN's defaults per environment: Acrobot's sparse reward needs more exploration steps.
+pub fn dqn_defaults(id: EnvId) -> DqnConfig {
+    match id {
+        EnvId::Acrobot | EnvId::AcrobotPomdp => DqnConfig {
+            steps: 100_000,
+            ..DqnConfig::default()
+        },
+        _ => DqnConfig::default(),
+    }
+}
+
+fn read_dqn_config(path: &Path, defaults: DqnConfig) -> Result<DqnConfig> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    // Keys absent from the file keep the environment's defaults.
+    let mut table: toml::Table = toml::to_string(&defaults)
+        .ok()
+        .and_then(|t| t.parse().ok())
+        .expect("the defaults serialize");
+    let given: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        let line = e
+            .span()
+            .map_or(1, |s| 1 + text[..s.start].matches('\n').count());
+        Error::parse(path.display(), line, e.message().to_string())
+    })?;
+    for (k, v) in given {
+        table.insert(k, v);
+    }
+    table
+        .try_into()
+        .map_err(|e: toml::de::Error| Error::parse(path.display(), 1, e.message().to_string()))
+}
+
+struct TrainExpert {
+    config: DqnConfig,
+    quiet: bool,
+}
+
+impl EnvVisitor<Result<DqnExpert>> for TrainExpert {
+    fn visit<E: control::Env>(self, mut env: E) -> Result<DqnExpert> {
+        let quiet = self.quiet;
+        train_dqn(&mut env, &self.config, |e| {
+            if !quiet {
+                eprintln!(
+                    "step {:>7}  greedy return {:>9.2}  epsilon {:.3}",
+                    e.step, e.mean_return, e.epsilon
+                );
+            }
+        })
+    }
 }
 
 #[derive(Serialize)]
@@ -143,6 +221,64 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
             if let Some(d) = stats.mean_distance {
                 println!("mean_distance        {d:.4}");
             }
+            Ok(())
+        }
+        ControlCommand::Expert {
+            env,
+            config,
+            steps,
+            seed,
+            out,
+            json,
+        } => {
+            let id: EnvId = env.parse()?;
+            let mut c = match &config {
+                Some(p) => read_dqn_config(p, dqn_defaults(id))?,
+                None => dqn_defaults(id),
+            };
+            if let Some(n) = steps {
+                c.steps = n;
+            }
+            if let Some(s) = seed {
+                c.seed = s;
+            }
+            c.check()?;
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from(format!(
+                    "models/{}-dqn.json",
+                    id.name().to_ascii_lowercase()
+                ))
+            });
+            if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+            }
+            let expert = control::with_env(
+                id,
+                TrainExpert {
+                    config: c,
+                    quiet: json,
+                },
+            )?;
+            expert.save(&out)?;
+            if json {
+                return json_line(&serde_json::json!({
+                    "env": expert.env,
+                    "best_return": expert.best.mean_return,
+                    "best_step": expert.best.step,
+                    "steps": expert.config.steps,
+                    "seconds": expert.seconds,
+                    "out": out.display().to_string(),
+                }));
+            }
+            println!(
+                "DQN expert for {}: greedy return {:.2} at step {} of {} ({:.1} s) -> {}",
+                expert.env,
+                expert.best.mean_return,
+                expert.best.step,
+                expert.config.steps,
+                expert.seconds,
+                out.display()
+            );
             Ok(())
         }
     }

@@ -1,15 +1,19 @@
 //! `aggrevated train`: train a parser for handwritten algebra by imitation learning.
 
 use crate::algebra::dataset::Dataset;
+use crate::control::dqn::DqnExpert;
+use crate::control::{Acrobot, AcrobotPomdp, CartPole, EnvId};
 use crate::error::{Error, Result};
+use crate::learn::control::train_control;
 use crate::learn::experiment::{train_parser, Appearance, Features, ParsingTraining};
-use crate::learn::train::{Checkpoint, TrainOptions};
-use crate::learn::{Algo, PolicyKind, TrainConfig};
+use crate::learn::train::{Checkpoint, IterationRecord, TrainOptions};
+use crate::learn::{Algo, CheckedConfig, PolicyKind, TrainConfig};
 use crate::report::log::LogWriter;
 use crate::report::runs::Inputs;
 use clap::ValueEnum;
 use serde::Deserialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PolicyArg {
@@ -79,6 +83,16 @@ pub struct Args {
     /// Print one JSON object at the end instead of the summary line; no progress bar.
     #[arg(long)]
     pub json: bool,
+    /// Train for a control environment instead of parsing (CartPole-v1, Acrobot-v1,
+    /// Acrobot-POMDP; see `control envs`), with the DQN expert of `--expert` (`control
+    /// expert`) as the expert: the same learners, on start states instead of expressions
+    /// (500 training, 20 validation, 100 test), scored by mean return. `--data`,
+    /// `--features`, `--appearance` and `--recognizer-cache` do not apply.
+    #[arg(long, requires = "expert")]
+    pub env: Option<String>,
+    /// The DQN expert file for `--env`.
+    #[arg(long, requires = "env")]
+    pub expert: Option<PathBuf>,
 }
 
 /// A TOML config file; errors name its line.
@@ -127,12 +141,11 @@ pub fn config(args: &RunArgs) -> Result<TrainConfig> {
     Ok(c)
 }
 
-pub fn run(args: Args) -> Result<()> {
-    let cfg = config(&args.run)?.check()?;
-    let ds = Dataset::open(&args.run.data)?;
+/// The model path (`--out` or the default under `models/`), its folder created.
+fn model_path(args: &Args, cfg: &CheckedConfig, prefix: &str) -> Result<PathBuf> {
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
-            "models/{}-{}.model",
+            "models/{prefix}{}-{}.model",
             cfg.algo.name(),
             cfg.policy.name()
         ))
@@ -140,14 +153,11 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
-    let ckpt = out.with_extension("ckpt");
-    let resume = if args.resume {
-        Some(Checkpoint::load(&ckpt)?)
-    } else {
-        None
-    };
-    let mut log = LogWriter::new(&out.with_extension("csv"));
-    let bar = if args.json {
+    Ok(out)
+}
+
+fn progress_bar(args: &Args, cfg: &CheckedConfig) -> indicatif::ProgressBar {
+    if args.json {
         indicatif::ProgressBar::hidden()
     } else {
         let b = indicatif::ProgressBar::new(if cfg.algo == Algo::Random {
@@ -162,14 +172,35 @@ pub fn run(args: Args) -> Result<()> {
             .expect("a valid template"),
         );
         b
+    }
+}
+
+fn train_options(args: &Args, out: &std::path::Path) -> Result<TrainOptions> {
+    let ckpt = out.with_extension("ckpt");
+    let resume = if args.resume {
+        Some(Checkpoint::load(&ckpt)?)
+    } else {
+        None
     };
-    let mut log_error = None;
-    let mut best = f64::NEG_INFINITY;
-    let options = TrainOptions {
+    Ok(TrainOptions {
         checkpoint: Some(ckpt),
         checkpoint_every: args.checkpoint_every,
         resume,
-    };
+    })
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let cfg = config(&args.run)?.check()?;
+    if let (Some(env), Some(expert)) = (&args.env, &args.expert) {
+        return run_control(&args, &cfg, env, expert);
+    }
+    let ds = Dataset::open(&args.run.data)?;
+    let out = model_path(&args, &cfg, "")?;
+    let options = train_options(&args, &out)?;
+    let mut log = LogWriter::new(&out.with_extension("csv"));
+    let bar = progress_bar(&args, &cfg);
+    let mut log_error = None;
+    let mut best = f64::NEG_INFINITY;
     let (outcome, model) = train_parser(
         &ds,
         &cfg,
@@ -229,6 +260,94 @@ pub fn run(args: Args) -> Result<()> {
             outcome.validation,
             outcome.test,
             outcome.seconds,
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// `train --env`: the same learners on a discrete control environment, with a DQN expert.
+fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Result<()> {
+    let id: EnvId = env.parse()?;
+    let expert_file = expert;
+    let expert = Arc::new(DqnExpert::load(expert_file)?);
+    if expert.env_id()? != id {
+        return Err(Error::invalid(format!(
+            "{}: the expert was trained on {}, not {}",
+            expert_file.display(),
+            expert.env,
+            id.name()
+        )));
+    }
+    let out = model_path(args, cfg, &format!("{}-", id.name().to_ascii_lowercase()))?;
+    let options = train_options(args, &out)?;
+    let mut log = LogWriter::new(&out.with_extension("csv"));
+    let bar = progress_bar(args, cfg);
+    let mut log_error = None;
+    let mut best = f64::NEG_INFINITY;
+    let on_record = |r: &IterationRecord| {
+        if let Some(v) = r.validation {
+            best = best.max(v);
+        }
+        bar.set_position(r.iteration as u64 + 1);
+        bar.set_message(format!(
+            "validation return {}  best {best:.2}",
+            r.validation.map_or("-".into(), |v| format!("{v:.2}"))
+        ));
+        if !r.skipped.is_empty() {
+            bar.println(format!("warning: update skipped: {}", r.skipped));
+        }
+        if let Err(e) = log.write(r) {
+            log_error.get_or_insert(e);
+        }
+    };
+    let run = match id {
+        EnvId::CartPole => train_control(&CartPole::new(), expert, cfg, &options, on_record)?,
+        EnvId::Acrobot => train_control(&Acrobot::new(), expert, cfg, &options, on_record)?,
+        EnvId::AcrobotPomdp => {
+            train_control(&AcrobotPomdp::new(), expert, cfg, &options, on_record)?
+        }
+        EnvId::Hopper | EnvId::Walker => {
+            return Err(Error::invalid(format!(
+                "{}: its actions are continuous; train --env takes the discrete environments \
+                 (CartPole-v1, Acrobot-v1, Acrobot-POMDP)",
+                id.name()
+            )))
+        }
+    };
+    bar.finish_and_clear();
+    if let Some(e) = log_error {
+        return Err(e);
+    }
+    run.model.save(&out)?;
+    let o = &run.outcome;
+    if args.json {
+        let v = serde_json::json!({
+            "algo": cfg.algo.name(),
+            "policy": cfg.policy.name(),
+            "env": id.name(),
+            "iterations": cfg.iterations,
+            "best_iteration": o.best_iteration,
+            "return": {"train": o.train, "validation": o.validation, "test": o.test},
+            "expert_return": {"validation": run.expert_validation, "test": run.expert_test},
+            "seconds": o.seconds,
+            "config": serde_json::to_value(cfg.get()).map_err(|e| Error::invalid(e.to_string()))?,
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "{} {} on {}: best iteration {} of {}: return train {:.2} validation {:.2} test {:.2} (expert: validation {:.2} test {:.2}; {:.1} s) -> {}",
+            cfg.algo.name(),
+            cfg.policy.name(),
+            id.name(),
+            o.best_iteration,
+            cfg.iterations,
+            o.train,
+            o.validation,
+            o.test,
+            run.expert_validation,
+            run.expert_test,
+            o.seconds,
             out.display()
         );
     }

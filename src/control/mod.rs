@@ -9,6 +9,7 @@
 
 pub mod acrobot;
 pub mod cartpole;
+pub mod dqn;
 mod planar;
 pub mod walkers;
 

@@ -4,6 +4,7 @@
 pub mod aggrevated;
 pub mod beam;
 pub mod config;
+pub mod control;
 pub mod crossval;
 pub mod dagger;
 pub mod ensemble;

@@ -1,0 +1,265 @@
+//! The control task: a DQN expert for CartPole, the task whose Q* is the expert's network, and
+//! the parsing learners trained on it unchanged.
+
+use std::sync::{Arc, OnceLock};
+
+use aggrevated::control::dqn::{greedy_return, train_dqn, DqnConfig, DqnExpert};
+use aggrevated::control::{Acrobot, AcrobotPomdp, CartPole, Hopper};
+use aggrevated::learn::control::{control_splits, expert_return, train_control, ControlTask};
+use aggrevated::learn::rollout::{rollout, Record, RollIn};
+use aggrevated::learn::train::TrainOptions;
+use aggrevated::learn::{Algo, PolicyKind, Task, TrainConfig};
+
+/// The expert every test reads: DQN's defaults on CartPole, seed 1 (about 10 s).
+fn cartpole_expert() -> Arc<DqnExpert> {
+    static EXPERT: OnceLock<Arc<DqnExpert>> = OnceLock::new();
+    EXPERT
+        .get_or_init(|| {
+            let e =
+                train_dqn(&mut CartPole::new(), &DqnConfig::default(), |_| {}).expect("DQN trains");
+            Arc::new(e)
+        })
+        .clone()
+}
+
+#[test]
+fn dqn_balances_cartpole() {
+    let e = cartpole_expert();
+    // The kept network balanced every evaluation start to the time limit.
+    assert_eq!(e.best.mean_return, 500.0, "history {:?}", e.history);
+    assert_eq!(e.history.len(), 20);
+    // Greedy on other starts (the test split's), it still balances nearly always.
+    let [_, _, test] = control_splits(&CartPole::new(), e.clone(), Default::default()).unwrap();
+    let r = expert_return(&test, 1).unwrap();
+    assert!(r > 475.0, "expert return on the test starts {r}");
+    // Far above a policy that pushes one way.
+    let one_way = greedy_return(&mut CartPole::new(), 10, |_| 0).unwrap();
+    assert!(one_way < 20.0, "{one_way}");
+}
+
+#[test]
+fn dqn_is_reproducible_from_its_seed() {
+    let c = DqnConfig {
+        steps: 3_000,
+        learning_starts: 500,
+        eval_every: 1_000,
+        ..DqnConfig::default()
+    };
+    let a = train_dqn(&mut CartPole::new(), &c, |_| {}).unwrap();
+    let b = train_dqn(&mut CartPole::new(), &c, |_| {}).unwrap();
+    assert_eq!(a.params, b.params);
+    assert_eq!(a.history, b.history);
+    let other = train_dqn(
+        &mut CartPole::new(),
+        &DqnConfig {
+            seed: 2,
+            ..c.clone()
+        },
+        |_| {},
+    )
+    .unwrap();
+    assert_ne!(a.params, other.params);
+}
+
+#[test]
+fn dqn_expert_file_round_trips_and_bad_files_are_refused() {
+    let e = cartpole_expert();
+    let dir = std::env::temp_dir().join(format!("aggrevated-dqn-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("cartpole.json");
+    e.save(&path).unwrap();
+    let back = DqnExpert::load(&path).unwrap();
+    let obs = [0.01, -0.2, 0.03, 0.1];
+    assert_eq!(back.q(&obs), e.q(&obs));
+    assert_eq!(back.act(&obs), e.act(&obs));
+
+    // Parameters that do not fit the network.
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    v["obs_dim"] = serde_json::json!(5);
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    let err = DqnExpert::load(&bad).unwrap_err().to_string();
+    assert!(
+        err.contains("bad.json") && err.contains("parameters"),
+        "{err}"
+    );
+    std::fs::write(&bad, "{\"format\": 1").unwrap();
+    let err = DqnExpert::load(&bad).unwrap_err().to_string();
+    assert!(err.contains("bad.json"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_dqn_configs_are_refused_before_training() {
+    for c in [
+        DqnConfig {
+            batch: 100,
+            buffer: 50,
+            ..DqnConfig::default()
+        },
+        DqnConfig {
+            gamma: 0.0,
+            ..DqnConfig::default()
+        },
+        DqnConfig {
+            hidden: vec![64, 0],
+            ..DqnConfig::default()
+        },
+        DqnConfig {
+            epsilon_end: 1.5,
+            ..DqnConfig::default()
+        },
+        DqnConfig {
+            lr: f64::NAN,
+            ..DqnConfig::default()
+        },
+    ] {
+        let err = train_dqn(&mut CartPole::new(), &c, |_| {}).unwrap_err();
+        assert!(err.to_string().starts_with("dqn config"), "{err}");
+    }
+    // Continuous actions.
+    let err = train_dqn(&mut Hopper::new(), &DqnConfig::default(), |_| {}).unwrap_err();
+    assert!(err.to_string().contains("discrete"), "{err}");
+}
+
+#[test]
+fn the_expert_action_has_zero_advantage_and_q_star_counts_the_cost_so_far() {
+    let e = cartpole_expert();
+    let task = ControlTask::new(CartPole::new(), e.clone(), 77, 3).unwrap();
+    assert_eq!(
+        (task.num_actions(), task.obs_dim(), task.context_dim()),
+        (2, 4, 0)
+    );
+    let t = rollout::<_, aggrevated::learn::policy::NnActor>(
+        &task,
+        None,
+        &[0, 1, 2],
+        RollIn::Mixture { alpha: 1.0 },
+        Record {
+            expert_q: true,
+            expert_action: true,
+        },
+        0,
+        1,
+    )
+    .unwrap();
+    for traj in &t {
+        let q = traj.expert_q.as_ref().unwrap();
+        let adv = traj.advantages().unwrap();
+        let experts = traj.expert_actions.as_ref().unwrap();
+        for (step, &a) in traj.actions.iter().enumerate() {
+            assert_eq!(a, experts[step], "the expert rolled in");
+            assert_eq!(adv[[step, a]], 0.0, "step {step}");
+            // Q* = cost so far - Q(s, a): with a cost of -1 a step, the cost so far is -step.
+            let mut s = task.reset(traj.instance, 0);
+            for &b in &traj.actions[..step] {
+                task.step(&mut s, b);
+            }
+            let mut out = [0f32; 2];
+            task.expert_q(&s, &mut out);
+            assert_eq!(out[0], q[[step, 0]]);
+            let net = e.q(&s_observation(&task, traj.instance, &traj.actions[..step]));
+            assert!((out[1] - (-(step as f32) - net[1])).abs() < 1e-3);
+        }
+        // The expert balances these starts to the limit.
+        assert_eq!(traj.len(), 500);
+        assert_eq!(traj.outcome.cost, -500.0);
+    }
+    assert_eq!(
+        task.metric(&t.iter().map(|t| t.outcome).collect::<Vec<_>>()),
+        500.0
+    );
+}
+
+/// The expert observation after replaying `actions` from instance `i` of `task` (CartPole:
+/// the learner's and the expert's observations are the same).
+fn s_observation(task: &ControlTask<CartPole>, i: usize, actions: &[usize]) -> Vec<f64> {
+    let mut s = task.reset(i, 0);
+    for &a in actions {
+        task.step(&mut s, a);
+    }
+    let mut obs = [0f32; 4];
+    task.observe(&s, &mut obs);
+    obs.iter().map(|&v| v as f64).collect()
+}
+
+#[test]
+fn a_control_task_refuses_an_expert_of_another_environment() {
+    let e = cartpole_expert();
+    let err = ControlTask::new(Acrobot::new(), e, 0, 3).err().unwrap();
+    assert!(err.to_string().contains("CartPole-v1"), "{err}");
+}
+
+#[test]
+fn aggrevated_learns_cartpole_from_the_dqn_expert() {
+    let e = cartpole_expert();
+    let mut c = TrainConfig {
+        algo: Algo::Aggrevated,
+        policy: PolicyKind::named("mlp").unwrap(),
+        iterations: 30,
+        episodes: 10,
+        threads: 1,
+        ..TrainConfig::default()
+    };
+    c.seed = 3;
+    let run = train_control(
+        &CartPole::new(),
+        e.clone(),
+        &c.clone().check().unwrap(),
+        &TrainOptions::default(),
+        |_| {},
+    )
+    .unwrap();
+    let o = &run.outcome;
+    // The initial policy falls within ~20 steps; the trained one nearly matches the expert.
+    assert!(
+        o.history[0].validation.unwrap() < 100.0,
+        "{:?}",
+        o.history[0]
+    );
+    assert!(
+        o.test > 0.9 * run.expert_test,
+        "test {} expert {}",
+        o.test,
+        run.expert_test
+    );
+    assert_eq!(run.model.header.task, "control-CartPole-v1");
+
+    // A recurrent policy needs an input sequence the control task does not have.
+    c.policy = PolicyKind::named("seq2seq").unwrap();
+    let err = train_control(
+        &CartPole::new(),
+        e,
+        &c.check().unwrap(),
+        &TrainOptions::default(),
+        |_| {},
+    )
+    .err()
+    .unwrap();
+    assert!(err.to_string().contains("--policy mlp"), "{err}");
+}
+
+#[test]
+fn on_acrobot_pomdp_the_learner_sees_the_angles_and_the_expert_the_full_state() {
+    let c = DqnConfig {
+        steps: 600,
+        learning_starts: 200,
+        eval_every: 600,
+        eval_episodes: 1,
+        ..DqnConfig::default()
+    };
+    let e = Arc::new(train_dqn(&mut AcrobotPomdp::new(), &c, |_| {}).unwrap());
+    assert_eq!(
+        (e.env.as_str(), e.obs_dim, e.actions),
+        ("Acrobot-POMDP", 6, 3)
+    );
+    let task = ControlTask::new(AcrobotPomdp::new(), e.clone(), 0, 2).unwrap();
+    assert_eq!((task.obs_dim(), task.num_actions()), (4, 3));
+    let s = task.reset(1, 0);
+    let mut q = [0f32; 3];
+    task.expert_q(&s, &mut q);
+    assert!(q.iter().all(|v| v.is_finite()));
+    // The full-state expert is not Acrobot-v1's.
+    assert!(ControlTask::new(Acrobot::new(), e, 0, 2).is_err());
+}
