@@ -1,5 +1,13 @@
 //! Behaviour cloning (SL): maximum likelihood of the expert's actions on the expert's own
 //! trajectories of the training set.
+//!
+//! Each iteration rolls the expert out on its sampled instances with the iteration's seed, as
+//! every other learner rolls in: where the training task perturbs its episodes (geometry
+//! jitter, appearance resampling) SL sees a fresh perturbation each time, and elsewhere the
+//! expert's trajectory of an instance is the same whatever the seed. Rolling each instance out
+//! once instead fixed one perturbed copy of it for the whole run: on the synthetic set, with
+//! `scripts/table1.sh`'s settings, SL seq2seq fell to a test UAS of 0.733 (train 0.822)
+//! against 0.859 unperturbed.
 
 use super::policy::{actions, episode_batch, input_dropout, per_step};
 use super::rollout::{rollout, Record, RollIn, Trajectory};
@@ -10,13 +18,11 @@ use crate::nn::{Adam, Objective, Policy};
 
 pub struct Sl {
     adam: Adam,
-    /// The expert's trajectory of every training instance, rolled out once.
-    expert: Option<Vec<Trajectory>>,
 }
 
 impl Sl {
     pub fn new(adam: Adam) -> Self {
-        Sl { adam, expert: None }
+        Sl { adam }
     }
 }
 
@@ -60,29 +66,20 @@ pub(crate) fn likelihood_step(
 
 impl<T: Task> Learner<T> for Sl {
     fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats> {
-        if self.expert.is_none() {
-            let all: Vec<usize> = (0..ctx.task.len()).collect();
-            let record = Record {
-                expert_q: false,
-                expert_action: true,
-            };
-            let expert = rollout::<T, super::policy::NnActor>(
-                ctx.task,
-                None,
-                &all,
-                RollIn::Mixture { alpha: 1.0 },
-                record,
-                ctx.cfg.seed,
-                ctx.cfg.threads,
-            )?;
-            self.expert = Some(expert);
-        }
-        let expert = self.expert.as_ref().expect("rolled out");
-        let batch: Vec<&Trajectory> = ctx
-            .sample_instances(0)
-            .into_iter()
-            .map(|i| &expert[i])
-            .collect();
+        let record = Record {
+            expert_q: false,
+            expert_action: true,
+        };
+        let expert = rollout::<T, super::policy::NnActor>(
+            ctx.task,
+            None,
+            &ctx.sample_instances(0),
+            RollIn::Mixture { alpha: 1.0 },
+            record,
+            ctx.seed,
+            ctx.cfg.threads,
+        )?;
+        let batch: Vec<&Trajectory> = expert.iter().collect();
         let mut stats = likelihood_step(
             &mut self.adam,
             ctx.policy,
