@@ -269,6 +269,13 @@ pub fn run(args: Args) -> Result<()> {
 /// `train --env`: the same learners on a discrete control environment, with a DQN expert.
 fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Result<()> {
     let id: EnvId = env.parse()?;
+    if matches!(id, EnvId::Hopper | EnvId::Walker) {
+        return Err(Error::invalid(format!(
+            "{}: its actions are continuous; train --env takes the discrete environments \
+             (CartPole-v1, Acrobot-v1, Acrobot-POMDP)",
+            id.name()
+        )));
+    }
     let expert_file = expert;
     let expert = Arc::new(DqnExpert::load(expert_file)?);
     if expert.env_id()? != id {
@@ -307,13 +314,7 @@ fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Re
         EnvId::AcrobotPomdp => {
             train_control(&AcrobotPomdp::new(), expert, cfg, &options, on_record)?
         }
-        EnvId::Hopper | EnvId::Walker => {
-            return Err(Error::invalid(format!(
-                "{}: its actions are continuous; train --env takes the discrete environments \
-                 (CartPole-v1, Acrobot-v1, Acrobot-POMDP)",
-                id.name()
-            )))
-        }
+        EnvId::Hopper | EnvId::Walker => unreachable!("refused above"),
     };
     bar.finish_and_clear();
     if let Some(e) = log_error {
