@@ -156,6 +156,56 @@ fn model_path(args: &Args, cfg: &CheckedConfig, prefix: &str) -> Result<PathBuf>
     Ok(out)
 }
 
+/// What a run shows and logs as it goes: the progress bar with the validation score, the CSV
+/// log beside the model, the first log error (reported once the run ends).
+struct Progress<'a> {
+    bar: indicatif::ProgressBar,
+    log: LogWriter,
+    error: Option<Error>,
+    best: f64,
+    metric: &'a str,
+    digits: usize,
+}
+
+impl<'a> Progress<'a> {
+    fn new(args: &Args, cfg: &CheckedConfig, out: &Path, metric: &'a str, digits: usize) -> Self {
+        Progress {
+            bar: progress_bar(args, cfg),
+            log: LogWriter::new(&out.with_extension("csv")),
+            error: None,
+            best: f64::NEG_INFINITY,
+            metric,
+            digits,
+        }
+    }
+
+    fn record(&mut self, r: &IterationRecord) {
+        let d = self.digits;
+        if let Some(v) = r.validation {
+            self.best = self.best.max(v);
+        }
+        self.bar.set_position(r.iteration as u64 + 1);
+        self.bar.set_message(format!(
+            "validation {} {}  best {:.d$}",
+            self.metric,
+            r.validation.map_or("-".into(), |v| format!("{v:.d$}")),
+            self.best
+        ));
+        if !r.skipped.is_empty() {
+            self.bar
+                .println(format!("warning: update skipped: {}", r.skipped));
+        }
+        if let Err(e) = self.log.write(r) {
+            self.error.get_or_insert(e);
+        }
+    }
+
+    fn finish(self) -> Result<()> {
+        self.bar.finish_and_clear();
+        self.error.map_or(Ok(()), Err)
+    }
+}
+
 fn progress_bar(args: &Args, cfg: &CheckedConfig) -> indicatif::ProgressBar {
     if args.json {
         indicatif::ProgressBar::hidden()
@@ -197,10 +247,7 @@ pub fn run(args: Args) -> Result<()> {
     let ds = Dataset::open(&args.run.data)?;
     let out = model_path(&args, &cfg, "")?;
     let options = train_options(&args, &out)?;
-    let mut log = LogWriter::new(&out.with_extension("csv"));
-    let bar = progress_bar(&args, &cfg);
-    let mut log_error = None;
-    let mut best = f64::NEG_INFINITY;
+    let mut progress = Progress::new(&args, &cfg, &out, "UAS", 4);
     let (outcome, model) = train_parser(
         &ds,
         &cfg,
@@ -208,27 +255,9 @@ pub fn run(args: Args) -> Result<()> {
         args.run.appearance,
         args.recognizer_cache.as_deref(),
         &options,
-        |r| {
-            if let Some(v) = r.validation {
-                best = best.max(v);
-            }
-            bar.set_position(r.iteration as u64 + 1);
-            bar.set_message(format!(
-                "validation UAS {}  best {best:.4}",
-                r.validation.map_or("-".into(), |v| format!("{v:.4}"))
-            ));
-            if !r.skipped.is_empty() {
-                bar.println(format!("warning: update skipped: {}", r.skipped));
-            }
-            if let Err(e) = log.write(r) {
-                log_error.get_or_insert(e);
-            }
-        },
+        |r| progress.record(r),
     )?;
-    bar.finish_and_clear();
-    if let Some(e) = log_error {
-        return Err(e);
-    }
+    progress.finish()?;
     model.save(&out)?;
     if args.json {
         let mut v = serde_json::json!({
@@ -288,26 +317,8 @@ fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Re
     }
     let out = model_path(args, cfg, &format!("{}-", id.name().to_ascii_lowercase()))?;
     let options = train_options(args, &out)?;
-    let mut log = LogWriter::new(&out.with_extension("csv"));
-    let bar = progress_bar(args, cfg);
-    let mut log_error = None;
-    let mut best = f64::NEG_INFINITY;
-    let on_record = |r: &IterationRecord| {
-        if let Some(v) = r.validation {
-            best = best.max(v);
-        }
-        bar.set_position(r.iteration as u64 + 1);
-        bar.set_message(format!(
-            "validation return {}  best {best:.2}",
-            r.validation.map_or("-".into(), |v| format!("{v:.2}"))
-        ));
-        if !r.skipped.is_empty() {
-            bar.println(format!("warning: update skipped: {}", r.skipped));
-        }
-        if let Err(e) = log.write(r) {
-            log_error.get_or_insert(e);
-        }
-    };
+    let mut progress = Progress::new(args, cfg, &out, "return", 2);
+    let on_record = |r: &IterationRecord| progress.record(r);
     let run = match id {
         EnvId::CartPole => train_control(&CartPole::new(), expert, cfg, &options, on_record)?,
         EnvId::Acrobot => train_control(&Acrobot::new(), expert, cfg, &options, on_record)?,
@@ -316,10 +327,7 @@ fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Re
         }
         EnvId::Hopper | EnvId::Walker => unreachable!("refused above"),
     };
-    bar.finish_and_clear();
-    if let Some(e) = log_error {
-        return Err(e);
-    }
+    progress.finish()?;
     run.model.save(&out)?;
     let o = &run.outcome;
     if args.json {
