@@ -34,6 +34,15 @@ impl Error {
         }
     }
 
+    /// A TOML error in `text` (the contents of `file`), at the line its span starts on (1 when
+    /// it has none).
+    pub fn toml(file: &Path, text: &str, e: &toml::de::Error) -> Self {
+        let line = e
+            .span()
+            .map_or(1, |s| 1 + text[..s.start].matches('\n').count());
+        Error::parse(file.display(), line, e.message().to_string())
+    }
+
     pub fn io(file: &Path, source: std::io::Error) -> Self {
         Error::Io {
             file: file.display().to_string(),

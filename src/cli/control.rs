@@ -78,15 +78,11 @@ fn read_dqn_config(path: &Path, defaults: DqnConfig) -> Result<DqnConfig> {
         .ok()
         .and_then(|t| t.parse().ok())
         .expect("the defaults serialize");
-    let given: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-        let line = e
-            .span()
-            .map_or(1, |s| 1 + text[..s.start].matches('\n').count());
-        Error::parse(path.display(), line, e.message().to_string())
-    })?;
+    let given: toml::Table = text.parse().map_err(|e| Error::toml(path, &text, &e))?;
     for (k, v) in given {
         table.insert(k, v);
     }
+    // The merged table is not the file's text: its errors name line 1.
     table
         .try_into()
         .map_err(|e: toml::de::Error| Error::parse(path.display(), 1, e.message().to_string()))

@@ -98,12 +98,7 @@ pub struct Args {
 /// A TOML config file; errors name its line.
 pub fn read_config(p: &std::path::Path) -> Result<TrainConfig> {
     let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
-    TrainConfig::from_toml(&text).map_err(|e| {
-        let line = e
-            .span()
-            .map_or(1, |s| 1 + text[..s.start].matches('\n').count());
-        Error::parse(p.display(), line, e.message().to_string())
-    })
+    TrainConfig::from_toml(&text).map_err(|e| Error::toml(p, &text, &e))
 }
 
 /// The run's config: defaults, then the file, then the flags.

@@ -180,6 +180,17 @@ fn q_values(mlp: &Mlp, params: &[f32], x: &[f32], rows: usize) -> Array3<f32> {
     mlp.forward(params, view).0
 }
 
+/// Q-values of one observation.
+fn q_of(mlp: &Mlp, params: &[f32], obs: &[f64]) -> Vec<f32> {
+    let x: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
+    q_values(mlp, params, &x, 1).iter().copied().collect()
+}
+
+/// The action of highest Q for one observation.
+fn greedy(mlp: &Mlp, params: &[f32], obs: &[f64]) -> usize {
+    argmax(q_of(mlp, params, obs).into_iter())
+}
+
 fn argmax(q: impl Iterator<Item = f32>) -> usize {
     let mut best = (0, f32::NEG_INFINITY);
     for (a, v) in q.enumerate() {
@@ -198,8 +209,7 @@ impl DqnExpert {
             .net
             .as_ref()
             .expect("a loaded or trained expert has its network");
-        let x: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
-        q_values(mlp, &self.params, &x, 1).iter().copied().collect()
+        q_of(mlp, &self.params, obs)
     }
 
     /// The greedy action for the expert observation `obs`.
@@ -364,8 +374,7 @@ pub fn train_dqn<E: Env>(
         let action = if step <= config.learning_starts || rng.random::<f64>() < eps {
             rng.random_range(0..actions)
         } else {
-            let x: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
-            argmax(q_values(&mlp, &params, &x, 1).iter().copied())
+            greedy(&mlp, &params, &obs)
         };
         let s = env.step(Action::Discrete(action))?;
         let next = env.expert_observation();
@@ -403,10 +412,8 @@ pub fn train_dqn<E: Env>(
             // The evaluation episodes run on the same environment; the training episode in
             // progress continues from its snapshot.
             let live = env.snapshot();
-            let mean_return = greedy_return(env, config.eval_episodes, |o| {
-                let x: Vec<f32> = o.iter().map(|&v| v as f32).collect();
-                argmax(q_values(&mlp, &params, &x, 1).iter().copied())
-            })?;
+            let mean_return =
+                greedy_return(env, config.eval_episodes, |o| greedy(&mlp, &params, o))?;
             env.restore(&live);
             let e = DqnEvaluation {
                 step,

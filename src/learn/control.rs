@@ -38,15 +38,7 @@ pub struct ControlTask<E> {
 pub struct ControlState<E> {
     env: E,
     cost: f64,
-    steps: usize,
     done: bool,
-}
-
-impl<E> ControlState<E> {
-    /// Steps taken so far.
-    pub fn steps(&self) -> usize {
-        self.steps
-    }
 }
 
 impl<E: Env + Clone + Sync> ControlTask<E> {
@@ -98,14 +90,6 @@ impl<E: Env + Clone + Sync> ControlTask<E> {
             obs_dim,
         })
     }
-
-    pub fn expert(&self) -> &DqnExpert {
-        &self.expert
-    }
-
-    pub fn env_name(&self) -> &'static str {
-        self.env.name()
-    }
 }
 
 impl<E: Env + Clone + Sync> Task for ControlTask<E> {
@@ -134,7 +118,6 @@ impl<E: Env + Clone + Sync> Task for ControlTask<E> {
         ControlState {
             env,
             cost: 0.0,
-            steps: 0,
             done: false,
         }
     }
@@ -165,7 +148,6 @@ impl<E: Env + Clone + Sync> Task for ControlTask<E> {
             .step(Action::Discrete(action))
             .expect("a live episode and a legal action");
         s.cost += step.cost;
-        s.steps += 1;
         s.done = step.terminated || step.truncated;
         step.cost
     }
