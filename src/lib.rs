@@ -1,22 +1,31 @@
 //! aggrevated: structured prediction by imitation learning.
 //!
-//! The layout follows the architecture: [`tree`] and [`conllu`] hold dependency trees and
-//! their file format, [`parse`] the arc-eager transition system and its exact dynamic oracle,
-//! [`eval`] the attachment scores every experiment reports, and [`cli`] one module per
-//! subcommand of the `aggrevated` tool.
+//! The layout follows the architecture: a task-agnostic core, the applications beside it, and
+//! the tools on top. Dependencies point down this list only.
+//!
+//! - [`cli`]: one module per subcommand of the `aggrevated` tool (`main.rs` only dispatches).
+//! - [`report`]: Table 1, Figure 3 and summaries from the logs that training writes.
+//! - [`bench`](mod@bench): the speed benchmarks behind `aggrevated bench`.
+//! - [`algebra`]: handwritten algebra: ink, label graphs, conversion to dependency trees,
+//!   rendering, HoG, the synthetic writer, prepared datasets, the symbol recognizer, and parser
+//!   experiments on algebra datasets.
+//! - [`control`]: control environments, the DQN expert and the control task.
+//! - [`parsing`]: dependency trees, CoNLL-U, attachment scores, arc-eager with its oracles, and
+//!   the parsing task.
+//! - [`imitation`]: the task interface, roll-outs, the learners and the training loop.
+//! - [`nn`]: policies on one flat parameter vector, optimizers, the natural gradient.
+//! - [`io`], [`error`], [`process`]: atomic files, the error type, process settings.
 
 pub mod algebra;
+pub mod bench;
 pub mod cli;
-pub mod conllu;
 pub mod control;
 pub mod error;
-pub mod eval;
+pub mod imitation;
 pub mod io;
-pub mod learn;
 pub mod nn;
-pub mod parse;
+pub mod parsing;
 pub mod process;
 pub mod report;
-pub mod tree;
 
 pub use error::{Error, Result};

@@ -361,7 +361,7 @@ fn posterior_appearance_model_carries_its_recognizer() {
         .map(|l| l.split('\t').nth(4).unwrap().to_string())
         .collect();
     let ds = aggrevated::algebra::dataset::Dataset::open("synthetic").unwrap();
-    let clf = aggrevated::learn::experiment::ParsingModel::load(&model)
+    let clf = aggrevated::algebra::experiment::ParsingModel::load(&model)
         .unwrap()
         .training
         .recognizer

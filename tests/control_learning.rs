@@ -4,11 +4,11 @@
 use std::sync::{Arc, OnceLock};
 
 use aggrevated::control::dqn::{greedy_return, train_dqn, DqnConfig, DqnExpert};
+use aggrevated::control::task::{control_splits, expert_return, train_control, ControlTask};
 use aggrevated::control::{Acrobot, AcrobotPomdp, CartPole, Hopper};
-use aggrevated::learn::control::{control_splits, expert_return, train_control, ControlTask};
-use aggrevated::learn::rollout::{rollout, Record, RollIn};
-use aggrevated::learn::train::TrainOptions;
-use aggrevated::learn::{Algo, PolicyKind, Task, TrainConfig};
+use aggrevated::imitation::rollout::{rollout, Record, RollIn};
+use aggrevated::imitation::train::TrainOptions;
+use aggrevated::imitation::{Algo, PolicyKind, Task, TrainConfig};
 
 /// The expert every test reads: DQN's defaults on CartPole, seed 1 (about 10 s).
 fn cartpole_expert() -> Arc<DqnExpert> {
@@ -131,7 +131,7 @@ fn the_expert_action_has_zero_advantage_and_q_star_counts_the_cost_so_far() {
         (task.num_actions(), task.obs_dim(), task.context_dim()),
         (2, 4, 0)
     );
-    let t = rollout::<_, aggrevated::learn::policy::NnActor>(
+    let t = rollout::<_, aggrevated::imitation::policy::NnActor>(
         &task,
         None,
         &[0, 1, 2],

@@ -1,10 +1,10 @@
 //! UD English-EWT: reader counts, byte-identical writing, and oracle round trips on every
 //! projective tree. Skips with a message when `../shared/data` is absent.
 
-use aggrevated::conllu;
-use aggrevated::parse::check::oracle_check;
-use aggrevated::parse::{ArcEager, Config, DynamicOracle, StaticOracle};
-use aggrevated::tree::{DepTree, Roots};
+use aggrevated::parsing::check::oracle_check;
+use aggrevated::parsing::conllu;
+use aggrevated::parsing::tree::{DepTree, Roots};
+use aggrevated::parsing::{ArcEager, Config, DynamicOracle, StaticOracle};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use std::path::PathBuf;

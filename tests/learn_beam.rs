@@ -3,9 +3,10 @@
 
 mod learn_common;
 
-use aggrevated::learn::beam::{beam_decode, beam_search};
-use aggrevated::learn::rollout::{rollout, Actor, Record, RollIn};
-use aggrevated::learn::{FeatureSet, ParsingTask, Task};
+use aggrevated::imitation::beam::{beam_decode, beam_search};
+use aggrevated::imitation::rollout::{rollout, Actor, Record, RollIn};
+use aggrevated::imitation::Task;
+use aggrevated::parsing::{FeatureSet, ParsingTask};
 use aggrevated::Result;
 use learn_common::{parsing_task, TREES};
 use ndarray::{Array2, ArrayView2};

@@ -1,13 +1,13 @@
 //! Cross-validation by writer: the folds, a short cross-validation of the shipped synthetic set
 //! end to end (pooling, the saved fold models, continuing), and the comparison of rows.
 
-use aggrevated::algebra::dataset::{writer_folds, Dataset, Split};
-use aggrevated::learn::crossval::{
+use aggrevated::algebra::crossval::{
     cross_validate, fold_path, recognizer_cache, CrossValidation, FoldPlan, FoldResult,
     TestedExpression,
 };
-use aggrevated::learn::experiment::{Appearance, Features};
-use aggrevated::learn::{Algo, TrainConfig};
+use aggrevated::algebra::dataset::{writer_folds, Dataset, Split};
+use aggrevated::algebra::experiment::{Appearance, Features};
+use aggrevated::imitation::{Algo, TrainConfig};
 use aggrevated::report::crossval::{compare, CvRow};
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -109,7 +109,7 @@ fn a_short_cross_validation_pools_every_expression_and_continues() {
         fold_seed: 11,
         jobs: 2,
     };
-    let run_with = |cfg: &aggrevated::learn::CheckedConfig| {
+    let run_with = |cfg: &aggrevated::imitation::CheckedConfig| {
         cross_validate(
             &ds,
             cfg,

@@ -4,9 +4,10 @@
 
 mod learn_common;
 
-use aggrevated::learn::ensemble::{EnsembleActor, StackedTask};
-use aggrevated::learn::rollout::{rollout, Actor, Record, RollIn};
-use aggrevated::learn::{FeatureSet, ParsingTask, Task};
+use aggrevated::imitation::ensemble::{EnsembleActor, StackedTask};
+use aggrevated::imitation::rollout::{rollout, Actor, Record, RollIn};
+use aggrevated::imitation::Task;
+use aggrevated::parsing::{FeatureSet, ParsingTask};
 use aggrevated::Result;
 use learn_common::{parsing_task, TREES};
 use ndarray::{Array2, ArrayView2};

@@ -1,11 +1,12 @@
 //! The parsing task through the generic Task interface: the expert parses perfectly, Q* is
 //! the running loss plus the oracle cost, observations have the promised layout.
 
-use aggrevated::learn::{
-    FeatureOverrides, FeatureSet, GeometryJitter, ParseInstance, ParsingTask, Task,
+use aggrevated::imitation::Task;
+use aggrevated::parsing::tree::DepTree;
+use aggrevated::parsing::ArcEager;
+use aggrevated::parsing::{
+    FeatureOverrides, FeatureSet, GeometryJitter, ParseInstance, ParsingTask,
 };
-use aggrevated::parse::ArcEager;
-use aggrevated::tree::DepTree;
 use ndarray::Array2;
 
 fn instance(heads: &[usize], dim: usize) -> ParseInstance {

@@ -2,11 +2,11 @@
 //! are out-of-fold (as wrong as on new writers), validation and test use the full recognizer.
 
 use aggrevated::algebra::dataset::{Dataset, Split};
+use aggrevated::algebra::experiment::{parsing_splits, Appearance, Recognition};
 use aggrevated::algebra::recognize::{
     accuracy, split_rows, tempered_nll, RecognizerConfig, Temperature,
 };
-use aggrevated::learn::experiment::{parsing_splits, Appearance, Recognition};
-use aggrevated::learn::{FeatureSet, ParsingTask};
+use aggrevated::parsing::{FeatureSet, ParsingTask};
 
 fn argmax_accuracy(task: &ParsingTask, ds: &Dataset, split: Split) -> f64 {
     let gold: Vec<usize> = ds

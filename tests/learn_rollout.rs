@@ -3,8 +3,9 @@
 
 mod learn_common;
 
-use aggrevated::learn::rollout::{rollout, Actor, Record, RollIn};
-use aggrevated::learn::{FeatureSet, ParsingTask, Task};
+use aggrevated::imitation::rollout::{rollout, Actor, Record, RollIn};
+use aggrevated::imitation::Task;
+use aggrevated::parsing::{FeatureSet, ParsingTask};
 use aggrevated::Result;
 use learn_common::{parsing_task, TREES};
 use ndarray::{Array2, ArrayView2};
@@ -119,7 +120,7 @@ fn reproducible_across_threads_and_runs() {
     let one = run(1);
     let two = run(2);
     let again = run(2);
-    let key = |v: &Vec<aggrevated::learn::rollout::Trajectory>| {
+    let key = |v: &Vec<aggrevated::imitation::rollout::Trajectory>| {
         v.iter().map(|t| t.actions.clone()).collect::<Vec<_>>()
     };
     assert_eq!(key(&one), key(&two));
@@ -158,7 +159,7 @@ fn reproducible_across_threads_and_runs() {
 /// must then see exactly what it sees when each episode is rolled out alone.
 #[test]
 fn dropping_finished_episodes_leaves_each_episode_as_if_alone() {
-    use aggrevated::learn::policy::{NnActor, PolicyKind};
+    use aggrevated::imitation::policy::{NnActor, PolicyKind};
     let features = FeatureSet::paper_seq2seq().with_pointers();
     let t = parsing_task(features, 3, &TREES);
     // Lengths 3, 2, 5, 6 repeated: the batch shrinks several times.

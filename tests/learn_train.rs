@@ -2,14 +2,13 @@
 //! operator, relation): the imitation learners must learn to parse it, the random baseline
 //! must not, and runs are reproducible from the config and seed.
 
-use aggrevated::learn::train::{with_threads, Checkpoint, Splits, TrainOptions};
-use aggrevated::learn::{
-    train, Algo, AlphaSchedule, FeatureSet, ParseInstance, ParsingTask, PolicyKind, TrainConfig,
-};
-use aggrevated::learn::{CheckedConfig, TrainOutcome};
+use aggrevated::imitation::train::{with_threads, Checkpoint, Splits, TrainOptions};
+use aggrevated::imitation::{train, Algo, AlphaSchedule, PolicyKind, TrainConfig};
+use aggrevated::imitation::{CheckedConfig, TrainOutcome};
 use aggrevated::nn::Policy;
-use aggrevated::parse::ArcEager;
-use aggrevated::tree::DepTree;
+use aggrevated::parsing::tree::DepTree;
+use aggrevated::parsing::ArcEager;
+use aggrevated::parsing::{FeatureSet, ParseInstance, ParsingTask};
 use ndarray::Array2;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -132,7 +131,7 @@ fn fit(
     train(cfg, policy, init, splits, opts, |_| {})
 }
 
-fn run(cfg: TrainConfig) -> aggrevated::learn::TrainOutcome {
+fn run(cfg: TrainConfig) -> aggrevated::imitation::TrainOutcome {
     let (tr, va, te) = tasks(11);
     let cfg = cfg.check().unwrap();
     let policy = cfg
@@ -374,7 +373,7 @@ fn configs_are_checked_once() {
 /// older configs keep their model headers and cache keys), and is checked before training.
 #[test]
 fn feature_overrides_read_in_part_and_checked() {
-    use aggrevated::learn::FeatureOverrides;
+    use aggrevated::parsing::FeatureOverrides;
     let plain = serde_json::to_string(&TrainConfig::default()).unwrap();
     assert!(!plain.contains("features"), "{plain}");
     let c = TrainConfig::from_toml("[features]\nbuffer = 6\nprevious_action = true\n").unwrap();
@@ -455,7 +454,7 @@ fn resume_gives_the_uninterrupted_run() {
         let resumed = fit((&tr, &va, &te), &checked, policy.as_ref(), init, &resume).unwrap();
         assert_eq!(resumed.best_params, straight.best_params, "{}", algo.name());
         assert_eq!(resumed.best_iteration, straight.best_iteration);
-        let strip = |h: &[aggrevated::learn::IterationRecord]| {
+        let strip = |h: &[aggrevated::imitation::IterationRecord]| {
             h.iter()
                 .map(|r| (r.iteration, r.loss, r.validation, r.test, r.kl))
                 .collect::<Vec<_>>()
@@ -542,7 +541,7 @@ fn aggrevated_steps_per_iteration_are_taken() {
     let four = run(base(4));
     let again = run(base(4));
     assert_eq!(four.best_params, again.best_params);
-    let losses = |o: &aggrevated::learn::TrainOutcome| -> Vec<f64> {
+    let losses = |o: &aggrevated::imitation::TrainOutcome| -> Vec<f64> {
         o.history.iter().filter_map(|r| r.loss).collect()
     };
     let (l1, l4) = (losses(&one), losses(&four));
@@ -567,8 +566,8 @@ fn natural_steps_per_iteration_are_taken() {
     let three = run(base(3));
     let again = run(base(3));
     assert_eq!(three.best_params, again.best_params);
-    let col = |o: &aggrevated::learn::TrainOutcome,
-               f: fn(&aggrevated::learn::IterationRecord) -> Option<f64>| {
+    let col = |o: &aggrevated::imitation::TrainOutcome,
+               f: fn(&aggrevated::imitation::IterationRecord) -> Option<f64>| {
         o.history.iter().filter_map(f).collect::<Vec<f64>>()
     };
     let (l1, l3) = (col(&one, |r| r.loss), col(&three, |r| r.loss));
@@ -713,7 +712,7 @@ fn the_learning_rate_follows_its_cosine() {
 /// seeded.
 #[test]
 fn input_dropout_masks_features_not_pointers() {
-    use aggrevated::learn::policy::input_dropout;
+    use aggrevated::imitation::policy::input_dropout;
     use aggrevated::nn::{Episode, EpisodeBatch, HeadConfig, Seq2SeqConfig};
     let (obs_dim, pointers, ctx_dim) = (40, 3, 30);
     let pol = Seq2SeqConfig {

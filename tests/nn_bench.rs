@@ -1,6 +1,6 @@
 //! The benchmark code runs end to end (at tiny sizes) and reports the keys the CLI promises.
 
-use aggrevated::nn::bench::{run, BenchConfig};
+use aggrevated::bench::nn::{run, BenchConfig};
 
 #[test]
 fn smoke_benchmark_reports_every_figure() {

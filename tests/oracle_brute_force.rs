@@ -5,8 +5,8 @@
 //! The configurations reachable for `n` tokens do not depend on the gold tree, so the state
 //! graph is built once per `n`; each tree then needs one backward pass over it.
 
-use aggrevated::parse::{ArcEager, Config, DynamicOracle, Kind, Transition};
-use aggrevated::tree::{DepTree, Roots};
+use aggrevated::parsing::tree::{DepTree, Roots};
+use aggrevated::parsing::{ArcEager, Config, DynamicOracle, Kind, Transition};
 use std::collections::HashMap;
 
 struct StateGraph {

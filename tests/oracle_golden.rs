@@ -1,8 +1,8 @@
 //! Pinned zero-cost action sets and cost vectors along fixed transition sequences, under the
 //! post-hoc root convention (spaCy's arc_eager tests in spirit).
 
-use aggrevated::parse::{ArcEager, Config, DynamicOracle, Guide, StaticOracle, Transition};
-use aggrevated::tree::DepTree;
+use aggrevated::parsing::tree::DepTree;
+use aggrevated::parsing::{ArcEager, Config, DynamicOracle, Guide, StaticOracle, Transition};
 use Transition::{LeftArc as L, Reduce as D, RightArc as R, Shift as S};
 
 fn tree(heads: &[usize]) -> DepTree {

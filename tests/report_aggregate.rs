@@ -3,8 +3,8 @@
 
 mod report_common;
 
-use aggrevated::learn::experiment::Features;
-use aggrevated::learn::Algo;
+use aggrevated::algebra::experiment::Features;
+use aggrevated::imitation::Algo;
 use aggrevated::report::aggregate::{mean_curve, mean_std, rows};
 use aggrevated::report::runs::discover;
 use report_common::{flat, temp_dir, write_run};

@@ -3,7 +3,7 @@
 
 mod report_common;
 
-use aggrevated::learn::experiment::{HeadCount as Heads, RecognitionHeads};
+use aggrevated::algebra::experiment::{HeadCount as Heads, RecognitionHeads};
 use aggrevated::report::aggregate::rows;
 use aggrevated::report::errors::{read_breakdown, row_breakdowns};
 use aggrevated::report::runs::discover;
@@ -20,7 +20,7 @@ fn report(dir: &Path) -> String {
         runs: dir.to_path_buf(),
         out: out.clone(),
         figure_policy: "seq2seq".into(),
-        figure_features: aggrevated::learn::experiment::Features::Geometry.into(),
+        figure_features: aggrevated::algebra::experiment::Features::Geometry.into(),
         wall_seconds: None,
     })
     .unwrap();

@@ -2,9 +2,9 @@
 
 mod report_common;
 
-use aggrevated::learn::experiment::{Appearance, Features};
-use aggrevated::learn::Algo;
-use aggrevated::report::log::{parse_log, LOG_COLUMNS};
+use aggrevated::algebra::experiment::{Appearance, Features};
+use aggrevated::imitation::log::{parse_log, LOG_COLUMNS};
+use aggrevated::imitation::Algo;
 use aggrevated::report::runs::{parse_run_name, run_name, Inputs};
 use aggrevated::report::summary::parse_summary;
 use report_common::{log_text, records};

@@ -2,7 +2,7 @@
 
 mod report_common;
 
-use aggrevated::learn::experiment::Features;
+use aggrevated::algebra::experiment::Features;
 use aggrevated::report::aggregate::rows;
 use aggrevated::report::figure::{panels, render_png, PANEL_SIZE};
 use aggrevated::report::runs::discover;

@@ -71,7 +71,7 @@ fn intervals_shares_and_orderings_come_from_resampled_expressions() {
         runs: dir.clone(),
         out: out.clone(),
         figure_policy: "seq2seq".into(),
-        figure_features: aggrevated::learn::experiment::Features::Geometry.into(),
+        figure_features: aggrevated::algebra::experiment::Features::Geometry.into(),
         wall_seconds: None,
     })
     .unwrap();

@@ -1,7 +1,7 @@
 //! Pseudo-projective lifting on seeded random trees: the result is always projective, leaves
 //! projective trees alone, only moves arcs up to ancestors, and lowering undoes single lifts.
 
-use aggrevated::tree::{base_label, DepTree};
+use aggrevated::parsing::tree::{base_label, DepTree};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 

@@ -14,7 +14,7 @@
 //! closing one hangs from it (`close`). The reference data has no such case.
 
 use super::lg::{LayoutTree, Relation};
-use crate::tree::DepTree;
+use crate::parsing::tree::DepTree;
 
 pub const ROOT: &str = "ROOT";
 pub const ARG: &str = "arg";

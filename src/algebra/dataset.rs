@@ -35,7 +35,7 @@ use super::features::{geometry, Featurizer, HogConfig, GEOMETRY_DIM, GEOMETRY_NA
 use super::ink::{self, ink_features, INK_DIM};
 use super::render::RenderOptions;
 use super::InkExpression;
-use crate::tree::DepTree;
+use crate::parsing::tree::DepTree;
 use crate::{Error, Result};
 
 pub const FORMAT_VERSION: u32 = 1;

@@ -16,7 +16,9 @@
 pub mod baseline;
 pub mod convert;
 pub mod crohme;
+pub mod crossval;
 pub mod dataset;
+pub mod experiment;
 pub mod features;
 pub mod ink;
 pub mod inkml;
@@ -26,7 +28,7 @@ pub mod render;
 pub mod show;
 pub mod synth;
 
-use crate::tree::DepTree;
+use crate::parsing::tree::DepTree;
 use convert::BBox;
 use lg::Relation;
 

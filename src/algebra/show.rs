@@ -5,7 +5,7 @@ use image::{GrayImage, Rgb, RgbImage};
 use imageproc::drawing::{draw_filled_rect_mut, draw_line_segment_mut};
 use imageproc::rect::Rect;
 
-use crate::tree::DepTree;
+use crate::parsing::tree::DepTree;
 
 const INK: Rgb<u8> = Rgb([20, 20, 20]);
 const ARC: Rgb<u8> = Rgb([30, 80, 200]);

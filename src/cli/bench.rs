@@ -1,8 +1,8 @@
 //! `aggrevated bench`: speed measurements. `bench envs` times the control environments,
 //! `bench nn` the neural core (passes, score vectors, natural-gradient solves).
 
+use crate::bench::nn::{self as nn_bench, BenchConfig};
 use crate::control::{self, EnvId, EnvVisitor};
-use crate::nn::bench::{self as nn_bench, BenchConfig};
 use crate::{Error, Result};
 use clap::Subcommand;
 

@@ -2,9 +2,9 @@
 //! cross-validations on the same folds (`cv compare`).
 
 use super::train::{config, RunArgs};
+use crate::algebra::crossval::{cross_validate, fold_path, CrossValidation, FoldPlan};
 use crate::algebra::dataset::Dataset;
 use crate::error::{Error, Result};
-use crate::learn::crossval::{cross_validate, fold_path, CrossValidation, FoldPlan};
 use crate::report::crossval::{compare_default, CvRow};
 use std::path::PathBuf;
 

@@ -1,8 +1,8 @@
 //! `aggrevated oracle-check FILE.conllu`: replays the static and dynamic oracles on a treebank.
 
-use crate::conllu;
 use crate::error::{Error, Result};
-use crate::parse::check::{oracle_check, OracleReport};
+use crate::parsing::check::{oracle_check, OracleReport};
+use crate::parsing::conllu;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]

@@ -3,13 +3,13 @@
 
 use crate::algebra::convert::{xmin_order, BBox};
 use crate::algebra::dataset::{symbol_features, Dataset, Split};
+use crate::algebra::experiment::ParsingEnsemble;
 use crate::algebra::features::Featurizer;
 use crate::algebra::inkml::read_inkml;
-use crate::conllu::{self, Row, Sentence, Token};
 use crate::error::{Error, Result};
-use crate::learn::experiment::ParsingEnsemble;
-use crate::learn::parsing::{feature_arrays, ink_array, ParseInstance};
-use crate::tree::DepTree;
+use crate::parsing::conllu::{self, Row, Sentence, Token};
+use crate::parsing::task::{feature_arrays, ink_array, ParseInstance};
+use crate::parsing::tree::DepTree;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]

@@ -1,14 +1,14 @@
 //! `aggrevated train`: train a parser for handwritten algebra by imitation learning.
 
 use crate::algebra::dataset::Dataset;
+use crate::algebra::experiment::{train_parser, Appearance, Features, ParsingTraining};
 use crate::control::dqn::DqnExpert;
+use crate::control::task::train_control;
 use crate::control::{Acrobot, AcrobotPomdp, CartPole, EnvId};
 use crate::error::{Error, Result};
-use crate::learn::control::train_control;
-use crate::learn::experiment::{train_parser, Appearance, Features, ParsingTraining};
-use crate::learn::train::{Checkpoint, IterationRecord, TrainOptions};
-use crate::learn::{Algo, CheckedConfig, PolicyKind, TrainConfig};
-use crate::report::log::LogWriter;
+use crate::imitation::log::LogWriter;
+use crate::imitation::train::{Checkpoint, IterationRecord, TrainOptions};
+use crate::imitation::{Algo, CheckedConfig, PolicyKind, TrainConfig};
 use crate::report::runs::Inputs;
 use clap::ValueEnum;
 use serde::Deserialize;
@@ -78,7 +78,7 @@ pub struct Args {
     #[arg(long)]
     pub resume: bool,
     /// Checkpoint every this many iterations (and after the last).
-    #[arg(long, default_value_t = crate::learn::train::DEFAULT_CHECKPOINT_EVERY)]
+    #[arg(long, default_value_t = crate::imitation::train::DEFAULT_CHECKPOINT_EVERY)]
     pub checkpoint_every: usize,
     /// Print one JSON object at the end instead of the summary line; no progress bar.
     #[arg(long)]

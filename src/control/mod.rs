@@ -11,6 +11,7 @@ pub mod acrobot;
 pub mod cartpole;
 pub mod dqn;
 mod planar;
+pub mod task;
 pub mod walkers;
 
 pub use acrobot::{Acrobot, AcrobotPomdp};

@@ -9,12 +9,10 @@
 //! - [`optim`]: SGD, Adam, clipping. [`natural`]: Fisher solves (plain CG, CG in the span of
 //!   the scores, Woodbury), KL-bounded step size.
 //! - [`model`]: versioned model files. [`gradcheck`]: central finite differences.
-//! - [`bench`](mod@bench): the speed benchmark behind `aggrevated bench nn`.
 //!
 //! Networks are generic over [`Real`] (`f32` for training, `f64` for gradient checks).
 
 pub mod attention;
-pub mod bench;
 mod common;
 pub mod gradcheck;
 pub mod heads;

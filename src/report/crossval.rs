@@ -1,4 +1,4 @@
-//! Comparing cross-validations ([`crate::learn::crossval`]): each row is one configuration,
+//! Comparing cross-validations ([`crate::algebra::crossval`]): each row is one configuration,
 //! one cross-validation per seed, all on the same folds of the same data. A bootstrap over the
 //! dataset's expressions (the same draws for every row) gives each row an interval and each
 //! row's lead over the first the share of draws in which it holds.
@@ -7,8 +7,8 @@ use super::aggregate::mean_std;
 use super::uncertainty::{
     percentile_interval, resample, share_above, share_at_least, ExpressionScores, DRAWS, SEED,
 };
+use crate::algebra::crossval::CrossValidation;
 use crate::error::{Error, Result};
-use crate::learn::crossval::CrossValidation;
 use std::fmt::Write;
 
 /// One configuration: its name and its cross-validations (one per seed).

@@ -14,8 +14,8 @@
 use super::aggregate::Row;
 use super::runs::{RowId, Run};
 use super::uncertainty::read_eval;
+use crate::algebra::experiment::{HeadCount, RecognitionHeads};
 use crate::error::{Error, Result};
-use crate::learn::experiment::{HeadCount, RecognitionHeads};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 

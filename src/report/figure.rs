@@ -4,7 +4,7 @@
 use super::aggregate::mean_curve;
 use super::runs::{Inputs, Run};
 use crate::error::{Error, Result};
-use crate::learn::Algo;
+use crate::imitation::Algo;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;

@@ -12,7 +12,6 @@ pub mod crossval;
 pub mod ensembles;
 pub mod errors;
 pub mod figure;
-pub mod log;
 pub mod paper;
 pub mod runs;
 pub mod settings;

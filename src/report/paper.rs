@@ -1,7 +1,7 @@
 //! The paper's Table 1 (Sun et al., ICML 2017, handwritten algebra, arc-eager, test UAS) and the
 //! orderings between its rows that a reproduction should keep.
 
-use crate::learn::Algo;
+use crate::imitation::Algo;
 
 /// The paper's test UAS for an algorithm and policy, where the paper reports one. The paper's
 /// LSTM policy is our `seq2seq`, its NN our `mlp`; its DAgger row is read as the LSTM one, and

@@ -1,12 +1,12 @@
 //! Which runs a results folder holds: `<dataset>/<algo>-<policy>-<features>-s<seed>.csv` (the
 //! `train` log) with `<same stem>.json` (the `train --json` summary) beside it.
 
-use super::log::read_log;
 use super::paper::{algo_rank, policy_rank};
 use super::summary::{read_summary, Summary};
+use crate::algebra::experiment::{Appearance, Features};
 use crate::error::{Error, Result};
-use crate::learn::experiment::{Appearance, Features};
-use crate::learn::{Algo, IterationRecord};
+use crate::imitation::log::read_log;
+use crate::imitation::{Algo, IterationRecord};
 use clap::ValueEnum;
 use std::path::{Path, PathBuf};
 

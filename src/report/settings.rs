@@ -1,7 +1,7 @@
 //! What each row's runs were set to beyond the defaults, from the `config` that `train --json`
 //! records, so that a table says which rows ran with settings of their own.
 
-use crate::learn::{Algo, PolicyKind, TrainConfig};
+use crate::imitation::{Algo, PolicyKind, TrainConfig};
 use serde_json::Value;
 use std::collections::BTreeMap;
 

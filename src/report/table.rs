@@ -409,7 +409,7 @@ fn ordering(s: &mut String, ds: &[&Row], draws: &[RowDraws], claims: &[Claim], t
     }
     inputs.sort_by_key(|i| i.rank());
     for features in inputs {
-        let find = |(algo, policy): (crate::learn::Algo, &str)| {
+        let find = |(algo, policy): (crate::imitation::Algo, &str)| {
             ds.iter()
                 .find(|r| r.id.algo == algo && r.id.policy == policy && r.id.features == features)
         };

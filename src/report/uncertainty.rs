@@ -261,7 +261,7 @@ mod tests {
         RowDraws {
             row: RowId {
                 dataset: "d".into(),
-                algo: crate::learn::Algo::Aggrevated,
+                algo: crate::imitation::Algo::Aggrevated,
                 policy: "seq2seq".into(),
                 features: super::super::runs::Inputs::PAPER,
             },

@@ -1,8 +1,8 @@
 //! Small parsing tasks shared by the learner tests.
 
-use aggrevated::learn::{FeatureSet, ParseInstance, ParsingTask};
-use aggrevated::parse::ArcEager;
-use aggrevated::tree::DepTree;
+use aggrevated::parsing::tree::DepTree;
+use aggrevated::parsing::ArcEager;
+use aggrevated::parsing::{FeatureSet, ParseInstance, ParsingTask};
 use ndarray::Array2;
 
 /// Four short gold trees (heads of positions 1..=n, 0 the root).

@@ -2,7 +2,7 @@
 //! crate's own `IterationRecord`, as `train` does) and the matching `--json` summary.
 #![allow(dead_code)]
 
-use aggrevated::learn::IterationRecord;
+use aggrevated::imitation::IterationRecord;
 use std::path::{Path, PathBuf};
 
 /// A fresh empty folder under the system temp dir.

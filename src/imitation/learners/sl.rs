@@ -9,11 +9,13 @@
 //! `scripts/table1.sh`'s settings, SL seq2seq fell to a test UAS of 0.733 (train 0.822)
 //! against 0.859 unperturbed.
 
-use super::policy::{actions, episode_batch, input_dropout, per_step};
-use super::rollout::{rollout, Record, RollIn, Trajectory};
-use super::task::Task;
-use super::train::{guarded_step, optimizer_state, Ctx, Learner, StepScale, UpdateStats};
 use crate::error::Result;
+use crate::imitation::policy::{actions, episode_batch, input_dropout, per_step};
+use crate::imitation::rollout::{rollout, Record, RollIn, Trajectory};
+use crate::imitation::task::Task;
+use crate::imitation::train::{
+    guarded_step, optimizer_state, Ctx, Learner, StepScale, UpdateStats,
+};
 use crate::nn::{Adam, Objective, Policy};
 
 pub struct Sl {
@@ -70,7 +72,7 @@ impl<T: Task> Learner<T> for Sl {
             expert_q: false,
             expert_action: true,
         };
-        let expert = rollout::<T, super::policy::NnActor>(
+        let expert = rollout::<T, crate::imitation::policy::NnActor>(
             ctx.task,
             None,
             &ctx.sample_instances(0),

@@ -1,10 +1,10 @@
 //! Training hyperparameters, validated once before training into a [`CheckedConfig`].
 
-use super::parsing::FeatureOverrides;
 use super::policy::PolicyKind;
 use crate::algebra::recognize::RecognizerConfig;
 use crate::error::{Error, Result};
 use crate::nn::{AdamConfig, Damping, NaturalConfig, NaturalGradient, Solver};
+use crate::parsing::task::FeatureOverrides;
 use serde::{Deserialize, Serialize};
 
 /// The learning algorithms (the paper's AggreVaTeD and its baselines).

@@ -1,23 +1,23 @@
 //! Parsing experiments end to end: a prepared algebra dataset to the three parsing tasks, a
 //! trained policy to a self-describing model file, and a model back to parses.
 
-use super::config::CheckedConfig;
-use super::ensemble::{EnsembleActor, StackedTask};
-use super::parsing::{instances, FeatureSet, GeometryJitter, ParseInstance, ParsingTask};
-use super::policy::{NnActor, PolicyKind};
-use super::rollout::{rollout, Record};
-use super::task::Task;
-use super::train::{
-    sample_indices, train, with_threads, IterationRecord, Splits, TrainOptions, TrainOutcome,
-};
 use crate::algebra::convert::{DEP_LABELS, ROOT};
 use crate::algebra::dataset::{Dataset, Expression, Split};
 use crate::algebra::recognize::{self, ExtraData, RecognizerConfig, SymbolClassifier, Temperature};
 use crate::error::{Error, Result};
-use crate::eval::{Scores, Tally};
+use crate::imitation::config::CheckedConfig;
+use crate::imitation::ensemble::{EnsembleActor, StackedTask};
+use crate::imitation::policy::{NnActor, PolicyKind};
+use crate::imitation::rollout::{rollout, Record};
+use crate::imitation::task::Task;
+use crate::imitation::train::{
+    sample_indices, train, with_threads, IterationRecord, Splits, TrainOptions, TrainOutcome,
+};
 use crate::nn::{Model, Policy};
-use crate::parse::ArcEager;
-use crate::tree::DepTree;
+use crate::parsing::eval::{Scores, Tally};
+use crate::parsing::task::{instances, FeatureSet, GeometryJitter, ParseInstance, ParsingTask};
+use crate::parsing::tree::DepTree;
+use crate::parsing::ArcEager;
 use ndarray::{Array2, ArrayView2, Axis};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -471,7 +471,7 @@ pub struct ParsingTraining {
     /// The recognizer behind posterior appearance.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recognizer: Option<SymbolClassifier>,
-    pub config: super::config::TrainConfig,
+    pub config: crate::imitation::config::TrainConfig,
     pub best_iteration: usize,
     pub uas: UasTriple,
     pub seconds: f64,
@@ -637,7 +637,7 @@ impl ParsingModel {
     }
 }
 
-/// Several parsers deciding together ([`super::ensemble`]): the mean of their log-probabilities
+/// Several parsers deciding together ([`crate::imitation::ensemble`]): the mean of their log-probabilities
 /// picks each transition. Each member reads the data as it was trained to (its own features,
 /// appearance and recognizer); one member parses exactly as that model alone.
 pub struct ParsingEnsemble {
@@ -718,7 +718,7 @@ impl ParsingEnsemble {
     }
 
     /// Parses of every sentence of `task`, in order: greedy with `beam` 1 (uniform for the
-    /// random baseline), else by a beam search of that width ([`super::beam`]).
+    /// random baseline), else by a beam search of that width ([`crate::imitation::beam`]).
     pub fn parse(
         &self,
         task: &StackedTask<ParsingTask>,
@@ -740,7 +740,7 @@ impl ParsingEnsemble {
         let random = self
             .members
             .iter()
-            .find(|m| m.training.config.algo == super::Algo::Random);
+            .find(|m| m.training.config.algo == crate::imitation::Algo::Random);
         if random.is_some() && self.members.len() > 1 {
             return Err(Error::invalid(
                 "a random baseline's model cannot decide in an ensemble",
@@ -753,14 +753,17 @@ impl ParsingEnsemble {
                 ));
             }
             let starts: Vec<(usize, u64)> = all.iter().map(|&i| (i, 0)).collect();
-            super::beam::beam_decode(task, &actor, &starts, beam, threads)?
+            crate::imitation::beam::beam_decode(task, &actor, &starts, beam, threads)?
                 .into_iter()
                 .zip(&starts)
                 .map(|(a, &(i, seed))| (i, seed, a))
                 .collect()
         } else {
-            let roll_in = super::train::eval_roll_in(self.members[0].training.config.algo);
-            let seed = random.map_or(0, |m| super::train::eval_seed(m.training.config.seed));
+            let roll_in =
+                crate::imitation::train::eval_roll_in(self.members[0].training.config.algo);
+            let seed = random.map_or(0, |m| {
+                crate::imitation::train::eval_seed(m.training.config.seed)
+            });
             rollout(
                 task,
                 Some(&actor),
@@ -812,7 +815,7 @@ pub fn train_parser(
     with_threads(cfg.get().threads, move || {
         let c = cfg.get();
         let mut set = c.features.apply(features.set(&c.policy));
-        if c.algo == super::Algo::Random {
+        if c.algo == crate::imitation::Algo::Random {
             // The random baseline draws uniformly over the unlabelled transitions: labels would
             // only change how often it draws an arc (and it reads no observation).
             set.labels = false;
@@ -1000,8 +1003,8 @@ pub fn expression_heads<'a>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::train::{eval_seed, evaluate};
-    use crate::learn::{PolicyKind, TrainConfig};
+    use crate::imitation::train::{eval_seed, evaluate};
+    use crate::imitation::{PolicyKind, TrainConfig};
 
     #[test]
     fn paper_geometry_adds_geometry_to_the_papers_items() {
@@ -1057,7 +1060,7 @@ mod tests {
     fn labels_widen_the_actions_except_for_the_random_baseline() {
         let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/synthetic"));
         let ds = Dataset::load(dir).unwrap();
-        let labels = crate::learn::FeatureOverrides {
+        let labels = crate::parsing::FeatureOverrides {
             labels: true,
             ..Default::default()
         };
@@ -1089,9 +1092,9 @@ mod tests {
         let n = system(labels.apply(Features::Geometry.set(&PolicyKind::Mlp { hidden: vec![8] })))
             .num_actions();
         assert_eq!(n, 2 + 2 * DEP_LABELS.len());
-        assert_eq!(actions(crate::learn::Algo::Sl), n);
+        assert_eq!(actions(crate::imitation::Algo::Sl), n);
         assert_eq!(
-            actions(crate::learn::Algo::Random),
+            actions(crate::imitation::Algo::Random),
             4,
             "uniform over the unlabelled ones"
         );

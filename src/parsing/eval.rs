@@ -1,7 +1,7 @@
 //! Attachment scores: UAS, LAS and exact match of predicted trees against gold ones.
 
-use crate::conllu::Sentence;
 use crate::error::{Error, Result};
+use crate::parsing::conllu::Sentence;
 use serde::Serialize;
 
 /// Which tokens count.
@@ -134,7 +134,7 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::conllu::read_str;
+    use crate::parsing::conllu::read_str;
 
     const GOLD: &str = "1\tx\t_\tSYM\t_\t_\t2\targ\t_\t_\n2\t+\t_\tSYM\t_\t_\t0\troot\t_\t_\n3\t1\t_\tNUM\t_\t_\t2\targ\t_\t_\n4\t.\t_\tPUNCT\t_\t_\t2\tpunct\t_\t_\n\n";
 

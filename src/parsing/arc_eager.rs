@@ -17,7 +17,7 @@
 //! The buffer is always a suffix `front..=n` of the sentence, so it is stored as one index.
 
 use crate::error::{Error, Result};
-use crate::tree::{DepTree, Roots};
+use crate::parsing::tree::{DepTree, Roots};
 use std::collections::BTreeSet;
 
 /// Index of an arc label in [`ArcEager::labels`].

@@ -6,12 +6,12 @@
 //! crohme-equations run; the actions take ~2 MB, and replaying a batch costs far less than its
 //! gradient step.
 
-use super::policy::NnActor;
-use super::rollout::{replay, rollout, Record, RollIn, Trajectory};
 use super::sl::likelihood_step;
-use super::task::Task;
-use super::train::{decode, encode, sample_indices, Ctx, Learner, UpdateStats};
 use crate::error::Result;
+use crate::imitation::policy::NnActor;
+use crate::imitation::rollout::{replay, rollout, Record, RollIn, Trajectory};
+use crate::imitation::task::Task;
+use crate::imitation::train::{decode, encode, sample_indices, Ctx, Learner, UpdateStats};
 use crate::nn::Adam;
 
 pub struct Dagger {

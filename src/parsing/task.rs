@@ -7,11 +7,11 @@
 //! With `FeatureSet::pointers`, each observation starts with the items' positions in the
 //! sentence, for a policy that reads its encoder there (`Task::pointers`).
 
-use super::task::{Outcome, Task};
 use crate::algebra::dataset::{Dataset, Expression, Split};
 use crate::error::{Error, Result};
-use crate::parse::{ArcEager, Config, DynamicOracle, Transition};
-use crate::tree::DepTree;
+use crate::imitation::task::{Outcome, Task};
+use crate::parsing::tree::DepTree;
+use crate::parsing::{ArcEager, Config, DynamicOracle, Transition};
 use ndarray::{Array2, ArrayView1, ArrayView2, ArrayViewMut1};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};

@@ -13,7 +13,7 @@
 
 use super::arc_eager::{ArcEager, Config, Guide, Kind, Label, Transition};
 use crate::error::{Error, Result};
-use crate::tree::DepTree;
+use crate::parsing::tree::DepTree;
 
 /// Cost of an illegal action in [`ActionCosts`].
 pub const ILLEGAL: u32 = u32::MAX;

@@ -6,7 +6,7 @@
 //! byte for byte (for files whose ids and heads are written canonically, as UD's are).
 
 use crate::error::{Error, Result};
-use crate::tree::{DepTree, Roots};
+use crate::parsing::tree::{DepTree, Roots};
 use std::fmt::Write as _;
 use std::path::Path;
 

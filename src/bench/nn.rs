@@ -10,16 +10,16 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
-use super::heads::{Action, Actions, HeadConfig};
-use super::layers::Activation;
-use super::lstm::LstmPolicyConfig;
-use super::mlp::MlpPolicyConfig;
-use super::natural::{
+use crate::nn::heads::{Action, Actions, HeadConfig};
+use crate::nn::layers::Activation;
+use crate::nn::lstm::LstmPolicyConfig;
+use crate::nn::mlp::MlpPolicyConfig;
+use crate::nn::natural::{
     conjugate_gradient, conjugate_gradient_gram, woodbury, Fisher, NaturalConfig, Solver,
 };
-use super::params::Reduce;
-use super::policy::{Channel, Context, Episode, EpisodeBatch, GradOut, Objective, Policy};
-use super::seq2seq::{Seq2SeqConfig, Seq2SeqPolicy};
+use crate::nn::params::Reduce;
+use crate::nn::policy::{Channel, Context, Episode, EpisodeBatch, GradOut, Objective, Policy};
+use crate::nn::seq2seq::{Seq2SeqConfig, Seq2SeqPolicy};
 use crate::{Error, Result};
 
 /// Items the bilstm iteration points at: three each of stack, buffer and arcs, as the parser's.
@@ -467,7 +467,7 @@ fn training_iteration(
     cfg: &BenchConfig,
     pol: &Seq2SeqPolicy,
     params: &mut [f32],
-    ng: &super::natural::NaturalGradient,
+    ng: &crate::nn::natural::NaturalGradient,
     rng: &mut StdRng,
     scores_buf: &mut Option<Array2<f32>>,
     phases: &mut Vec<[f64; 3]>,

@@ -11,15 +11,15 @@
 //! so an interrupted cross-validation continues where it stopped: finished folds are read
 //! back, a fold stopped in training resumes from its checkpoint.
 
-use super::config::CheckedConfig;
-use super::experiment::{
+use crate::algebra::dataset::{Dataset, Split};
+use crate::algebra::experiment::{
     expression_heads, hash_expression, train_parser, Appearance, Features, ParsingEnsemble,
 };
-use super::train::{Checkpoint, TrainOptions};
-use crate::algebra::dataset::{Dataset, Split};
 use crate::algebra::recognize::RecognizerConfig;
 use crate::error::{Error, Result};
-use crate::report::log::LogWriter;
+use crate::imitation::config::CheckedConfig;
+use crate::imitation::log::LogWriter;
+use crate::imitation::train::{Checkpoint, TrainOptions};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -200,7 +200,7 @@ fn run_fold(
     let mut log_error = None;
     let options = TrainOptions {
         checkpoint: Some(ckpt),
-        checkpoint_every: super::train::DEFAULT_CHECKPOINT_EVERY,
+        checkpoint_every: crate::imitation::train::DEFAULT_CHECKPOINT_EVERY,
         resume,
     };
     let (outcome, model) = train_parser(

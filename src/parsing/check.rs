@@ -8,9 +8,9 @@
 use super::arc_eager::{ArcEager, Config};
 use super::oracle::{DynamicOracle, StaticOracle};
 use super::RandomGuide;
-use crate::conllu::Sentence;
 use crate::error::{Error, Result};
-use crate::tree::{DepTree, Roots};
+use crate::parsing::conllu::Sentence;
+use crate::parsing::tree::{DepTree, Roots};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;

@@ -2,11 +2,11 @@
 //! sum_t (G_t - b_t) log pi(a_t | s_t), where G_t is the cost-to-go from step t and the
 //! baseline b_t the batch mean of G_t at step t (over the episodes that reach it).
 
-use super::policy::{actions, episode_batch, per_step, NnActor};
-use super::rollout::{rollout, Record, RollIn};
-use super::task::Task;
-use super::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::error::Result;
+use crate::imitation::policy::{actions, episode_batch, per_step, NnActor};
+use crate::imitation::rollout::{rollout, Record, RollIn};
+use crate::imitation::task::Task;
+use crate::imitation::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::nn::{Adam, Objective};
 
 pub struct Reinforce {

@@ -1,7 +1,7 @@
 //! Reading the per-iteration CSV log that `train` writes ([`IterationRecord`] rows).
 
 use crate::error::{Error, Result};
-use crate::learn::IterationRecord;
+use crate::imitation::IterationRecord;
 use std::path::{Path, PathBuf};
 
 /// The header `train` writes, in order.

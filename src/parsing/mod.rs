@@ -1,11 +1,20 @@
-//! Transition-based dependency parsing: the arc-eager system and its oracles.
+//! Dependency parsing as an application of the imitation core: trees and their CoNLL-U
+//! files, attachment scores, the arc-eager system with its static and exact dynamic oracles,
+//! and the parsing task (what the learner observes, the oracle as the expert).
 
 pub mod arc_eager;
 pub mod check;
+pub mod conllu;
+pub mod eval;
 pub mod oracle;
+pub mod task;
+pub mod tree;
 
 pub use arc_eager::{ArcEager, Config, Guide, Kind, Label, Legal, Transition};
 pub use oracle::{ActionCosts, DynamicOracle, StaticOracle};
+pub use task::{
+    FeatureOverrides, FeatureSet, GeometryJitter, ParseInstance, ParseState, ParsingTask,
+};
 
 use crate::error::Result;
 use rand::rngs::StdRng;

@@ -8,13 +8,13 @@
 //! experiments (the advantages the learners read are differences across actions, where the
 //! cost so far cancels).
 
-use super::policy::NnActor;
-use super::rollout::{rollout, score, Record, RollIn};
-use super::task::{Outcome, Task};
-use super::train::{train, IterationRecord, Splits, TrainOptions, TrainOutcome};
-use super::{CheckedConfig, PolicyKind};
 use crate::control::dqn::DqnExpert;
 use crate::control::{Action, ActionSpace, Env};
+use crate::imitation::policy::NnActor;
+use crate::imitation::rollout::{rollout, score, Record, RollIn};
+use crate::imitation::task::{Outcome, Task};
+use crate::imitation::train::{train, IterationRecord, Splits, TrainOptions, TrainOutcome};
+use crate::imitation::{CheckedConfig, PolicyKind};
 use crate::nn::Model;
 use crate::{Error, Result};
 use ndarray::ArrayView2;

@@ -4,11 +4,11 @@
 //! natural gradient: preconditioned by the Fisher of the K trajectories' score vectors and
 //! scaled to a KL bound.
 
-use super::policy::{actions, advantages, episode_batch, input_dropout, NnActor};
-use super::rollout::{rollout, Record, RollIn};
-use super::task::Task;
-use super::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::error::Result;
+use crate::imitation::policy::{actions, advantages, episode_batch, input_dropout, NnActor};
+use crate::imitation::rollout::{rollout, Record, RollIn};
+use crate::imitation::task::Task;
+use crate::imitation::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::nn::{Adam, EpisodeBatch, Fisher, Gradients, Objective};
 
 pub struct AggreVaTeD {

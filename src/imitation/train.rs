@@ -1,13 +1,13 @@
 //! The training loop every learner shares: iterate, evaluate on validation (and test) after
 //! each iteration, keep the best policy on validation (Algorithm 1, line 9), log everything.
 
-use super::aggrevated::AggreVaTeD;
 use super::config::{Algo, CheckedConfig, TrainConfig};
-use super::dagger::Dagger;
+use super::learners::aggrevated::AggreVaTeD;
+use super::learners::dagger::Dagger;
+use super::learners::reinforce::Reinforce;
+use super::learners::sl::Sl;
 use super::policy::NnActor;
-use super::reinforce::Reinforce;
 use super::rollout::{rollout, score, Record, RollIn};
-use super::sl::Sl;
 use super::task::Task;
 use crate::error::{Error, Result};
 use crate::nn::{Adam, Policy, StepInfo};
@@ -117,11 +117,11 @@ pub trait Learner<T: Task> {
 macro_rules! optimizer_state {
     () => {
         fn state(&self) -> crate::error::Result<serde_json::Value> {
-            crate::learn::train::encode(&self.adam)
+            crate::imitation::train::encode(&self.adam)
         }
 
         fn restore(&mut self, state: serde_json::Value, _task: &T) -> crate::error::Result<()> {
-            self.adam = crate::learn::train::decode(state, "optimizer")?;
+            self.adam = crate::imitation::train::decode(state, "optimizer")?;
             Ok(())
         }
     };

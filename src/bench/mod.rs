@@ -1,0 +1,3 @@
+//! Speed benchmarks behind `aggrevated bench`.
+
+pub mod nn;

@@ -1,0 +1,19 @@
+//! The task-agnostic imitation core: the task interface, roll-outs with the roll-in mixture,
+//! the learners (one file each under [`learners`]) behind one training loop, checkpoints, the
+//! training log, ensembles and beam decoding. It imports no application (parsing, algebra,
+//! control) and no report: those build on it.
+
+pub mod beam;
+pub mod config;
+pub mod ensemble;
+pub mod learners;
+pub mod log;
+pub mod policy;
+pub mod rollout;
+pub mod task;
+pub mod train;
+
+pub use config::{Algo, AlphaSchedule, CheckedConfig, TrainConfig};
+pub use policy::PolicyKind;
+pub use task::{Outcome, Task};
+pub use train::{train, IterationRecord, TrainOutcome};
