@@ -10,16 +10,14 @@
 # --data (repeatable; default: crohme and synthetic): `synthetic` is the shipped set, `crohme`
 # imports crohme-equations from ../shared/data/crohme (skipped with a message when absent), and
 # DIR is either a prepared dataset (has dataset.json) or a CROHME folder to import.
-# Settings (beyond the paper, the default): every learned row takes every setting that raised
-# AggreVaTeD seq2seq under writer cross-validation (scripts/crossval.sh, row
-# seq2seq-ink-extra-j03-lr01-500-labels-rs06: 0.889 against 0.842 for the paper's settings):
-# the labelled parser, geometry jitter 0.3 (not on the paper's HoG inputs, which read no
-# geometry), the cosine learning rate to 0.1, appearance_resample = 0.6, and, where a pool is
-# lent (crohme-equations: crohme-all, or --extra-data DIR), the ink + pool recognizer. Iterations:
-# 500 on crohme-equations (the cross-validated budget) and 250 on the synthetic set, which keeps
-# the whole table inside the hour (--iterations sets both). The random baseline stays unlabelled.
-# --paper-settings: every row with the paper's configuration, 250 iterations (the default table
-# until session 20); --labels then labels every parser but the random baseline's.
+# Settings: each row's preset in configs/table1/ (beyond the paper, the default: the settings that
+# raised AggreVaTeD seq2seq under writer cross-validation, see the presets' headers) or, with
+# --paper-settings, in configs/table1-paper/ (the paper's configuration, 250 iterations, the default
+# table until session 20; --labels then labels every parser but the random baseline's). Where a
+# pool is lent (crohme-equations: crohme-all, or --extra-data DIR) every row of the default table
+# reads the ink + pool recognizer. Iterations: 500 on crohme-equations and 250 on the synthetic
+# set, which keeps the whole table inside the hour (--iterations sets both). Each run's whole
+# config is written beside it (RUN.toml, `train --print-config`).
 # --bilstm (beyond the paper): also AggreVaTeD with the bilstm policy (the seq2seq policy whose
 # decoder reads a bidirectional encoder at the items), with posteriors and with gold classes;
 # about 20 more minutes on crohme-equations. Under --paper-settings they take, on
@@ -104,31 +102,16 @@ bin="${CARGO_TARGET_DIR:-target}/release/aggrevated"
 
 runs="$out/runs"
 mkdir -p "$runs"
-features_section=""
-[ $labels = 1 ] && features_section=$'[features]\nlabels = true'
-# A config file: top-level keys, the [features] section (labels), then the [recognizer] lines
-# (none: no section). Without --paper-settings also its twin FILE-hog.toml without the geometry
-# jitter, for the paper's inputs, which read no geometry.
-write_config() {
-    local file=$1 top=$2 recognizer=$3
-    { echo '# written by scripts/table1.sh'; echo "$top"
-      if [ -n "$features_section" ]; then echo "$features_section"; fi
-      if [ -n "$recognizer" ]; then printf '[recognizer]\n%s\n' "$recognizer"; fi; } > "$file"
-    if [ $paper = 0 ]; then grep -v '^geometry_jitter' "$file" > "${file%.toml}-hog.toml"; fi
-}
+# Each row's settings are a preset: configs/table1/ for the default table, configs/table1-paper/
+# under --paper-settings (see their headers). What depends on the dataset is passed on top of it:
+# the iteration budget, SL-RL's phase length (4/5 of the budget), the recognizer lent a pool, and
+# --quick's short recognizer fits.
+presets=configs/table1
+[ $paper = 1 ] && presets=configs/table1-paper
 # --quick checks the pipeline, not the recognizer: its fits take 6 epochs instead of 60 (the
 # crohme-equations bilstm row's lent recognizer took 3.5 of --quick's 4.4 min at 60).
-recognizer_quick=""
-[ $quick = 1 ] && recognizer_quick="epochs = 6"
-tuned_top=""
-[ $paper = 0 ] && tuned_top=$'\ngeometry_jitter = 0.3\nlr_final = 0.1\nappearance_resample = 0.6'
-# Regular AggreVaTeD takes 4 Adam steps per iteration with the seq2seq policy (test UAS 0.898
-# against 0.887 with the paper's one, crohme-equations, seeds 1-3); MLP[1000] diverges so.
-seq2seq_steps=$'\naggrevated_steps = 4'
-# The recognizer of a lent pool: pen features, crohme-all's symbols, a fitted temperature.
-pool_recognizer=$(printf 'ink = true\ntemperature = "auto"\n')
-# --paper-settings: the bilstm rows' own training settings on crohme-equations.
-bilstm_train=$(printf 'geometry_jitter = 0.3\nlr_final = 0.1\n')
+quick_set=()
+[ $quick = 1 ] && quick_set=(--set recognizer.epochs=6)
 
 # Resolve each --data value to "name path" (importing CROHME as needed); pools[name] is the
 # prepared dataset lent to that dataset's recognizer.
@@ -188,24 +171,41 @@ total=$(( ${#datasets[@]} * ${#rows[@]} * $(echo $seeds | wc -w) ))
 k=0
 running=0
 
-# One training run (in the background); its summary appears only once it is complete.
+# The preset of a row: ALGO-POLICY, the paper's inputs' twin without the geometry jitter
+# (-hog) in the default table, the bilstm's lent-pool settings (-pool) under --paper-settings.
+preset_of() {
+    local algo=$1 policy=$2 features=$3 name=$4 p="$1-$2"
+    if [ $paper = 0 ] && [ "$features" = paper ] && [ -f "$presets/$p-hog.toml" ]; then p="$p-hog"; fi
+    if [ $paper = 1 ] && [ "$policy" = bilstm ] && [ -n "${pools[$name]:-}" ]; then p="$p-pool"; fi
+    [ -f "$presets/$p.toml" ] || { echo "table1.sh: no preset $presets/$p.toml" >&2; return 1; }
+    echo "$presets/$p.toml"
+}
+
+# One training run (in the background); its summary appears only once it is complete. The run's
+# whole config (preset and overrides) is written beside it as RUN.toml.
 train_one() {
     local k=$1 name=$2 path=$3 dir=$4 algo=$5 policy=$6 inputs=$7 features=$8 appearance=$9
-    local seed=${10} n=${11}
+    local seed=${10} n=${11} n_ds=${12}
     local run="$dir/$algo-$policy-$inputs-s$seed" t0=$SECONDS
-    local cfg="$dir/config.toml" cache="$dir/recognizers/s$seed.json"
-    [ "$policy" = seq2seq ] || [ "$policy" = bilstm ] && cfg="$dir/config-seq2seq.toml"
-    if [ $paper = 1 ] && [ "$policy" = bilstm ] && [ -f "$dir/config-bilstm.toml" ]; then
-        cfg="$dir/config-bilstm.toml"
-        cache="$dir/recognizers/bilstm-s$seed.json"
-    elif [ $paper = 0 ] && [ -n "${pools[$name]:-}" ]; then
-        cache="$dir/recognizers/lent-s$seed.json"
+    local cfg cache="$dir/recognizers/s$seed.json"
+    cfg=$(preset_of "$algo" "$policy" "$features" "$name") || return 1
+    local sets=("${quick_set[@]}")
+    [ "$algo" = sl-rl ] && sets+=(--set "algo.sl_iterations=$((n_ds * 4 / 5))")
+    [ $labels = 1 ] && [ $paper = 1 ] && [ "$algo" != random ] && sets+=(--set parsing.features.labels=true)
+    if [ -n "${pools[$name]:-}" ]; then
+        if [ $paper = 0 ]; then
+            # Every row of the dataset reads the lent recognizer: pen features, the pool's symbols.
+            sets+=(--set recognizer.ink=true --set "recognizer.extra_data=\"${pools[$name]}\"")
+            cache="$dir/recognizers/lent-s$seed.json"
+        elif [ "$policy" = bilstm ]; then
+            sets+=(--set "recognizer.extra_data=\"${pools[$name]}\"")
+            cache="$dir/recognizers/bilstm-s$seed.json"
+        fi
     fi
-    # The paper's inputs read no geometry to jitter (write_config's twin).
-    [ $paper = 0 ] && [ "$features" = paper ] && cfg="${cfg%.toml}-hog.toml"
-    if ! "$bin" train --data "$path" --config "$cfg" --algo "$algo" --policy "$policy" \
-        --features "$features" --appearance "$appearance" --seed "$seed" --threads "$threads" \
-        --recognizer-cache "$cache" --iterations "$n" --json \
+    local args=(--data "$path" --config "$cfg" "${sets[@]}" --features "$features"
+        --appearance "$appearance" --seed "$seed" --threads "$threads" --iterations "$n")
+    "$bin" train "${args[@]}" --print-config > "$run.toml"
+    if ! "$bin" train "${args[@]}" --recognizer-cache "$cache" --json \
         --out "$run.model" > "$run.json.tmp"; then
         echo "table1.sh: training failed: $run (log $run.csv)" >&2
         return 1
@@ -235,25 +235,10 @@ for ds in "${datasets[@]}"; do
     n_ds=$(budget "$name")
     n_mlp="${mlp_iterations:-$n_ds}"
     n_bilstm="${bilstm_iterations:-$n_ds}"
-    # SL-RL: behaviour cloning for 4/5 of the budget (SL alone needs ~200 iterations to converge
-    # here; with 20, REINFORCE started from a 0.44-UAS policy and never recovered), then
-    # REINFORCE; must stay below the iterations.
-    top="sl_iterations = $((n_ds * 4 / 5))$tuned_top"
-    recognizer="$recognizer_quick"
     if [ -n "${pools[$name]:-}" ]; then
         [ -f "${pools[$name]}/dataset.json" ] || { echo "table1.sh: ${pools[$name]} is not a prepared dataset" >&2; exit 2; }
-        lent="$pool_recognizer"$'\n'"extra_data = \"${pools[$name]}\""
-        [ -n "$recognizer_quick" ] && lent+=$'\n'"$recognizer_quick"
-        if [ $paper = 1 ]; then
-            write_config "$dir/config-bilstm.toml" "$top$seq2seq_steps"$'\n'"$bilstm_train" "$lent"
-            n_bilstm="${bilstm_iterations:-$((n_ds * 2))}"
-        else
-            # Every row reads the lent recognizer.
-            recognizer="$lent"
-        fi
+        [ $paper = 1 ] && n_bilstm="${bilstm_iterations:-$((n_ds * 2))}"
     fi
-    write_config "$dir/config.toml" "$top" "$recognizer"
-    write_config "$dir/config-seq2seq.toml" "$top$seq2seq_steps" "$recognizer"
     for row in "${rows[@]}"; do
         read -r algo policy inputs <<< "$row"
         features="${inputs%%+*}"
@@ -266,7 +251,7 @@ for ds in "${datasets[@]}"; do
             k=$((k + 1))
             [ $running -lt "$jobs" ] || reap
             train_one "$k" "$name" "$path" "$dir" "$algo" "$policy" "$inputs" "$features" \
-                "$appearance" "$seed" "$n" &
+                "$appearance" "$seed" "$n" "$n_ds" &
             running=$((running + 1))
         done
     done

@@ -12,12 +12,13 @@
 //! back, a fold stopped in training resumes from its checkpoint.
 
 use crate::algebra::dataset::{Dataset, Split};
+use crate::algebra::experiment::recognition::hash_expression;
+use crate::algebra::experiment::CheckedParserConfig;
 use crate::algebra::experiment::{
-    expression_heads, hash_expression, train_parser, Appearance, Features, ParsingEnsemble,
+    expression_heads, train_parser, Appearance, Features, ParsingEnsemble,
 };
 use crate::algebra::recognize::RecognizerConfig;
 use crate::error::{Error, Result};
-use crate::imitation::config::CheckedConfig;
 use crate::imitation::log::LogWriter;
 use crate::imitation::train::{Checkpoint, TrainOptions};
 use serde::{Deserialize, Serialize};
@@ -130,7 +131,7 @@ pub fn fold_path(dir: &Path, f: usize, ext: &str) -> PathBuf {
 /// expression ([`hash_expression`]) with its split in this fold.
 fn fold_key(
     ds: &Dataset,
-    cfg: &CheckedConfig,
+    cfg: &CheckedParserConfig,
     features: Features,
     appearance: Appearance,
     plan: &FoldPlan,
@@ -140,7 +141,7 @@ fn fold_key(
     let mut h = Sha256::new();
     h.update(
         serde_json::to_vec(&(
-            cfg.get(),
+            cfg.unchecked(),
             features,
             appearance,
             plan.folds,
@@ -161,7 +162,7 @@ fn fold_key(
 #[allow(clippy::too_many_arguments)]
 fn run_fold(
     ds: &Dataset,
-    cfg: &CheckedConfig,
+    cfg: &CheckedParserConfig,
     features: Features,
     appearance: Appearance,
     plan: &FoldPlan,
@@ -213,7 +214,7 @@ fn run_fold(
             recognizers,
             f,
             &cfg.recognizer,
-            cfg.seed,
+            cfg.train.seed,
         )),
         &options,
         |r| {
@@ -231,7 +232,7 @@ fn run_fold(
     // check that the file holds the policy the run chose.
     let ensemble = ParsingEnsemble::load(std::slice::from_ref(&model_path))?;
     let task = ensemble.task(&fold_ds, Split::Test)?;
-    let parses = ensemble.parse(&task, cfg.threads, 1)?;
+    let parses = ensemble.parse(&task, cfg.train.threads, 1)?;
     let heads = expression_heads(&fold_ds, Split::Test, &parses, None).per_expression;
     let (right, all) = heads
         .iter()
@@ -281,7 +282,7 @@ fn run_fold(
 #[allow(clippy::too_many_arguments)]
 pub fn cross_validate(
     ds: &Dataset,
-    cfg: &CheckedConfig,
+    cfg: &CheckedParserConfig,
     features: Features,
     appearance: Appearance,
     plan: &FoldPlan,
@@ -336,15 +337,15 @@ pub fn cross_validate(
         dataset: ds.meta.name.clone(),
         folds: plan.folds,
         fold_seed: plan.fold_seed,
-        algo: cfg.algo.name().to_string(),
-        policy: cfg.policy.name().to_string(),
-        inputs: crate::report::runs::Inputs {
+        algo: cfg.train.algo().name().to_string(),
+        policy: cfg.train.policy.name().to_string(),
+        inputs: crate::algebra::experiment::Inputs {
             features,
             appearance,
         }
         .name(),
-        seed: cfg.seed,
-        iterations: cfg.iterations,
+        seed: cfg.train.seed,
+        iterations: cfg.train.iterations,
         uas: right as f64 / all as f64,
         validation: per_fold.iter().map(|f| f.validation).sum::<f64>() / per_fold.len() as f64,
         symbols: all,

@@ -204,7 +204,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             let mut s = dataset::stats(&ds);
             if recognizer {
                 let mut cfg = match &config {
-                    Some(p) => super::train::read_config(p)?.recognizer,
+                    Some(p) => crate::imitation::ConfigFile::read(p)?.take_section("recognizer")?,
                     None => RecognizerConfig::default(),
                 };
                 cfg.ink |= ink;

@@ -2,11 +2,11 @@
 //! (`--gold G --pred P`), or of a trained parser on a prepared dataset (`--model M --data D`).
 
 use crate::algebra::dataset::{Dataset, Split};
+use crate::algebra::experiment::instances;
 use crate::algebra::experiment::{expression_heads, score_parses, HeadCount, ParsingEnsemble};
 use crate::error::{Error, Result};
 use crate::parsing::conllu;
 use crate::parsing::eval::{evaluate, Punct};
-use crate::parsing::task::instances;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]

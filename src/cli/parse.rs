@@ -8,8 +8,9 @@ use crate::algebra::features::Featurizer;
 use crate::algebra::inkml::read_inkml;
 use crate::error::{Error, Result};
 use crate::parsing::conllu::{self, Row, Sentence, Token};
-use crate::parsing::task::{feature_arrays, ink_array, ParseInstance};
+use crate::parsing::instance::{feature_arrays, ink_array};
 use crate::parsing::tree::DepTree;
+use crate::parsing::ParseInstance;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -49,7 +50,7 @@ fn from_dataset(name: &str, split: Option<Split>) -> Result<Vec<Item>> {
         .iter()
         .filter(|e| split.is_none_or(|s| e.split == s))
         .map(|e| {
-            let gold_free = ParseInstance::from_expression(e, ds.meta.hog_dim)?;
+            let gold_free = crate::algebra::experiment::instance(e, ds.meta.hog_dim)?;
             Ok(Item {
                 id: e.id.clone(),
                 comment: Some(format!("# latex = {}", e.latex)),

@@ -1,15 +1,16 @@
 //! `aggrevated train`: train a parser for handwritten algebra by imitation learning.
 
 use crate::algebra::dataset::Dataset;
-use crate::algebra::experiment::{train_parser, Appearance, Features, ParsingTraining};
+use crate::algebra::experiment::{
+    train_parser, Appearance, Features, Inputs, ParserConfig, ParsingTraining,
+};
 use crate::control::dqn::DqnExpert;
 use crate::control::task::train_control;
 use crate::control::{Acrobot, AcrobotPomdp, CartPole, EnvId};
 use crate::error::{Error, Result};
 use crate::imitation::log::LogWriter;
 use crate::imitation::train::{Checkpoint, IterationRecord, TrainOptions};
-use crate::imitation::{Algo, CheckedConfig, PolicyKind, TrainConfig};
-use crate::report::runs::Inputs;
+use crate::imitation::{Algo, CheckedConfig, ConfigFile, PolicyKind, TrainConfig};
 use clap::ValueEnum;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -49,9 +50,14 @@ pub struct RunArgs {
     /// recognizer's fit and the natural-gradient solve (results do not depend on it).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// A TOML file with any `TrainConfig` keys; command-line flags override it.
+    /// A TOML config (a preset in `configs/`, or your own); `--set` and the other flags
+    /// override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// `KEY=VALUE`: one config setting, dotted (`--set algo.steps=4`, `--set
+    /// parsing.geometry_jitter=0.3`, `--set recognizer.extra_data=DIR`); repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Observation features: the paper's, or the paper's plus geometry and structure.
     #[arg(long, value_enum, default_value_t = Features::Geometry)]
     pub features: Features,
@@ -83,6 +89,10 @@ pub struct Args {
     /// Print one JSON object at the end instead of the summary line; no progress bar.
     #[arg(long)]
     pub json: bool,
+    /// Print the whole config the run would read (defaults, `--config`, `--set`, the flags)
+    /// as TOML, and exit without training.
+    #[arg(long)]
+    pub print_config: bool,
     /// Train for a control environment instead of parsing (CartPole-v1, Acrobot-v1,
     /// Acrobot-POMDP; see `control envs`), with the DQN expert of `--expert` (`control
     /// expert`) as the expert: the same learners, on start states instead of expressions
@@ -95,21 +105,33 @@ pub struct Args {
     pub expert: Option<PathBuf>,
 }
 
-/// A TOML config file; errors name its line.
-pub fn read_config(p: &std::path::Path) -> Result<TrainConfig> {
-    let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
-    TrainConfig::from_toml(&text).map_err(|e| Error::toml(p, &text, &e))
+/// The config file (or none) with the `--set` overrides applied.
+fn config_file(args: &RunArgs) -> Result<ConfigFile> {
+    let mut file = match &args.config {
+        Some(p) => ConfigFile::read(p)?,
+        None => ConfigFile::empty(),
+    };
+    for s in &args.set {
+        file.set(s)?;
+    }
+    Ok(file)
 }
 
-/// The run's config: defaults, then the file, then the flags.
-pub fn config(args: &RunArgs) -> Result<TrainConfig> {
-    let mut c = match &args.config {
-        Some(p) => read_config(p)?,
-        None => TrainConfig::default(),
-    };
-    if let Some(a) = args.algo {
-        c.algo = a;
-    }
+/// A parsing run's config: defaults, then the file and `--set`, then the flags.
+pub fn config(args: &RunArgs) -> Result<ParserConfig> {
+    let mut c = ParserConfig::from_file(config_file(args)?, args.algo)?;
+    apply_flags(args, &mut c.train)?;
+    Ok(c)
+}
+
+/// A control run's config: as [`config`], without the parsing sections.
+fn control_config(args: &RunArgs) -> Result<TrainConfig> {
+    let mut c = config_file(args)?.train_config(args.algo)?;
+    apply_flags(args, &mut c)?;
+    Ok(c)
+}
+
+fn apply_flags(args: &RunArgs, c: &mut TrainConfig) -> Result<()> {
     if let Some(p) = args.policy {
         c.policy = match (p, &c.policy) {
             (PolicyArg::Seq2seq, PolicyKind::Seq2Seq { .. })
@@ -128,12 +150,12 @@ pub fn config(args: &RunArgs) -> Result<TrainConfig> {
         c.seed = s;
     }
     if let Some(k) = args.episodes {
-        c.episodes = k;
+        c.algo.set_episodes(k)?;
     }
     if let Some(t) = args.threads {
         c.threads = t;
     }
-    Ok(c)
+    Ok(())
 }
 
 /// The model path (`--out` or the default under `models/`), its folder created.
@@ -141,7 +163,7 @@ fn model_path(args: &Args, cfg: &CheckedConfig, prefix: &str) -> Result<PathBuf>
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
             "models/{prefix}{}-{}.model",
-            cfg.algo.name(),
+            cfg.algo().name(),
             cfg.policy.name()
         ))
     });
@@ -205,7 +227,7 @@ fn progress_bar(args: &Args, cfg: &CheckedConfig) -> indicatif::ProgressBar {
     if args.json {
         indicatif::ProgressBar::hidden()
     } else {
-        let b = indicatif::ProgressBar::new(if cfg.algo == Algo::Random {
+        let b = indicatif::ProgressBar::new(if cfg.algo() == Algo::Random {
             1
         } else {
             cfg.iterations as u64 + 1
@@ -235,17 +257,32 @@ fn train_options(args: &Args, out: &std::path::Path) -> Result<TrainOptions> {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let cfg = config(&args.run)?.check()?;
     if let (Some(env), Some(expert)) = (&args.env, &args.expert) {
+        let cfg = control_config(&args.run)?;
+        if args.print_config {
+            print!(
+                "{}",
+                toml::to_string(&cfg).map_err(|e| Error::invalid(e.to_string()))?
+            );
+            return Ok(());
+        }
+        let cfg = cfg.check()?;
         return run_control(&args, &cfg, env, expert);
     }
+    let parser = config(&args.run)?;
+    if args.print_config {
+        print!("{}", parser.to_toml()?);
+        return Ok(());
+    }
+    let parser = parser.check()?;
+    let cfg = &parser.train;
     let ds = Dataset::open(&args.run.data)?;
-    let out = model_path(&args, &cfg, "")?;
+    let out = model_path(&args, cfg, "")?;
     let options = train_options(&args, &out)?;
-    let mut progress = Progress::new(&args, &cfg, &out, "UAS", 4);
+    let mut progress = Progress::new(&args, cfg, &out, "UAS", 4);
     let (outcome, model) = train_parser(
         &ds,
-        &cfg,
+        &parser,
         args.run.features,
         args.run.appearance,
         args.recognizer_cache.as_deref(),
@@ -256,7 +293,7 @@ pub fn run(args: Args) -> Result<()> {
     model.save(&out)?;
     if args.json {
         let mut v = serde_json::json!({
-            "algo": cfg.algo.name(),
+            "algo": cfg.algo().name(),
             "policy": cfg.policy.name(),
             "iterations": cfg.iterations,
             "inputs": Inputs { features: args.run.features, appearance: args.run.appearance }.name(),
@@ -264,7 +301,7 @@ pub fn run(args: Args) -> Result<()> {
             "uas": {"train": outcome.train, "validation": outcome.validation, "test": outcome.test},
             "seconds": outcome.seconds,
             // The whole checked config, so that a report can say what each run was set to.
-            "config": serde_json::to_value(cfg.get()).map_err(|e| Error::invalid(e.to_string()))?,
+            "config": parser.unchecked().to_json()?,
         });
         // The temperature the posteriors were read at: chosen by the fit with "auto".
         let training = ParsingTraining::deserialize(&model.header.training);
@@ -275,7 +312,7 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         println!(
             "{} {} on {}: best iteration {} of {}: UAS train {:.4} validation {:.4} test {:.4} ({:.1} s) -> {}",
-            cfg.algo.name(),
+            cfg.algo().name(),
             cfg.policy.name(),
             ds.meta.name,
             outcome.best_iteration,
@@ -327,7 +364,7 @@ fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Re
     let o = &run.outcome;
     if args.json {
         let v = serde_json::json!({
-            "algo": cfg.algo.name(),
+            "algo": cfg.algo().name(),
             "policy": cfg.policy.name(),
             "env": id.name(),
             "iterations": cfg.iterations,
@@ -341,7 +378,7 @@ fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Re
     } else {
         println!(
             "{} {} on {}: best iteration {} of {}: return train {:.2} validation {:.2} test {:.2} (expert: validation {:.2} test {:.2}; {:.1} s) -> {}",
-            cfg.algo.name(),
+            cfg.algo().name(),
             cfg.policy.name(),
             id.name(),
             o.best_iteration,

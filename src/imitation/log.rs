@@ -1,8 +1,26 @@
-//! Reading the per-iteration CSV log that `train` writes ([`IterationRecord`] rows).
+//! The training log: one [`IterationRecord`] per iteration, written as CSV row by row and read
+//! back for reports.
 
 use crate::error::{Error, Result};
-use crate::imitation::IterationRecord;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+
+/// One row of the training log; `None` where a value does not apply (no update at iteration
+/// 0, no KL outside the natural gradient, no evaluation between `eval_every` iterations).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    pub iteration: usize,
+    pub alpha: Option<f64>,
+    pub train_cost: Option<f64>,
+    pub loss: Option<f64>,
+    pub grad_norm: Option<f64>,
+    pub kl: Option<f64>,
+    pub validation: Option<f64>,
+    pub test: Option<f64>,
+    pub seconds: f64,
+    /// Why the update was skipped, empty when it was not.
+    pub skipped: String,
+}
 
 /// The header `train` writes, in order.
 pub const LOG_COLUMNS: [&str; 10] = [

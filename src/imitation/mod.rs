@@ -4,8 +4,10 @@
 //! control) and no report: those build on it.
 
 pub mod beam;
+pub mod checkpoint;
 pub mod config;
 pub mod ensemble;
+pub mod learner;
 pub mod learners;
 pub mod log;
 pub mod policy;
@@ -13,7 +15,7 @@ pub mod rollout;
 pub mod task;
 pub mod train;
 
-pub use config::{Algo, AlphaSchedule, CheckedConfig, TrainConfig};
+pub use config::{Algo, AlgoConfig, AlphaSchedule, CheckedConfig, ConfigFile, TrainConfig};
 pub use policy::PolicyKind;
 pub use task::{Outcome, Task};
 pub use train::{train, IterationRecord, TrainOutcome};

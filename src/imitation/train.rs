@@ -1,177 +1,20 @@
 //! The training loop every learner shares: iterate, evaluate on validation (and test) after
 //! each iteration, keep the best policy on validation (Algorithm 1, line 9), log everything.
 
-use super::config::{Algo, CheckedConfig, TrainConfig};
-use super::learners::aggrevated::AggreVaTeD;
-use super::learners::dagger::Dagger;
-use super::learners::reinforce::Reinforce;
-use super::learners::sl::Sl;
+pub use super::checkpoint::{Checkpoint, CHECKPOINT_FORMAT, CHECKPOINT_VERSION};
+use super::config::{Algo, CheckedConfig};
+use super::learner::{Ctx, UpdateStats};
+pub use super::log::IterationRecord;
 use super::policy::NnActor;
 use super::rollout::{rollout, score, Record, RollIn};
 use super::task::Task;
 use crate::error::{Error, Result};
-use crate::nn::{Adam, Policy, StepInfo};
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
-use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use crate::nn::Policy;
+use std::path::PathBuf;
 use std::time::Instant;
-
-/// What one iteration's update saw and did.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct UpdateStats {
-    /// Mean episode cost of the iteration's own rollouts (NaN when it rolled none out).
-    pub train_cost: f64,
-    /// The objective that was minimised, per trajectory.
-    pub loss: f64,
-    pub grad_norm: f64,
-    /// The natural step's KL: measured on the batch under its line search, else the quadratic
-    /// model's prediction (NaN for other learners).
-    pub kl: f64,
-    /// Expert weight of the roll-in (NaN when not a mixture).
-    pub alpha: f64,
-    /// Why the update was skipped (non-finite loss or gradient); the parameters are unchanged.
-    pub skipped: Option<String>,
-}
-
-/// One row of the training log; `None` where a value does not apply (no update at iteration
-/// 0, no KL outside the natural gradient, no evaluation between `eval_every` iterations).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct IterationRecord {
-    pub iteration: usize,
-    pub alpha: Option<f64>,
-    pub train_cost: Option<f64>,
-    pub loss: Option<f64>,
-    pub grad_norm: Option<f64>,
-    pub kl: Option<f64>,
-    pub validation: Option<f64>,
-    pub test: Option<f64>,
-    pub seconds: f64,
-    /// Why the update was skipped, empty when it was not.
-    pub skipped: String,
-}
 
 fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
-}
-
-/// What every learner shares in an iteration.
-pub struct Ctx<'a, T: Task> {
-    pub task: &'a T,
-    pub policy: &'a dyn Policy<f32>,
-    pub cfg: &'a CheckedConfig,
-    pub iteration: usize,
-    /// This iteration's seed (derived from the run's seed and the iteration).
-    pub seed: u64,
-}
-
-impl<T: Task> Ctx<'_, T> {
-    /// This iteration's step scale for an optimizer configured as `adam`
-    /// ([`TrainConfig::lr_final`](super::TrainConfig::lr_final)).
-    pub fn step_scale(&self, adam: &crate::nn::AdamConfig) -> StepScale {
-        let lr = self.cfg.lr_factor(self.iteration);
-        StepScale {
-            lr,
-            decay: self.cfg.decay(adam) * lr,
-        }
-    }
-
-    /// The seed of this iteration's `step`-th input-dropout mask.
-    pub fn dropout_seed(&self, step: u64) -> u64 {
-        self.seed ^ 0x6472_6f70_0000_0000 ^ step.wrapping_mul(0x9e37_79b9_7f4a_7c15)
-    }
-
-    /// K instance indices for this iteration: a seeded shuffle, cycled when K exceeds them.
-    pub fn sample_instances(&self, salt: u64) -> Vec<usize> {
-        sample_indices(self.task.len(), self.cfg.episodes, self.seed ^ salt)
-    }
-}
-
-/// `k` indices of `0..n`: a seeded permutation, repeated as needed.
-pub fn sample_indices(n: usize, k: usize, seed: u64) -> Vec<usize> {
-    let mut rng = StdRng::seed_from_u64(seed);
-    let mut out = Vec::with_capacity(k);
-    while out.len() < k {
-        let mut perm: Vec<usize> = (0..n).collect();
-        for i in (1..n).rev() {
-            perm.swap(i, rng.random_range(0..=i));
-        }
-        out.extend(perm.into_iter().take(k - out.len()));
-    }
-    out
-}
-
-/// One learning algorithm: improves `params` in place from one iteration of experience.
-pub trait Learner<T: Task> {
-    fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats>;
-
-    /// Everything the learner carries between iterations (optimizer moments, aggregated data),
-    /// for checkpoints.
-    fn state(&self) -> Result<serde_json::Value>;
-
-    /// Restores [`state`](Self::state) output; `task` rebuilds what is stored by reference.
-    fn restore(&mut self, state: serde_json::Value, task: &T) -> Result<()>;
-}
-
-/// `state` and `restore` of a learner whose only state is its optimizer, field `adam`.
-macro_rules! optimizer_state {
-    () => {
-        fn state(&self) -> crate::error::Result<serde_json::Value> {
-            crate::imitation::train::encode(&self.adam)
-        }
-
-        fn restore(&mut self, state: serde_json::Value, _task: &T) -> crate::error::Result<()> {
-            self.adam = crate::imitation::train::decode(state, "optimizer")?;
-            Ok(())
-        }
-    };
-}
-pub(crate) use optimizer_state;
-
-/// Decodes a learner's checkpointed state.
-pub(crate) fn decode<S: serde::de::DeserializeOwned>(
-    v: serde_json::Value,
-    what: &str,
-) -> Result<S> {
-    serde_json::from_value(v)
-        .map_err(|e| Error::invalid(format!("checkpoint: bad {what} state: {e}")))
-}
-
-pub(crate) fn encode<S: Serialize>(s: &S) -> Result<serde_json::Value> {
-    serde_json::to_value(s)
-        .map_err(|e| Error::invalid(format!("checkpoint: cannot encode state: {e}")))
-}
-
-/// How an iteration's optimizer steps are scaled: the learning-rate schedule's factor, and the
-/// decoupled weight decay fraction (which follows the learning rate).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepScale {
-    pub lr: f64,
-    pub decay: f64,
-}
-
-/// An Adam step unless the loss or gradient is non-finite; then the reason, and no change.
-/// The step's learning rate is scaled by `scale.lr`; `scale.decay` > 0 then shrinks every
-/// parameter by that fraction (decoupled weight decay, AdamW).
-pub fn guarded_step(
-    adam: &mut Adam,
-    params: &mut [f32],
-    grad: &[f32],
-    loss: f64,
-    scale: StepScale,
-) -> Result<std::result::Result<StepInfo, String>> {
-    if !loss.is_finite() {
-        return Ok(Err(format!("loss is {loss}")));
-    }
-    if let Some(i) = grad.iter().position(|g| !g.is_finite()) {
-        return Ok(Err(format!("gradient entry {i} is {}", grad[i])));
-    }
-    let info = adam.step_scaled(params, grad, scale.lr)?;
-    if scale.decay > 0.0 {
-        let keep = (1.0 - scale.decay) as f32;
-        params.iter_mut().for_each(|p| *p *= keep);
-    }
-    Ok(Ok(info))
 }
 
 /// The result of a training run.
@@ -228,102 +71,6 @@ pub fn evaluate<T: Task>(
         threads,
     )?;
     Ok(score(task, &t))
-}
-
-fn learner<T: Task>(cfg: &CheckedConfig, d: usize) -> Result<Option<Box<dyn Learner<T>>>> {
-    Ok(match cfg.algo {
-        Algo::Aggrevated => Some(Box::new(AggreVaTeD::regular(cfg.adam.build(d)?))),
-        Algo::AggrevatedNatural => Some(Box::new(AggreVaTeD::natural())),
-        Algo::Sl => Some(Box::new(Sl::new(cfg.adam.build(d)?))),
-        Algo::Dagger => Some(Box::new(Dagger::new(cfg.adam.build(d)?))),
-        Algo::Rl => Some(Box::new(Reinforce::new(cfg.rl_adam.build(d)?))),
-        Algo::SlRl => Some(Box::new(SlThenRl {
-            sl: Sl::new(cfg.adam.build(d)?),
-            rl: Reinforce::new(cfg.rl_adam.build(d)?),
-            switch: cfg.sl_iterations,
-        })),
-        Algo::Random => None,
-    })
-}
-
-/// SL-RL: behaviour cloning for the first `switch` iterations, then REINFORCE.
-struct SlThenRl {
-    sl: Sl,
-    rl: Reinforce,
-    switch: usize,
-}
-
-impl<T: Task> Learner<T> for SlThenRl {
-    fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats> {
-        if ctx.iteration <= self.switch {
-            Learner::<T>::iterate(&mut self.sl, ctx, params)
-        } else {
-            Learner::<T>::iterate(&mut self.rl, ctx, params)
-        }
-    }
-
-    fn state(&self) -> Result<serde_json::Value> {
-        Ok(serde_json::json!({
-            "sl": Learner::<T>::state(&self.sl)?,
-            "rl": Learner::<T>::state(&self.rl)?,
-        }))
-    }
-
-    fn restore(&mut self, mut state: serde_json::Value, task: &T) -> Result<()> {
-        Learner::<T>::restore(&mut self.sl, state["sl"].take(), task)?;
-        Learner::<T>::restore(&mut self.rl, state["rl"].take(), task)
-    }
-}
-
-/// Format of checkpoint files.
-pub const CHECKPOINT_FORMAT: &str = "aggrevated-checkpoint";
-pub const CHECKPOINT_VERSION: u32 = 1;
-
-/// Everything needed to continue a run exactly where it stopped.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Checkpoint {
-    pub format: String,
-    pub version: u32,
-    pub config: TrainConfig,
-    /// Last completed iteration.
-    pub iteration: usize,
-    #[serde(with = "crate::io::f32_base64")]
-    pub params: Vec<f32>,
-    pub best_iteration: usize,
-    pub best_validation: Option<f64>,
-    pub best_test: Option<f64>,
-    #[serde(with = "crate::io::f32_base64")]
-    pub best_params: Vec<f32>,
-    /// The moving average of the iterates, with `average` > 0.
-    #[serde(default, with = "crate::io::f32_base64::option")]
-    pub averaged: Option<Vec<f32>>,
-    pub history: Vec<IterationRecord>,
-    pub learner: serde_json::Value,
-    pub seconds: f64,
-}
-
-impl Checkpoint {
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let bytes =
-            serde_json::to_vec(self).map_err(|e| Error::invalid(format!("checkpoint: {e}")))?;
-        crate::io::write_atomic(path, &bytes)
-    }
-
-    pub fn load(path: &Path) -> Result<Checkpoint> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-        let c: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| {
-            Error::parse(path.display(), e.line(), format!("not a checkpoint: {e}"))
-        })?;
-        if c.format != CHECKPOINT_FORMAT || c.version != CHECKPOINT_VERSION {
-            return Err(Error::invalid(format!(
-                "{}: checkpoint format {} version {}, expected {CHECKPOINT_FORMAT} version {CHECKPOINT_VERSION}",
-                path.display(),
-                c.format,
-                c.version
-            )));
-        }
-        Ok(c)
-    }
 }
 
 /// Iterations between checkpoints unless told otherwise. Each is written and synced in full
@@ -390,7 +137,7 @@ pub fn train<T: Task>(
     let start = Instant::now();
     let eval_seed = eval_seed(cfg.seed);
     let mut params = init;
-    let mut learner = learner::<T>(cfg, params.len())?;
+    let mut learner = super::learners::build::<T>(&cfg.algo, params.len())?;
     let iterations = if learner.is_some() { cfg.iterations } else { 0 };
     let mut history = Vec::new();
     // (validation, iteration, params, test) of the best policy so far.
@@ -475,7 +222,7 @@ pub fn train<T: Task>(
                     validation,
                     policy,
                     current,
-                    cfg.algo,
+                    cfg.algo(),
                     eval_seed,
                     cfg.threads,
                 )?),
@@ -483,7 +230,7 @@ pub fn train<T: Task>(
                     test,
                     policy,
                     current,
-                    cfg.algo,
+                    cfg.algo(),
                     eval_seed,
                     cfg.threads,
                 )?),
@@ -540,7 +287,7 @@ pub fn train<T: Task>(
         train_scored,
         policy,
         &best_params,
-        cfg.algo,
+        cfg.algo(),
         eval_seed,
         cfg.threads,
     )?;

@@ -3,18 +3,24 @@
 //! and the parsing task (what the learner observes, the oracle as the expert).
 
 pub mod arc_eager;
+pub mod augment;
 pub mod check;
+pub mod config;
 pub mod conllu;
 pub mod eval;
+pub mod features;
+pub mod instance;
 pub mod oracle;
 pub mod task;
 pub mod tree;
 
 pub use arc_eager::{ArcEager, Config, Guide, Kind, Label, Legal, Transition};
+pub use augment::{AppearanceResample, GeometryJitter};
+pub use config::ParsingConfig;
+pub use features::{FeatureOverrides, FeatureSet};
+pub use instance::{ParseInstance, GEOMETRY_DIM};
 pub use oracle::{ActionCosts, DynamicOracle, StaticOracle};
-pub use task::{
-    FeatureOverrides, FeatureSet, GeometryJitter, ParseInstance, ParseState, ParsingTask,
-};
+pub use task::{ParseState, ParsingTask};
 
 use crate::error::Result;
 use rand::rngs::StdRng;

@@ -3,7 +3,7 @@
 
 use super::paper::{algo_rank, policy_rank};
 use super::summary::{read_summary, Summary};
-use crate::algebra::experiment::{Appearance, Features};
+pub use crate::algebra::experiment::{features_name, Inputs};
 use crate::error::{Error, Result};
 use crate::imitation::log::read_log;
 use crate::imitation::{Algo, IterationRecord};
@@ -44,90 +44,6 @@ impl RowId {
     }
 }
 
-/// What a run's parser read: the items (`--features`) and each symbol's appearance
-/// (`--appearance`). Named `features` in run names, `+appearance` appended unless HoG.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Inputs {
-    pub features: Features,
-    pub appearance: Appearance,
-}
-
-impl From<Features> for Inputs {
-    fn from(features: Features) -> Inputs {
-        Inputs {
-            features,
-            appearance: Appearance::Hog,
-        }
-    }
-}
-
-impl Inputs {
-    /// The paper's inputs: HoG of the latest items.
-    pub const PAPER: Inputs = Inputs {
-        features: Features::Paper,
-        appearance: Appearance::Hog,
-    };
-
-    pub fn name(&self) -> String {
-        match self.appearance {
-            Appearance::Hog => features_name(self.features).to_string(),
-            a => format!(
-                "{}+{}",
-                features_name(self.features),
-                a.to_possible_value()
-                    .expect("no skipped variants")
-                    .get_name()
-            ),
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<Inputs> {
-        let (f, a) = s.split_once('+').unwrap_or((s, "hog"));
-        Some(Inputs {
-            features: <Features as ValueEnum>::from_str(f, false).ok()?,
-            appearance: <Appearance as ValueEnum>::from_str(a, false).ok()?,
-        })
-    }
-
-    /// Table label, e.g. "HoG + geometry", "posterior + geometry + tree".
-    pub fn label(&self) -> String {
-        let appearance = match self.appearance {
-            Appearance::Hog => "HoG",
-            Appearance::Posterior => "recognizer posterior",
-            Appearance::Both => "HoG + recognizer posterior",
-            Appearance::Gold => "gold class (diagnostic)",
-        };
-        match self.features {
-            Features::Paper if self.appearance == Appearance::Hog => "HoG (paper)".into(),
-            Features::Paper => appearance.into(),
-            Features::Geometry => format!("{appearance} + geometry"),
-            Features::PaperGeometry => format!("{appearance} + geometry, the paper's items"),
-            Features::Tree => format!("{appearance} + geometry + tree"),
-        }
-    }
-
-    /// Row order within an (algorithm, policy): ours first, the paper's inputs last.
-    pub fn rank(&self) -> usize {
-        let a = match self.appearance {
-            Appearance::Posterior => 0,
-            Appearance::Both => 1,
-            Appearance::Hog => 2,
-            Appearance::Gold => 3,
-        };
-        let f = match self.features {
-            Features::Tree => 0,
-            Features::Geometry => 1,
-            Features::PaperGeometry => 2,
-            Features::Paper => 3,
-        };
-        if *self == Inputs::PAPER {
-            100
-        } else {
-            a * 4 + f
-        }
-    }
-}
-
 /// `algo-policy-features-sSEED` to its parts. The algorithm and the features may themselves
 /// contain dashes (`sl-rl`, `paper-geometry`); the policy, which never does, splits them.
 pub fn parse_run_name(dataset: &str, stem: &str) -> Option<RunKey> {
@@ -165,15 +81,6 @@ pub fn run_name(key: &RunKey) -> String {
         key.row.features.name(),
         key.seed
     )
-}
-
-pub fn features_name(f: Features) -> &'static str {
-    match f {
-        Features::Paper => "paper",
-        Features::Geometry => "geometry",
-        Features::Tree => "tree",
-        Features::PaperGeometry => "paper-geometry",
-    }
 }
 
 /// One finished training run: its log and its summary, checked against each other.

@@ -1,12 +1,13 @@
 //! What each row's runs were set to beyond the defaults, from the `config` that `train --json`
 //! records, so that a table says which rows ran with settings of their own.
 
-use crate::imitation::{Algo, PolicyKind, TrainConfig};
+use crate::algebra::experiment::ParserConfig;
+use crate::imitation::{Algo, PolicyKind};
 use serde_json::Value;
 use std::collections::BTreeMap;
 
 /// Keys the table shows in columns of their own (or that cannot change a result).
-const COLUMNS: [&str; 5] = ["algo", "iterations", "seed", "threads", "policy.kind"];
+const COLUMNS: [&str; 5] = ["algo.name", "iterations", "seed", "threads", "policy.kind"];
 
 /// A row's settings beyond the defaults.
 #[derive(Clone, Debug, PartialEq)]
@@ -19,29 +20,29 @@ pub enum RowSettings {
     Unrecorded,
 }
 
-/// The settings of a run's `config` that differ from [`TrainConfig::default`] with its own
-/// policy's defaults ([`PolicyKind::named`]) and that its algorithm reads
-/// ([`TrainConfig::algo_reads`]; the recognizer's only when `recognized`, the parser reading
-/// its posteriors), leaving out [`COLUMNS`]. A key the run lacks but the default has
-/// (serialised only when set) reads `unset`.
+/// The settings of a run's `config` that differ from the defaults of its algorithm
+/// ([`ParserConfig::for_algo`]) with its own policy's defaults ([`PolicyKind::named`]), the
+/// recognizer's only when `recognized` (the parser reading its posteriors), leaving out
+/// [`COLUMNS`]. A config holds only what its algorithm reads, so every key it shows took
+/// effect. A key the run lacks but the default has (serialised only when set) reads `unset`.
 pub fn non_default(config: &Value, recognized: bool) -> Vec<(String, String)> {
-    let mut default = TrainConfig::default();
+    let algo = config
+        .pointer("/algo/name")
+        .and_then(Value::as_str)
+        .and_then(Algo::named)
+        .unwrap_or(Algo::Aggrevated);
+    let mut default = ParserConfig::for_algo(algo);
     let kind = config.pointer("/policy/kind").and_then(Value::as_str);
     if let Some(p) = kind.and_then(PolicyKind::named) {
-        default.policy = p;
+        default.train.policy = p;
     }
-    let default = serde_json::to_value(&default).expect("a config serialises");
+    let default = default.to_json().expect("a config serialises");
     let (mut ours, mut base) = (BTreeMap::new(), BTreeMap::new());
     flatten("", config, &mut ours);
     flatten("", &default, &mut base);
-    let algo: Option<Algo> = config
-        .get("algo")
-        .and_then(|a| serde_json::from_value(a.clone()).ok());
     let shown = |k: &str| {
         let top = k.split('.').next().unwrap_or(k);
-        !COLUMNS.contains(&k)
-            && algo.is_none_or(|a| TrainConfig::algo_reads(a, top))
-            && (recognized || top != "recognizer")
+        !COLUMNS.contains(&k) && (recognized || top != "recognizer")
     };
     let mut out = Vec::new();
     for (k, v) in &ours {
@@ -117,71 +118,75 @@ pub fn describe(settings: &[(String, String)], sep: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::imitation::ConfigFile;
 
     fn config(toml: &str, policy: &str) -> Value {
-        let mut c = TrainConfig::from_toml(toml).unwrap();
-        c.policy = PolicyKind::named(policy).unwrap();
-        c.seed = 7;
-        c.iterations = 500;
-        serde_json::to_value(&c).unwrap()
+        let mut c =
+            ParserConfig::from_file(ConfigFile::parse("t.toml", toml).unwrap(), None).unwrap();
+        c.train.policy = PolicyKind::named(policy).unwrap();
+        c.train.seed = 7;
+        c.train.iterations = 500;
+        c.to_json().unwrap()
     }
 
     #[test]
     fn lists_only_what_differs_from_the_policys_defaults() {
         let c = config(
-            "sl_iterations = 200\ngeometry_jitter = 0.3\n[adam]\nlr = 0.01\n[recognizer]\nink = true\nextra_data = \"pool\"\n",
+            "[parsing]\ngeometry_jitter = 0.3\n[algo.adam]\nlr = 0.01\n[recognizer]\nink = true\nextra_data = \"pool\"\n",
             "mlp",
         );
         let s = non_default(&c, true);
         let keys: Vec<&str> = s.iter().map(|(k, _)| k.as_str()).collect();
-        // sl_iterations is SL-RL's: regular AggreVaTeD does not read it.
         assert_eq!(
             keys,
             [
-                "adam.lr",
-                "geometry_jitter",
+                "algo.adam.lr",
+                "parsing.geometry_jitter",
                 "recognizer.extra_data",
                 "recognizer.ink"
             ]
         );
         assert_eq!(
             describe(&s, ", "),
-            "adam.lr = 0.01, geometry_jitter = 0.3, recognizer.extra_data = \"pool\", recognizer.ink = true"
+            "algo.adam.lr = 0.01, parsing.geometry_jitter = 0.3, recognizer.extra_data = \"pool\", recognizer.ink = true"
         );
         // Without posteriors the recognizer's settings do not count.
         assert_eq!(
             describe(&non_default(&c, false), ", "),
-            "adam.lr = 0.01, geometry_jitter = 0.3"
+            "algo.adam.lr = 0.01, parsing.geometry_jitter = 0.3"
         );
-        let mut slrl = c.clone();
-        slrl["algo"] = serde_json::json!("sl-rl");
-        assert!(non_default(&slrl, true).contains(&("sl_iterations".into(), "200".into())));
+        // Each algorithm against its own defaults: SL-RL's phase length is its setting.
+        let slrl = config("[algo]\nname = \"sl-rl\"\nsl_iterations = 200\n", "seq2seq");
+        assert_eq!(
+            non_default(&slrl, true),
+            [("algo.sl_iterations".into(), "200".into())]
+        );
         // The MLP's 1000 units are its default; other widths are settings.
         let mut wide = c.clone();
         wide["policy"]["hidden"] = serde_json::json!([512]);
         assert!(non_default(&wide, true).contains(&("policy.hidden".into(), "[512]".into())));
         assert_eq!(non_default(&config("", "bilstm"), true), []);
         let mut gone = config("", "seq2seq");
-        gone.as_object_mut().unwrap().remove("entropy");
+        gone["algo"].as_object_mut().unwrap().remove("entropy");
         assert_eq!(
             non_default(&gone, true),
-            [("entropy".into(), "unset".into())]
+            [("algo.entropy".into(), "unset".into())]
         );
     }
 
     #[test]
     fn a_row_is_the_same_differs_or_unrecorded() {
-        let a = config("aggrevated_steps = 4\n", "seq2seq");
+        let a = config("[algo]\nsteps = 4\n", "seq2seq");
         let mut b = a.clone();
         b["seed"] = serde_json::json!(8);
         assert_eq!(
             row_settings(&[Some(&a), Some(&b)], true),
-            RowSettings::Same(vec![("aggrevated_steps".into(), "4".into())])
+            RowSettings::Same(vec![("algo.steps".into(), "4".into())])
         );
-        let c = config("aggrevated_steps = 4\nlr_final = 0.1\n", "seq2seq");
+        let c = config("[algo]\nsteps = 4\nlr_final = 0.1\n", "seq2seq");
         assert_eq!(
             row_settings(&[Some(&a), Some(&c)], true),
-            RowSettings::Differ(vec!["lr_final".into()])
+            RowSettings::Differ(vec!["algo.lr_final".into()])
         );
         assert_eq!(
             row_settings(&[Some(&a), None], true),

@@ -4,41 +4,70 @@
 //! natural gradient: preconditioned by the Fisher of the K trajectories' score vectors and
 //! scaled to a KL bound.
 
+use crate::error::Error;
 use crate::error::Result;
+use crate::imitation::config::{AggrevatedSettings, NaturalSettings};
+use crate::imitation::learner::{decode, encode, guarded_step, Ctx, Learner, UpdateStats};
 use crate::imitation::policy::{actions, advantages, episode_batch, input_dropout, NnActor};
 use crate::imitation::rollout::{rollout, Record, RollIn};
 use crate::imitation::task::Task;
-use crate::imitation::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
-use crate::nn::{Adam, EpisodeBatch, Fisher, Gradients, Objective};
+use crate::nn::{Adam, EpisodeBatch, Fisher, Gradients, NaturalGradient, Objective};
 
 pub struct AggreVaTeD {
-    /// `None`: the natural gradient.
-    adam: Option<Adam>,
+    update: Update,
     /// The natural gradient's last K x P score matrix, written over by the next iteration:
     /// allocated afresh (K = 50, MLP[1000]: about 100 MB) it cost 12 M page faults a run.
     scores: Option<ndarray::Array2<f32>>,
 }
 
+/// How the objective's gradient moves the parameters.
+enum Update {
+    Adam {
+        settings: AggrevatedSettings,
+        adam: Adam,
+    },
+    Natural {
+        settings: NaturalSettings,
+        solver: NaturalGradient,
+    },
+}
+
 impl AggreVaTeD {
-    pub fn regular(adam: Adam) -> Self {
-        AggreVaTeD {
-            adam: Some(adam),
+    /// Regular AggreVaTeD for a policy of `d` parameters.
+    pub fn regular(settings: &AggrevatedSettings, d: usize) -> Result<Self> {
+        Ok(AggreVaTeD {
+            update: Update::Adam {
+                adam: settings.adam.build(d)?,
+                settings: settings.clone(),
+            },
             scores: None,
-        }
+        })
     }
 
-    pub fn natural() -> Self {
-        AggreVaTeD {
-            adam: None,
+    pub fn natural(settings: &NaturalSettings) -> Result<Self> {
+        Ok(AggreVaTeD {
+            update: Update::Natural {
+                solver: settings.natural.build()?,
+                settings: settings.clone(),
+            },
             scores: None,
+        })
+    }
+
+    /// (episodes, alpha, entropy) of either update.
+    fn roll_in(&self) -> (usize, crate::imitation::config::AlphaSchedule, f64) {
+        match &self.update {
+            Update::Adam { settings: s, .. } => (s.episodes, s.alpha, s.entropy),
+            Update::Natural { settings: s, .. } => (s.episodes, s.alpha, s.entropy),
         }
     }
 }
 
 impl<T: Task> Learner<T> for AggreVaTeD {
     fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats> {
-        let alpha = ctx.cfg.alpha.at(ctx.iteration - 1);
-        let instances = ctx.sample_instances(0);
+        let (episodes, alpha, entropy) = self.roll_in();
+        let alpha = alpha.at(ctx.iteration - 1);
+        let instances = ctx.sample_instances(episodes, 0);
         let actor = NnActor {
             policy: ctx.policy,
             params,
@@ -60,15 +89,18 @@ impl<T: Task> Learner<T> for AggreVaTeD {
         let k = refs.len() as f32;
         let horizon = refs.iter().map(|t| t.len()).sum::<usize>() as f32 / k;
         let batch = episode_batch(&refs, ctx.policy.context_dim().is_some())?;
-        let adv = advantages(&refs, ctx.task.num_actions(), ctx.cfg.entropy as f32)?;
-        let natural = self.adam.is_none();
+        let adv = advantages(&refs, ctx.task.num_actions(), entropy as f32)?;
+        let natural = matches!(self.update, Update::Natural { .. });
         let taken = if natural {
             Some(actions(&refs, false)?)
         } else {
             None
         };
         // Regular steps read inputs under dropout, a fresh mask each step.
-        let dropout = if natural { 0.0 } else { ctx.cfg.input_dropout };
+        let dropout = match &self.update {
+            Update::Adam { settings, .. } => settings.input_dropout,
+            Update::Natural { .. } => 0.0,
+        };
         let masked = |step: usize| {
             (dropout > 0.0).then(|| {
                 let mut b = batch.clone();
@@ -91,13 +123,17 @@ impl<T: Task> Learner<T> for AggreVaTeD {
             kl: f64::NAN,
             ..UpdateStats::default()
         };
-        match &mut self.adam {
-            Some(adam) => {
+        match &mut self.update {
+            Update::Adam { settings, adam } => {
                 // Step 1 takes the gradient above. Further steps refit the same states: Eq. 7
                 // is a cost-sensitive loss over the visited states that holds for any policy.
                 let mut grad: Vec<f32> = g.grad.iter().map(|v| v / k).collect();
                 let mut loss = stats.loss;
-                for step in 0..ctx.cfg.aggrevated_steps {
+                let scale = ctx
+                    .cfg
+                    .schedule(settings.lr_final, settings.weight_decay)
+                    .at(ctx.iteration, &settings.adam);
+                for step in 0..settings.steps {
                     if step > 0 {
                         let b = masked(step);
                         let g = ctx.policy.gradients(
@@ -109,7 +145,7 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                         grad = g.grad.iter().map(|v| v / k).collect();
                         loss = g.loss as f64 / k as f64;
                     }
-                    match guarded_step(adam, params, &grad, loss, ctx.step_scale(&ctx.cfg.adam))? {
+                    match guarded_step(adam, params, &grad, loss, scale)? {
                         Ok(info) => stats.grad_norm = info.grad_norm,
                         Err(why) => {
                             stats.skipped = Some(why);
@@ -118,7 +154,8 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                     }
                 }
             }
-            None => {
+            Update::Natural { settings, .. } => {
+                let steps = settings.steps;
                 // Further natural steps refit the same states, as the Adam steps do: each at the
                 // current parameters, with the Fisher of the roll-in's actions scored there.
                 let taken = taken
@@ -126,7 +163,7 @@ impl<T: Task> Learner<T> for AggreVaTeD {
                     .expect("natural steps score the taken actions");
                 let mut first = Some(g);
                 stats.kl = 0.0;
-                for step in 0..ctx.cfg.natural_steps {
+                for step in 0..steps {
                     let g = match first.take() {
                         Some(g) => g,
                         None => ctx.policy.gradients_reusing(
@@ -161,7 +198,26 @@ impl<T: Task> Learner<T> for AggreVaTeD {
         Ok(stats)
     }
 
-    optimizer_state!();
+    fn state(&self) -> Result<serde_json::Value> {
+        match &self.update {
+            Update::Adam { adam, .. } => encode(adam),
+            // The natural gradient carries nothing between iterations.
+            Update::Natural { .. } => Ok(serde_json::Value::Null),
+        }
+    }
+
+    fn restore(&mut self, state: serde_json::Value, _task: &T) -> Result<()> {
+        match &mut self.update {
+            Update::Adam { adam, .. } => *adam = decode(state, "optimizer")?,
+            Update::Natural { .. } if state.is_null() => {}
+            Update::Natural { .. } => {
+                return Err(Error::invalid(
+                    "checkpoint: the natural gradient keeps no optimizer state",
+                ))
+            }
+        }
+        Ok(())
+    }
 }
 
 /// What one natural step did.
@@ -206,10 +262,11 @@ impl AggreVaTeD {
         } else {
             // The scores are written over (the next gradient refills the buffer anyway).
             let scale = Fisher::paper_scale(horizon.round() as usize, batch.lengths.len());
-            let natural = &ctx.cfg.natural.config;
-            let step = ctx
-                .cfg
-                .natural
+            let Update::Natural { solver, .. } = &self.update else {
+                unreachable!("natural steps run under the natural update")
+            };
+            let natural = &solver.config;
+            let step = solver
                 .step_overwriting(scores.view_mut(), scale, &grad)
                 .and_then(|mut step| {
                     if natural.line_search == 0 {

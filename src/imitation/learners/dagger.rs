@@ -8,13 +8,15 @@
 
 use super::sl::likelihood_step;
 use crate::error::Result;
+use crate::imitation::config::DaggerSettings;
+use crate::imitation::learner::{decode, encode, sample_indices, Ctx, Learner, UpdateStats};
 use crate::imitation::policy::NnActor;
 use crate::imitation::rollout::{replay, rollout, Record, RollIn, Trajectory};
 use crate::imitation::task::Task;
-use crate::imitation::train::{decode, encode, sample_indices, Ctx, Learner, UpdateStats};
 use crate::nn::Adam;
 
 pub struct Dagger {
+    settings: DaggerSettings,
     adam: Adam,
     data: Vec<Visited>,
 }
@@ -33,11 +35,13 @@ const RECORD: Record = Record {
 };
 
 impl Dagger {
-    pub fn new(adam: Adam) -> Self {
-        Dagger {
-            adam,
+    /// The learner for a policy of `d` parameters.
+    pub fn new(settings: &DaggerSettings, d: usize) -> Result<Self> {
+        Ok(Dagger {
+            adam: settings.adam.build(d)?,
+            settings: settings.clone(),
             data: Vec::new(),
-        }
+        })
     }
 
     /// Trajectories aggregated so far.
@@ -48,8 +52,9 @@ impl Dagger {
 
 impl<T: Task> Learner<T> for Dagger {
     fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats> {
-        let beta = ctx.cfg.alpha.at(ctx.iteration - 1);
-        let instances = ctx.sample_instances(0);
+        let s = &self.settings;
+        let beta = s.alpha.at(ctx.iteration - 1);
+        let instances = ctx.sample_instances(s.episodes, 0);
         let actor = NnActor {
             policy: ctx.policy,
             params,
@@ -71,11 +76,15 @@ impl<T: Task> Learner<T> for Dagger {
         }));
         let mut last = UpdateStats::default();
         let mut loss = 0.0;
-        let steps = ctx.cfg.dagger_steps;
+        let steps = self.settings.steps;
+        let scale = ctx
+            .cfg
+            .schedule(self.settings.lr_final, self.settings.weight_decay)
+            .at(ctx.iteration, &self.settings.adam);
         for s in 0..steps {
             let pick = sample_indices(
                 self.data.len(),
-                ctx.cfg.episodes.min(self.data.len()),
+                self.settings.episodes.min(self.data.len()),
                 ctx.seed ^ (s as u64 + 1),
             );
             let replayed: Vec<Trajectory> = pick
@@ -91,8 +100,8 @@ impl<T: Task> Learner<T> for Dagger {
                 ctx.policy,
                 params,
                 &batch,
-                ctx.step_scale(&ctx.cfg.adam),
-                (ctx.cfg.input_dropout, ctx.dropout_seed(s as u64)),
+                scale,
+                (self.settings.input_dropout, ctx.dropout_seed(s as u64)),
             )?;
             if last.skipped.is_some() {
                 break;

@@ -1,7 +1,27 @@
 //! The learners, one file each: AggreVaTeD (regular and natural), behaviour cloning (SL),
-//! DAgger and REINFORCE.
+//! SL then REINFORCE, REINFORCE and DAgger; [`build`] makes the one a config names.
 
 pub mod aggrevated;
 pub mod dagger;
 pub mod reinforce;
 pub mod sl;
+pub mod sl_rl;
+
+use super::config::AlgoConfig;
+use super::learner::Learner;
+use super::task::Task;
+use crate::error::Result;
+
+/// The learner of `algo` for a policy of `d` parameters; `None` for the random baseline,
+/// which never trains.
+pub fn build<T: Task>(algo: &AlgoConfig, d: usize) -> Result<Option<Box<dyn Learner<T>>>> {
+    Ok(match algo {
+        AlgoConfig::Aggrevated(s) => Some(Box::new(aggrevated::AggreVaTeD::regular(s, d)?)),
+        AlgoConfig::AggrevatedNatural(s) => Some(Box::new(aggrevated::AggreVaTeD::natural(s)?)),
+        AlgoConfig::Sl(s) => Some(Box::new(sl::Sl::new(s, d)?)),
+        AlgoConfig::SlRl(s) => Some(Box::new(sl_rl::SlThenRl::new(s, d)?)),
+        AlgoConfig::Rl(s) => Some(Box::new(reinforce::Reinforce::new(s, d)?)),
+        AlgoConfig::Dagger(s) => Some(Box::new(dagger::Dagger::new(s, d)?)),
+        AlgoConfig::Random(_) => None,
+    })
+}

@@ -3,25 +3,31 @@
 //! baseline b_t the batch mean of G_t at step t (over the episodes that reach it).
 
 use crate::error::Result;
+use crate::imitation::config::RlSettings;
+use crate::imitation::learner::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::imitation::policy::{actions, episode_batch, per_step, NnActor};
 use crate::imitation::rollout::{rollout, Record, RollIn};
 use crate::imitation::task::Task;
-use crate::imitation::train::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::nn::{Adam, Objective};
 
 pub struct Reinforce {
+    settings: RlSettings,
     adam: Adam,
 }
 
 impl Reinforce {
-    pub fn new(adam: Adam) -> Self {
-        Reinforce { adam }
+    /// The learner for a policy of `d` parameters.
+    pub fn new(settings: &RlSettings, d: usize) -> Result<Self> {
+        Ok(Reinforce {
+            adam: settings.adam.build(d)?,
+            settings: settings.clone(),
+        })
     }
 }
 
 impl<T: Task> Learner<T> for Reinforce {
     fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats> {
-        let instances = ctx.sample_instances(0);
+        let instances = ctx.sample_instances(self.settings.episodes, 0);
         let actor = NnActor {
             policy: ctx.policy,
             params,
@@ -89,7 +95,9 @@ impl<T: Task> Learner<T> for Reinforce {
             params,
             &g.grad,
             stats.loss,
-            ctx.step_scale(&ctx.cfg.rl_adam),
+            ctx.cfg
+                .schedule(self.settings.lr_final, self.settings.weight_decay)
+                .at(ctx.iteration, &self.settings.adam),
         )? {
             Ok(info) => stats.grad_norm = info.grad_norm,
             Err(why) => stats.skipped = Some(why),

@@ -10,21 +10,25 @@
 //! against 0.859 unperturbed.
 
 use crate::error::Result;
+use crate::imitation::config::{SlSettings, StepScale};
+use crate::imitation::learner::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::imitation::policy::{actions, episode_batch, input_dropout, per_step};
 use crate::imitation::rollout::{rollout, Record, RollIn, Trajectory};
 use crate::imitation::task::Task;
-use crate::imitation::train::{
-    guarded_step, optimizer_state, Ctx, Learner, StepScale, UpdateStats,
-};
 use crate::nn::{Adam, Objective, Policy};
 
 pub struct Sl {
+    settings: SlSettings,
     adam: Adam,
 }
 
 impl Sl {
-    pub fn new(adam: Adam) -> Self {
-        Sl { adam }
+    /// The learner for a policy of `d` parameters.
+    pub fn new(settings: &SlSettings, d: usize) -> Result<Self> {
+        Ok(Sl {
+            adam: settings.adam.build(d)?,
+            settings: settings.clone(),
+        })
     }
 }
 
@@ -75,7 +79,7 @@ impl<T: Task> Learner<T> for Sl {
         let expert = rollout::<T, crate::imitation::policy::NnActor>(
             ctx.task,
             None,
-            &ctx.sample_instances(0),
+            &ctx.sample_instances(self.settings.episodes, 0),
             RollIn::Mixture { alpha: 1.0 },
             record,
             ctx.seed,
@@ -87,8 +91,10 @@ impl<T: Task> Learner<T> for Sl {
             ctx.policy,
             params,
             &batch,
-            ctx.step_scale(&ctx.cfg.adam),
-            (ctx.cfg.input_dropout, ctx.dropout_seed(0)),
+            ctx.cfg
+                .schedule(self.settings.lr_final, self.settings.weight_decay)
+                .at(ctx.iteration, &self.settings.adam),
+            (self.settings.input_dropout, ctx.dropout_seed(0)),
         )?;
         stats.alpha = 1.0;
         Ok(stats)

@@ -1,0 +1,197 @@
+//! Parsing model files: the best policy of a run with what it was trained on and how, and the
+//! model loaded back into a task for new data.
+
+use super::tasks::{recognized, split_task_with, system};
+use super::training::{CheckedParserConfig, ParserConfig};
+use super::{Appearance, Recognition};
+use crate::algebra::convert::ROOT;
+use crate::algebra::dataset::{Dataset, Split};
+use crate::algebra::recognize::SymbolClassifier;
+use crate::error::{Error, Result};
+use crate::imitation::task::Task;
+use crate::imitation::train::TrainOutcome;
+use crate::nn::{Model, Policy};
+use crate::parsing::tree::DepTree;
+use crate::parsing::{FeatureSet, ParseInstance, ParsingTask};
+use serde::{Deserialize, Serialize};
+
+/// The task name in parsing model files.
+pub const PARSING_TASK: &str = "arc-eager";
+
+/// What a parsing model file records about its training, beside the architecture.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ParsingTraining {
+    pub dataset: String,
+    pub features: FeatureSet,
+    /// HoG values per symbol in the data (the recognizer's input, with geometry).
+    pub appearance_dim: usize,
+    #[serde(default)]
+    pub appearance: Appearance,
+    /// The recognizer behind posterior appearance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recognizer: Option<SymbolClassifier>,
+    pub config: ParserConfig,
+    pub best_iteration: usize,
+    pub uas: UasTriple,
+    pub seconds: f64,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub struct UasTriple {
+    pub train: f64,
+    pub validation: f64,
+    pub test: f64,
+}
+
+/// Packs the best policy of a run into a model file's contents.
+pub fn parsing_model(
+    policy: &dyn Policy<f32>,
+    outcome: &TrainOutcome,
+    cfg: &CheckedParserConfig,
+    ds: &Dataset,
+    features: FeatureSet,
+    appearance: Appearance,
+    recognition: Option<&Recognition>,
+) -> Result<Model> {
+    let system = system(features);
+    let actions = (0..system.num_actions())
+        .map(|a| format!("{:?}", system.transition(a).expect("in the table")))
+        .collect();
+    let training = ParsingTraining {
+        dataset: ds.meta.name.clone(),
+        features,
+        appearance_dim: ds.meta.hog_dim,
+        appearance,
+        recognizer: recognition
+            .filter(|_| appearance.needs_recognizer())
+            .map(|r| r.classifier.clone()),
+        config: cfg.unchecked(),
+        best_iteration: outcome.best_iteration,
+        uas: UasTriple {
+            train: outcome.train,
+            validation: outcome.validation,
+            test: outcome.test,
+        },
+        seconds: outcome.seconds,
+    };
+    let json = serde_json::to_value(&training).map_err(|e| Error::invalid(e.to_string()))?;
+    Model::new(
+        policy,
+        outcome.best_params.clone(),
+        PARSING_TASK,
+        actions,
+        json,
+    )
+}
+
+/// A parsing model loaded back: its policy, parameters and feature set.
+pub struct ParsingModel {
+    pub model: Model,
+    pub policy: Box<dyn Policy<f32>>,
+    pub training: ParsingTraining,
+}
+
+impl ParsingModel {
+    pub fn load(path: &std::path::Path) -> Result<ParsingModel> {
+        let model = Model::load(path)?;
+        if model.header.task != PARSING_TASK {
+            return Err(Error::invalid(format!(
+                "{}: a model of task '{}', not a parser ({PARSING_TASK})",
+                path.display(),
+                model.header.task
+            )));
+        }
+        let training: ParsingTraining = serde_json::from_value(model.header.training.clone())
+            .map_err(|e| {
+                Error::invalid(format!("{}: not a parsing model ({e})", path.display()))
+            })?;
+        let policy = model.policy()?;
+        Ok(ParsingModel {
+            model,
+            policy,
+            training,
+        })
+    }
+
+    /// The task of `split` of `ds`, built as the model was trained; shapes are checked.
+    pub fn task(&self, ds: &Dataset, split: Split) -> Result<ParsingTask> {
+        if ds.meta.hog_dim != self.training.appearance_dim {
+            return Err(Error::invalid(format!(
+                "dataset {} has {} HoG values per symbol, the model was trained on {}",
+                ds.meta.name, ds.meta.hog_dim, self.training.appearance_dim
+            )));
+        }
+        let t = &self.training;
+        let task = split_task_with(
+            ds,
+            split,
+            t.features,
+            t.appearance,
+            t.recognizer.as_ref(),
+            None,
+        )?;
+        self.model.check_dims(task.obs_dim(), task.num_actions())?;
+        if let Some(c) = self.policy.context_dim() {
+            if c != task.context_dim() {
+                return Err(Error::invalid(format!(
+                    "the model reads {c}-wide input sequences, the data gives {}",
+                    task.context_dim()
+                )));
+            }
+        }
+        Ok(task)
+    }
+
+    /// A task over sentences given as instances (e.g. [`ParseInstance::to_parse`]).
+    pub fn task_for(&self, instances: Vec<ParseInstance>) -> Result<ParsingTask> {
+        if let Some(i) = instances
+            .iter()
+            .find(|i| i.appearance.ncols() != self.training.appearance_dim)
+        {
+            return Err(Error::invalid(format!(
+                "{}: {} appearance features per token, the model was trained on {}",
+                i.id,
+                i.appearance.ncols(),
+                self.training.appearance_dim
+            )));
+        }
+        let t = &self.training;
+        let instances =
+            match (t.appearance, &t.recognizer) {
+                (Appearance::Hog, _) => instances,
+                (Appearance::Gold, _) => return Err(Error::invalid(
+                    "a gold-class diagnostic model cannot parse: it needs the gold symbol classes",
+                )),
+                (a, Some(clf)) => instances
+                    .into_iter()
+                    .map(|inst| recognized(inst, clf, a))
+                    .collect::<Result<_>>()?,
+                (_, None) => {
+                    return Err(Error::invalid(
+                        "the model reads symbol posteriors and holds no recognizer",
+                    ))
+                }
+            };
+        let system = system(t.features);
+        let instances = if system.is_labelled() {
+            // The stand-in gold trees of sentences to parse carry no labels; a labelled
+            // oracle needs some (its costs are meaningless here anyway).
+            instances
+                .into_iter()
+                .map(|mut inst| {
+                    if inst.gold.labels().is_none() {
+                        let root = vec![ROOT.to_string(); inst.len()];
+                        inst.gold = DepTree::new(inst.gold.heads().to_vec(), Some(root))
+                            .map_err(|e| Error::invalid(format!("{}: {e}", inst.id)))?;
+                    }
+                    Ok(inst)
+                })
+                .collect::<Result<_>>()?
+        } else {
+            instances
+        };
+        let task = ParsingTask::new(system, instances, t.features)?;
+        self.model.check_dims(task.obs_dim(), task.num_actions())?;
+        Ok(task)
+    }
+}
