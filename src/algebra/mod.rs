@@ -4,14 +4,19 @@
 //!
 //! The path from ink to what a parser consumes:
 //! [`crohme::read_crohme`] or [`synth::generate`] -> [`InkExpression`] (strokes per symbol in
-//! x-min order + gold tree) -> [`dataset::featurize`] (or [`dataset::from_crohme`],
-//! [`synth::synthetic_dataset`]) -> [`dataset::Dataset`] of [`dataset::Expression`]s (per
-//! symbol: class, class id, HoG + geometry features; gold labelled `DepTree`, writer, split),
-//! saved and loaded with [`dataset::Dataset::save`] / [`dataset::Dataset::open`].
+//! x-min order + gold tree) -> [`dataset::featurize`](fn@dataset::featurize) (or
+//! [`dataset::from_crohme`], [`synth::synthetic_dataset`]) -> [`dataset::Dataset`] of
+//! [`dataset::Expression`]s (per symbol: class, class id, HoG + geometry features; gold labelled
+//! `DepTree`, writer, split), saved and loaded with [`dataset::Dataset::save`] /
+//! [`dataset::Dataset::open`].
 //!
 //! A parser reads `Dataset::open("synthetic")` (the committed default) or a directory written
 //! by `aggrevated data import-crohme`, then iterates `dataset.split(Split::Train)`; position
 //! `p` of an expression is `symbols[p - 1]` and `tree.head(p)` its gold head.
+//!
+//! [`dataset`] is a folder, one file per part (the types in its `mod.rs`; the on-disk format,
+//! loading, featurising, splits, benchmarks, nearest-neighbour diagnostics, stats), each item
+//! re-exported from `dataset` itself.
 
 pub mod baseline;
 pub mod convert;
