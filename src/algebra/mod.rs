@@ -14,9 +14,11 @@
 //! by `aggrevated data import-crohme`, then iterates `dataset.split(Split::Train)`; position
 //! `p` of an expression is `symbols[p - 1]` and `tree.head(p)` its gold head.
 //!
-//! [`dataset`] is a folder, one file per part (the types in its `mod.rs`; the on-disk format,
-//! loading, featurising, splits, benchmarks, nearest-neighbour diagnostics, stats), each item
-//! re-exported from `dataset` itself.
+//! The larger modules are folders, one file per part, their public items re-exported from the
+//! module itself: [`dataset`] (the types in its `mod.rs`; the on-disk format, loading,
+//! featurising, splits, benchmarks, nearest-neighbour diagnostics, stats) and [`synth`] (the
+//! options and entry points in its `mod.rs`; the grammar, the writers, the stroke primitives,
+//! the seeded draws, and the allograph data table).
 
 pub mod baseline;
 pub mod convert;
