@@ -16,9 +16,10 @@
 //!
 //! The larger modules are folders, one file per part, their public items re-exported from the
 //! module itself: [`dataset`] (the types in its `mod.rs`; the on-disk format, loading,
-//! featurising, splits, benchmarks, nearest-neighbour diagnostics, stats) and [`synth`] (the
+//! featurising, splits, benchmarks, nearest-neighbour diagnostics, stats), [`synth`] (the
 //! options and entry points in its `mod.rs`; the grammar, the writers, the stroke primitives,
-//! the seeded draws, and the allograph data table).
+//! the seeded draws, and the allograph data table) and [`recognize`] (the symbol recognizer's
+//! config, inputs, classifier and its training, temperature, extra training data).
 
 pub mod baseline;
 pub mod convert;

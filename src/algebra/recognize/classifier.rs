@@ -1,0 +1,490 @@
+//! The trained classifier: input standardisation, a ReLU MLP (or several, averaged) fitted with
+//! Adam on minibatch cross-entropy, its posteriors and predictions.
+
+use ndarray::{s, Array2, Array3, ArrayView2, Axis};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+use super::config::RecognizerConfig;
+use super::inputs::{inputs, SHAPE_DIM};
+use super::temperature::temper;
+use crate::error::{Error, Result};
+use crate::nn::{
+    Actions, Activation, AdamConfig, DistBatch, EpisodeBatch, HeadConfig, MlpPolicy,
+    MlpPolicyConfig, Objective, Policy,
+};
+
+fn is_one(t: &f64) -> bool {
+    *t == 1.0
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// A trained classifier: input standardisation, network, parameters, class names.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SymbolClassifier {
+    pub classes: Vec<String>,
+    mean: Vec<f32>,
+    scale: Vec<f32>,
+    network: MlpPolicyConfig,
+    params: Vec<f32>,
+    /// Parameters of the further members (none for one network), averaged with `params`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    more: Vec<Vec<f32>>,
+    /// Online feature columns its inputs end with; 0 for HoG and shape only (and for
+    /// classifiers saved before online features existed).
+    #[serde(default)]
+    ink_dim: usize,
+    /// [`RecognizerConfig::temperature`] its posteriors are tempered with.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    temperature: f64,
+}
+
+impl SymbolClassifier {
+    /// Trains on rows `x` (from [`inputs`], the last `ink_dim` columns online features)
+    /// labelled `y` (indices into `classes`).
+    pub fn fit(
+        x: ArrayView2<f32>,
+        y: &[usize],
+        classes: Vec<String>,
+        ink_dim: usize,
+        cfg: &RecognizerConfig,
+        seed: u64,
+    ) -> Result<SymbolClassifier> {
+        cfg.validate()?;
+        let (n, d) = x.dim();
+        if ink_dim + SHAPE_DIM > d {
+            return Err(Error::invalid(format!(
+                "recognizer: {d} inputs cannot end with {ink_dim} online features"
+            )));
+        }
+        if n == 0 || y.len() != n {
+            return Err(Error::invalid(format!(
+                "recognizer: {n} training rows, {} labels",
+                y.len()
+            )));
+        }
+        if let Some(&bad) = y.iter().find(|&&c| c >= classes.len()) {
+            return Err(Error::invalid(format!(
+                "recognizer: label {bad} of {} classes",
+                classes.len()
+            )));
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid("recognizer: a training input is not finite"));
+        }
+        let mean = x.mean_axis(Axis(0)).expect("n > 0");
+        let std = x.std_axis(Axis(0), 0.0);
+        let scale: Vec<f32> = std.iter().map(|&s| 1.0 / s.max(1e-3)).collect();
+        let network = MlpPolicyConfig {
+            obs_dim: d,
+            hidden: cfg.hidden.clone(),
+            activation: Activation::Relu,
+            head: HeadConfig::Categorical {
+                actions: classes.len(),
+            },
+        };
+        let policy = network.build()?;
+        let mut clf = SymbolClassifier {
+            classes,
+            mean: mean.to_vec(),
+            scale,
+            params: Vec::new(),
+            more: Vec::new(),
+            network,
+            ink_dim,
+            temperature: 1.0,
+        };
+        let z = clf.standardise(x);
+        for m in 0..cfg.members {
+            // Member 0 keeps the seed, so one member is the classifier of before.
+            let params = train(
+                &policy,
+                z.view(),
+                y,
+                cfg,
+                seed.wrapping_add(7919 * m as u64),
+            )?;
+            if m == 0 {
+                clf.params = params;
+            } else {
+                clf.more.push(params);
+            }
+        }
+        Ok(clf)
+    }
+
+    /// Standardised copy in row-major layout (the network reads rows as contiguous slices).
+    fn standardise(&self, x: ArrayView2<f32>) -> Array2<f32> {
+        let mut z = x.as_standard_layout().into_owned();
+        for mut row in z.rows_mut() {
+            for ((v, m), s) in row.iter_mut().zip(&self.mean).zip(&self.scale) {
+                *v = (*v - m) * s;
+            }
+        }
+        z
+    }
+
+    pub fn input_dim(&self) -> usize {
+        self.mean.len()
+    }
+
+    fn members(&self) -> impl Iterator<Item = &Vec<f32>> {
+        std::iter::once(&self.params).chain(&self.more)
+    }
+
+    /// Networks whose posteriors it averages.
+    pub fn num_members(&self) -> usize {
+        1 + self.more.len()
+    }
+
+    /// Online feature columns it reads (0: none).
+    pub fn ink_dim(&self) -> usize {
+        self.ink_dim
+    }
+
+    /// Its inputs for symbols with these features: `ink` is dropped when it reads none, and
+    /// must have its width otherwise.
+    pub fn inputs_for(
+        &self,
+        hog: ArrayView2<f32>,
+        geometry: ArrayView2<f32>,
+        ink: ArrayView2<f32>,
+    ) -> Result<Array2<f32>> {
+        if self.ink_dim == 0 {
+            return inputs(hog, geometry, ink.slice(s![.., ..0]));
+        }
+        if ink.ncols() != self.ink_dim {
+            return Err(Error::invalid(format!(
+                "the recognizer reads {} online features per symbol, the data has {}{}",
+                self.ink_dim,
+                ink.ncols(),
+                if ink.ncols() == 0 {
+                    " (a dataset prepared before them: import it again)"
+                } else {
+                    ""
+                }
+            )));
+        }
+        inputs(hog, geometry, ink)
+    }
+
+    /// Class posteriors, one row per input row.
+    pub fn posteriors(&self, x: ArrayView2<f32>) -> Result<Array2<f32>> {
+        if x.ncols() != self.input_dim() {
+            return Err(Error::invalid(format!(
+                "recognizer reads {} inputs per symbol, got {}",
+                self.input_dim(),
+                x.ncols()
+            )));
+        }
+        let n = x.nrows();
+        let c = self.classes.len();
+        if n == 0 {
+            return Ok(Array2::zeros((0, c)));
+        }
+        let policy: MlpPolicy = self.network.build()?;
+        let need = Policy::<f32>::num_params(&policy);
+        if let Some(bad) = self.members().find(|p| p.len() != need) {
+            return Err(Error::invalid(format!(
+                "recognizer has {} parameters, its network needs {need}",
+                bad.len()
+            )));
+        }
+        let z = self.standardise(x);
+        let batch = EpisodeBatch {
+            obs: z.insert_axis(Axis(0)),
+            lengths: vec![1; n],
+            legal: None,
+            context: None,
+        };
+        let mut mean = Array2::zeros((n, c));
+        for params in self.members() {
+            match policy.forward(params, &batch)?.dist {
+                DistBatch::Categorical { probs, .. } => mean += &probs.index_axis(Axis(0), 0),
+                DistBatch::Gaussian { .. } => unreachable!("a categorical head"),
+            }
+        }
+        let mut mean = mean / self.num_members() as f32;
+        temper(&mut mean, self.temperature);
+        Ok(mean)
+    }
+
+    /// The same classifier with its posteriors tempered by `t` (see [`temper`]).
+    pub fn with_temperature(mut self, t: f64) -> SymbolClassifier {
+        self.temperature = t;
+        self
+    }
+
+    pub fn temperature(&self) -> f64 {
+        self.temperature
+    }
+
+    /// The most probable class of each row.
+    pub fn predict(&self, x: ArrayView2<f32>) -> Result<Vec<usize>> {
+        let p = self.posteriors(x)?;
+        Ok(p.rows()
+            .into_iter()
+            .map(|r| {
+                r.iter()
+                    .enumerate()
+                    .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
+                    .0
+            })
+            .collect())
+    }
+}
+
+/// One network fitted to standardised rows `z` from `seed`: Adam on minibatch cross-entropy.
+fn train(
+    policy: &MlpPolicy,
+    z: ArrayView2<f32>,
+    y: &[usize],
+    cfg: &RecognizerConfig,
+    seed: u64,
+) -> Result<Vec<f32>> {
+    let (n, d) = z.dim();
+    let mut params = Policy::<f32>::init_params(policy, seed);
+    let adam_cfg = AdamConfig {
+        lr: cfg.lr,
+        clip_norm: Some(10.0),
+        ..AdamConfig::default()
+    };
+    let mut adam = adam_cfg.build(params.len())?;
+    let mut rng = StdRng::seed_from_u64(seed ^ 0x5ec0_91e5);
+    let mut order: Vec<usize> = (0..n).collect();
+    let decay = (cfg.lr * cfg.weight_decay) as f32;
+    for epoch in 0..cfg.epochs {
+        for i in (1..n).rev() {
+            order.swap(i, rng.random_range(0..=i));
+        }
+        for chunk in order.chunks(cfg.batch) {
+            let b = chunk.len();
+            let mut obs = Array3::zeros((1, b, d));
+            let mut labels = Array2::zeros((1, b));
+            for (k, &i) in chunk.iter().enumerate() {
+                obs.slice_mut(s![0, k, ..]).assign(&z.row(i));
+                labels[[0, k]] = y[i];
+            }
+            let batch = EpisodeBatch {
+                obs,
+                lengths: vec![1; b],
+                legal: None,
+                context: None,
+            };
+            let adv = Array2::from_elem((1, b), -1.0 / b as f32);
+            let g = policy.gradients(
+                &params,
+                &batch,
+                &Objective::LogProbAdvantage {
+                    actions: &Actions::Discrete(labels),
+                    advantages: &adv,
+                },
+                None,
+            )?;
+            if !g.loss.is_finite() || g.grad.iter().any(|v| !v.is_finite()) {
+                return Err(Error::invalid(format!(
+                    "recognizer: non-finite loss or gradient in epoch {epoch}"
+                )));
+            }
+            adam.step(&mut params, &g.grad)?;
+            if decay > 0.0 {
+                for p in params.iter_mut() {
+                    *p -= decay * *p;
+                }
+            }
+        }
+    }
+    Ok(params)
+}
+
+/// Fraction of `x`'s rows classified as `y`.
+pub fn accuracy(clf: &SymbolClassifier, x: ArrayView2<f32>, y: &[usize]) -> Result<f64> {
+    Ok(fraction_right(&clf.predict(x)?, y))
+}
+
+/// Fraction of predictions equal to their label.
+pub fn fraction_right(predicted: &[usize], y: &[usize]) -> f64 {
+    let right = predicted.iter().zip(y).filter(|(p, y)| p == y).count();
+    right as f64 / y.len().max(1) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::algebra::recognize::config::Temperature;
+    use rand_distr::{Distribution, Normal};
+
+    /// Three classes of noisy prototypes in a 12-wide "HoG", with box sizes.
+    fn blobs(n: usize, seed: u64) -> (Array2<f32>, Vec<usize>) {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let noise = Normal::new(0.0f32, 0.3).unwrap();
+        let mut x = Array2::zeros((n, 12 + SHAPE_DIM));
+        let mut y = Vec::new();
+        for i in 0..n {
+            let c = i % 3;
+            for j in 0..12 {
+                let proto = if j % 3 == c { 1.0 } else { 0.0 };
+                x[[i, j]] = proto + noise.sample(&mut rng);
+            }
+            x[[i, 12]] = 1.0;
+            x[[i, 13]] = 1.0;
+            y.push(c);
+        }
+        (x, y)
+    }
+
+    fn classes() -> Vec<String> {
+        ["a", "b", "c"].map(String::from).to_vec()
+    }
+
+    fn small() -> RecognizerConfig {
+        RecognizerConfig {
+            hidden: vec![16],
+            epochs: 20,
+            ..RecognizerConfig::default()
+        }
+    }
+
+    #[test]
+    fn learns_separable_classes_and_is_seeded() {
+        let (x, y) = blobs(300, 1);
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7).unwrap();
+        let (xt, yt) = blobs(150, 2);
+        let acc = accuracy(&clf, xt.view(), &yt).unwrap();
+        assert!(acc > 0.95, "held-out accuracy {acc}");
+        let p = clf.posteriors(xt.view()).unwrap();
+        assert_eq!(p.dim(), (150, 3));
+        for r in p.rows() {
+            assert!((r.sum() - 1.0).abs() < 1e-5);
+        }
+        let again = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7).unwrap();
+        assert_eq!(again.params, clf.params, "same seed, same classifier");
+        let other = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 8).unwrap();
+        assert_ne!(other.params, clf.params);
+        // A saved classifier predicts the same.
+        let back: SymbolClassifier =
+            serde_json::from_str(&serde_json::to_string(&clf).unwrap()).unwrap();
+        assert_eq!(back.posteriors(xt.view()).unwrap(), p);
+    }
+
+    #[test]
+    fn members_average_the_posteriors_of_networks_from_successive_seeds() {
+        let (x, y) = blobs(150, 1);
+        let (xt, _) = blobs(40, 2);
+        let three = RecognizerConfig {
+            members: 3,
+            ..small()
+        };
+        let bag = SymbolClassifier::fit(x.view(), &y, classes(), 0, &three, 7).unwrap();
+        assert_eq!(bag.num_members(), 3);
+        let mut mean = Array2::<f32>::zeros((40, 3));
+        for m in 0..3u64 {
+            let one =
+                SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7 + 7919 * m).unwrap();
+            assert_eq!(one.num_members(), 1);
+            mean += &one.posteriors(xt.view()).unwrap();
+            if m == 0 {
+                assert_eq!(
+                    one.params, bag.params,
+                    "member 0 is the one-network classifier"
+                );
+            }
+        }
+        mean /= 3.0;
+        let got = bag.posteriors(xt.view()).unwrap();
+        for (a, b) in got.iter().zip(&mean) {
+            assert!((a - b).abs() < 1e-6);
+        }
+        let back: SymbolClassifier =
+            serde_json::from_str(&serde_json::to_string(&bag).unwrap()).unwrap();
+        assert_eq!(back.posteriors(xt.view()).unwrap(), got);
+        let none = RecognizerConfig {
+            members: 0,
+            ..small()
+        };
+        assert!(none.validate().unwrap_err().to_string().contains("members"));
+    }
+
+    #[test]
+    fn temperature_softens_posteriors_without_changing_their_order() {
+        let (x, y) = blobs(150, 1);
+        let (xt, _) = blobs(40, 2);
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7).unwrap();
+        let sharp = clf.posteriors(xt.view()).unwrap();
+        let mut same = sharp.clone();
+        temper(&mut same, 1.0);
+        assert_eq!(same, sharp, "temperature 1 leaves posteriors as they are");
+        let json = serde_json::to_string(&clf).unwrap();
+        assert!(
+            !json.contains("temperature"),
+            "untempered files are as before"
+        );
+        let soft_clf = clf.clone().with_temperature(4.0);
+        let soft = soft_clf.posteriors(xt.view()).unwrap();
+        let entropy = |r: ndarray::ArrayView1<f32>| -> f32 {
+            r.iter().filter(|&&p| p > 0.0).map(|&p| -p * p.ln()).sum()
+        };
+        let argmax = |r: ndarray::ArrayView1<f32>| {
+            (0..r.len()).max_by(|&a, &b| r[a].total_cmp(&r[b])).unwrap()
+        };
+        let mut softer = 0;
+        for (a, b) in sharp.rows().into_iter().zip(soft.rows()) {
+            assert!((b.sum() - 1.0).abs() < 1e-5);
+            assert_eq!(argmax(a), argmax(b));
+            assert!(entropy(b) >= entropy(a) - 1e-6);
+            softer += (entropy(b) > entropy(a) + 1e-3) as usize;
+            // p^(1/4) renormalised, by hand.
+            let z: f32 = a.iter().map(|p| p.powf(0.25)).sum();
+            for (p, q) in a.iter().zip(b) {
+                assert!((p.powf(0.25) / z - q).abs() < 1e-5);
+            }
+        }
+        assert!(softer > 20, "{softer} of 40 rows softened");
+        let back: SymbolClassifier =
+            serde_json::from_str(&serde_json::to_string(&soft_clf).unwrap()).unwrap();
+        assert_eq!(back.temperature(), 4.0);
+        assert_eq!(back.posteriors(xt.view()).unwrap(), soft);
+        for t in [0.0, -1.0, f64::NAN] {
+            let bad = RecognizerConfig {
+                temperature: Temperature::Fixed(t),
+                ..small()
+            };
+            assert!(bad
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .contains("temperature"));
+        }
+    }
+
+    #[test]
+    fn bad_input_is_an_error() {
+        let (x, y) = blobs(30, 1);
+        let fit = |x: ArrayView2<f32>, y: &[usize], cfg: &RecognizerConfig| {
+            SymbolClassifier::fit(x, y, classes(), 0, cfg, 1)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(fit(x.view(), &y[..10], &small()).contains("labels"));
+        let mut wrong = y.clone();
+        wrong[4] = 3;
+        assert!(fit(x.view(), &wrong, &small()).contains("label 3"));
+        let mut nan = x.clone();
+        nan[[2, 2]] = f32::NAN;
+        assert!(fit(nan.view(), &y, &small()).contains("not finite"));
+        let zero = RecognizerConfig {
+            epochs: 0,
+            ..small()
+        };
+        assert!(fit(x.view(), &y, &zero).contains("epochs"));
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 1).unwrap();
+        let narrow = Array2::<f32>::zeros((2, 5));
+        assert!(clf.posteriors(narrow.view()).is_err());
+        let geometry = Array2::<f32>::zeros((3, 5));
+        assert!(inputs(narrow.view(), geometry.view(), Array2::zeros((3, 0)).view()).is_err());
+    }
+}

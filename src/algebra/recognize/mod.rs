@@ -1,0 +1,33 @@
+//! A symbol classifier whose class posteriors a parser can read beside (or instead of) HoG.
+//!
+//! Why: recognising the symbol is most of what the parser's network has to learn from 321
+//! training equations (given every symbol's gold class as its appearance, AggreVaTeD's MLP
+//! parser does far better than from HoG; the figures are in docs/results.md). A classifier
+//! trained on every training symbol at once learns it from ten times more examples than the
+//! parser's per-decision gradient sees.
+//!
+//! Input per symbol: HoG, box width and height and log aspect ratio (in median symbol heights),
+//! and optionally the online pen features of [`super::ink`], standardised with the training
+//! mean and spread. Network: ReLU MLP, softmax over the classes,
+//! cross-entropy, Adam with decoupled weight decay, seeded minibatches.
+//!
+//! # Modules
+//! - [`config`]: the hyperparameters ([`RecognizerConfig`], [`Temperature`]) and their checks.
+//! - [`inputs`](mod@inputs): the classifier's input rows from a dataset's symbols.
+//! - [`classifier`]: the network, its training and its posteriors ([`SymbolClassifier`]).
+//! - [`temperature`]: tempering posteriors and fitting the temperature.
+//! - [`extra_data`]: symbols another prepared dataset lends the training ([`ExtraData`]).
+//!
+//! Everything public is re-exported here, so `recognize::X` names every item.
+
+pub mod classifier;
+pub mod config;
+pub mod extra_data;
+pub mod inputs;
+pub mod temperature;
+
+pub use classifier::{accuracy, fraction_right, SymbolClassifier};
+pub use config::{RecognizerConfig, Temperature};
+pub use extra_data::ExtraData;
+pub use inputs::{ink_dim_for, inputs, split_rows, symbol_rows, SHAPE_DIM};
+pub use temperature::{fit_temperature, temper, tempered_nll, TEMPERATURE_RANGE};
