@@ -6,6 +6,10 @@
 //! `step` returning a cost (= −reward, the learners minimise costs) with gymnasium's
 //! terminated / truncated flags, and `snapshot` / `restore` for bit-identical continuation
 //! (Monte-Carlo cost-to-go from any state).
+//!
+//! Hopper and Walker ([`walkers`]) run on the private `planar` simulator, a folder with one
+//! file per part: the robot description, building the rapier multibody, MuJoCo's soft
+//! constraints, and the step.
 
 pub mod acrobot;
 pub mod cartpole;
