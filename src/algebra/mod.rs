@@ -4,14 +4,22 @@
 //!
 //! The path from ink to what a parser consumes:
 //! [`crohme::read_crohme`] or [`synth::generate`] -> [`InkExpression`] (strokes per symbol in
-//! x-min order + gold tree) -> [`dataset::featurize`] (or [`dataset::from_crohme`],
-//! [`synth::synthetic_dataset`]) -> [`dataset::Dataset`] of [`dataset::Expression`]s (per
-//! symbol: class, class id, HoG + geometry features; gold labelled `DepTree`, writer, split),
-//! saved and loaded with [`dataset::Dataset::save`] / [`dataset::Dataset::open`].
+//! x-min order + gold tree) -> [`dataset::featurize`](fn@dataset::featurize) (or
+//! [`dataset::from_crohme`], [`synth::synthetic_dataset`]) -> [`dataset::Dataset`] of
+//! [`dataset::Expression`]s (per symbol: class, class id, HoG + geometry features; gold labelled
+//! `DepTree`, writer, split), saved and loaded with [`dataset::Dataset::save`] /
+//! [`dataset::Dataset::open`].
 //!
 //! A parser reads `Dataset::open("synthetic")` (the committed default) or a directory written
 //! by `aggrevated data import-crohme`, then iterates `dataset.split(Split::Train)`; position
 //! `p` of an expression is `symbols[p - 1]` and `tree.head(p)` its gold head.
+//!
+//! The larger modules are folders, one file per part, their public items re-exported from the
+//! module itself: [`dataset`] (the types in its `mod.rs`; the on-disk format, loading,
+//! featurising, splits, benchmarks, nearest-neighbour diagnostics, stats), [`synth`] (the
+//! options and entry points in its `mod.rs`; the grammar, the writers, the stroke primitives,
+//! the seeded draws, and the allograph data table) and [`recognize`] (the symbol recognizer's
+//! config, inputs, classifier and its training, temperature, extra training data).
 
 pub mod baseline;
 pub mod convert;
