@@ -12,8 +12,8 @@ use serde::Serialize;
 
 use crate::nn::heads::{Action, Actions, HeadConfig};
 use crate::nn::layers::Activation;
-use crate::nn::lstm::LstmPolicyConfig;
-use crate::nn::mlp::MlpPolicyConfig;
+use crate::nn::lstm_policy::LstmPolicyConfig;
+use crate::nn::mlp_policy::MlpPolicyConfig;
 use crate::nn::natural::{
     conjugate_gradient, conjugate_gradient_gram, woodbury, Fisher, NaturalConfig, Solver,
 };

@@ -1,4 +1,6 @@
-//! Pieces shared by the policy implementations.
+//! Pieces shared by the policy implementations ([`super::mlp_policy`],
+//! [`super::lstm_policy`], [`super::seq2seq`]): above the [`Policy`](super::policy::Policy)
+//! trait's types, below the policies.
 
 use ndarray::{s, Array3, ArrayView2, Axis};
 
@@ -7,6 +9,9 @@ use super::params::{reduce_per_episode, reduce_sum, GradOp, Layout, Reduce};
 use super::policy::GradOut;
 use super::real::Real;
 use crate::{Error, Result};
+
+/// Gain of the output layer: small, so that a fresh policy is close to uniform / zero-mean.
+pub(crate) const OUT_GAIN: f64 = 0.1;
 
 /// A channel's head gradient with padded steps forced to zero (so that a hand-made gradient
 /// cannot leak padding into a summed gradient).

@@ -5,31 +5,26 @@
 //! compact binary form: the magic line `AGGREVATED-POLICY\n`, the header length as u64 LE,
 //! the JSON header (everything but the parameters), then the parameters as f32 LE. Writes go
 //! to a temporary file in the same directory that is then renamed over the target.
+//!
+//! The top of the neural core: a model file rebuilds its policy from the [`Architecture`]
+//! (defined in [`super::architecture`], re-exported here), so [`Architecture::build`], which
+//! needs every policy, is here too.
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::lstm::LstmPolicyConfig;
-use super::mlp::MlpPolicyConfig;
+pub use super::architecture::Architecture;
 use super::policy::Policy;
 use super::real::Real;
-use super::seq2seq::Seq2SeqConfig;
 use crate::{Error, Result};
 
 pub const MODEL_FORMAT: &str = "aggrevated-policy";
 pub const MODEL_VERSION: u32 = 1;
 const MAGIC: &[u8] = b"AGGREVATED-POLICY\n";
 
-/// A policy's architecture with every dimension.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "type", rename_all = "lowercase")]
-pub enum Architecture {
-    Mlp(MlpPolicyConfig),
-    Lstm(LstmPolicyConfig),
-    Seq2Seq(Seq2SeqConfig),
-}
-
+// Here rather than with the type (in `architecture.rs`, below the `Policy` trait): building
+// needs every policy, and the model files are the layer above them all.
 impl Architecture {
     /// Validates the dimensions and builds the policy.
     pub fn build<F: Real>(&self) -> Result<Box<dyn Policy<F>>> {

@@ -1,5 +1,10 @@
 //! The one policy trait that parsing and control learners use, and the batch types it reads.
 //!
+//! The trait sits above the building blocks (its [`Trace`] keeps their caches: MLP, LSTM,
+//! attention, the pointer encoder) and above [`super::architecture`] (what
+//! [`Policy::architecture`] returns); the policies implementing it are above it, in
+//! [`super::mlp_policy`], [`super::lstm_policy`] and [`super::seq2seq`].
+//!
 //! A learner records K episodes, pads them into an [`EpisodeBatch`] (time-major, per-episode
 //! lengths), runs [`Policy::forward`] once, turns its objective into a [`HeadGrad`] per
 //! gradient it wants, and calls [`Policy::backward`] once with one [`Channel`] per gradient:
@@ -61,11 +66,13 @@
 
 use ndarray::{s, Array2, Array3, ArrayView2};
 
+use super::architecture::Architecture;
+use super::attention::Attended;
 use super::heads::{Actions, DistBatch, Head, HeadGrad};
 use super::lstm::LstmCache;
 use super::mlp::MlpCache;
-use super::model::Architecture;
 use super::params::{Layout, Reduce};
+use super::pointer::Pointed;
 use super::real::Real;
 use crate::{Error, Result};
 
@@ -266,8 +273,8 @@ pub(crate) enum Cache<F> {
     Seq2Seq {
         enc: LstmCache<F>,
         dec: LstmCache<F>,
-        pointed: Option<Box<super::seq2seq::Pointed<F>>>,
-        attended: Option<Box<super::attention::Attended<F>>>,
+        pointed: Option<Box<Pointed<F>>>,
+        attended: Option<Box<Attended<F>>>,
     },
 }
 

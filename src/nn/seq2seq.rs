@@ -11,47 +11,32 @@
 //! With `attention` (after Luong et al. 2015), the decoder also attends over the encoder's
 //! states at every step (the forward encoder's, or both with pointers; see
 //! [`super::attention`]), and the output layer reads the decoder state and that context.
+//!
+//! The config, [`Seq2SeqConfig`], is defined in [`super::architecture`] and re-exported here;
+//! the pointer encoder's caches are in `pointer.rs`, below the
+//! [`Policy`] trait whose traces hold them.
 
 use ndarray::{linalg::general_mat_mul, s, Array2, Array3, ArrayView2, ArrayView3, Axis};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
-use serde::{Deserialize, Serialize};
 
+use super::architecture::Architecture;
+pub use super::architecture::Seq2SeqConfig;
 use super::attention::Attention;
-use super::common::{check_positive, check_step_obs, head_ops, masked_d_out, reduce, step_dist};
-use super::heads::{DistBatch, Head, HeadConfig};
+use super::common::{
+    check_positive, check_step_obs, head_ops, masked_d_out, reduce, step_dist, OUT_GAIN,
+};
+use super::heads::{DistBatch, Head};
 use super::layers::Linear;
-use super::lstm::{lstm_step, Lstm, LstmCache};
-use super::mlp::OUT_GAIN;
-use super::model::Architecture;
+use super::lstm::{Lstm, LstmCache};
+use super::lstm_policy::lstm_step;
 use super::params::Layout;
+use super::pointer::{attended_memory, memory, reverse_within, Pointed, Reverse};
 use super::policy::{
     check_backward, Cache, Channel, Context, EpisodeBatch, GradOut, Policy, StepState, Trace,
 };
 use super::real::Real;
 use crate::{Error, Result};
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Seq2SeqConfig {
-    /// Width of one input-sequence element (e.g. one HoG vector per symbol).
-    pub context_dim: usize,
-    /// Width of the per-step observation.
-    pub obs_dim: usize,
-    /// Hidden units of both LSTMs.
-    pub hidden: usize,
-    pub head: HeadConfig,
-    /// Leading observation values that are positions in the input sequence (see the module
-    /// documentation); 0, the paper's policy, reads the observation as it is.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub pointers: usize,
-    /// Attention of the decoder over the encoder states (see the module documentation).
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub attention: bool,
-}
-
-fn is_zero(v: &usize) -> bool {
-    *v == 0
-}
 
 impl Seq2SeqConfig {
     pub fn build(&self) -> Result<Seq2SeqPolicy> {
@@ -174,54 +159,6 @@ impl Seq2SeqPolicy {
 struct Encoding<F> {
     forward: LstmCache<F>,
     reverse: Option<Reverse<F>>,
-}
-
-/// The encoder states attention reads: the memory with pointers, else the forward states.
-fn attended_memory<'a, F: Real>(
-    forward: &'a LstmCache<F>,
-    pointed: Option<&'a Pointed<F>>,
-) -> ArrayView3<'a, F> {
-    pointed.map_or(forward.outputs(), |p| p.reverse.memory.view())
-}
-
-/// The backward-direction encoder's input and cache, and the memory `(Te, B, 2H)`: forward and
-/// backward state at every position.
-#[derive(Debug, Clone)]
-pub(crate) struct Reverse<F> {
-    seq: Array3<F>,
-    cache: LstmCache<F>,
-    memory: Array3<F>,
-}
-
-/// What a pointer decoder's backward pass needs beyond the paper's.
-#[derive(Debug, Clone)]
-pub(crate) struct Pointed<F> {
-    reverse: Reverse<F>,
-    input: Array3<F>,
-    at: Array3<isize>,
-}
-
-/// Each sequence's first `lengths[b]` steps in reverse order, zero after.
-fn reverse_within<F: Real>(x: ArrayView3<F>, lengths: &[usize]) -> Array3<F> {
-    let mut out = Array3::zeros(x.raw_dim());
-    for (b, &len) in lengths.iter().enumerate() {
-        for t in 0..len {
-            out.slice_mut(s![t, b, ..])
-                .assign(&x.slice(s![len - 1 - t, b, ..]));
-        }
-    }
-    out
-}
-
-/// `[forward h_t | backward h_t]` at every position `t` (the backward encoder read position
-/// `t` at its step `len - 1 - t`).
-fn memory<F: Real>(fwd: ArrayView3<F>, rev: ArrayView3<F>, lengths: &[usize]) -> Array3<F> {
-    let (t_max, b, h) = fwd.dim();
-    let mut m = Array3::zeros((t_max, b, 2 * h));
-    m.slice_mut(s![.., .., ..h]).assign(&fwd);
-    m.slice_mut(s![.., .., h..])
-        .assign(&reverse_within(rev, lengths));
-    m
 }
 
 impl<F: Real> Policy<F> for Seq2SeqPolicy {

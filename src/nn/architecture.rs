@@ -1,0 +1,64 @@
+//! What each policy is made of: its config (every dimension, as a model file stores it) and
+//! [`Architecture`], the choice among them.
+//!
+//! These are plain data below the [`Policy`](super::policy::Policy) trait, which names
+//! [`Architecture`] in [`Policy::architecture`](super::policy::Policy::architecture). Each
+//! config's `build` lives with the policy it builds ([`super::mlp_policy`],
+//! [`super::lstm_policy`], [`super::seq2seq`]), and [`Architecture::build`], which needs all
+//! three, with the model files in [`super::model`].
+
+use serde::{Deserialize, Serialize};
+
+use super::heads::HeadConfig;
+use super::layers::Activation;
+
+/// A policy's architecture with every dimension.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase")]
+pub enum Architecture {
+    Mlp(MlpPolicyConfig),
+    Lstm(LstmPolicyConfig),
+    Seq2Seq(Seq2SeqConfig),
+}
+
+/// Reactive policy: observation -> MLP -> action distribution.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MlpPolicyConfig {
+    pub obs_dim: usize,
+    /// Hidden layer widths (the paper: `[1000]` for parsing, `[16]` CartPole/Acrobot, `[64]` Hopper/Walker).
+    pub hidden: Vec<usize>,
+    pub activation: Activation,
+    pub head: HeadConfig,
+}
+
+/// Recurrent policy: one LSTM over the observation history, a linear head on its state
+/// (the paper: 32 units for Acrobot with partial observations).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LstmPolicyConfig {
+    pub obs_dim: usize,
+    pub hidden: usize,
+    pub head: HeadConfig,
+}
+
+/// The paper's parsing policy, an encoder and a decoder LSTM (see [`super::seq2seq`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Seq2SeqConfig {
+    /// Width of one input-sequence element (e.g. one HoG vector per symbol).
+    pub context_dim: usize,
+    /// Width of the per-step observation.
+    pub obs_dim: usize,
+    /// Hidden units of both LSTMs.
+    pub hidden: usize,
+    pub head: HeadConfig,
+    /// Leading observation values that are positions in the input sequence (see
+    /// [`super::seq2seq`]); 0, the paper's policy, reads the observation as it is.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub pointers: usize,
+    /// Attention of the decoder over the encoder states (see [`super::seq2seq`]).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub attention: bool,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
