@@ -17,7 +17,7 @@
 # bilstm-auto, seq2seq-ink-extra-auto, bilstm-ink-extra-auto (temperature "auto": each fold's
 # recognizer picks T by its out-of-fold NLL), seq2seq-auto-lr01, bilstm-auto-lr01 ("auto" and
 # the cosine learning rate to 0.1), seq2seq-auto-jitter03 ("auto" and geometry_jitter = 0.3),
-# seq2seq-auto-labels ("auto", and the labelled parser of config [features] labels = true),
+# seq2seq-auto-labels ("auto", and the labelled parser of config [parsing.features] labels = true),
 # seq2seq-j03-lr01-500 and bilstm-j03-lr01-500 (geometry_jitter = 0.3, lr_final = 0.1 and 500
 # iterations whatever --iterations says), seq2seq-ink-extra-j03-lr01-500 and
 # bilstm-ink-extra-j03-lr01-500 (the same with the ink-extra-auto recognizer),
@@ -93,18 +93,30 @@ for row in $rows; do spec "$row" > /dev/null; done
 cargo build --release --quiet
 bin=target/release/aggrevated
 mkdir -p "$out"
+# A row's config: AggreVaTeD with 4 Adam steps per iteration, ALGO more [algo] lines, PARSING
+# lines of [parsing], FEATURES of [parsing.features], RECOGNIZER of [recognizer] (printf escapes).
+write() {
+    local file=$1 algo=$2 parsing=$3 features=$4 recognizer=$5
+    {
+        printf '[algo]\nname = "aggrevated"\nsteps = 4\n%b' "$algo"
+        if [ -n "$parsing" ]; then printf '[parsing]\n%b' "$parsing"; fi
+        if [ -n "$features" ]; then printf '[parsing.features]\n%b' "$features"; fi
+        printf '[recognizer]\n%b\n' "$recognizer"
+    } > "$file"
+}
 # Rows without a temperature in their name read the posteriors untempered, as they were
 # measured before "auto" became the default.
-train='sl_iterations = 200\naggrevated_steps = 4\n'
-printf "$train"'[recognizer]\ntemperature = 1.0\n' > "$base"
-printf "$train"'[recognizer]\nink = true\ntemperature = 1.0\n' > "$out/config-ink.toml"
-printf "$train"'lr_final = 0.1\n[recognizer]\ntemperature = 1.0\n' > "$out/config-lr01.toml"
-printf "$train"'[recognizer]\ntemperature = 2.0\n' > "$out/config-t2.toml"
-printf "$train"'[recognizer]\ntemperature = "auto"\n' > "$out/config-auto.toml"
-printf "$train"'lr_final = 0.1\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-lr01.toml"
-printf "$train"'geometry_jitter = 0.3\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-jitter03.toml"
-printf "$train"'[features]\nlabels = true\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-labels.toml"
-printf "$train"'geometry_jitter = 0.3\nlr_final = 0.1\n[recognizer]\ntemperature = "auto"\n' > "$out/config-auto-jitter03-lr01.toml"
+lr01='lr_final = 0.1\n'
+auto='temperature = "auto"\n'
+write "$base" '' '' '' 'temperature = 1.0\n'
+write "$out/config-ink.toml" '' '' '' 'ink = true\ntemperature = 1.0\n'
+write "$out/config-lr01.toml" "$lr01" '' '' 'temperature = 1.0\n'
+write "$out/config-t2.toml" '' '' '' 'temperature = 2.0\n'
+write "$out/config-auto.toml" '' '' '' "$auto"
+write "$out/config-auto-lr01.toml" "$lr01" '' '' "$auto"
+write "$out/config-auto-jitter03.toml" '' 'geometry_jitter = 0.3\n' '' "$auto"
+write "$out/config-auto-labels.toml" '' '' 'labels = true\n' "$auto"
+write "$out/config-auto-jitter03-lr01.toml" "$lr01" 'geometry_jitter = 0.3\n' '' "$auto"
 # A benchmark imported from ../shared/data/crohme into OUT/data, unless there already.
 imported() {
     local d="$out/data/$1"
@@ -118,16 +130,17 @@ imported() {
 case " $rows " in
     *-extra*)
         [ -n "$extra" ] || extra="$(imported crohme-all)"
-        lend() { printf "$train"'[recognizer]\nink = true\n'; printf 'extra_data = "%s"\ntemperature = %s\n' "$extra" "$1"; }
-        lend 1.0 > "$out/config-ink-extra.toml"
-        lend 4.0 > "$out/config-ink-extra-t4.toml"
-        lend '"auto"' > "$out/config-ink-extra-auto.toml"
-        { printf 'geometry_jitter = 0.3\nlr_final = 0.1\n'; lend '"auto"'; } > "$out/config-ink-extra-auto-jitter03-lr01.toml"
-        { printf 'geometry_jitter = 0.3\nlr_final = 0.1\n'; printf "$train"'[features]\nlabels = true\n'
-          printf '[recognizer]\nink = true\nextra_data = "%s"\ntemperature = "auto"\n' "$extra"; } > "$out/config-ink-extra-auto-jitter03-lr01-labels.toml"
+        lent() { printf 'ink = true\nextra_data = "%s"\ntemperature = %s\n' "$extra" "$1"; }
+        write "$out/config-ink-extra.toml" '' '' '' "$(lent 1.0)"
+        write "$out/config-ink-extra-t4.toml" '' '' '' "$(lent 4.0)"
+        write "$out/config-ink-extra-auto.toml" '' '' '' "$(lent '"auto"')"
+        write "$out/config-ink-extra-auto-jitter03-lr01.toml" "$lr01" 'geometry_jitter = 0.3\n' '' "$(lent '"auto"')"
+        write "$out/config-ink-extra-auto-jitter03-lr01-labels.toml" "$lr01" 'geometry_jitter = 0.3\n' \
+            'labels = true\n' "$(lent '"auto"')"
         for p in 3 6; do
-            { printf 'appearance_resample = 0.%s\n' $p; cat "$out/config-ink-extra-auto-jitter03-lr01-labels.toml"; } > "$out/config-ink-extra-auto-jitter03-lr01-labels-rs0$p.toml"
-        done ;;
+            write "$out/config-ink-extra-auto-jitter03-lr01-labels-rs0$p.toml" "$lr01" \
+                "geometry_jitter = 0.3\\nappearance_resample = 0.$p\\n" 'labels = true\n' "$(lent '"auto"')"
+        done
 esac
 
 compare=()

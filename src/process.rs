@@ -3,9 +3,8 @@
 //! The C allocator, for training's allocation pattern: every gradient pass allocates and frees buffers of hundreds of KB to a few MB (LSTM
 //! activations, minibatch matrices). glibc's defaults give the larger ones their own `mmap` and
 //! return freed memory at the heap's top to the kernel, so each pass faults the same pages in
-//! again, zeroed by the kernel: measured on a 40-iteration crohme-equations run, 8.6 s of system
-//! time in 31.7 s (DAgger seq2seq), and seq2seq AggreVaTeD 4.87 s against 3.63 s with the
-//! settings below, peak memory unchanged. Results do not depend on them.
+//! again, zeroed by the kernel, a large share of a run's time (docs/results.md, "Speed"). The
+//! settings below keep that memory in the process; results do not depend on them.
 
 /// Serves allocations up to 32 MiB (glibc's largest threshold) from the heap and keeps freed
 /// memory in the process. A no-op where the C library is not glibc.

@@ -1,9 +1,9 @@
 //! Cross-validation by writer: one parser per fold, every expression of the dataset tested
 //! once by a parser that never saw its writer.
 //!
-//! Why: crohme-equations' test split is 40 expressions by 5 writers, so a run's test UAS moves
-//! by ±0.045 with the draw of the split alone, more than most changes a session can try. Over
-//! k writer folds the pooled UAS is measured on all 410 expressions (67 writers).
+//! Why: crohme-equations' test split is 40 expressions by 5 writers, so the draw of the split
+//! alone moves a run's test UAS by more than most changes a session can try (docs/results.md).
+//! Over k writer folds the pooled UAS is measured on all 410 expressions (67 writers).
 //!
 //! Fold `f` tests on writer fold `f`, selects on fold `f + 1` (cyclically) and trains on the
 //! rest ([`Dataset::cross_validation_fold`]); each fold fits its own recognizer on its own

@@ -3,11 +3,10 @@
 //! Why: HoG sees the rendered image only, so symbols that look alike once drawn but are
 //! written differently stay confused (`x` written as two crossing strokes against `\alpha` or
 //! `n` in one; a slanted `x` against `+`). The writing order, direction and stroke count tell
-//! them apart. With these features beside HoG (`recognizer.ink = true`) the recognizer's
-//! accuracy on crohme-equations (`data stats D --recognizer --ink --seed S`, seeds 1-3) goes
-//! from 0.847 / 0.836 / 0.833 to 0.844 / 0.881 / 0.860 on validation, and from 0.859 / 0.839 /
-//! 0.831 to 0.836 / 0.872 / 0.844 on test. The parser did not gain from it (see
-//! `RecognizerConfig::ink`), so the recognizer reads them only when asked.
+//! them apart. With these features beside HoG (`recognizer.ink = true`) the recognizer is more
+//! accurate on crohme-equations on average over seeds (docs/results.md, "The symbol
+//! recognizer"), but the parser alone did not gain from it (see `RecognizerConfig::ink`), so the
+//! recognizer reads them only when asked.
 //!
 //! Layout: the pen path (the symbol's strokes in writing order, joined by straight pen-up
 //! moves) centred on its box and scaled by the box's longer side, resampled to

@@ -73,9 +73,9 @@ pub fn evaluate<T: Task>(
     Ok(score(task, &t))
 }
 
-/// Iterations between checkpoints unless told otherwise. Each is written and synced in full
-/// (12 MB for the bilstm policy on crohme-equations): every 5 iterations, with a second run
-/// beside it, that made a 30-iteration bilstm run take 42.6 s instead of 28.7 s.
+/// Iterations between checkpoints unless told otherwise. Each is written and synced in full,
+/// so checkpointing every few iterations slowed the larger policies' runs markedly, most with a
+/// second run beside them (docs/results.md, "Why the defaults").
 pub const DEFAULT_CHECKPOINT_EVERY: usize = 25;
 
 /// Where and how often to checkpoint, and what to resume from.

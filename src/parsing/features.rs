@@ -98,8 +98,9 @@ impl FeatureSet {
     }
 }
 
-/// Config `[features]`, beyond the paper: changes to the feature set `--features` picks (the
-/// item counts of the paper's or of ours, and whether the transition taken last is read).
+/// Config `[parsing.features]`, beyond the paper: changes to the feature set `--features` picks
+/// (the item counts of the paper's or of ours, whether the transition taken last is read, and
+/// a labelled parser).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FeatureOverrides {

@@ -45,9 +45,8 @@ impl Features {
     /// The feature set for a policy. The paper's: three items per structure for reactive
     /// policies, the latest item for the seq2seq decoder (which is to remember the rest). Ours
     /// read three items for every policy: the decoder's memory of past observations does not
-    /// tell it what the second stack item is now (on crohme-equations, seq2seq AggreVaTeD at
-    /// 250 iterations: 0.859 / 0.819 test UAS from one item, 0.887 / 0.884 from three, seeds 1
-    /// and 2). The bilstm policy reads the same items, with their positions first.
+    /// tell it what the second stack item is now, and three items parse better
+    /// (docs/results.md). The bilstm policy reads the same items, with their positions first.
     pub fn set(self, policy: &PolicyKind) -> FeatureSet {
         let base = match (self, policy) {
             (

@@ -16,7 +16,8 @@ use crate::nn::{Adam, EpisodeBatch, Fisher, Gradients, NaturalGradient, Objectiv
 pub struct AggreVaTeD {
     update: Update,
     /// The natural gradient's last K x P score matrix, written over by the next iteration:
-    /// allocated afresh (K = 50, MLP[1000]: about 100 MB) it cost 12 M page faults a run.
+    /// allocated afresh (K = 50, MLP[1000]: about 100 MB) its pages were faulted in again every
+    /// iteration (docs/results.md, "Speed").
     scores: Option<ndarray::Array2<f32>>,
 }
 

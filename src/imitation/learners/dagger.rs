@@ -2,9 +2,9 @@
 //! visited state with the expert's action, add it to the aggregate, retrain on the aggregate.
 //! The states of a recurrent policy are whole histories, so the aggregate keeps trajectories,
 //! each as its instance, reset seed and actions only: a minibatch is replayed from those when it
-//! is drawn. Storing the recorded observations instead grew to ~1.3 GB over a 250-iteration
-//! crohme-equations run; the actions take ~2 MB, and replaying a batch costs far less than its
-//! gradient step.
+//! is drawn. Recorded observations grow with every iteration's roll-ins and the actions are a
+//! small fraction of them (docs/results.md, "Why the defaults"); replaying a batch costs far less
+//! than its gradient step.
 
 use super::sl::likelihood_step;
 use crate::error::Result;

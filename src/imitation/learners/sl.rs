@@ -5,9 +5,8 @@
 //! every other learner rolls in: where the training task perturbs its episodes (geometry
 //! jitter, appearance resampling) SL sees a fresh perturbation each time, and elsewhere the
 //! expert's trajectory of an instance is the same whatever the seed. Rolling each instance out
-//! once instead fixed one perturbed copy of it for the whole run: on the synthetic set, with
-//! `scripts/table1.sh`'s settings, SL seq2seq fell to a test UAS of 0.733 (train 0.822)
-//! against 0.859 unperturbed.
+//! once instead fixed one perturbed copy of it for the whole run, which SL then fitted
+//! (docs/results.md, "Why the defaults").
 
 use crate::error::Result;
 use crate::imitation::config::{SlSettings, StepScale};

@@ -1,0 +1,425 @@
+//! Each algorithm's own settings: the config's `[algo]` section, tagged by `name`, with their
+//! defaults and their validation.
+
+use super::{Algo, AlphaSchedule};
+use crate::error::{Error, Result};
+use crate::nn::{AdamConfig, Damping, NaturalConfig, NaturalGradient, Solver};
+use serde::{Deserialize, Serialize};
+
+fn aggrevated_adam() -> AdamConfig {
+    AdamConfig {
+        lr: 3e-3,
+        clip_norm: Some(10.0),
+        ..AdamConfig::default()
+    }
+}
+
+fn reinforce_adam() -> AdamConfig {
+    AdamConfig {
+        lr: 1e-3,
+        clip_norm: Some(10.0),
+        ..AdamConfig::default()
+    }
+}
+
+fn default_alpha() -> AlphaSchedule {
+    AlphaSchedule {
+        initial: 1.0,
+        decay: 0.8,
+    }
+}
+
+/// Left out of serialised configs at its default, as settings beyond the paper are.
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+/// Regular AggreVaTeD (Eq. 7 with Adam).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AggrevatedSettings {
+    /// Trajectories per iteration (K).
+    pub episodes: usize,
+    /// Expert weight in the roll-in.
+    pub alpha: AlphaSchedule,
+    /// Entropy bonus tau of the objective, sum_a pi A - tau H(pi) (0: the paper's Eq. 7
+    /// exactly): without it the softmax saturates on wrong actions.
+    pub entropy: f64,
+    /// Adam steps per iteration on the iteration's states (the paper: 1); further steps refit
+    /// the same states, since Eq. 7 is a cost-sensitive loss that holds for any policy.
+    pub steps: usize,
+    pub adam: AdamConfig,
+    /// The cosine learning-rate schedule's final factor ([`Schedule`]); 1: constant (the paper).
+    pub lr_final: f64,
+    /// Decoupled weight decay per step, times the learning rate; 0: none.
+    pub weight_decay: f64,
+    /// Inverted dropout on the policy's inputs in the Adam steps (not on a seq2seq policy's
+    /// pointer positions; roll-outs and evaluation read clean inputs); 0: none (the paper).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub input_dropout: f64,
+}
+
+impl Default for AggrevatedSettings {
+    fn default() -> Self {
+        AggrevatedSettings {
+            episodes: 50,
+            alpha: default_alpha(),
+            entropy: 0.2,
+            steps: 1,
+            adam: aggrevated_adam(),
+            lr_final: 1.0,
+            weight_decay: 0.0,
+            input_dropout: 0.0,
+        }
+    }
+}
+
+/// AggreVaTeD with the natural gradient: the Fisher of the K trajectories, a KL-bounded step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NaturalSettings {
+    pub episodes: usize,
+    pub alpha: AlphaSchedule,
+    pub entropy: f64,
+    /// KL-bounded steps per iteration on the iteration's states (the paper: 1), each with the
+    /// gradient and Fisher at the current parameters (the log's `kl` is their sum).
+    pub steps: usize,
+    /// Damping by the Fisher's diagonal with lambda 1 by default: the K-rank Fisher is a poor
+    /// estimate, and more damping leans on its diagonal.
+    pub natural: NaturalConfig,
+}
+
+impl Default for NaturalSettings {
+    fn default() -> Self {
+        NaturalSettings {
+            episodes: 50,
+            alpha: default_alpha(),
+            entropy: 0.2,
+            steps: 1,
+            natural: NaturalConfig {
+                lambda: 1.0,
+                max_kl: 0.02,
+                solver: Solver::Woodbury,
+                line_search: 10,
+                expand: false,
+                damping: Damping::Diagonal,
+            },
+        }
+    }
+}
+
+/// Behaviour cloning on the expert's trajectories.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SlSettings {
+    pub episodes: usize,
+    pub adam: AdamConfig,
+    pub lr_final: f64,
+    pub weight_decay: f64,
+    #[serde(skip_serializing_if = "is_zero")]
+    pub input_dropout: f64,
+}
+
+impl Default for SlSettings {
+    fn default() -> Self {
+        SlSettings {
+            episodes: 50,
+            adam: aggrevated_adam(),
+            lr_final: 1.0,
+            weight_decay: 0.0,
+            input_dropout: 0.0,
+        }
+    }
+}
+
+/// Behaviour cloning for `sl_iterations`, then REINFORCE from the cloned policy.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SlRlSettings {
+    pub episodes: usize,
+    /// Iterations of behaviour cloning before REINFORCE; below the run's iterations.
+    pub sl_iterations: usize,
+    /// Adam of the behaviour-cloning phase.
+    pub adam: AdamConfig,
+    /// Adam of the REINFORCE phase, usually with a smaller step.
+    pub rl_adam: AdamConfig,
+    pub lr_final: f64,
+    pub weight_decay: f64,
+    /// Input dropout of the behaviour-cloning phase.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub input_dropout: f64,
+}
+
+impl Default for SlRlSettings {
+    fn default() -> Self {
+        SlRlSettings {
+            episodes: 50,
+            sl_iterations: 20,
+            adam: aggrevated_adam(),
+            rl_adam: reinforce_adam(),
+            lr_final: 1.0,
+            weight_decay: 0.0,
+            input_dropout: 0.0,
+        }
+    }
+}
+
+/// REINFORCE from scratch with the episode cost and a baseline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RlSettings {
+    pub episodes: usize,
+    pub adam: AdamConfig,
+    pub lr_final: f64,
+    pub weight_decay: f64,
+}
+
+impl Default for RlSettings {
+    fn default() -> Self {
+        RlSettings {
+            episodes: 50,
+            adam: reinforce_adam(),
+            lr_final: 1.0,
+            weight_decay: 0.0,
+        }
+    }
+}
+
+/// DAgger: the roll-in's states labelled by the expert, aggregated, retrained on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DaggerSettings {
+    pub episodes: usize,
+    /// Expert weight (beta) in the roll-in.
+    pub alpha: AlphaSchedule,
+    /// Gradient steps on the aggregated data per iteration.
+    pub steps: usize,
+    pub adam: AdamConfig,
+    pub lr_final: f64,
+    pub weight_decay: f64,
+    #[serde(skip_serializing_if = "is_zero")]
+    pub input_dropout: f64,
+}
+
+impl Default for DaggerSettings {
+    fn default() -> Self {
+        DaggerSettings {
+            episodes: 50,
+            alpha: default_alpha(),
+            steps: 20,
+            adam: aggrevated_adam(),
+            lr_final: 1.0,
+            weight_decay: 0.0,
+            input_dropout: 0.0,
+        }
+    }
+}
+
+/// The uniformly random baseline reads no setting.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomSettings {}
+
+/// The algorithm and its own settings: the config's `[algo]` section, tagged by `name`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "name", rename_all = "kebab-case")]
+pub enum AlgoConfig {
+    Aggrevated(AggrevatedSettings),
+    AggrevatedNatural(NaturalSettings),
+    Sl(SlSettings),
+    SlRl(SlRlSettings),
+    Rl(RlSettings),
+    Dagger(DaggerSettings),
+    Random(RandomSettings),
+}
+
+impl AlgoConfig {
+    /// `algo` with its default settings.
+    pub fn default_for(algo: Algo) -> AlgoConfig {
+        match algo {
+            Algo::Aggrevated => AlgoConfig::Aggrevated(Default::default()),
+            Algo::AggrevatedNatural => AlgoConfig::AggrevatedNatural(Default::default()),
+            Algo::Sl => AlgoConfig::Sl(Default::default()),
+            Algo::SlRl => AlgoConfig::SlRl(Default::default()),
+            Algo::Rl => AlgoConfig::Rl(Default::default()),
+            Algo::Dagger => AlgoConfig::Dagger(Default::default()),
+            Algo::Random => AlgoConfig::Random(RandomSettings {}),
+        }
+    }
+
+    pub fn algo(&self) -> Algo {
+        match self {
+            AlgoConfig::Aggrevated(_) => Algo::Aggrevated,
+            AlgoConfig::AggrevatedNatural(_) => Algo::AggrevatedNatural,
+            AlgoConfig::Sl(_) => Algo::Sl,
+            AlgoConfig::SlRl(_) => Algo::SlRl,
+            AlgoConfig::Rl(_) => Algo::Rl,
+            AlgoConfig::Dagger(_) => Algo::Dagger,
+            AlgoConfig::Random(_) => Algo::Random,
+        }
+    }
+
+    /// Trajectories per iteration (K); none for the random baseline.
+    pub fn episodes(&self) -> Option<usize> {
+        match self {
+            AlgoConfig::Aggrevated(s) => Some(s.episodes),
+            AlgoConfig::AggrevatedNatural(s) => Some(s.episodes),
+            AlgoConfig::Sl(s) => Some(s.episodes),
+            AlgoConfig::SlRl(s) => Some(s.episodes),
+            AlgoConfig::Rl(s) => Some(s.episodes),
+            AlgoConfig::Dagger(s) => Some(s.episodes),
+            AlgoConfig::Random(_) => None,
+        }
+    }
+
+    /// Sets K; an error for the random baseline, which rolls nothing out to learn from.
+    pub fn set_episodes(&mut self, k: usize) -> Result<()> {
+        match self {
+            AlgoConfig::Aggrevated(s) => s.episodes = k,
+            AlgoConfig::AggrevatedNatural(s) => s.episodes = k,
+            AlgoConfig::Sl(s) => s.episodes = k,
+            AlgoConfig::SlRl(s) => s.episodes = k,
+            AlgoConfig::Rl(s) => s.episodes = k,
+            AlgoConfig::Dagger(s) => s.episodes = k,
+            AlgoConfig::Random(_) => {
+                return Err(Error::invalid(
+                    "the random baseline reads no episodes (K): it learns nothing",
+                ))
+            }
+        }
+        Ok(())
+    }
+}
+
+fn check_episodes(k: usize) -> std::result::Result<(), String> {
+    if k == 0 {
+        return Err("episodes (K) must be at least 1".into());
+    }
+    Ok(())
+}
+
+fn check_alpha(a: &AlphaSchedule) -> std::result::Result<(), String> {
+    if !(0.0..=1.0).contains(&a.initial) || !(0.0..=1.0).contains(&a.decay) {
+        return Err(format!(
+            "alpha initial {} and decay {} must be in [0, 1]",
+            a.initial, a.decay
+        ));
+    }
+    Ok(())
+}
+
+fn check_entropy(tau: f64) -> std::result::Result<(), String> {
+    if !(tau.is_finite() && tau >= 0.0) {
+        return Err(format!("entropy must be finite and >= 0, got {tau}"));
+    }
+    Ok(())
+}
+
+fn check_steps(steps: usize) -> std::result::Result<(), String> {
+    if steps == 0 {
+        return Err("steps must be at least 1".into());
+    }
+    Ok(())
+}
+
+/// Adam settings with the schedule and input dropout that go with them.
+fn check_adam(
+    adams: &[(&str, &AdamConfig)],
+    lr_final: f64,
+    weight_decay: f64,
+    input_dropout: f64,
+) -> std::result::Result<(), String> {
+    for (name, adam) in adams {
+        adam.build(1).map_err(|e| format!("{name}: {e}"))?;
+    }
+    if !(0.0..1.0).contains(&input_dropout) {
+        return Err(format!(
+            "input_dropout must be in [0, 1), got {input_dropout}"
+        ));
+    }
+    if !(lr_final > 0.0 && lr_final <= 1.0) {
+        return Err(format!("lr_final must be in (0, 1], got {lr_final}"));
+    }
+    if !(weight_decay.is_finite() && weight_decay >= 0.0) {
+        return Err(format!(
+            "weight_decay must be finite and >= 0, got {weight_decay}"
+        ));
+    }
+    let lr = adams.iter().map(|(_, a)| a.lr).fold(0.0, f64::max);
+    if weight_decay * lr >= 1.0 {
+        return Err(format!(
+            "weight_decay {weight_decay} times the learning rate must stay below 1"
+        ));
+    }
+    Ok(())
+}
+
+/// Checks `algo`'s settings for a run of `iterations`; builds the natural gradient's solver.
+pub(super) fn check(
+    algo: &AlgoConfig,
+    iterations: usize,
+) -> std::result::Result<Option<NaturalGradient>, String> {
+    match algo {
+        AlgoConfig::Aggrevated(s) => {
+            check_episodes(s.episodes)?;
+            check_alpha(&s.alpha)?;
+            check_entropy(s.entropy)?;
+            check_steps(s.steps)?;
+            check_adam(
+                &[("adam", &s.adam)],
+                s.lr_final,
+                s.weight_decay,
+                s.input_dropout,
+            )?;
+        }
+        AlgoConfig::AggrevatedNatural(s) => {
+            check_episodes(s.episodes)?;
+            check_alpha(&s.alpha)?;
+            check_entropy(s.entropy)?;
+            check_steps(s.steps)?;
+            let ng = s.natural.build().map_err(|e| format!("natural: {e}"))?;
+            return Ok(Some(ng));
+        }
+        AlgoConfig::Sl(s) => {
+            check_episodes(s.episodes)?;
+            check_adam(
+                &[("adam", &s.adam)],
+                s.lr_final,
+                s.weight_decay,
+                s.input_dropout,
+            )?;
+        }
+        AlgoConfig::SlRl(s) => {
+            check_episodes(s.episodes)?;
+            check_adam(
+                &[("adam", &s.adam), ("rl_adam", &s.rl_adam)],
+                s.lr_final,
+                s.weight_decay,
+                s.input_dropout,
+            )?;
+            if s.sl_iterations >= iterations {
+                return Err(format!(
+                    "sl_iterations ({}) must be below iterations ({iterations})",
+                    s.sl_iterations
+                ));
+            }
+        }
+        AlgoConfig::Rl(s) => {
+            check_episodes(s.episodes)?;
+            check_adam(&[("adam", &s.adam)], s.lr_final, s.weight_decay, 0.0)?;
+        }
+        AlgoConfig::Dagger(s) => {
+            check_episodes(s.episodes)?;
+            check_alpha(&s.alpha)?;
+            check_steps(s.steps)?;
+            check_adam(
+                &[("adam", &s.adam)],
+                s.lr_final,
+                s.weight_decay,
+                s.input_dropout,
+            )?;
+        }
+        AlgoConfig::Random(_) => {}
+    }
+    Ok(None)
+}
