@@ -276,8 +276,8 @@ fn bilstm_trains_with_the_natural_gradient_and_reproduces() {
     assert_eq!(p["uas"].as_f64().unwrap(), test_uas);
 }
 
-/// A labelled parser (config `[features] labels = true`) chooses relations too: `eval` and
-/// `parse` reproduce its test UAS, and `parse` writes the relations it chose.
+/// A labelled parser (config `[parsing.features] labels = true`) chooses relations too: `eval`
+/// and `parse` reproduce its test UAS, and `parse` writes the relations it chose.
 #[test]
 fn a_labelled_parser_writes_its_relations() {
     let dir = std::env::temp_dir().join(format!("aggrevated-labelled-{}", std::process::id()));
@@ -286,7 +286,7 @@ fn a_labelled_parser_writes_its_relations() {
     let cfg = dir.join("small.toml");
     std::fs::write(
         &cfg,
-        "sl_iterations = 3\n[policy]\nkind = \"seq2seq\"\nhidden = 8\n[features]\nlabels = true\n\
+        "[policy]\nkind = \"seq2seq\"\nhidden = 8\n[parsing.features]\nlabels = true\n\
          [recognizer]\nhidden = [32]\nepochs = 5\nfolds = 3\n",
     )
     .unwrap();
@@ -299,7 +299,7 @@ fn a_labelled_parser_writes_its_relations() {
         .output()
         .unwrap();
     let v = ok(&o);
-    assert_eq!(v["config"]["features"]["labels"], true, "{v}");
+    assert_eq!(v["config"]["parsing"]["features"]["labels"], true, "{v}");
     let test_uas = v["uas"]["test"].as_f64().unwrap();
     assert_eq!(
         eval_ensemble(&[model.as_path()])["uas"].as_f64().unwrap(),

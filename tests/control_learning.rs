@@ -195,13 +195,12 @@ fn a_control_task_refuses_an_expert_of_another_environment() {
 fn aggrevated_learns_cartpole_from_the_dqn_expert() {
     let e = cartpole_expert();
     let mut c = TrainConfig {
-        algo: Algo::Aggrevated,
         policy: PolicyKind::named("mlp").unwrap(),
         iterations: 30,
-        episodes: 10,
         threads: 1,
-        ..TrainConfig::default()
+        ..TrainConfig::for_algo(Algo::Aggrevated)
     };
+    c.algo.set_episodes(10).unwrap();
     c.seed = 3;
     let run = train_control(
         &CartPole::new(),

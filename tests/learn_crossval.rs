@@ -6,7 +6,8 @@ use aggrevated::algebra::crossval::{
     TestedExpression,
 };
 use aggrevated::algebra::dataset::{writer_folds, Dataset, Split};
-use aggrevated::algebra::experiment::{Appearance, Features};
+use aggrevated::algebra::experiment::{Appearance, CheckedParserConfig, Features, ParserConfig};
+use aggrevated::algebra::recognize::RecognizerConfig;
 use aggrevated::imitation::{Algo, TrainConfig};
 use aggrevated::report::crossval::{compare, CvRow};
 use std::collections::{BTreeMap, BTreeSet};
@@ -95,12 +96,15 @@ fn a_short_cross_validation_pools_every_expression_and_continues() {
     let ds = Dataset::open("synthetic").unwrap();
     let dir = std::env::temp_dir().join(format!("aggrevated-cv-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let cfg = TrainConfig {
-        algo: Algo::Aggrevated,
+    let mut train = TrainConfig {
         iterations: 2,
-        episodes: 8,
         threads: 1,
-        ..TrainConfig::default()
+        ..TrainConfig::for_algo(Algo::Aggrevated)
+    };
+    train.algo.set_episodes(8).unwrap();
+    let cfg = ParserConfig {
+        train,
+        ..ParserConfig::default()
     }
     .check()
     .unwrap();
@@ -109,7 +113,7 @@ fn a_short_cross_validation_pools_every_expression_and_continues() {
         fold_seed: 11,
         jobs: 2,
     };
-    let run_with = |cfg: &aggrevated::imitation::CheckedConfig| {
+    let run_with = |cfg: &CheckedParserConfig| {
         cross_validate(
             &ds,
             cfg,
@@ -173,12 +177,9 @@ fn a_short_cross_validation_pools_every_expression_and_continues() {
     );
 
     // Other settings do not reuse a fold's result.
-    let other = TrainConfig {
-        iterations: 1,
-        ..cfg.get().clone()
-    }
-    .check()
-    .unwrap();
+    let mut other = cfg.unchecked();
+    other.train.iterations = 1;
+    let other = other.check().unwrap();
     let changed = run_with(&other);
     assert_eq!(changed.iterations, 1);
     assert!(changed
@@ -328,16 +329,16 @@ fn the_cv_commands_run_compare_and_name_bad_input() {
             &out,
             Some(&dir.join("recognizers")),
             f,
-            &TrainConfig::default().recognizer,
+            &RecognizerConfig::default(),
             1,
         );
         assert!(cache.exists(), "{}", cache.display());
     }
-    let mut ink = TrainConfig::default().recognizer;
+    let mut ink = RecognizerConfig::default();
     ink.ink = true;
     assert_ne!(
         recognizer_cache(&out, Some(&dir), 0, &ink, 1),
-        recognizer_cache(&out, Some(&dir), 0, &TrainConfig::default().recognizer, 1)
+        recognizer_cache(&out, Some(&dir), 0, &RecognizerConfig::default(), 1)
     );
 
     let o = bin()

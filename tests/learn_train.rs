@@ -2,8 +2,9 @@
 //! operator, relation): the imitation learners must learn to parse it, the random baseline
 //! must not, and runs are reproducible from the config and seed.
 
+use aggrevated::imitation::config::{AggrevatedSettings, NaturalSettings, SlSettings};
 use aggrevated::imitation::train::{with_threads, Checkpoint, Splits, TrainOptions};
-use aggrevated::imitation::{train, Algo, AlphaSchedule, PolicyKind, TrainConfig};
+use aggrevated::imitation::{train, Algo, AlgoConfig, AlphaSchedule, PolicyKind, TrainConfig};
 use aggrevated::imitation::{CheckedConfig, TrainOutcome};
 use aggrevated::nn::Policy;
 use aggrevated::parsing::tree::DepTree;
@@ -85,24 +86,85 @@ fn tasks(seed: u64) -> (ParsingTask, ParsingTask, ParsingTask) {
     (make(150), make(40), make(40))
 }
 
+/// The test's settings: K = 20, expert weight 0.5 decaying by 0.7, behaviour cloning for half
+/// the run (SL-RL), 5 DAgger steps, and Adam at 1e-2 for every learner that reads the shared
+/// Adam settings (REINFORCE and SL-RL's REINFORCE phase keep their own default).
 fn config(algo: Algo, policy: PolicyKind, iterations: usize) -> TrainConfig {
     let mut c = TrainConfig {
-        algo,
         policy,
         iterations,
-        episodes: 20,
         seed: 3,
         threads: 2,
-        alpha: AlphaSchedule {
-            initial: 0.5,
-            decay: 0.7,
-        },
-        sl_iterations: iterations / 2,
-        dagger_steps: 5,
-        ..TrainConfig::default()
+        ..TrainConfig::for_algo(algo)
     };
-    c.adam.lr = 1e-2;
+    let alpha = AlphaSchedule {
+        initial: 0.5,
+        decay: 0.7,
+    };
+    let lr = 1e-2;
+    match &mut c.algo {
+        AlgoConfig::Aggrevated(s) => {
+            s.alpha = alpha;
+            s.adam.lr = lr;
+        }
+        AlgoConfig::AggrevatedNatural(s) => s.alpha = alpha,
+        AlgoConfig::Sl(s) => s.adam.lr = lr,
+        AlgoConfig::SlRl(s) => {
+            s.sl_iterations = iterations / 2;
+            s.adam.lr = lr;
+        }
+        AlgoConfig::Rl(_) | AlgoConfig::Random(_) => {}
+        AlgoConfig::Dagger(s) => {
+            s.alpha = alpha;
+            s.steps = 5;
+            s.adam.lr = lr;
+        }
+    }
+    if algo != Algo::Random {
+        c.algo.set_episodes(20).unwrap();
+    }
     c
+}
+
+fn aggrevated(c: &mut TrainConfig) -> &mut AggrevatedSettings {
+    match &mut c.algo {
+        AlgoConfig::Aggrevated(s) => s,
+        other => panic!("not aggrevated: {other:?}"),
+    }
+}
+
+fn natural(c: &mut TrainConfig) -> &mut NaturalSettings {
+    match &mut c.algo {
+        AlgoConfig::AggrevatedNatural(s) => s,
+        other => panic!("not aggrevated-natural: {other:?}"),
+    }
+}
+
+fn sl(c: &mut TrainConfig) -> &mut SlSettings {
+    match &mut c.algo {
+        AlgoConfig::Sl(s) => s,
+        other => panic!("not sl: {other:?}"),
+    }
+}
+
+/// Sets the entropy bonus of the learners that read one (the AggreVaTeDs).
+fn set_entropy(c: &mut TrainConfig, tau: f64) {
+    match &mut c.algo {
+        AlgoConfig::Aggrevated(s) => s.entropy = tau,
+        AlgoConfig::AggrevatedNatural(s) => s.entropy = tau,
+        _ => {}
+    }
+}
+
+/// Sets the input dropout of the learners that read one.
+fn set_input_dropout(c: &mut TrainConfig, p: f64) {
+    match &mut c.algo {
+        AlgoConfig::Aggrevated(s) => s.input_dropout = p,
+        AlgoConfig::Sl(s) => s.input_dropout = p,
+        AlgoConfig::SlRl(s) => s.input_dropout = p,
+        AlgoConfig::Dagger(s) => s.input_dropout = p,
+        other => panic!("no input dropout: {other:?}"),
+    }
 }
 
 /// The configured policy for this task's dimensions.
@@ -168,7 +230,7 @@ fn imitation_learners_learn_to_parse() {
                 let mut cfg = config(algo, mlp.clone(), 80);
                 cfg.seed = seed;
                 // See `plain_eq7_with_adam_stalls`: the regular gradient needs the entropy bonus.
-                cfg.entropy = if algo == Algo::Aggrevated { 0.2 } else { 0.0 };
+                set_entropy(&mut cfg, if algo == Algo::Aggrevated { 0.2 } else { 0.0 });
                 run(cfg)
             })
             .collect();
@@ -203,7 +265,7 @@ fn imitation_learners_learn_to_parse() {
 #[test]
 fn plain_eq7_with_adam_stalls() {
     let mut cfg = config(Algo::Aggrevated, PolicyKind::Mlp { hidden: vec![32] }, 80);
-    cfg.entropy = 0.0;
+    aggrevated(&mut cfg).entropy = 0.0;
     let out = run(cfg);
     println!(
         "aggrevated without entropy: validation {:.3}",
@@ -222,7 +284,7 @@ fn seq2seq_aggrevated_learns_to_parse() {
         },
         80,
     );
-    cfg.entropy = 0.2;
+    aggrevated(&mut cfg).entropy = 0.2;
     let out = run(cfg);
     println!(
         "seq2seq aggrevated: validation {:.3} test {:.3}",
@@ -293,6 +355,11 @@ fn thread_pools_bound_rayon_and_leave_runs_unchanged() {
 fn configs_are_checked_once() {
     let ok = TrainConfig::default();
     assert!(ok.clone().check().is_ok());
+    let with = |f: &dyn Fn(&mut TrainConfig)| {
+        let mut c = ok.clone();
+        f(&mut c);
+        c
+    };
     for (bad, what) in [
         (
             TrainConfig {
@@ -302,83 +369,135 @@ fn configs_are_checked_once() {
             "iterations",
         ),
         (
-            TrainConfig {
-                episodes: 0,
-                ..ok.clone()
-            },
-            "episodes",
+            with(&|c| aggrevated(c).episodes = 0),
+            "algo (aggrevated): episodes",
         ),
         (
-            TrainConfig {
-                alpha: AlphaSchedule {
+            with(&|c| {
+                aggrevated(c).alpha = AlphaSchedule {
                     initial: 1.5,
                     decay: 0.5,
-                },
-                ..ok.clone()
-            },
-            "alpha",
+                }
+            }),
+            "algo (aggrevated): alpha",
         ),
         (
-            TrainConfig {
-                algo: Algo::SlRl,
-                sl_iterations: 100,
-                iterations: 10,
-                ..ok.clone()
+            {
+                let mut c = TrainConfig {
+                    iterations: 10,
+                    ..TrainConfig::for_algo(Algo::SlRl)
+                };
+                match &mut c.algo {
+                    AlgoConfig::SlRl(s) => s.sl_iterations = 100,
+                    _ => unreachable!(),
+                }
+                c
             },
-            "sl_iterations",
+            "algo (sl-rl): sl_iterations",
         ),
     ] {
         let e = bad.check().unwrap_err().to_string();
         assert!(e.contains(what), "{e}");
     }
-    let mut lr = ok.clone();
-    lr.adam.lr = -1.0;
+    let lr = with(&|c| aggrevated(c).adam.lr = -1.0);
     assert!(lr.check().unwrap_err().to_string().contains("adam"));
-    let wd = TrainConfig {
-        weight_decay: -1.0,
-        ..ok.clone()
-    };
+    let wd = with(&|c| aggrevated(c).weight_decay = -1.0);
     assert!(wd.check().unwrap_err().to_string().contains("weight_decay"));
-    let steps = TrainConfig {
-        aggrevated_steps: 0,
-        ..ok.clone()
-    };
-    assert!(steps
-        .check()
-        .unwrap_err()
-        .to_string()
-        .contains("aggrevated_steps"));
-    let natural_steps = TrainConfig {
-        natural_steps: 0,
-        ..ok.clone()
-    };
-    assert!(natural_steps
-        .check()
-        .unwrap_err()
-        .to_string()
-        .contains("natural_steps"));
+    let steps = with(&|c| aggrevated(c).steps = 0);
+    let e = steps.check().unwrap_err().to_string();
+    assert!(e.contains("algo (aggrevated): steps"), "{e}");
+    let mut natural_steps = TrainConfig::for_algo(Algo::AggrevatedNatural);
+    natural(&mut natural_steps).steps = 0;
+    let e = natural_steps.check().unwrap_err().to_string();
+    assert!(e.contains("algo (aggrevated-natural): steps"), "{e}");
     for p in [-0.1, 1.0, f64::NAN] {
-        let d = TrainConfig {
-            input_dropout: p,
-            ..ok.clone()
-        };
+        let d = with(&|c| aggrevated(c).input_dropout = p);
         assert!(d.check().unwrap_err().to_string().contains("input_dropout"));
     }
-    let mut kl = ok;
-    kl.natural.max_kl = 0.0;
+    let mut kl = TrainConfig::for_algo(Algo::AggrevatedNatural);
+    natural(&mut kl).natural.max_kl = 0.0;
     assert!(kl.check().unwrap_err().to_string().contains("natural"));
 }
 
-/// `[features]` may give some of its keys, is left out of written configs when empty (so
-/// older configs keep their model headers and cache keys), and is checked before training.
+/// Each algorithm's `[algo]` section holds only its own keys: a key of another algorithm's
+/// (which `algo_reads` used to let through and ignore) is an error naming its line, and so is
+/// a key no algorithm reads; a bare `algo = "NAME"` still reads as `[algo] name`.
+#[test]
+fn algo_sections_hold_only_their_own_keys() {
+    use aggrevated::imitation::ConfigFile;
+    let read = |text: &str| {
+        ConfigFile::parse("t.toml", text)
+            .unwrap()
+            .train_config(None)
+    };
+    // Each algorithm reads its own keys.
+    for (algo, key) in [
+        ("aggrevated", "steps = 4"),
+        ("aggrevated", "entropy = 0.1"),
+        ("aggrevated-natural", "steps = 2"),
+        ("sl", "input_dropout = 0.1"),
+        ("sl-rl", "sl_iterations = 5"),
+        ("rl", "lr_final = 0.5"),
+        ("dagger", "steps = 3"),
+    ] {
+        let c = read(&format!(
+            "iterations = 10\n[algo]\nname = \"{algo}\"\n{key}\n"
+        ))
+        .unwrap_or_else(|e| panic!("{algo} {key}: {e}"));
+        assert_eq!(c.algo().name(), algo);
+        assert_ne!(c.algo, AlgoConfig::default_for(c.algo()), "{algo} {key}");
+    }
+    // Not another's.
+    for (algo, key) in [
+        ("sl", "entropy = 0.1"),
+        ("sl", "steps = 2"),
+        ("rl", "input_dropout = 0.1"),
+        ("rl", "alpha = { initial = 0.5, decay = 0.5 }"),
+        ("aggrevated", "sl_iterations = 5"),
+        ("aggrevated", "natural = { lambda = 2.0 }"),
+        ("aggrevated-natural", "adam = { lr = 0.1 }"),
+        ("dagger", "entropy = 0.1"),
+        ("sl-rl", "steps = 2"),
+        ("random", "episodes = 8"),
+        ("aggrevated", "queue = 3"),
+    ] {
+        let e = read(&format!(
+            "iterations = 10\n[algo]\nname = \"{algo}\"\n{key}\n"
+        ))
+        .unwrap_err()
+        .to_string();
+        let name = key.split(' ').next().unwrap();
+        assert!(
+            e.starts_with(&format!("t.toml:4: algo.{name}: unknown field `{name}`")),
+            "{algo} {key}: {e}"
+        );
+    }
+    // An unknown key at the top level too.
+    let e = read("iterations = 10\nepisodes = 8\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("t.toml:2: episodes: unknown field `episodes`"),
+        "{e}"
+    );
+    // The bare name.
+    let c = read("algo = \"dagger\"\n").unwrap();
+    assert_eq!(c, TrainConfig::for_algo(Algo::Dagger));
+}
+
+/// `[parsing.features]` may give some of its keys, is left out of written configs when empty
+/// (so older configs keep their model headers and cache keys), and is checked before training.
 #[test]
 fn feature_overrides_read_in_part_and_checked() {
+    use aggrevated::algebra::experiment::ParserConfig;
+    use aggrevated::imitation::ConfigFile;
     use aggrevated::parsing::FeatureOverrides;
-    let plain = serde_json::to_string(&TrainConfig::default()).unwrap();
+    let read = |text: &str| ParserConfig::from_file(ConfigFile::parse("t.toml", text)?, None);
+    let plain = serde_json::to_string(&ParserConfig::default()).unwrap();
     assert!(!plain.contains("features"), "{plain}");
-    let c = TrainConfig::from_toml("[features]\nbuffer = 6\nprevious_action = true\n").unwrap();
+    let c = read("[parsing.features]\nbuffer = 6\nprevious_action = true\n").unwrap();
     assert_eq!(
-        c.features,
+        c.parsing.features,
         FeatureOverrides {
             buffer: Some(6),
             previous_action: true,
@@ -386,11 +505,11 @@ fn feature_overrides_read_in_part_and_checked() {
         }
     );
     let toml = toml::to_string(&c).unwrap();
-    assert_eq!(TrainConfig::from_toml(&toml).unwrap(), c, "{toml}");
+    assert_eq!(read(&toml).unwrap(), c, "{toml}");
     assert!(c.check().is_ok());
-    let e = TrainConfig::from_toml("[features]\nstack = 1\nqueue = 2\n").unwrap_err();
+    let e = read("[parsing.features]\nstack = 1\nqueue = 2\n").unwrap_err();
     assert!(e.to_string().contains("queue"), "{e}");
-    let wide = TrainConfig::from_toml("[features]\narcs = 17\n").unwrap();
+    let wide = read("[parsing.features]\narcs = 17\n").unwrap();
     let e = wide.check().unwrap_err().to_string();
     assert!(
         e.contains("features.arcs must be at most 16, got 17"),
@@ -504,7 +623,7 @@ fn resume_gives_the_uninterrupted_run() {
 fn weight_decay_shrinks_the_parameters() {
     let norm = |wd: f64| {
         let mut cfg = config(Algo::Sl, PolicyKind::Mlp { hidden: vec![16] }, 10);
-        cfg.weight_decay = wd;
+        sl(&mut cfg).weight_decay = wd;
         cfg.eval_every = 10;
         let out = run(cfg);
         // The last iteration's parameters are not returned; the best ones are. Compare the
@@ -533,9 +652,10 @@ fn weight_decay_shrinks_the_parameters() {
 /// a different run after it, and still reproducible.
 #[test]
 fn aggrevated_steps_per_iteration_are_taken() {
-    let base = |steps| TrainConfig {
-        aggrevated_steps: steps,
-        ..config(Algo::Aggrevated, PolicyKind::Mlp { hidden: vec![16] }, 4)
+    let base = |steps| {
+        let mut c = config(Algo::Aggrevated, PolicyKind::Mlp { hidden: vec![16] }, 4);
+        aggrevated(&mut c).steps = steps;
+        c
     };
     let one = run(base(1));
     let four = run(base(4));
@@ -554,13 +674,14 @@ fn aggrevated_steps_per_iteration_are_taken() {
 /// different run after it, a larger KL per iteration (the steps' sum), and reproducible.
 #[test]
 fn natural_steps_per_iteration_are_taken() {
-    let base = |steps| TrainConfig {
-        natural_steps: steps,
-        ..config(
+    let base = |steps| {
+        let mut c = config(
             Algo::AggrevatedNatural,
             PolicyKind::Mlp { hidden: vec![16] },
             4,
-        )
+        );
+        natural(&mut c).steps = steps;
+        c
     };
     let one = run(base(1));
     let three = run(base(3));
@@ -672,18 +793,25 @@ fn averaging_keeps_the_moving_average_of_the_iterates() {
 #[test]
 fn the_learning_rate_follows_its_cosine() {
     let mut cfg = config(Algo::Sl, PolicyKind::Mlp { hidden: vec![16] }, 11);
-    cfg.lr_final = 0.1;
+    sl(&mut cfg).lr_final = 0.1;
     let checked = cfg.clone().check().unwrap();
-    let f: Vec<f64> = (1..=11).map(|n| checked.lr_factor(n)).collect();
+    let schedule = |c: &CheckedConfig| match &c.algo {
+        AlgoConfig::Sl(s) => c.schedule(s.lr_final, s.weight_decay),
+        AlgoConfig::Aggrevated(s) => c.schedule(s.lr_final, s.weight_decay),
+        other => panic!("{other:?}"),
+    };
+    let f: Vec<f64> = (1..=11).map(|n| schedule(&checked).lr_factor(n)).collect();
     assert!((f[0] - 1.0).abs() < 1e-12 && (f[10] - 0.1).abs() < 1e-12);
     assert!((f[5] - 0.55).abs() < 1e-12, "halfway: {}", f[5]);
     assert!(f.windows(2).all(|w| w[1] < w[0]));
-    assert_eq!(TrainConfig::default().check().unwrap().lr_factor(7), 1.0);
+    assert_eq!(
+        schedule(&TrainConfig::default().check().unwrap()).lr_factor(7),
+        1.0
+    );
 
-    let constant = run(TrainConfig {
-        lr_final: 1.0,
-        ..cfg.clone()
-    });
+    let mut constant = cfg.clone();
+    sl(&mut constant).lr_final = 1.0;
+    let constant = run(constant);
     let cosine = run(cfg.clone());
     let loss = |o: &TrainOutcome, n: usize| o.history[n].loss.unwrap();
     // Losses are logged before each update: iteration 2's follows the one full-rate step.
@@ -697,12 +825,9 @@ fn the_learning_rate_follows_its_cosine() {
     );
 
     for bad in [0.0, -0.5, 1.5, f64::NAN] {
-        let e = TrainConfig {
-            lr_final: bad,
-            ..cfg.clone()
-        }
-        .check()
-        .unwrap_err();
+        let mut c = cfg.clone();
+        sl(&mut c).lr_final = bad;
+        let e = c.check().unwrap_err();
         assert!(e.to_string().contains("lr_final"), "{e}");
     }
 }
@@ -798,18 +923,19 @@ fn input_dropout_changes_the_updates_reproducibly() {
     // and cache keys.
     let plain = serde_json::to_string(&TrainConfig::default()).unwrap();
     assert!(!plain.contains("input_dropout"), "{plain}");
-    let set = TrainConfig {
-        input_dropout: 0.3,
-        ..TrainConfig::default()
-    };
+    let mut set = TrainConfig::default();
+    aggrevated(&mut set).input_dropout = 0.3;
     let json = serde_json::to_string(&set).unwrap();
-    let back: TrainConfig = serde_json::from_str(&json).unwrap();
-    assert_eq!((back.input_dropout, back), (0.3, set));
+    let mut back: TrainConfig = serde_json::from_str(&json).unwrap();
+    assert_eq!((aggrevated(&mut back).input_dropout, back), (0.3, set));
     for algo in [Algo::Aggrevated, Algo::Sl, Algo::Dagger] {
-        let base = |p| TrainConfig {
-            input_dropout: p,
-            aggrevated_steps: 2,
-            ..config(algo, PolicyKind::Mlp { hidden: vec![16] }, 3)
+        let base = |p| {
+            let mut c = config(algo, PolicyKind::Mlp { hidden: vec![16] }, 3);
+            set_input_dropout(&mut c, p);
+            if algo == Algo::Aggrevated {
+                aggrevated(&mut c).steps = 2;
+            }
+            c
         };
         let clean = run(base(0.0));
         let dropped = run(base(0.3));

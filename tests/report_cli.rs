@@ -77,7 +77,7 @@ fn report_reads_what_train_writes() {
     assert!(md.contains("12 s (0.2 min)"), "{md}");
     // What the runs were set to beyond the defaults, from their summaries' configs.
     assert!(
-        md.contains("Every row: episodes = 8, policy.hidden = [16], recognizer.epochs = 5, recognizer.folds = 3, recognizer.hidden = [32]; rows not listed, nothing more."),
+        md.contains("Every row: algo.episodes = 8, policy.hidden = [16], recognizer.epochs = 5, recognizer.folds = 3, recognizer.hidden = [32]; rows not listed, nothing more."),
         "{md}"
     );
     let png = std::fs::read(out.join("figure3.png")).unwrap();
