@@ -12,7 +12,7 @@ use crate::control::dqn::DqnExpert;
 use crate::control::{Action, ActionSpace, Env};
 use crate::imitation::policy::NnActor;
 use crate::imitation::rollout::{rollout, score, Record, RollIn};
-use crate::imitation::task::{Outcome, Task};
+use crate::imitation::task::{Episodes, Expert, Observation, Outcome, Score};
 use crate::imitation::train::{train, IterationRecord, Splits, TrainOptions, TrainOutcome};
 use crate::imitation::{CheckedConfig, PolicyKind};
 use crate::nn::Model;
@@ -92,7 +92,7 @@ impl<E: Env + Clone + Sync> ControlTask<E> {
     }
 }
 
-impl<E: Env + Clone + Sync> Task for ControlTask<E> {
+impl<E: Env + Clone + Sync> Episodes for ControlTask<E> {
     type State = ControlState<E>;
 
     fn len(&self) -> usize {
@@ -101,14 +101,6 @@ impl<E: Env + Clone + Sync> Task for ControlTask<E> {
 
     fn num_actions(&self) -> usize {
         self.actions
-    }
-
-    fn obs_dim(&self) -> usize {
-        self.obs_dim
-    }
-
-    fn context_dim(&self) -> usize {
-        0
     }
 
     /// Instance `i` always starts from the same state: its own seed decides it.
@@ -122,6 +114,40 @@ impl<E: Env + Clone + Sync> Task for ControlTask<E> {
         }
     }
 
+    fn legal(&self, _s: &Self::State, out: &mut [bool]) {
+        out.fill(true);
+    }
+
+    fn is_done(&self, s: &Self::State) -> bool {
+        s.done
+    }
+
+    fn step(&self, s: &mut Self::State, action: usize) -> Result<f64> {
+        if s.done {
+            return Err(Error::invalid("a step after the end of the episode"));
+        }
+        if action >= self.actions {
+            return Err(Error::invalid(format!(
+                "action {action} is outside the {} of the environment",
+                self.actions
+            )));
+        }
+        let step = s.env.step(Action::Discrete(action))?;
+        s.cost += step.cost;
+        s.done = step.terminated || step.truncated;
+        Ok(step.cost)
+    }
+}
+
+impl<E: Env + Clone + Sync> Observation for ControlTask<E> {
+    fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    fn context_dim(&self) -> usize {
+        0
+    }
+
     fn context<'a>(&'a self, _s: &'a Self::State) -> Option<ArrayView2<'a, f32>> {
         None
     }
@@ -131,27 +157,9 @@ impl<E: Env + Clone + Sync> Task for ControlTask<E> {
             *o = v as f32;
         }
     }
+}
 
-    fn legal(&self, _s: &Self::State, out: &mut [bool]) {
-        out.fill(true);
-    }
-
-    fn is_done(&self, s: &Self::State) -> bool {
-        s.done
-    }
-
-    fn step(&self, s: &mut Self::State, action: usize) -> f64 {
-        // The rollouts step live episodes with actions in 0..num_actions only, the two things
-        // an environment refuses.
-        let step = s
-            .env
-            .step(Action::Discrete(action))
-            .expect("a live episode and a legal action");
-        s.cost += step.cost;
-        s.done = step.terminated || step.truncated;
-        step.cost
-    }
-
+impl<E: Env + Clone + Sync> Expert for ControlTask<E> {
     fn expert_action(&self, s: &Self::State) -> usize {
         self.expert.act(&s.env.expert_observation())
     }
@@ -162,7 +170,9 @@ impl<E: Env + Clone + Sync> Task for ControlTask<E> {
             *o = s.cost as f32 - v;
         }
     }
+}
 
+impl<E: Env + Clone + Sync> Score for ControlTask<E> {
     fn outcome(&self, s: &Self::State) -> Outcome {
         Outcome {
             cost: s.cost,

@@ -89,18 +89,18 @@ pub fn beam_search<T: Task, A: Actor>(
                 let mut state = h.state.clone();
                 let mut actions = h.actions.clone();
                 if let Some(a) = a {
-                    task.step(&mut state, a);
+                    task.step(&mut state, a)?;
                     actions.push(a);
                 }
                 let done = task.is_done(&state);
-                Hypothesis {
+                Ok(Hypothesis {
                     state,
                     score,
                     actions,
                     done,
-                }
+                })
             })
-            .collect();
+            .collect::<Result<_>>()?;
         memory = actor.select(&memory, &parents)?;
         beam = next;
     }

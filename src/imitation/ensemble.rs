@@ -14,7 +14,7 @@
 //! parsing serve an ensemble exactly as they serve one policy.
 
 use super::rollout::Actor;
-use super::task::{Outcome, Task};
+use super::task::{Episodes, Expert, Observation, Outcome, Score, Task};
 use crate::error::{Error, Result};
 use ndarray::{s, Array2, ArrayView2};
 
@@ -123,7 +123,7 @@ pub struct StackedState<S> {
     pub members: Vec<S>,
 }
 
-impl<T: Task> Task for StackedTask<T> {
+impl<T: Task> Episodes for StackedTask<T> {
     type State = StackedState<T::State>;
 
     fn len(&self) -> usize {
@@ -134,28 +134,10 @@ impl<T: Task> Task for StackedTask<T> {
         self.members[0].num_actions()
     }
 
-    fn obs_dim(&self) -> usize {
-        *self.obs_offsets.last().unwrap()
-    }
-
-    fn context_dim(&self) -> usize {
-        *self.context_offsets.last().unwrap()
-    }
-
     fn reset(&self, i: usize, seed: u64) -> Self::State {
         StackedState {
             instance: i,
             members: self.members.iter().map(|m| m.reset(i, seed)).collect(),
-        }
-    }
-
-    fn context<'a>(&'a self, s: &'a Self::State) -> Option<ArrayView2<'a, f32>> {
-        self.contexts[s.instance].as_ref().map(|c| c.view())
-    }
-
-    fn observe(&self, s: &Self::State, out: &mut [f32]) {
-        for (k, (m, ms)) in self.members.iter().zip(&s.members).enumerate() {
-            m.observe(ms, &mut out[self.obs_columns(k)]);
         }
     }
 
@@ -167,17 +149,43 @@ impl<T: Task> Task for StackedTask<T> {
         self.members[0].is_done(&s.members[0])
     }
 
-    fn step(&self, s: &mut Self::State, action: usize) -> f64 {
+    /// Every member steps, on a copy that replaces the state only when all of them could: the
+    /// state is unchanged after an error.
+    fn step(&self, s: &mut Self::State, action: usize) -> Result<f64> {
+        let mut next = s.members.clone();
         let mut cost = 0.0;
-        for (k, (m, ms)) in self.members.iter().zip(&mut s.members).enumerate() {
-            let c = m.step(ms, action);
+        for (k, (m, ms)) in self.members.iter().zip(&mut next).enumerate() {
+            let c = m.step(ms, action)?;
             if k == 0 {
                 cost = c;
             }
         }
-        cost
+        s.members = next;
+        Ok(cost)
+    }
+}
+
+impl<T: Task> Observation for StackedTask<T> {
+    fn obs_dim(&self) -> usize {
+        *self.obs_offsets.last().unwrap()
     }
 
+    fn context_dim(&self) -> usize {
+        *self.context_offsets.last().unwrap()
+    }
+
+    fn context<'a>(&'a self, s: &'a Self::State) -> Option<ArrayView2<'a, f32>> {
+        self.contexts[s.instance].as_ref().map(|c| c.view())
+    }
+
+    fn observe(&self, s: &Self::State, out: &mut [f32]) {
+        for (k, (m, ms)) in self.members.iter().zip(&s.members).enumerate() {
+            m.observe(ms, &mut out[self.obs_columns(k)]);
+        }
+    }
+}
+
+impl<T: Task> Expert for StackedTask<T> {
     fn expert_action(&self, s: &Self::State) -> usize {
         self.members[0].expert_action(&s.members[0])
     }
@@ -185,7 +193,9 @@ impl<T: Task> Task for StackedTask<T> {
     fn expert_q(&self, s: &Self::State, out: &mut [f32]) {
         self.members[0].expert_q(&s.members[0], out)
     }
+}
 
+impl<T: Task> Score for StackedTask<T> {
     fn outcome(&self, s: &Self::State) -> Outcome {
         self.members[0].outcome(&s.members[0])
     }

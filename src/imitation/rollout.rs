@@ -250,7 +250,10 @@ impl Recorder {
         }
         self.obs.extend_from_slice(obs);
         self.legal.extend_from_slice(legal);
-        self.costs.push(task.step(state, action));
+        let cost = task
+            .step(state, action)
+            .map_err(|e| Error::invalid(format!("instance {}: {e}", self.instance)))?;
+        self.costs.push(cost);
         self.actions.push(action);
         Ok(())
     }

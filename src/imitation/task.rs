@@ -1,9 +1,21 @@
-//! The task interface: what every learner sees of a problem, parsing or control.
+//! The task interface: what every learner sees of a problem, parsing or control, split by role.
 //!
-//! A task is a set of episodic decision problems (instances) with discrete actions, a legal-
-//! action mask, per-step costs, and an expert that answers "what does each action cost from
-//! here if I follow you afterwards?" (Q*). The learners are written against this trait only.
+//! A task is a set of episodic decision problems (instances) with a legal-action mask, per-step
+//! costs, and an expert that answers "what does each action cost from here if I follow you
+//! afterwards?" (Q*). Each role is a trait of its own, so that a learner states what it reads
+//! and a new kind of task implements each part where it belongs:
+//!
+//! - [`Episodes`]: the dynamics: instances, start states, the legal actions, steps and costs.
+//! - [`Observation`]: what the learner's policy reads: a per-step observation, and optionally
+//!   a per-episode input sequence for an encoder and the positions in it the observation names.
+//! - [`Expert`]: the expert's action and its cost-to-go Q* for every action.
+//! - [`Score`]: an episode's outcome and the metric reported over outcomes.
+//!
+//! [`Task`] is all four; the learners are written against it. Actions are discrete indices
+//! (the categorical heads' action table); a continuous action space would change the action
+//! type of [`Episodes::step`] and of the expert's answers, not the roles.
 
+use crate::error::Result;
 use ndarray::ArrayView2;
 
 /// How an episode ended, in the task's own units: for parsing, wrong heads out of tokens.
@@ -15,7 +27,8 @@ pub struct Outcome {
     pub size: f64,
 }
 
-pub trait Task: Sync {
+/// The episode dynamics of a task.
+pub trait Episodes: Sync {
     type State: Clone + Send;
 
     /// Number of instances (sentences, start states) this task holds.
@@ -25,8 +38,24 @@ pub trait Task: Sync {
         self.len() == 0
     }
 
+    /// Size of the action table.
     fn num_actions(&self) -> usize;
 
+    /// The start state of instance `i`; `seed` drives any randomness of the start.
+    fn reset(&self, i: usize, seed: u64) -> Self::State;
+
+    /// Writes the legal-action mask of `s` into `out` (`num_actions` values).
+    fn legal(&self, s: &Self::State, out: &mut [bool]);
+
+    fn is_done(&self, s: &Self::State) -> bool;
+
+    /// Takes `action` and returns its cost. An action outside the table, one the mask forbids,
+    /// or a step after the end is an error, and leaves `s` as it was.
+    fn step(&self, s: &mut Self::State, action: usize) -> Result<f64>;
+}
+
+/// What the learner observes of an episode.
+pub trait Observation: Episodes {
     /// Width of the per-step observation.
     fn obs_dim(&self) -> usize;
 
@@ -40,30 +69,25 @@ pub trait Task: Sync {
     /// 0 when the task has none.
     fn context_dim(&self) -> usize;
 
-    /// The start state of instance `i`; `seed` drives any randomness of the start.
-    fn reset(&self, i: usize, seed: u64) -> Self::State;
-
     /// The input sequence of the episode (`len x context_dim`), if the task has one.
     fn context<'a>(&'a self, s: &'a Self::State) -> Option<ArrayView2<'a, f32>>;
 
     /// Writes the learner's observation of `s` into `out` (`obs_dim` values).
     fn observe(&self, s: &Self::State, out: &mut [f32]);
+}
 
-    /// Writes the legal-action mask of `s` into `out` (`num_actions` values).
-    fn legal(&self, s: &Self::State, out: &mut [bool]);
-
-    fn is_done(&self, s: &Self::State) -> bool;
-
-    /// Takes a legal action and returns its cost.
-    fn step(&self, s: &mut Self::State, action: usize) -> f64;
-
+/// The expert's answers at a state.
+pub trait Expert: Episodes {
     /// The expert's action in `s`.
     fn expert_action(&self, s: &Self::State) -> usize;
 
     /// Q*(s, a) for every action: the cost-to-go of taking `a` and following the expert
     /// afterwards, counted from the start of the episode; `f32::INFINITY` for illegal actions.
     fn expert_q(&self, s: &Self::State, out: &mut [f32]);
+}
 
+/// How finished episodes are scored.
+pub trait Score: Episodes {
     /// The outcome of a finished episode.
     fn outcome(&self, s: &Self::State) -> Outcome;
 
@@ -72,4 +96,15 @@ pub trait Task: Sync {
 
     /// The score of a set of outcomes (higher is better).
     fn metric(&self, outcomes: &[Outcome]) -> f64;
+}
+
+/// A task the learners train on: its dynamics, observation, expert and score.
+pub trait Task: Episodes + Observation + Expert + Score {}
+
+impl<T: Episodes + Observation + Expert + Score> Task for T {}
+
+/// The four roles and [`Task`], for code that calls a concrete task's methods:
+/// `use aggrevated::imitation::task::prelude::*;`.
+pub mod prelude {
+    pub use super::{Episodes, Expert, Observation, Outcome, Score, Task};
 }

@@ -428,8 +428,11 @@ impl ArcEager {
     }
 }
 
-/// "Given a configuration, choose a transition": what the oracles and learned policies share,
-/// so that one parser loop ([`ArcEager::parse`]) serves them all.
+/// "Given a configuration, choose a transition", for one parser loop ([`ArcEager::parse`]): the
+/// static and dynamic oracles and the random guide implement it (`oracle-check`, the oracle
+/// tests). Learned policies do not: they decide through the imitation core's task interface,
+/// step-synchronously over a batch of sentences with their recurrent state, on
+/// [`crate::parsing::ParsingTask`], whose expert is the same dynamic oracle.
 pub trait Guide {
     /// A legal transition for the non-terminal configuration `c`.
     fn choose(&mut self, system: &ArcEager, c: &Config) -> Result<Transition>;

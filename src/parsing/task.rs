@@ -11,7 +11,7 @@ use super::augment::{AppearanceResample, GeometryJitter};
 use super::features::{FeatureSet, TREE_SLOTS};
 use super::instance::{ParseInstance, GEOMETRY_DIM, HEIGHT, WIDTH, X_MIN, Y_CENTRE, Y_MIN};
 use crate::error::{Error, Result};
-use crate::imitation::task::{Outcome, Task};
+use crate::imitation::task::{Episodes, Expert, Observation, Outcome, Score};
 use crate::parsing::tree::DepTree;
 use crate::parsing::{ArcEager, Config, DynamicOracle, Transition};
 use ndarray::{Array2, ArrayView2, ArrayViewMut1};
@@ -276,7 +276,7 @@ fn relative(g: &Array2<f32>, left: Option<u32>, right: Option<u32>, rel: &mut [f
     rel[4] = 1.0;
 }
 
-impl Task for ParsingTask {
+impl Episodes for ParsingTask {
     type State = ParseState;
 
     fn len(&self) -> usize {
@@ -285,18 +285,6 @@ impl Task for ParsingTask {
 
     fn num_actions(&self) -> usize {
         self.system.num_actions()
-    }
-
-    fn obs_dim(&self) -> usize {
-        self.obs_dim
-    }
-
-    fn pointers(&self) -> usize {
-        self.features.pointer_count()
-    }
-
-    fn context_dim(&self) -> usize {
-        self.contexts[0].ncols()
     }
 
     fn reset(&self, i: usize, seed: u64) -> ParseState {
@@ -325,6 +313,50 @@ impl Task for ParsingTask {
             perturbed,
             last: None,
         }
+    }
+
+    fn legal(&self, s: &ParseState, out: &mut [bool]) {
+        self.system.mask_into(&s.config, out);
+    }
+
+    fn is_done(&self, s: &ParseState) -> bool {
+        s.config.is_terminal()
+    }
+
+    fn step(&self, s: &mut ParseState, action: usize) -> Result<f64> {
+        let Some(&t) = self.transitions.get(action) else {
+            return Err(Error::invalid(format!(
+                "{}: action {action} is outside the table of {}",
+                self.instances[s.instance].id,
+                self.transitions.len()
+            )));
+        };
+        let Some(cost) = self.oracles[s.instance].costs(&s.config).cost(t) else {
+            return Err(Error::invalid(format!(
+                "{}: illegal transition {t:?} with stack {:?} and buffer front {:?}",
+                self.instances[s.instance].id,
+                s.config.stack(),
+                s.config.front()
+            )));
+        };
+        self.system.apply(&mut s.config, t)?;
+        s.last = Some(action);
+        s.lost += cost;
+        Ok(cost as f64)
+    }
+}
+
+impl Observation for ParsingTask {
+    fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    fn pointers(&self) -> usize {
+        self.features.pointer_count()
+    }
+
+    fn context_dim(&self) -> usize {
+        self.contexts[0].ncols()
     }
 
     fn context<'a>(&'a self, s: &'a ParseState) -> Option<ArrayView2<'a, f32>> {
@@ -439,29 +471,9 @@ impl Task for ParsingTask {
         debug_assert_eq!(np + at, self.obs_dim);
         debug_assert_eq!(pointed, np);
     }
+}
 
-    fn legal(&self, s: &ParseState, out: &mut [bool]) {
-        self.system.mask_into(&s.config, out);
-    }
-
-    fn is_done(&self, s: &ParseState) -> bool {
-        s.config.is_terminal()
-    }
-
-    fn step(&self, s: &mut ParseState, action: usize) -> f64 {
-        let t = self.transitions[action];
-        let cost = self.oracles[s.instance]
-            .costs(&s.config)
-            .cost(t)
-            .unwrap_or_else(|| {
-                panic!("illegal action {t:?} taken: learners must respect the mask")
-            });
-        self.system.apply(&mut s.config, t).expect("legal");
-        s.last = Some(action);
-        s.lost += cost;
-        cost as f64
-    }
-
+impl Expert for ParsingTask {
     fn expert_action(&self, s: &ParseState) -> usize {
         let t = self.oracles[s.instance]
             .best(&s.config)
@@ -478,7 +490,9 @@ impl Task for ParsingTask {
             *q += lost;
         }
     }
+}
 
+impl Score for ParsingTask {
     fn outcome(&self, s: &ParseState) -> Outcome {
         let inst = &self.instances[s.instance];
         let tree = self.system.tree(&s.config).expect("finished episode");

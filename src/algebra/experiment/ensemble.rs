@@ -6,7 +6,7 @@ use crate::error::{Error, Result};
 use crate::imitation::ensemble::{EnsembleActor, StackedTask};
 use crate::imitation::policy::NnActor;
 use crate::imitation::rollout::{rollout, Record};
-use crate::imitation::task::Task;
+use crate::imitation::task::prelude::*;
 use crate::parsing::eval::{Scores, Tally};
 use crate::parsing::tree::DepTree;
 use crate::parsing::{ParseInstance, ParsingTask};
@@ -157,7 +157,7 @@ impl ParsingEnsemble {
             .map(|(i, seed, acts)| {
                 let mut s = first.reset(*i, *seed);
                 for &a in acts {
-                    first.step(&mut s, a);
+                    first.step(&mut s, a)?;
                 }
                 first.tree(&s)
             })

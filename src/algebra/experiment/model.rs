@@ -8,7 +8,7 @@ use crate::algebra::convert::ROOT;
 use crate::algebra::dataset::{Dataset, Split};
 use crate::algebra::recognize::SymbolClassifier;
 use crate::error::{Error, Result};
-use crate::imitation::task::Task;
+use crate::imitation::task::prelude::*;
 use crate::imitation::train::TrainOutcome;
 use crate::nn::{Model, Policy};
 use crate::parsing::tree::DepTree;

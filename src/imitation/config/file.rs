@@ -76,6 +76,14 @@ impl ConfigFile {
             .ok()
             .and_then(|mut t| t.remove("v"))
             .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        // `algo = "NAME"` is the section `[algo] name = "NAME"`: a key set under it extends it.
+        if path.len() > 1 && path[0] == "algo" {
+            if let Some(toml::Value::String(name)) = self.table.get("algo").cloned() {
+                let mut t = toml::Table::new();
+                t.insert("name".into(), toml::Value::String(name));
+                self.table.insert("algo".into(), toml::Value::Table(t));
+            }
+        }
         let mut table = &mut self.table;
         for k in &path[..path.len() - 1] {
             let entry = table
@@ -380,6 +388,12 @@ mod tests {
         let c = f.train_config(None).unwrap();
         assert_eq!((aggrevated(&c).steps, aggrevated(&c).adam.lr), (4, 0.01));
         assert_eq!(c.iterations, 7);
+        let mut f = ConfigFile::parse("t.toml", "algo = \"dagger\"\n").unwrap();
+        f.set("algo.steps=3").unwrap();
+        let AlgoConfig::Dagger(d) = f.train_config(None).unwrap().algo else {
+            panic!("not dagger")
+        };
+        assert_eq!(d.steps, 3);
         // A value that is not TOML is a string; a wrong one is an error naming the override.
         let mut f = ConfigFile::empty();
         f.set("algo.steps=many").unwrap();
