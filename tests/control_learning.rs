@@ -7,8 +7,9 @@ use aggrevated::control::dqn::{greedy_return, train_dqn, DqnConfig, DqnExpert};
 use aggrevated::control::task::{control_splits, expert_return, train_control, ControlTask};
 use aggrevated::control::{Acrobot, AcrobotPomdp, CartPole, Hopper};
 use aggrevated::imitation::rollout::{rollout, Record, RollIn};
+use aggrevated::imitation::task::prelude::*;
 use aggrevated::imitation::train::TrainOptions;
-use aggrevated::imitation::{Algo, PolicyKind, Task, TrainConfig};
+use aggrevated::imitation::{Algo, PolicyKind, TrainConfig};
 
 /// The expert every test reads: DQN's defaults on CartPole, seed 1 (about 10 s).
 fn cartpole_expert() -> Arc<DqnExpert> {
@@ -154,7 +155,7 @@ fn the_expert_action_has_zero_advantage_and_q_star_counts_the_cost_so_far() {
             // Q* = cost so far - Q(s, a): with a cost of -1 a step, the cost so far is -step.
             let mut s = task.reset(traj.instance, 0);
             for &b in &traj.actions[..step] {
-                task.step(&mut s, b);
+                task.step(&mut s, b).unwrap();
             }
             let mut out = [0f32; 2];
             task.expert_q(&s, &mut out);
@@ -177,7 +178,7 @@ fn the_expert_action_has_zero_advantage_and_q_star_counts_the_cost_so_far() {
 fn s_observation(task: &ControlTask<CartPole>, i: usize, actions: &[usize]) -> Vec<f64> {
     let mut s = task.reset(i, 0);
     for &a in actions {
-        task.step(&mut s, a);
+        task.step(&mut s, a).unwrap();
     }
     let mut obs = [0f32; 4];
     task.observe(&s, &mut obs);

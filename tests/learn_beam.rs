@@ -5,7 +5,7 @@ mod learn_common;
 
 use aggrevated::imitation::beam::{beam_decode, beam_search};
 use aggrevated::imitation::rollout::{rollout, Actor, Record, RollIn};
-use aggrevated::imitation::Task;
+use aggrevated::imitation::task::prelude::*;
 use aggrevated::parsing::{FeatureSet, ParsingTask};
 use aggrevated::Result;
 use learn_common::{parsing_task, TREES};
@@ -71,7 +71,7 @@ impl Actor for Wavy {
 fn all_sequences(t: &ParsingTask, i: usize) -> Vec<(f64, Vec<usize>)> {
     fn go(
         t: &ParsingTask,
-        s: &<ParsingTask as Task>::State,
+        s: &<ParsingTask as Episodes>::State,
         steps: usize,
         score: f64,
         actions: &mut Vec<usize>,
@@ -88,7 +88,7 @@ fn all_sequences(t: &ParsingTask, i: usize) -> Vec<(f64, Vec<usize>)> {
         let p = Wavy.row(steps, &obs, &legal);
         for a in (0..legal.len()).filter(|&a| legal[a]) {
             let mut next = s.clone();
-            t.step(&mut next, a);
+            t.step(&mut next, a).unwrap();
             actions.push(a);
             go(
                 t,

@@ -334,8 +334,10 @@ fn the_cv_commands_run_compare_and_name_bad_input() {
         );
         assert!(cache.exists(), "{}", cache.display());
     }
-    let mut ink = RecognizerConfig::default();
-    ink.ink = true;
+    let ink = RecognizerConfig {
+        ink: true,
+        ..RecognizerConfig::default()
+    };
     assert_ne!(
         recognizer_cache(&out, Some(&dir), 0, &ink, 1),
         recognizer_cache(&out, Some(&dir), 0, &RecognizerConfig::default(), 1)

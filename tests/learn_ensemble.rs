@@ -6,7 +6,7 @@ mod learn_common;
 
 use aggrevated::imitation::ensemble::{EnsembleActor, StackedTask};
 use aggrevated::imitation::rollout::{rollout, Actor, Record, RollIn};
-use aggrevated::imitation::Task;
+use aggrevated::imitation::task::prelude::*;
 use aggrevated::parsing::{FeatureSet, ParsingTask};
 use aggrevated::Result;
 use learn_common::{parsing_task, TREES};
@@ -78,8 +78,11 @@ fn stacked_observations_are_the_members_side_by_side() {
         st.legal(&s, &mut legal);
         let act = m[0].expert_action(&sa);
         assert!(legal[act]);
-        assert_eq!(st.step(&mut s, act), m[0].step(&mut sa, act));
-        m[1].step(&mut sb, act);
+        assert_eq!(
+            st.step(&mut s, act).unwrap(),
+            m[0].step(&mut sa, act).unwrap()
+        );
+        m[1].step(&mut sb, act).unwrap();
     }
     assert_eq!(
         st.outcome(&s).cost,

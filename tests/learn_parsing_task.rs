@@ -1,7 +1,7 @@
 //! The parsing task through the generic Task interface: the expert parses perfectly, Q* is
 //! the running loss plus the oracle cost, observations have the promised layout.
 
-use aggrevated::imitation::Task;
+use aggrevated::imitation::task::prelude::*;
 use aggrevated::parsing::tree::DepTree;
 use aggrevated::parsing::ArcEager;
 use aggrevated::parsing::{
@@ -68,7 +68,7 @@ fn expert_rollouts_are_perfect_and_q_matches_costs() {
                 assert_eq!(l, q[k].is_finite(), "illegal actions have infinite Q");
             }
             let before = s.lost as f32;
-            let cost = t.step(&mut s, a);
+            let cost = t.step(&mut s, a).unwrap();
             assert_eq!(q[a], before + cost as f32);
             steps += 1;
         }
@@ -97,7 +97,7 @@ fn observation_layout() {
     for _ in 0..2 {
         // SHIFT, then LEFT-ARC: 1 <- 2.
         let a = t.expert_action(&s);
-        t.step(&mut s, a);
+        t.step(&mut s, a).unwrap();
     }
     t.observe(&s, &mut obs);
     assert_eq!(
@@ -154,8 +154,8 @@ fn expert_extras(t: &ParsingTask, plain: &ParsingTask, instance: usize) -> Vec<(
         );
         let a = t.expert_action(&s);
         out.push((obs[base.len()..].to_vec(), a));
-        t.step(&mut s, a);
-        plain.step(&mut p, a);
+        t.step(&mut s, a).unwrap();
+        plain.step(&mut p, a).unwrap();
     }
     assert_eq!(t.outcome(&s).cost, 0.0, "the expert parses perfectly");
     out
@@ -206,7 +206,7 @@ fn tree_neighbourhood_slots() {
     };
     let step = |s: &mut _| {
         let a = t.expert_action(s);
-        t.step(s, a);
+        t.step(s, a).unwrap();
     };
     step(&mut s);
     step(&mut s);
@@ -249,7 +249,7 @@ fn pointers_prefix_the_items_positions() {
     // Sentence 2: heads [2, 4, 2, 0, 4]. Expert: SHIFT 1, LEFT 1<-2, SHIFT 2, RIGHT 2->3.
     for _ in 0..4 {
         let a = t.expert_action(&s);
-        t.step(&mut s, a);
+        t.step(&mut s, a).unwrap();
     }
     t.observe(&s, &mut o);
     plain.observe(&s, &mut p);
@@ -289,7 +289,7 @@ fn bad_instances_are_refused_and_non_projective_ones_lifted() {
     let mut s = t.reset(0, 0);
     while !t.is_done(&s) {
         let a = t.expert_action(&s);
-        t.step(&mut s, a);
+        t.step(&mut s, a).unwrap();
     }
     assert_eq!(t.outcome(&s).cost, 1.0);
 }
@@ -362,8 +362,8 @@ fn geometry_jitter_perturbs_only_the_geometry() {
         assert_eq!(q0, q1);
         let a = clean.expert_action(&s0);
         assert_eq!(a, jittered.expert_action(&s1));
-        clean.step(&mut s0, a);
-        jittered.step(&mut s1, a);
+        clean.step(&mut s0, a).unwrap();
+        jittered.step(&mut s1, a).unwrap();
     }
     assert!(geometry_differs);
     assert_eq!(clean.outcome(&s0), jittered.outcome(&s1));
@@ -524,8 +524,8 @@ fn appearance_resampling_reads_symbols_of_the_same_class() {
         assert_eq!(q0, q1);
         let a = clean.expert_action(&s0);
         assert_eq!(a, resampled.expert_action(&s1));
-        clean.step(&mut s0, a);
-        resampled.step(&mut s1, a);
+        clean.step(&mut s0, a).unwrap();
+        resampled.step(&mut s1, a).unwrap();
     }
     assert_eq!(clean.outcome(&s0), resampled.outcome(&s1));
 
@@ -557,4 +557,33 @@ fn appearance_resampling_reads_symbols_of_the_same_class() {
     let mut short = classes.clone();
     short[1].pop();
     assert!(clean.with_resampled_appearance(0.5, short).is_err());
+}
+
+/// An illegal action is an error naming the sentence, and leaves the state as it was; the
+/// episode then goes on as if it had not been tried.
+#[test]
+fn an_illegal_action_is_an_error_not_a_panic() {
+    let t = task(FeatureSet::paper_mlp().with_geometry());
+    let mut legal = vec![false; t.num_actions()];
+    let mut s = t.reset(0, 0);
+    t.legal(&s, &mut legal);
+    let illegal = legal
+        .iter()
+        .position(|&l| !l)
+        .expect("the first state forbids an action");
+    let before = format!("{s:?}");
+    let e = t.step(&mut s, illegal).unwrap_err().to_string();
+    assert!(
+        e.contains("[2, 0, 2]") && e.contains("illegal transition"),
+        "{e}"
+    );
+    assert_eq!(format!("{s:?}"), before);
+    let e = t.step(&mut s, t.num_actions()).unwrap_err().to_string();
+    assert!(e.contains("outside the table"), "{e}");
+    while !t.is_done(&s) {
+        let a = t.expert_action(&s);
+        t.step(&mut s, a).unwrap();
+    }
+    assert_eq!(t.outcome(&s).cost, 0.0);
+    assert!(t.step(&mut s, 0).is_err(), "a step after the end");
 }

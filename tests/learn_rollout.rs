@@ -4,7 +4,7 @@
 mod learn_common;
 
 use aggrevated::imitation::rollout::{rollout, Actor, Record, RollIn};
-use aggrevated::imitation::Task;
+use aggrevated::imitation::task::prelude::*;
 use aggrevated::parsing::{FeatureSet, ParsingTask};
 use aggrevated::Result;
 use learn_common::{parsing_task, TREES};
