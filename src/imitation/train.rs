@@ -111,6 +111,30 @@ pub fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> Result<R> + Sen
         .install(f)
 }
 
+/// The policy chosen so far: the first with the highest validation score (Algorithm 1, line 9).
+struct Best {
+    validation: Option<f64>,
+    iteration: usize,
+    params: Vec<f32>,
+    test: Option<f64>,
+}
+
+impl Best {
+    /// Keeps iteration `n`'s policy if it was evaluated and beats the best so far.
+    fn offer(&mut self, n: usize, validation: Option<f64>, params: &[f32], test: Option<f64>) {
+        if let Some(v) = validation {
+            if self.validation.is_none_or(|b| v > b) {
+                *self = Best {
+                    validation,
+                    iteration: n,
+                    params: params.to_vec(),
+                    test,
+                };
+            }
+        }
+    }
+}
+
 /// Trains `policy` on `train` from `init` parameters, selecting on `validation`; calls
 /// `observe` after every logged iteration (iteration 0 is the initial policy).
 pub fn train<T: Task>(
@@ -140,8 +164,12 @@ pub fn train<T: Task>(
     let mut learner = super::learners::build::<T>(&cfg.algo, params.len())?;
     let iterations = if learner.is_some() { cfg.iterations } else { 0 };
     let mut history = Vec::new();
-    // (validation, iteration, params, test) of the best policy so far.
-    let mut best: (Option<f64>, usize, Vec<f32>, Option<f64>) = (None, 0, params.clone(), None);
+    let mut best = Best {
+        validation: None,
+        iteration: 0,
+        params: params.clone(),
+        test: None,
+    };
     // Polyak average of the iterates: what is evaluated and kept when averaging is on.
     let beta = cfg.average as f32;
     let mut averaged = (beta > 0.0).then(|| params.clone());
@@ -165,12 +193,12 @@ pub fn train<T: Task>(
         }
         params = c.params.clone();
         averaged = c.averaged.clone();
-        best = (
-            c.best_validation,
-            c.best_iteration,
-            c.best_params.clone(),
-            c.best_test,
-        );
+        best = Best {
+            validation: c.best_validation,
+            iteration: c.best_iteration,
+            params: c.best_params.clone(),
+            test: c.best_test,
+        };
         history = c.history.clone();
         if let Some(l) = learner.as_mut() {
             l.restore(c.learner.clone(), train)?;
@@ -216,31 +244,13 @@ pub fn train<T: Task>(
         }
         let current = averaged.as_deref().unwrap_or(&params);
         let evaluate_now = n % cfg.eval_every == 0 || n == iterations;
+        let score = |task: &T| evaluate(task, policy, current, cfg.algo(), eval_seed, cfg.threads);
         let (val, tst) = if evaluate_now {
-            (
-                Some(evaluate(
-                    validation,
-                    policy,
-                    current,
-                    cfg.algo(),
-                    eval_seed,
-                    cfg.threads,
-                )?),
-                Some(evaluate(
-                    test,
-                    policy,
-                    current,
-                    cfg.algo(),
-                    eval_seed,
-                    cfg.threads,
-                )?),
-            )
+            (Some(score(validation)?), Some(score(test)?))
         } else {
             (None, None)
         };
-        if val.is_some() && (best.0.is_none() || val > best.0) {
-            best = (val, n, current.to_vec(), tst);
-        }
+        best.offer(n, val, current, tst);
         let record = IterationRecord {
             iteration: n,
             alpha: finite(stats.alpha),
@@ -267,10 +277,10 @@ pub fn train<T: Task>(
                 config: cfg.get().clone(),
                 iteration: n,
                 params: params.clone(),
-                best_iteration: best.1,
-                best_validation: best.0,
-                best_test: best.3,
-                best_params: best.2.clone(),
+                best_iteration: best.iteration,
+                best_validation: best.validation,
+                best_test: best.test,
+                best_params: best.params.clone(),
                 averaged: averaged.clone(),
                 history: history.clone(),
                 learner: match &learner {
@@ -282,21 +292,20 @@ pub fn train<T: Task>(
             .save(path)?;
         }
     }
-    let (validation_score, best_iteration, best_params, test_score) = best;
     let train_score = evaluate(
         train_scored,
         policy,
-        &best_params,
+        &best.params,
         cfg.algo(),
         eval_seed,
         cfg.threads,
     )?;
     Ok(TrainOutcome {
-        best_params,
-        best_iteration,
+        best_params: best.params,
+        best_iteration: best.iteration,
         train: train_score,
-        validation: validation_score.unwrap_or(f64::NAN),
-        test: test_score.unwrap_or(f64::NAN),
+        validation: best.validation.unwrap_or(f64::NAN),
+        test: best.test.unwrap_or(f64::NAN),
         history,
         seconds: elapsed + start.elapsed().as_secs_f64(),
     })

@@ -174,9 +174,9 @@ fn settings(s: &mut String, ds: &[&Row]) {
     };
     let _ = writeln!(
         s,
-        "Each row's config beyond `TrainConfig::default()` and its policy's defaults, as far as \
-         its algorithm reads it, from the `config` of its runs' `train --json` summaries \
-         (algorithm, policy, iterations and seed are the table's columns). {every}\n"
+        "Each row's config beyond its algorithm's and its policy's defaults (a config holds \
+         only what its algorithm reads), from the `config` of its runs' `train --json` \
+         summaries (algorithm, policy, iterations and seed are the table's columns). {every}\n"
     );
     for r in ds {
         let own = match &r.settings {
