@@ -1,4 +1,5 @@
-//! The `aggrevated data` commands on the committed synthetic set and a small generated one.
+//! The `aggrevated data` commands (and the algebra benchmarks) on the committed synthetic set and a
+//! small generated one.
 
 use std::process::Command;
 
@@ -162,4 +163,38 @@ fn stats_recognizer_reads_a_config_and_an_extra_pool() {
         "{err}"
     );
     std::fs::remove_dir_all(&tmp).ok();
+}
+
+/// The algebra benchmarks behind `bench`: timings per symbol and per dataset, and the three
+/// recognition baselines, which on the shipped set are far above chance (37 classes) and
+/// ordered as the methods' strength.
+#[test]
+fn bench_algebra_and_baselines() {
+    let t = run(&["bench", "algebra", "data/synthetic", "--repeats", "1"]);
+    assert!(
+        t.contains("symbols: render") && t.contains("load data/synthetic"),
+        "{t}"
+    );
+    let b = run(&["bench", "baselines"]);
+    let acc = |name: &str| -> f64 {
+        let at = b.find(name).unwrap_or_else(|| panic!("{name} in {b}")) + name.len() + 1;
+        b[at..]
+            .split([',', '\n'])
+            .next()
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap()
+    };
+    let (c, nn, lr) = (
+        acc("nearest centroid"),
+        acc("1-NN"),
+        acc("logistic regression"),
+    );
+    assert!(c > 0.5 && c < nn && nn <= lr && lr <= 1.0, "{b}");
+    let e = Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+        .args(["bench", "baselines", "no/such/dataset"])
+        .output()
+        .unwrap();
+    assert!(!e.status.success());
 }

@@ -1,3 +1,7 @@
-//! Speed benchmarks behind `aggrevated bench`.
+//! The speed benchmarks behind `aggrevated bench`, all in one place: the neural core ([`nn`]),
+//! the control environments ([`envs`]), the algebra features and the recognition baselines
+//! ([`algebra`]). The commands only parse flags and print.
 
+pub mod algebra;
+pub mod envs;
 pub mod nn;

@@ -1,10 +1,12 @@
 //! `aggrevated bench`: speed measurements. `bench envs` times the control environments,
-//! `bench nn` the neural core (passes, score vectors, natural-gradient solves).
+//! `bench nn` the neural core (passes, score vectors, natural-gradient solves), `bench algebra`
+//! rendering, HoG and loading, `bench baselines` the symbol-recognition baselines.
 
 use crate::bench::nn::{self as nn_bench, BenchConfig};
-use crate::control::{self, EnvId, EnvVisitor};
+use crate::control::EnvId;
 use crate::{Error, Result};
 use clap::Subcommand;
+use std::path::{Path, PathBuf};
 
 #[derive(Subcommand, Debug)]
 pub enum BenchCommand {
@@ -25,6 +27,20 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Rasterisation and HoG per symbol of the synthetic writer, and loading prepared datasets
+    /// (default: the shipped synthetic set).
+    Algebra {
+        /// Prepared dataset directories to time loading.
+        dirs: Vec<PathBuf>,
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+    },
+    /// Symbol-recognition baselines on prepared datasets' test splits from HoG alone (nearest
+    /// centroid, 1-NN, logistic regression; default: the shipped synthetic set).
+    Baselines {
+        /// Prepared dataset directories.
+        dirs: Vec<PathBuf>,
+    },
     /// The neural core: seq2seq and MLP passes, K score vectors, natural-gradient solves, one
     /// training iteration.
     Nn {
@@ -40,14 +56,12 @@ pub enum BenchCommand {
     },
 }
 
-struct Time {
-    steps: usize,
-    seed: u64,
-}
-
-impl EnvVisitor<Result<f64>> for Time {
-    fn visit<E: control::Env>(self, mut env: E) -> Result<f64> {
-        control::steps_per_second(&mut env, self.steps, self.seed)
+/// `dirs`, or the shipped synthetic set.
+fn datasets(dirs: &[PathBuf]) -> Vec<&Path> {
+    if dirs.is_empty() {
+        vec![Path::new("data/synthetic")]
+    } else {
+        dirs.iter().map(PathBuf::as_path).collect()
     }
 }
 
@@ -75,6 +89,18 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             }
             Ok(())
         }
+        BenchCommand::Algebra { dirs, repeats } => {
+            for line in crate::bench::algebra::timing(&datasets(&dirs), repeats)? {
+                println!("{line}");
+            }
+            Ok(())
+        }
+        BenchCommand::Baselines { dirs } => {
+            for line in crate::bench::algebra::baselines(&datasets(&dirs))? {
+                println!("{line}");
+            }
+            Ok(())
+        }
         BenchCommand::Envs {
             steps,
             repeats,
@@ -82,29 +108,13 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             seed,
             json,
         } => {
-            if repeats == 0 {
-                return Err(Error::invalid("--repeats must be at least 1"));
-            }
             let ids: Vec<EnvId> = if envs.is_empty() {
                 EnvId::ALL.to_vec()
             } else {
                 envs.iter().map(|e| e.parse()).collect::<Result<_>>()?
             };
             let mut results = serde_json::Map::new();
-            for id in ids {
-                let mut rates = (0..repeats)
-                    .map(|r| {
-                        control::with_env(
-                            id,
-                            Time {
-                                steps,
-                                seed: seed + r as u64,
-                            },
-                        )
-                    })
-                    .collect::<Result<Vec<f64>>>()?;
-                rates.sort_by(f64::total_cmp);
-                let median = rates[rates.len() / 2];
+            for (id, median) in crate::bench::envs::run(&ids, steps, repeats, seed)? {
                 if !json {
                     println!("{:<15} {:>12.0} steps/s", id.name(), median);
                 }

@@ -307,29 +307,6 @@ pub fn rollout<E: Env>(
     })
 }
 
-/// Environment steps per second under uniformly random actions, resets included: runs at
-/// least `steps` steps (whole episodes; episode `i` resets with seed `seed + i`).
-pub fn steps_per_second<E: Env>(env: &mut E, steps: usize, seed: u64) -> Result<f64> {
-    if steps == 0 {
-        return Err(Error::invalid("a benchmark needs at least one step"));
-    }
-    let mut policy = RandomPolicy::new(env.action_space(), seed);
-    let start = std::time::Instant::now();
-    let (mut done, mut episode) = (0usize, 0u64);
-    while done < steps {
-        env.reset(seed.wrapping_add(episode));
-        episode += 1;
-        loop {
-            let step = env.step(policy.act())?;
-            done += 1;
-            if step.terminated || step.truncated {
-                break;
-            }
-        }
-    }
-    Ok(done as f64 / start.elapsed().as_secs_f64())
-}
-
 /// The whole state of a classic-control environment (CartPole, Acrobot): the four-value state
 /// vector and the episode clock. It is also their snapshot.
 #[derive(Clone, Copy, Debug, PartialEq)]
