@@ -477,3 +477,53 @@ fn the_random_baseline_model_parses_at_random_as_its_run_did() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("no beam"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// How the command line resolves a config: a preset, `--set` over it, the flags over both
+/// (`--print-config` shows the result and trains nothing); and what it refuses, with the place.
+#[test]
+fn the_command_line_resolves_presets_overrides_and_refusals() {
+    let run = |args: &[&str]| bin().arg("train").args(args).output().unwrap();
+    let preset = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/table1/aggrevated-seq2seq.toml"
+    );
+    let o = run(&[
+        "--config",
+        preset,
+        "--set",
+        "algo.steps=2",
+        "--set",
+        "recognizer.extra_data=../pool",
+        "--iterations",
+        "7",
+        "--print-config",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let c: toml::Table = toml::from_str(&text).unwrap();
+    assert_eq!(c["iterations"].as_integer(), Some(7));
+    assert_eq!(c["algo"]["name"].as_str(), Some("aggrevated"));
+    assert_eq!(c["algo"]["steps"].as_integer(), Some(2));
+    assert_eq!(c["algo"]["lr_final"].as_float(), Some(0.1));
+    assert_eq!(c["parsing"]["geometry_jitter"].as_float(), Some(0.3));
+    assert_eq!(c["recognizer"]["extra_data"].as_str(), Some("../pool"));
+    let refused = |args: &[&str], want: &str| {
+        let o = run(args);
+        let e = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(!o.status.success() && e.contains(want), "{args:?}: {e}");
+    };
+    // The preset sets AggreVaTeD's own settings: another algorithm would silently drop them.
+    refused(
+        &["--config", preset, "--algo", "dagger", "--print-config"],
+        "aggrevated-seq2seq.toml:16: algo: the section sets aggrevated's settings",
+    );
+    refused(
+        &["--algo", "random", "--episodes", "5"],
+        "the random baseline reads no episodes",
+    );
+    refused(
+        &["--set", "algo.stepz=2", "--print-config"],
+        "--set algo.stepz: unknown field",
+    );
+    refused(&["--checkpoint-every", "0"], "must be at least 1");
+}

@@ -84,7 +84,8 @@ pub struct Args {
     #[arg(long)]
     pub resume: bool,
     /// Checkpoint every this many iterations (and after the last).
-    #[arg(long, default_value_t = crate::imitation::train::DEFAULT_CHECKPOINT_EVERY)]
+    #[arg(long, default_value_t = crate::imitation::train::DEFAULT_CHECKPOINT_EVERY,
+          value_parser = at_least_one)]
     pub checkpoint_every: usize,
     /// Print one JSON object at the end instead of the summary line; no progress bar.
     #[arg(long)]
@@ -103,6 +104,15 @@ pub struct Args {
     /// The DQN expert file for `--env`.
     #[arg(long, requires = "env")]
     pub expert: Option<PathBuf>,
+}
+
+/// A count of at least 1 (`--checkpoint-every 0` would never checkpoint before the end).
+fn at_least_one(s: &str) -> std::result::Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 /// The config file (or none) with the `--set` overrides applied.

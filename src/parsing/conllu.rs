@@ -166,11 +166,11 @@ pub fn read_str(text: &str, source: &str) -> Result<Vec<Sentence>> {
         }
         let id = cols[0];
         if id.contains('-') || id.contains('.') {
-            check_special_id(id, source, lineno)?;
+            check_special_id(id, s.len(), source, lineno)?;
             s.rows.push(Row::Raw(line.to_string()));
             continue;
         }
-        let id: usize = id.parse().ok().filter(|&v| v > 0).ok_or_else(|| {
+        let id: usize = decimal(id).filter(|&v| v > 0).ok_or_else(|| {
             Error::parse(
                 source,
                 lineno,
@@ -186,7 +186,7 @@ pub fn read_str(text: &str, source: &str) -> Result<Vec<Sentence>> {
             };
             return Err(Error::parse(source, lineno, msg));
         }
-        let head: usize = cols[6].parse().map_err(|_| {
+        let head: usize = decimal(cols[6]).ok_or_else(|| {
             Error::parse(
                 source,
                 lineno,
@@ -214,17 +214,43 @@ pub fn read_str(text: &str, source: &str) -> Result<Vec<Sentence>> {
     Ok(sentences)
 }
 
-fn check_special_id(id: &str, source: &str, lineno: usize) -> Result<()> {
-    let sep = if id.contains('-') { '-' } else { '.' };
-    let ok = match id.split_once(sep) {
-        Some((a, b)) => a.parse::<usize>().is_ok() && b.parse::<usize>().is_ok(),
-        None => false,
-    };
-    if ok {
-        Ok(())
-    } else {
-        Err(Error::parse(source, lineno, format!("malformed ID '{id}'")))
+/// A decimal number written with digits only: Rust's `parse` also takes `+3`, which CoNLL-U
+/// does not.
+fn decimal(s: &str) -> Option<usize> {
+    if s.is_empty() || !s.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
     }
+    s.parse().ok()
+}
+
+/// A multiword-token range `a-b` stands before its first word (`a` is the next word's ID) and
+/// spans at least two words; an empty node `a.b` follows word `a` (0: before the first).
+/// `words` is how many words the sentence has so far.
+fn check_special_id(id: &str, words: usize, source: &str, lineno: usize) -> Result<()> {
+    let bad = |why: String| Err(Error::parse(source, lineno, format!("ID '{id}': {why}")));
+    let (sep, range) = if id.contains('-') {
+        ('-', true)
+    } else {
+        ('.', false)
+    };
+    let Some((a, b)) = id
+        .split_once(sep)
+        .and_then(|(a, b)| Some((decimal(a)?, decimal(b)?)))
+    else {
+        return bad("malformed".into());
+    };
+    if range && (a != words + 1 || b <= a) {
+        return bad(format!(
+            "a multiword range must start at the next word ({}) and end after it",
+            words + 1
+        ));
+    }
+    if !range && (a != words || b == 0) {
+        return bad(format!(
+            "an empty node must follow the last word ({words}) and be numbered from 1"
+        ));
+    }
+    Ok(())
 }
 
 fn finish(s: Sentence, source: &str) -> Result<Sentence> {
@@ -341,8 +367,48 @@ mod tests {
         );
         assert_eq!(
             err("1-x\tx\t_\t_\t_\t_\t_\t_\t_\t_\n"),
-            "f.conllu:1: malformed ID '1-x'"
+            "f.conllu:1: ID '1-x': malformed"
         );
+        // Numbers are digits only: Rust's parse would read `+3` as 3.
+        let w = |id: &str, head: &str| format!("{id}\tx\tx\tX\t_\t_\t{head}\tdep\t_\t_\n");
+        let two = |h: &str| format!("{}{}", w("1", "0"), w("2", h));
+        assert_eq!(
+            err(&two("+1")),
+            "f.conllu:2: HEAD '+1' is not a non-negative integer"
+        );
+        assert_eq!(
+            err(&w("+1", "0")),
+            "f.conllu:1: ID '+1' is not a positive integer"
+        );
+        assert_eq!(
+            err(&format!("1-+2\tx\t_\t_\t_\t_\t_\t_\t_\t_\n{}", two("1"))),
+            "f.conllu:1: ID '1-+2': malformed"
+        );
+        // A multiword range before its first word, spanning at least two; an empty node after
+        // the word it follows.
+        let range = |r: &str| format!("{r}\txy\t_\t_\t_\t_\t_\t_\t_\t_\n");
+        for bad in ["1-0", "0-2", "1-1", "2-3"] {
+            let e = err(&format!("{}{}", range(bad), two("1")));
+            assert!(
+                e.starts_with(&format!("f.conllu:1: ID '{bad}': a multiword range")),
+                "{e}"
+            );
+        }
+        assert!(read_str(&format!("{}{}", range("1-2"), two("1")), "f").is_ok());
+        let empty = |e: &str| format!("{e}\tz\t_\t_\t_\t_\t_\t_\t_\t_\n");
+        assert!(read_str(
+            &format!("{}{}{}", w("1", "0"), empty("1.1"), w("2", "1")),
+            "f"
+        )
+        .is_ok());
+        assert!(read_str(&format!("{}{}", empty("0.1"), two("1")), "f").is_ok());
+        for bad in ["2.1", "1.0"] {
+            let e = err(&format!("{}{}{}", w("1", "0"), empty(bad), w("2", "1")));
+            assert!(
+                e.starts_with(&format!("f.conllu:2: ID '{bad}': an empty node")),
+                "{e}"
+            );
+        }
         assert_eq!(
             err("# only a comment\n"),
             "f.conllu:1: sentence without words"
