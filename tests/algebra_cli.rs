@@ -198,3 +198,30 @@ fn bench_algebra_and_baselines() {
         .unwrap();
     assert!(!e.status.success());
 }
+
+/// A failing standard output (a full disk) is an error with a non-zero exit, not a panic: the
+/// commands print through one writer that returns the failure.
+#[test]
+fn a_full_stdout_is_an_error_not_a_panic() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        println!("skipped: no /dev/full on this system");
+        return;
+    };
+    for args in [
+        &["data", "stats", "synthetic", "--json"][..],
+        &["oracle-check", "data/sample.conllu"][..],
+        &["train", "--print-config"][..],
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+            .args(args)
+            .stdout(full.try_clone().unwrap())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("error: standard output:") && !err.contains("panicked"),
+            "{err}"
+        );
+    }
+}

@@ -80,24 +80,24 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             cfg.repeats = repeats;
             let r = nn_bench::run(&cfg)?;
             if json {
-                println!(
+                outln!(
                     "{}",
                     serde_json::to_string(&r).map_err(|e| Error::invalid(e.to_string()))?
                 );
             } else {
-                print!("{}", r.text());
+                out!("{}", r.text());
             }
             Ok(())
         }
         BenchCommand::Algebra { dirs, repeats } => {
             for line in crate::bench::algebra::timing(&datasets(&dirs), repeats)? {
-                println!("{line}");
+                outln!("{line}");
             }
             Ok(())
         }
         BenchCommand::Baselines { dirs } => {
             for line in crate::bench::algebra::baselines(&datasets(&dirs))? {
-                println!("{line}");
+                outln!("{line}");
             }
             Ok(())
         }
@@ -116,12 +116,12 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             let mut results = serde_json::Map::new();
             for (id, median) in crate::bench::envs::run(&ids, steps, repeats, seed)? {
                 if !json {
-                    println!("{:<15} {:>12.0} steps/s", id.name(), median);
+                    outln!("{:<15} {:>12.0} steps/s", id.name(), median);
                 }
                 results.insert(id.name().to_string(), median.into());
             }
             if json {
-                println!("{}", serde_json::Value::Object(results));
+                outln!("{}", serde_json::Value::Object(results));
             }
             Ok(())
         }

@@ -160,7 +160,7 @@ fn space_text(space: &control::ActionSpace) -> String {
 fn json_line<T: Serialize>(value: &T) -> Result<()> {
     let text =
         serde_json::to_string(value).map_err(|e| Error::invalid(format!("JSON output: {e}")))?;
-    println!("{text}");
+    outln!("{text}");
     Ok(())
 }
 
@@ -174,12 +174,15 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
             if json {
                 return json_line(&infos);
             }
-            println!(
+            outln!(
                 "{:<15} {:>4} {:<22} {:>6}  description",
-                "env", "obs", "actions", "limit"
+                "env",
+                "obs",
+                "actions",
+                "limit"
             );
             for i in &infos {
-                println!(
+                outln!(
                     "{:<15} {:>4} {:<22} {:>6}  {}",
                     i.name,
                     i.observation_dim,
@@ -210,12 +213,12 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
             if json {
                 return json_line(&stats);
             }
-            println!("env                  {}", id.name());
-            println!("episodes             {}", stats.episodes);
-            println!("mean_return          {:.4}", stats.mean_return);
-            println!("mean_episode_length  {:.3}", stats.mean_episode_length);
+            outln!("env                  {}", id.name());
+            outln!("episodes             {}", stats.episodes);
+            outln!("mean_return          {:.4}", stats.mean_return);
+            outln!("mean_episode_length  {:.3}", stats.mean_episode_length);
             if let Some(d) = stats.mean_distance {
-                println!("mean_distance        {d:.4}");
+                outln!("mean_distance        {d:.4}");
             }
             Ok(())
         }
@@ -266,7 +269,7 @@ pub fn run(cmd: ControlCommand) -> Result<()> {
                     "out": out.display().to_string(),
                 }));
             }
-            println!(
+            outln!(
                 "DQN expert for {}: greedy return {:.2} at step {} of {} ({:.1} s) -> {}",
                 expert.env,
                 expert.best.mean_return,

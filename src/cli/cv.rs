@@ -98,12 +98,12 @@ fn run_cv(args: RunCvArgs) -> Result<()> {
         },
     )?;
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string(&cv).map_err(|e| Error::invalid(e.to_string()))?
         );
     } else {
-        println!(
+        outln!(
             "{} {} ({}) on {}, seed {}: {}-fold writer cross-validation, {} symbols: UAS {:.4} (mean validation {:.4}) -> {}",
             cv.algo,
             cv.policy,
@@ -137,6 +137,6 @@ fn compare_cv(args: CompareArgs) -> Result<()> {
             Ok(CvRow { name, runs })
         })
         .collect::<Result<Vec<_>>>()?;
-    print!("{}", compare_default(&rows, args.target)?.markdown());
+    out!("{}", compare_default(&rows, args.target)?.markdown());
     Ok(())
 }

@@ -131,12 +131,18 @@ fn featurizer(size: u32) -> Result<Featurizer> {
     )
 }
 
-fn print_splits(ds: &Dataset) {
+fn print_splits(ds: &Dataset) -> Result<()> {
     let s = ds.split_sizes();
-    println!(
+    outln!(
         "{}: {} expressions, {} symbols; splits train {} / validation {} / test {}",
-        ds.meta.name, ds.meta.expressions, ds.meta.symbols, s.train, s.validation, s.test
+        ds.meta.name,
+        ds.meta.expressions,
+        ds.meta.symbols,
+        s.train,
+        s.validation,
+        s.test
     );
+    Ok(())
 }
 
 pub fn run(args: DataArgs) -> Result<()> {
@@ -158,7 +164,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             for (f, e) in &imp.skipped {
                 eprintln!("skipped {}: {e}", f.display());
             }
-            println!(
+            outln!(
                 "read {} expressions, skipped {} ({:.2?})",
                 imp.expressions.len(),
                 imp.skipped.len(),
@@ -166,8 +172,8 @@ pub fn run(args: DataArgs) -> Result<()> {
             );
             let ds = from_crohme(&imp, b, &dir.display().to_string(), seed, &fz, true)?;
             save_atomically(&ds, &out)?;
-            print_splits(&ds);
-            println!("wrote {} ({:.2?} in all)", out.display(), t.elapsed());
+            print_splits(&ds)?;
+            outln!("wrote {} ({:.2?} in all)", out.display(), t.elapsed());
         }
         DataCommand::Synth {
             equations,
@@ -183,8 +189,8 @@ pub fn run(args: DataArgs) -> Result<()> {
             };
             let ds = synthetic_dataset(&opts, &featurizer(image_size)?, true)?;
             save_atomically(&ds, &out)?;
-            print_splits(&ds);
-            println!(
+            print_splits(&ds)?;
+            outln!(
                 "wrote {} ({:.2?}); sha256 {}",
                 out.display(),
                 t.elapsed(),
@@ -214,44 +220,51 @@ pub fn run(args: DataArgs) -> Result<()> {
                 s.recognizer = Some(recognizer_accuracy(&ds, &cfg, seed)?);
             }
             if json {
-                println!(
+                outln!(
                     "{}",
                     serde_json::to_string_pretty(&s).map_err(|e| Error::invalid(e.to_string()))?
                 );
             } else {
-                println!("dataset        {}", s.name);
-                println!("expressions    {}", s.expressions);
-                println!("symbols        {}", s.symbols);
-                println!("classes        {}", s.classes);
-                println!("projective     {}", s.projective);
-                println!(
+                outln!("dataset        {}", s.name);
+                outln!("expressions    {}", s.expressions);
+                outln!("symbols        {}", s.symbols);
+                outln!("classes        {}", s.classes);
+                outln!("projective     {}", s.projective);
+                outln!(
                     "splits         train {} / validation {} / test {}",
-                    s.splits.train, s.splits.validation, s.splits.test
+                    s.splits.train,
+                    s.splits.validation,
+                    s.splits.test
                 );
                 let z = s.symbols_per_expression;
-                println!(
+                outln!(
                     "symbols/expr   min {} median {} mean {:.1} max {}",
-                    z.min, z.median, z.mean, z.max
+                    z.min,
+                    z.median,
+                    z.mean,
+                    z.max
                 );
-                println!("features       {} (HoG + geometry)", s.feature_dim);
+                outln!("features       {} (HoG + geometry)", s.feature_dim);
                 let labels: Vec<String> =
                     s.labels.iter().map(|(l, n)| format!("{l} {n}")).collect();
-                println!("arcs           {}", labels.join(", "));
-                println!(
+                outln!("arcs           {}", labels.join(", "));
+                outln!(
                     "nearest-centroid symbol accuracy (HoG, test) {:.3}",
                     s.nearest_centroid_test_accuracy
                 );
                 if let Some(r) = &s.recognizer {
-                    println!(
+                    outln!(
                         "recognizer symbol accuracy     validation {:.3} / test {:.3} ({:.1} s)",
-                        r.validation, r.test, r.seconds
+                        r.validation,
+                        r.test,
+                        r.seconds
                     );
                     let top: Vec<String> = r
                         .confusions
                         .iter()
                         .map(|(t, p, n)| format!("{t}->{p} {n}"))
                         .collect();
-                    println!(
+                    outln!(
                         "  most frequent confusions (validation): {}",
                         top.join(", ")
                     );
@@ -261,7 +274,7 @@ pub fn run(args: DataArgs) -> Result<()> {
         DataCommand::Export { dataset: name, out } => {
             let ds = Dataset::open(&name)?;
             std::fs::write(&out, dataset::to_conllu(&ds)).map_err(|e| Error::io(&out, e))?;
-            println!(
+            outln!(
                 "wrote {} expressions to {}",
                 ds.expressions.len(),
                 out.display()
@@ -282,7 +295,7 @@ pub fn run(args: DataArgs) -> Result<()> {
             let pic = expression_picture(&title, &ds.images(i)?, &classes, &e.tree);
             pic.save(&out)
                 .map_err(|err| Error::invalid(format!("{}: {err}", out.display())))?;
-            println!("wrote {}", out.display());
+            outln!("wrote {}", out.display());
         }
     }
     Ok(())

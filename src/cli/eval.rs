@@ -57,20 +57,23 @@ pub fn run(args: Args) -> Result<()> {
     if args.json {
         let mut v = serde_json::to_value(&s).expect("scores serialize");
         v["punct"] = serde_json::to_value(args.punct).expect("serializes");
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!(
+        outln!(
             "{pred_name} against {gold_name}: {} sentences, {} tokens scored",
-            s.sentences, s.tokens
+            s.sentences,
+            s.tokens
         );
-        println!("  punctuation: {}", args.punct.describe());
-        println!(
+        outln!("  punctuation: {}", args.punct.describe());
+        outln!(
             "  UAS {:.4}   LAS {:.4} (labels compared whole)",
-            s.uas, s.las
+            s.uas,
+            s.las
         );
-        println!(
+        outln!(
             "  exact match {:.4} (all heads)   labelled exact match {:.4}",
-            s.exact_match, s.labelled_exact_match
+            s.exact_match,
+            s.labelled_exact_match
         );
     }
     Ok(())
@@ -125,9 +128,9 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
                 "misrecognized": {"symbols": miss.symbols, "uas": miss.uas()},
             });
         }
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!(
+        outln!(
             "{} on {} ({}): {} expressions, {} symbols: UAS {:.4}, exact match {:.4}",
             match models {
                 [one] => one.display().to_string(),
@@ -142,7 +145,7 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
         );
         if let Some(r) = b.recognition {
             let (hit, miss) = (r.recognized, r.misrecognized);
-            println!(
+            outln!(
                 "  recognizer: {} of {} symbols right ({:.3}); head accuracy {:.3} where right, \
                  {:.3} where wrong; wrong heads: {} at recognized symbols, {} at misrecognized",
                 hit.symbols,
@@ -154,13 +157,13 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
                 miss.wrong()
             );
         }
-        println!("  head accuracy per gold relation (symbols):");
+        outln!("  head accuracy per gold relation (symbols):");
         for (relation, c) in &b.per_relation {
-            println!("    {relation:<12} {:.3} ({})", c.uas(), c.symbols);
+            outln!("    {relation:<12} {:.3} ({})", c.uas(), c.symbols);
         }
-        println!("  head accuracy per symbol class (symbols):");
+        outln!("  head accuracy per symbol class (symbols):");
         for (class, c) in &b.per_class {
-            println!("    {class:<12} {:.3} ({})", c.uas(), c.symbols);
+            outln!("    {class:<12} {:.3} ({})", c.uas(), c.symbols);
         }
     }
     Ok(())

@@ -1,10 +1,38 @@
 //! The `aggrevated` command line: one module per subcommand; `main.rs` only dispatches.
 
+/// `print!` that returns an error instead of panicking when standard output fails (a full
+/// disk, `> /dev/full`); the enclosing function returns [`crate::Result`].
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::cli::write_stdout(format_args!($($arg)*))?
+    };
+}
+
+/// `println!` as [`out!`] does it.
+macro_rules! outln {
+    () => {
+        $crate::cli::write_stdout(format_args!("\n"))?
+    };
+    ($($arg:tt)*) => {
+        $crate::cli::write_stdout(format_args!("{}\n", format_args!($($arg)*)))?
+    };
+}
+
 pub mod bench;
 pub mod control;
 pub mod cv;
 
 use clap::{Parser, Subcommand};
+use std::io::Write;
+
+/// Writes to standard output; a failure is an error naming it. A closed pipe ends the process
+/// before this sees it (`process::end_quietly_on_closed_pipe`).
+pub fn write_stdout(args: std::fmt::Arguments<'_>) -> crate::Result<()> {
+    std::io::stdout()
+        .lock()
+        .write_fmt(args)
+        .map_err(|e| crate::Error::invalid(format!("standard output: {e}")))
+}
 
 pub mod data;
 pub mod eval;

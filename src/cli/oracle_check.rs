@@ -25,12 +25,12 @@ pub fn run(args: Args) -> Result<()> {
     let sentences = conllu::read_file(&args.file)?;
     let r = oracle_check(&sentences, &source, args.seed, args.explore)?;
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string(&r).expect("a report serializes")
         );
     } else {
-        print_text(&source, &r);
+        print_text(&source, &r)?;
     }
     if r.passed() {
         Ok(())
@@ -42,30 +42,34 @@ pub fn run(args: Args) -> Result<()> {
     }
 }
 
-fn print_text(source: &str, r: &OracleReport) {
-    println!("{source}");
-    println!(
+fn print_text(source: &str, r: &OracleReport) -> Result<()> {
+    outln!("{source}");
+    outln!(
         "  sentences {}   tokens {}   non-projective {} (crossing arcs; {} once the root's arcs count)",
         r.sentences, r.tokens, r.non_projective, r.non_projective_rooted
     );
-    println!(
+    outln!(
         "  labels {} after lifting ({} actions)",
-        r.labels, r.actions
+        r.labels,
+        r.actions
     );
-    println!(
+    outln!(
         "  oracle UAS, projective sentences: dynamic {:.6}  static {:.6}",
-        r.oracle_uas_projective, r.static_uas_projective
+        r.oracle_uas_projective,
+        r.static_uas_projective
     );
-    println!(
+    outln!(
         "  after lift / oracle parse / lower, all sentences: UAS {:.6}  LAS {:.6}  ({} of {} trees restored exactly by lift then lower)",
         r.oracle_uas_all, r.oracle_las_all, r.lift_lower_restored, r.sentences
     );
-    println!(
+    outln!(
         "  exploration (random actions mixed in): {} steps, {} sentences whose summed costs differ from the final loss",
         r.exploration_steps, r.exploration_mismatches
     );
-    println!(
+    outln!(
         "  cost query: {:.1} ns (all actions, compact)   {:.1} ns expanded to a dense vector",
-        r.ns_per_cost_query, r.ns_per_cost_vector
+        r.ns_per_cost_query,
+        r.ns_per_cost_vector
     );
+    Ok(())
 }

@@ -179,7 +179,7 @@ pub fn run(args: Args) -> Result<()> {
         .map(|(k, (i, t))| sentence(i, t, recognized.as_ref().map(|r| r[k].as_slice())))
         .collect();
     conllu::write_file(&args.out, &sentences)?;
-    println!(
+    outln!(
         "parsed {} expressions into {}",
         sentences.len(),
         args.out.display()

@@ -53,7 +53,7 @@ pub fn run(args: Args) -> Result<()> {
         wall_seconds: args.wall_seconds,
     })?;
     let files: Vec<String> = done.files.iter().map(|p| p.display().to_string()).collect();
-    println!(
+    outln!(
         "{} runs, {} rows -> {}",
         done.runs,
         done.rows,

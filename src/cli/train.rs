@@ -270,7 +270,7 @@ pub fn run(args: Args) -> Result<()> {
     if let (Some(env), Some(expert)) = (&args.env, &args.expert) {
         let cfg = control_config(&args.run)?;
         if args.print_config {
-            print!(
+            out!(
                 "{}",
                 toml::to_string(&cfg).map_err(|e| Error::invalid(e.to_string()))?
             );
@@ -281,7 +281,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let parser = config(&args.run)?;
     if args.print_config {
-        print!("{}", parser.to_toml()?);
+        out!("{}", parser.to_toml()?);
         return Ok(());
     }
     let parser = parser.check()?;
@@ -318,9 +318,9 @@ pub fn run(args: Args) -> Result<()> {
         if let Some(clf) = training.ok().and_then(|t| t.recognizer) {
             v["recognizer_temperature"] = serde_json::json!(clf.temperature());
         }
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!(
+        outln!(
             "{} {} on {}: best iteration {} of {}: UAS train {:.4} validation {:.4} test {:.4} ({:.1} s) -> {}",
             cfg.algo().name(),
             cfg.policy.name(),
@@ -384,9 +384,9 @@ fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Re
             "seconds": o.seconds,
             "config": serde_json::to_value(cfg.get()).map_err(|e| Error::invalid(e.to_string()))?,
         });
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!(
+        outln!(
             "{} {} on {}: best iteration {} of {}: return train {:.2} validation {:.2} test {:.2} (expert: validation {:.2} test {:.2}; {:.1} s) -> {}",
             cfg.algo().name(),
             cfg.policy.name(),
