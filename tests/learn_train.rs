@@ -113,7 +113,7 @@ fn config(algo: Algo, policy: PolicyKind, iterations: usize) -> TrainConfig {
             s.sl_iterations = iterations / 2;
             s.adam.lr = lr;
         }
-        AlgoConfig::Rl(_) | AlgoConfig::Random(_) => {}
+        AlgoConfig::Rl(_) | AlgoConfig::Tnpg(_) | AlgoConfig::Random(_) => {}
         AlgoConfig::Dagger(s) => {
             s.alpha = alpha;
             s.steps = 5;

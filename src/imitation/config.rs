@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 mod algo;
 mod file;
 pub use algo::{
-    AggrevatedSettings, AlgoConfig, DaggerSettings, NaturalSettings, RandomSettings, RlSettings,
-    SlRlSettings, SlSettings,
+    AggrevatedSettings, AlgoConfig, ContinuousSettings, DaggerSettings, NaturalSettings,
+    RandomSettings, RlBaseline, RlSettings, SlRlSettings, SlSettings, SwitchBaseline, TnpgSettings,
 };
 pub use file::ConfigFile;
 
@@ -32,6 +32,8 @@ pub enum Algo {
     SlRl,
     /// REINFORCE from scratch with the episode cost and a baseline.
     Rl,
+    /// Truncated natural policy gradient: REINFORCE's gradient, a KL-bounded natural step.
+    Tnpg,
     /// DAgger: aggregate learner-visited states labelled by the expert, retrain.
     Dagger,
     /// Uniformly random legal actions.
@@ -39,12 +41,13 @@ pub enum Algo {
 }
 
 impl Algo {
-    pub const ALL: [Algo; 7] = [
+    pub const ALL: [Algo; 8] = [
         Algo::Aggrevated,
         Algo::AggrevatedNatural,
         Algo::Sl,
         Algo::SlRl,
         Algo::Rl,
+        Algo::Tnpg,
         Algo::Dagger,
         Algo::Random,
     ];
@@ -56,6 +59,7 @@ impl Algo {
             Algo::Sl => "sl",
             Algo::SlRl => "sl-rl",
             Algo::Rl => "rl",
+            Algo::Tnpg => "tnpg",
             Algo::Dagger => "dagger",
             Algo::Random => "random",
         }

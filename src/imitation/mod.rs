@@ -3,17 +3,22 @@
 //! training log, ensembles and beam decoding. It imports no application (parsing, algebra,
 //! control) and no report: those build on it.
 
+pub mod baseline;
 pub mod beam;
 pub mod checkpoint;
 pub mod config;
+pub mod continuous;
 pub mod ensemble;
 pub mod learner;
 pub mod learners;
 pub mod log;
+pub mod monte_carlo;
+pub mod parallel;
 pub mod policy;
 pub mod rollout;
 pub mod task;
 pub mod train;
+pub mod trajectory;
 
 pub use config::{Algo, AlgoConfig, AlphaSchedule, CheckedConfig, ConfigFile, TrainConfig};
 pub use policy::PolicyKind;

@@ -2,7 +2,7 @@
 //! packing recorded trajectories into the padded batches its backward pass reads.
 
 use super::rollout::{Actor, Trajectory};
-use super::task::Task;
+use super::task::{ActionSpace, Task};
 use crate::error::{Error, Result};
 use crate::nn::{
     Action, Actions, Architecture, Context, DistBatch, Episode, EpisodeBatch, HeadConfig,
@@ -74,7 +74,26 @@ impl Actor for NnActor<'_> {
             }),
         })
     }
+
+    fn gaussian(
+        &self,
+        memory: &mut StepState<f32>,
+        obs: ArrayView2<'_, f32>,
+    ) -> Result<(Array2<f32>, Vec<f32>)> {
+        match self.policy.step(self.params, memory, obs, None)? {
+            DistBatch::Gaussian { mean, log_std } => {
+                Ok((mean.index_axis_move(ndarray::Axis(0), 0), log_std.to_vec()))
+            }
+            DistBatch::Categorical { .. } => Err(Error::invalid(
+                "a continuous task needs a Gaussian policy, not a categorical one",
+            )),
+        }
+    }
 }
+
+/// The Gaussian head's initial log-standard deviation on a continuous task (the paper's
+/// policies start from a behaviour-cloned mean; an initial std of e^-0.5 explores around it).
+pub const INIT_LOG_STD: f64 = -0.5;
 
 /// The architectures a parsing (or any discrete) task can be trained with.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -131,8 +150,12 @@ impl PolicyKind {
 
     /// The architecture for `task`'s dimensions.
     pub fn architecture<T: Task>(&self, task: &T) -> Result<Architecture> {
-        let head = HeadConfig::Categorical {
-            actions: task.num_actions(),
+        let head = match task.action_space() {
+            ActionSpace::Discrete(actions) => HeadConfig::Categorical { actions },
+            ActionSpace::Continuous { low, .. } => HeadConfig::Gaussian {
+                dim: low.len(),
+                init_log_std: INIT_LOG_STD,
+            },
         };
         Ok(match self {
             PolicyKind::Seq2Seq { hidden, attention }
@@ -184,7 +207,8 @@ pub fn episode_batch(trajectories: &[&Trajectory], context: bool) -> Result<Epis
         .map(|t| Episode {
             context: if context { t.context.clone() } else { None },
             obs: t.obs.clone(),
-            legal: Some(t.legal.clone()),
+            // A continuous task has no legal mask (a Gaussian head takes none).
+            legal: (!t.is_continuous()).then(|| t.legal.clone()),
         })
         .collect();
     EpisodeBatch::new(&episodes)
@@ -196,6 +220,20 @@ pub fn actions(trajectories: &[&Trajectory], expert: bool) -> Result<Actions<f32
     let eps: Vec<Vec<Action<f32>>> = trajectories
         .iter()
         .map(|t| {
+            if t.is_continuous() {
+                let v = if expert {
+                    t.expert_vectors
+                        .as_ref()
+                        .ok_or_else(|| Error::invalid("expert actions were not recorded"))?
+                } else {
+                    t.vectors.as_ref().expect("a continuous trajectory")
+                };
+                return Ok(v
+                    .rows()
+                    .into_iter()
+                    .map(|r| Action::Continuous(r.to_vec()))
+                    .collect());
+            }
             let a = if expert {
                 t.expert_actions
                     .as_ref()
@@ -204,6 +242,25 @@ pub fn actions(trajectories: &[&Trajectory], expert: bool) -> Result<Actions<f32
                 &t.actions
             };
             Ok(a.iter().map(|&k| Action::Discrete(k)).collect())
+        })
+        .collect::<Result<_>>()?;
+    Actions::from_episodes(&eps, t_max)
+}
+
+/// The learner's proposed action vectors of continuous trajectories, padded to the batch (see
+/// [`Trajectory::proposals`]).
+pub fn proposals(trajectories: &[&Trajectory]) -> Result<Actions<f32>> {
+    let t_max = trajectories.iter().map(|t| t.len()).max().unwrap_or(0);
+    let eps: Vec<Vec<Action<f32>>> = trajectories
+        .iter()
+        .map(|t| {
+            let p = t.proposals.as_ref().ok_or_else(|| {
+                Error::invalid("the learner's proposals were not recorded (a mixture roll-in)")
+            })?;
+            Ok(p.rows()
+                .into_iter()
+                .map(|r| Action::Continuous(r.to_vec()))
+                .collect())
         })
         .collect::<Result<_>>()?;
     Actions::from_episodes(&eps, t_max)

@@ -5,115 +5,21 @@
 //! the expert's own trajectories (behaviour cloning), alpha = 0 the learner's (AggreVaTeD's
 //! and REINFORCE's), anything between a DAgger-style mixture. The learner's policy is stepped
 //! at every step, also when the expert acts, so that a recurrent policy reads the whole
-//! history it will be trained on.
+//! history it will be trained on. A continuous task's episodes take the same roll-ins through
+//! [`super::continuous`]; [`rollout`] picks the engine by the task's action space.
 //!
 //! Randomness: each episode draws from its own generator seeded by (seed, episode index), so
 //! a batch is reproducible whatever the number of threads.
 
-use super::task::{Outcome, Task};
+use super::continuous;
+use super::parallel::episode_rng;
+pub(crate) use super::parallel::in_chunks;
+use super::task::Task;
+pub use super::trajectory::{Actor, Record, RollIn, Trajectory};
 use crate::error::{Error, Result};
-use ndarray::{Array2, ArrayView2};
+use ndarray::Array2;
 use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
-
-/// A stochastic policy stepped over a batch of episodes at once (what an `nn` policy offers
-/// once wrapped): one call per time step for the whole batch.
-pub trait Actor: Sync {
-    /// Per-batch memory (recurrent state); `()` for reactive policies.
-    type Memory;
-
-    /// Starts a batch whose episodes have these input sequences (`None`: the task has none).
-    fn start(&self, contexts: &[Option<ArrayView2<'_, f32>>]) -> Result<Self::Memory>;
-
-    /// Action probabilities `(B, A)` for observations `(B, obs_dim)` and masks `(B, A)`; rows
-    /// of finished episodes are fed zeros and an all-legal mask, and ignored. Illegal actions
-    /// must get probability 0.
-    fn probs(
-        &self,
-        memory: &mut Self::Memory,
-        obs: ArrayView2<'_, f32>,
-        legal: ArrayView2<'_, bool>,
-    ) -> Result<Array2<f32>>;
-
-    /// The memory of a batch whose row `i` continues row `rows[i]` of `memory` (rows may
-    /// repeat): how a beam search follows its surviving hypotheses, and how a rollout drops
-    /// its finished episodes. A row's probabilities must not depend on the other rows.
-    fn select(&self, memory: &Self::Memory, rows: &[usize]) -> Result<Self::Memory>;
-}
-
-/// Who chooses the action at a step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum RollIn {
-    /// The expert with probability `alpha`, else a sample from the learner.
-    Mixture { alpha: f64 },
-    /// The learner's most probable legal action (evaluation).
-    Greedy,
-    /// Uniform over legal actions (the random baseline).
-    Uniform,
-}
-
-/// Which expert information to record.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub struct Record {
-    /// Q*(s, a) for every action at every step (AggreVaTeD's full-information gradient).
-    pub expert_q: bool,
-    /// The expert's action at every step (SL, DAgger).
-    pub expert_action: bool,
-}
-
-/// One recorded episode.
-#[derive(Clone, Debug)]
-pub struct Trajectory {
-    pub instance: usize,
-    /// The seed the episode was reset with.
-    pub reset_seed: u64,
-    pub context: Option<Array2<f32>>,
-    /// `T x obs_dim`.
-    pub obs: Array2<f32>,
-    /// `T x A`.
-    pub legal: Array2<bool>,
-    pub actions: Vec<usize>,
-    /// Cost of each action taken.
-    pub costs: Vec<f64>,
-    /// `T x A`, when recorded; infinite for illegal actions.
-    pub expert_q: Option<Array2<f32>>,
-    pub expert_actions: Option<Vec<usize>>,
-    /// `T x A`: the learner's action probabilities at each visited state, when it was rolled
-    /// out (whoever acted).
-    pub probs: Option<Array2<f32>>,
-    pub outcome: Outcome,
-}
-
-impl Trajectory {
-    pub fn len(&self) -> usize {
-        self.actions.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.actions.is_empty()
-    }
-
-    /// Advantages A*(s, a) = Q*(s, a) - min_a Q*(s, a), 0 for illegal actions (they get no
-    /// probability, hence no gradient).
-    pub fn advantages(&self) -> Option<Array2<f32>> {
-        let q = self.expert_q.as_ref()?;
-        let mut a = q.clone();
-        for mut row in a.rows_mut() {
-            let min = row.iter().cloned().fold(f32::INFINITY, f32::min);
-            row.mapv_inplace(|v| if v.is_finite() { v - min } else { 0.0 });
-        }
-        Some(a)
-    }
-}
-
-/// Episode seeds: one generator per (seed, index), independent of batching and threads.
-fn episode_rng(seed: u64, index: usize) -> StdRng {
-    StdRng::seed_from_u64(
-        seed ^ (index as u64)
-            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            .rotate_left(17),
-    )
-}
+use rand::RngExt;
 
 /// Rolls out one episode per entry of `instances` on `threads` threads.
 pub fn rollout<T: Task, P: Actor>(
@@ -140,50 +46,14 @@ pub fn rollout<T: Task, P: Actor>(
     if needs_actor && actor.is_none() {
         return Err(Error::invalid("this roll-in needs a learner policy"));
     }
+    let continuous = task.action_space().is_continuous();
     in_chunks(instances, threads, "a rollout thread", |first, part| {
-        rollout_batch(task, actor, part, first, roll_in, record, seed)
+        if continuous {
+            continuous::rollout_batch(task, actor, part, first, roll_in, record, seed)
+        } else {
+            rollout_batch(task, actor, part, first, roll_in, record, seed)
+        }
     })
-}
-
-/// `f(first, chunk)` on up to `threads` contiguous chunks of `items` (`first`: the chunk's
-/// offset), each on its own thread (inline for one chunk); the results concatenated in order.
-/// `who` names the thread in the error a panic becomes.
-pub(crate) fn in_chunks<I: Sync, R: Send>(
-    items: &[I],
-    threads: usize,
-    who: &str,
-    f: impl Fn(usize, &[I]) -> Result<Vec<R>> + Sync,
-) -> Result<Vec<R>> {
-    let threads = threads.max(1).min(items.len().max(1));
-    let chunk = items.len().div_ceil(threads).max(1);
-    let parts: Vec<(usize, &[I])> = items
-        .chunks(chunk)
-        .enumerate()
-        .map(|(i, c)| (i * chunk, c))
-        .collect();
-    let results: Vec<Result<Vec<R>>> = if parts.len() <= 1 {
-        parts.iter().map(|&(first, part)| f(first, part)).collect()
-    } else {
-        let f = &f;
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = parts
-                .iter()
-                .map(|&(first, part)| scope.spawn(move || f(first, part)))
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| {
-                    h.join()
-                        .unwrap_or_else(|_| Err(Error::invalid(format!("{who} panicked"))))
-                })
-                .collect()
-        })
-    };
-    let mut out = Vec::with_capacity(items.len());
-    for r in results {
-        out.extend(r?);
-    }
-    Ok(out)
 }
 
 /// The rows of one episode as it is recorded.
@@ -271,9 +141,12 @@ impl Recorder {
             obs: shape(self.obs, task.obs_dim()),
             legal: Array2::from_shape_vec((t, na), self.legal).expect("rows of equal width"),
             actions: self.actions,
+            vectors: None,
             costs: self.costs,
             expert_q: self.record.expert_q.then(|| shape(self.q, na)),
             expert_actions: self.record.expert_action.then_some(self.expert),
+            expert_vectors: None,
+            proposals: None,
             probs: self.with_probs.then(|| shape(self.probs, na)),
             outcome: task.outcome(state),
         }

@@ -11,9 +11,12 @@
 //! - [`Expert`]: the expert's action and its cost-to-go Q* for every action.
 //! - [`Score`]: an episode's outcome and the metric reported over outcomes.
 //!
-//! [`Task`] is all four; the learners are written against it. Actions are discrete indices
-//! (the categorical heads' action table); a continuous action space would change the action
-//! type of [`Episodes::step`] and of the expert's answers, not the roles.
+//! [`Task`] is all four; the learners are written against it. A task's [`ActionSpace`] is
+//! discrete (indices into an action table with a legal mask: parsing, CartPole) or continuous
+//! (real vectors: Hopper's torques). A discrete task steps by [`Episodes::step`] and its expert
+//! answers Q* for every action; a continuous one steps by [`Episodes::step_continuous`] and its
+//! expert gives its action vector, from which the core estimates Q* by rolling the expert out
+//! ([`super::monte_carlo`]). The roles are the same for both.
 
 use crate::error::Result;
 use ndarray::ArrayView2;
@@ -27,6 +30,30 @@ pub struct Outcome {
     pub size: f64,
 }
 
+/// The actions a task takes.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ActionSpace {
+    /// Indices `0..n` with a legal mask per state.
+    Discrete(usize),
+    /// Real vectors of `low.len()` components; `low` and `high` bound what a uniform policy
+    /// draws (the dynamics decide what happens outside them).
+    Continuous { low: Vec<f32>, high: Vec<f32> },
+}
+
+impl ActionSpace {
+    /// The number of discrete actions or the dimension of a continuous action.
+    pub fn dim(&self) -> usize {
+        match self {
+            ActionSpace::Discrete(n) => *n,
+            ActionSpace::Continuous { low, .. } => low.len(),
+        }
+    }
+
+    pub fn is_continuous(&self) -> bool {
+        matches!(self, ActionSpace::Continuous { .. })
+    }
+}
+
 /// The episode dynamics of a task.
 pub trait Episodes: Sync {
     type State: Clone + Send;
@@ -38,8 +65,15 @@ pub trait Episodes: Sync {
         self.len() == 0
     }
 
-    /// Size of the action table.
+    /// Size of the discrete action table (the width of the legal mask); 0 for a continuous
+    /// task.
     fn num_actions(&self) -> usize;
+
+    /// The actions the task takes; discrete over [`num_actions`](Self::num_actions) unless a
+    /// continuous task says otherwise.
+    fn action_space(&self) -> ActionSpace {
+        ActionSpace::Discrete(self.num_actions())
+    }
 
     /// The start state of instance `i`; `seed` drives any randomness of the start.
     fn reset(&self, i: usize, seed: u64) -> Self::State;
@@ -52,6 +86,15 @@ pub trait Episodes: Sync {
     /// Takes `action` and returns its cost. An action outside the table, one the mask forbids,
     /// or a step after the end is an error, and leaves `s` as it was.
     fn step(&self, s: &mut Self::State, action: usize) -> Result<f64>;
+
+    /// Takes the continuous `action` and returns its cost (a continuous task's step); errors
+    /// and leaves `s` as it was for a discrete task, a vector of the wrong width, a non-finite
+    /// component or a step after the end.
+    fn step_continuous(&self, _s: &mut Self::State, _action: &[f32]) -> Result<f64> {
+        Err(crate::error::Error::invalid(
+            "this task's actions are discrete: a continuous action cannot be taken",
+        ))
+    }
 }
 
 /// What the learner observes of an episode.
@@ -84,6 +127,15 @@ pub trait Expert: Episodes {
     /// Q*(s, a) for every action: the cost-to-go of taking `a` and following the expert
     /// afterwards, counted from the start of the episode; `f32::INFINITY` for illegal actions.
     fn expert_q(&self, s: &Self::State, out: &mut [f32]);
+
+    /// The expert's action vector in `s` (a continuous task's expert), written into `out`
+    /// (`action_space().dim()` values). Q* of a continuous action is estimated by rolling this
+    /// expert out from the state ([`super::monte_carlo`]).
+    fn expert_continuous(&self, _s: &Self::State, _out: &mut [f32]) -> Result<()> {
+        Err(crate::error::Error::invalid(
+            "this task's expert answers discrete actions only",
+        ))
+    }
 }
 
 /// How finished episodes are scored.
@@ -106,5 +158,5 @@ impl<T: Episodes + Observation + Expert + Score> Task for T {}
 /// The four roles and [`Task`], for code that calls a concrete task's methods:
 /// `use aggrevated::imitation::task::prelude::*;`.
 pub mod prelude {
-    pub use super::{Episodes, Expert, Observation, Outcome, Score, Task};
+    pub use super::{ActionSpace, Episodes, Expert, Observation, Outcome, Score, Task};
 }

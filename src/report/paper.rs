@@ -35,9 +35,10 @@ pub fn algo_rank(algo: Algo) -> usize {
         Algo::AggrevatedNatural => 1,
         Algo::SlRl => 2,
         Algo::Rl => 3,
-        Algo::Dagger => 4,
-        Algo::Sl => 5,
-        Algo::Random => 6,
+        Algo::Tnpg => 4,
+        Algo::Dagger => 5,
+        Algo::Sl => 6,
+        Algo::Random => 7,
     }
 }
 
@@ -57,6 +58,7 @@ pub fn algo_label(algo: Algo) -> &'static str {
         Algo::AggrevatedNatural => "AggreVaTeD (natural)",
         Algo::SlRl => "SL-RL",
         Algo::Rl => "RL",
+        Algo::Tnpg => "TNPG",
         Algo::Dagger => "DAgger",
         Algo::Sl => "SL",
         Algo::Random => "random",

@@ -34,6 +34,74 @@ fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
 
+/// The baseline b(s_t) a continuous task's AggreVaTeD subtracts from Q*(s_t, a_t).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SwitchBaseline {
+    /// Eq. 8: none.
+    None,
+    /// Eq. 9: b(s) = w^T phi(s, t), phi = (s, s^2, t, t^2, t^3, 1), fitted by ridge on the
+    /// switch states of the iterations before.
+    Linear,
+    /// Beyond the paper: the expert's own cost-to-go from the same state, Q*(s_t, pi*(s_t)),
+    /// by one more roll-out per switch: then Q* - b is the expert's advantage A*(s_t, a_t),
+    /// what Eq. 7 descends on a discrete task.
+    Expert,
+}
+
+/// AggreVaTeD on a continuous task (the paper's Sec. 3.2, Eq. 8 and 9), and the behaviour
+/// cloning it may start from: the `[algo.continuous]` table. The cloning applies to discrete
+/// tasks too.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ContinuousSettings {
+    /// Steps per trajectory at which the expert takes over after the learner's sampled
+    /// action, each giving one Monte-Carlo Q*(s_t, a_t) (the paper: 1).
+    pub switches: usize,
+    /// What Q*(s_t, a_t) is centred by: `linear` (Eq. 9), `none` (Eq. 8) or `expert`.
+    pub baseline: SwitchBaseline,
+    /// The baseline's ridge.
+    pub ridge: f64,
+    /// The first iterations clone the expert (maximum likelihood of its actions on K = episodes
+    /// demonstrations from fixed start states: the paper's initialisation on Hopper and
+    /// Walker) before AggreVaTeD's own; 0: none.
+    pub clone_iterations: usize,
+}
+
+impl Default for ContinuousSettings {
+    fn default() -> Self {
+        ContinuousSettings {
+            switches: 1,
+            baseline: SwitchBaseline::Linear,
+            ridge: 1e-5,
+            clone_iterations: 0,
+        }
+    }
+}
+
+fn is_default_continuous(c: &ContinuousSettings) -> bool {
+    *c == ContinuousSettings::default()
+}
+
+fn check_continuous(c: &ContinuousSettings, iterations: usize) -> std::result::Result<(), String> {
+    if c.switches == 0 {
+        return Err("continuous.switches must be at least 1".into());
+    }
+    if !(c.ridge.is_finite() && c.ridge > 0.0) {
+        return Err(format!(
+            "continuous.ridge must be positive, got {}",
+            c.ridge
+        ));
+    }
+    if c.clone_iterations >= iterations {
+        return Err(format!(
+            "continuous.clone_iterations ({}) must be below iterations ({iterations})",
+            c.clone_iterations
+        ));
+    }
+    Ok(())
+}
+
 /// Regular AggreVaTeD (Eq. 7 with Adam).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -57,6 +125,9 @@ pub struct AggrevatedSettings {
     /// pointer positions; roll-outs and evaluation read clean inputs); 0: none (the paper).
     #[serde(skip_serializing_if = "is_zero")]
     pub input_dropout: f64,
+    /// A continuous task's gradient and the behaviour cloning before.
+    #[serde(skip_serializing_if = "is_default_continuous")]
+    pub continuous: ContinuousSettings,
 }
 
 impl Default for AggrevatedSettings {
@@ -70,6 +141,7 @@ impl Default for AggrevatedSettings {
             lr_final: 1.0,
             weight_decay: 0.0,
             input_dropout: 0.0,
+            continuous: ContinuousSettings::default(),
         }
     }
 }
@@ -87,6 +159,8 @@ pub struct NaturalSettings {
     /// Damping by the Fisher's diagonal with lambda 1 by default: the K-rank Fisher is a poor
     /// estimate, and more damping leans on its diagonal.
     pub natural: NaturalConfig,
+    #[serde(skip_serializing_if = "is_default_continuous")]
+    pub continuous: ContinuousSettings,
 }
 
 impl Default for NaturalSettings {
@@ -104,6 +178,7 @@ impl Default for NaturalSettings {
                 expand: false,
                 damping: Damping::Diagonal,
             },
+            continuous: ContinuousSettings::default(),
         }
     }
 }
@@ -164,6 +239,22 @@ impl Default for SlRlSettings {
     }
 }
 
+/// The baseline b_t a policy-gradient learner subtracts from the cost-to-go G_t.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RlBaseline {
+    /// The batch's mean G_t at step t, over the episodes that reach it.
+    #[default]
+    Mean,
+    /// b(s) = w^T phi(s, t), phi = (s, s^2, t, t^2, t^3, 1), fitted by ridge on the iteration
+    /// before's returns (rllab's linear feature baseline; the mean on the first iteration).
+    Linear,
+}
+
+fn is_mean(b: &RlBaseline) -> bool {
+    *b == RlBaseline::Mean
+}
+
 /// REINFORCE from scratch with the episode cost and a baseline.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -172,6 +263,8 @@ pub struct RlSettings {
     pub adam: AdamConfig,
     pub lr_final: f64,
     pub weight_decay: f64,
+    #[serde(skip_serializing_if = "is_mean")]
+    pub baseline: RlBaseline,
 }
 
 impl Default for RlSettings {
@@ -181,6 +274,35 @@ impl Default for RlSettings {
             adam: reinforce_adam(),
             lr_final: 1.0,
             weight_decay: 0.0,
+            baseline: RlBaseline::Mean,
+        }
+    }
+}
+
+/// Truncated natural policy gradient (TNPG; Duan et al. 2016): REINFORCE's gradient with the
+/// linear baseline, preconditioned by the Fisher of the K trajectories' score vectors (a few
+/// conjugate-gradient iterations) and scaled to a KL bound, with no line search.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TnpgSettings {
+    pub episodes: usize,
+    pub baseline: RlBaseline,
+    pub natural: NaturalConfig,
+}
+
+impl Default for TnpgSettings {
+    fn default() -> Self {
+        TnpgSettings {
+            episodes: 50,
+            baseline: RlBaseline::Linear,
+            natural: NaturalConfig {
+                lambda: 0.1,
+                max_kl: 0.01,
+                solver: Solver::Cg { iters: 10 },
+                line_search: 0,
+                expand: false,
+                damping: Damping::Identity,
+            },
         }
     }
 }
@@ -229,6 +351,7 @@ pub enum AlgoConfig {
     Sl(SlSettings),
     SlRl(SlRlSettings),
     Rl(RlSettings),
+    Tnpg(TnpgSettings),
     Dagger(DaggerSettings),
     Random(RandomSettings),
 }
@@ -242,6 +365,7 @@ impl AlgoConfig {
             Algo::Sl => AlgoConfig::Sl(Default::default()),
             Algo::SlRl => AlgoConfig::SlRl(Default::default()),
             Algo::Rl => AlgoConfig::Rl(Default::default()),
+            Algo::Tnpg => AlgoConfig::Tnpg(Default::default()),
             Algo::Dagger => AlgoConfig::Dagger(Default::default()),
             Algo::Random => AlgoConfig::Random(RandomSettings {}),
         }
@@ -254,6 +378,7 @@ impl AlgoConfig {
             AlgoConfig::Sl(_) => Algo::Sl,
             AlgoConfig::SlRl(_) => Algo::SlRl,
             AlgoConfig::Rl(_) => Algo::Rl,
+            AlgoConfig::Tnpg(_) => Algo::Tnpg,
             AlgoConfig::Dagger(_) => Algo::Dagger,
             AlgoConfig::Random(_) => Algo::Random,
         }
@@ -267,6 +392,7 @@ impl AlgoConfig {
             AlgoConfig::Sl(s) => Some(s.episodes),
             AlgoConfig::SlRl(s) => Some(s.episodes),
             AlgoConfig::Rl(s) => Some(s.episodes),
+            AlgoConfig::Tnpg(s) => Some(s.episodes),
             AlgoConfig::Dagger(s) => Some(s.episodes),
             AlgoConfig::Random(_) => None,
         }
@@ -280,6 +406,7 @@ impl AlgoConfig {
             AlgoConfig::Sl(s) => s.episodes = k,
             AlgoConfig::SlRl(s) => s.episodes = k,
             AlgoConfig::Rl(s) => s.episodes = k,
+            AlgoConfig::Tnpg(s) => s.episodes = k,
             AlgoConfig::Dagger(s) => s.episodes = k,
             AlgoConfig::Random(_) => {
                 return Err(Error::invalid(
@@ -365,6 +492,7 @@ pub(super) fn check(
             check_alpha(&s.alpha)?;
             check_entropy(s.entropy)?;
             check_steps(s.steps)?;
+            check_continuous(&s.continuous, iterations)?;
             check_adam(
                 &[("adam", &s.adam)],
                 s.lr_final,
@@ -377,6 +505,7 @@ pub(super) fn check(
             check_alpha(&s.alpha)?;
             check_entropy(s.entropy)?;
             check_steps(s.steps)?;
+            check_continuous(&s.continuous, iterations)?;
             let ng = s.natural.build().map_err(|e| format!("natural: {e}"))?;
             return Ok(Some(ng));
         }
@@ -407,6 +536,11 @@ pub(super) fn check(
         AlgoConfig::Rl(s) => {
             check_episodes(s.episodes)?;
             check_adam(&[("adam", &s.adam)], s.lr_final, s.weight_decay, 0.0)?;
+        }
+        AlgoConfig::Tnpg(s) => {
+            check_episodes(s.episodes)?;
+            let ng = s.natural.build().map_err(|e| format!("natural: {e}"))?;
+            return Ok(Some(ng));
         }
         AlgoConfig::Dagger(s) => {
             check_episodes(s.episodes)?;

@@ -1,11 +1,15 @@
 //! The learners, one file each: AggreVaTeD (regular and natural), behaviour cloning (SL),
-//! SL then REINFORCE, REINFORCE and DAgger; [`build`] makes the one a config names.
+//! SL then REINFORCE, REINFORCE, TNPG and DAgger; [`build`] makes the one a config names.
 
 pub mod aggrevated;
 pub mod dagger;
+pub(crate) mod natural_step;
 pub mod reinforce;
+pub mod returns;
+pub mod sampled;
 pub mod sl;
 pub mod sl_rl;
+pub mod tnpg;
 
 use super::config::AlgoConfig;
 use super::learner::Learner;
@@ -17,10 +21,11 @@ use crate::error::Result;
 pub fn build<T: Task>(algo: &AlgoConfig, d: usize) -> Result<Option<Box<dyn Learner<T>>>> {
     Ok(match algo {
         AlgoConfig::Aggrevated(s) => Some(Box::new(aggrevated::AggreVaTeD::regular(s, d)?)),
-        AlgoConfig::AggrevatedNatural(s) => Some(Box::new(aggrevated::AggreVaTeD::natural(s)?)),
+        AlgoConfig::AggrevatedNatural(s) => Some(Box::new(aggrevated::AggreVaTeD::natural(s, d)?)),
         AlgoConfig::Sl(s) => Some(Box::new(sl::Sl::new(s, d)?)),
         AlgoConfig::SlRl(s) => Some(Box::new(sl_rl::SlThenRl::new(s, d)?)),
         AlgoConfig::Rl(s) => Some(Box::new(reinforce::Reinforce::new(s, d)?)),
+        AlgoConfig::Tnpg(s) => Some(Box::new(tnpg::Tnpg::new(s)?)),
         AlgoConfig::Dagger(s) => Some(Box::new(dagger::Dagger::new(s, d)?)),
         AlgoConfig::Random(_) => None,
     })

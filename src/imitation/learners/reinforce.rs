@@ -1,25 +1,39 @@
 //! REINFORCE (Williams 1992) with the episode cost: roll out the learner, and descend
 //! sum_t (G_t - b_t) log pi(a_t | s_t), where G_t is the cost-to-go from step t and the
-//! baseline b_t the batch mean of G_t at step t (over the episodes that reach it).
+//! baseline b_t the batch mean of G_t at step t (over the episodes that reach it) or a linear
+//! b(s) ([`super::returns`]).
 
+use super::returns::Returns;
 use crate::error::Result;
 use crate::imitation::config::RlSettings;
-use crate::imitation::learner::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
+use crate::imitation::learner::{decode, encode, guarded_step, Ctx, Learner, UpdateStats};
 use crate::imitation::policy::{actions, episode_batch, per_step, NnActor};
 use crate::imitation::rollout::{rollout, Record, RollIn};
 use crate::imitation::task::Task;
 use crate::nn::{Adam, Objective};
+use serde::{Deserialize, Serialize};
 
 pub struct Reinforce {
     settings: RlSettings,
+    state: State,
+}
+
+/// What the learner carries between iterations.
+#[derive(Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct State {
     adam: Adam,
+    returns: Returns,
 }
 
 impl Reinforce {
     /// The learner for a policy of `d` parameters.
     pub fn new(settings: &RlSettings, d: usize) -> Result<Self> {
         Ok(Reinforce {
-            adam: settings.adam.build(d)?,
+            state: State {
+                adam: settings.adam.build(d)?,
+                returns: Returns::default(),
+            },
             settings: settings.clone(),
         })
     }
@@ -42,35 +56,13 @@ impl<T: Task> Learner<T> for Reinforce {
             ctx.cfg.threads,
         )?;
         let refs: Vec<_> = trajs.iter().collect();
-        let k = refs.len() as f32;
-        let to_go: Vec<Vec<f64>> = refs
+        let k = refs.len() as f64;
+        let adv: Vec<Vec<f32>> = self
+            .state
+            .returns
+            .advantages(self.settings.baseline, &refs, ctx.iteration)?
             .iter()
-            .map(|t| {
-                let mut g = t.costs.clone();
-                for i in (0..g.len().saturating_sub(1)).rev() {
-                    g[i] += g[i + 1];
-                }
-                g
-            })
-            .collect();
-        let t_max = refs.iter().map(|t| t.len()).max().unwrap_or(0);
-        let baseline: Vec<f64> = (0..t_max)
-            .map(|t| {
-                let (s, n) = to_go
-                    .iter()
-                    .filter(|g| g.len() > t)
-                    .fold((0.0, 0.0), |(s, n), g| (s + g[t], n + 1.0));
-                s / n
-            })
-            .collect();
-        let adv: Vec<Vec<f32>> = to_go
-            .iter()
-            .map(|g| {
-                g.iter()
-                    .enumerate()
-                    .map(|(t, &v)| ((v - baseline[t]) / k as f64) as f32)
-                    .collect()
-            })
+            .map(|g| g.iter().map(|&v| (v / k) as f32).collect())
             .collect();
         let batch = episode_batch(&refs, ctx.policy.context_dim().is_some())?;
         let taken = actions(&refs, false)?;
@@ -84,14 +76,14 @@ impl<T: Task> Learner<T> for Reinforce {
             None,
         )?;
         let mut stats = UpdateStats {
-            train_cost: refs.iter().map(|t| t.outcome.cost).sum::<f64>() / k as f64,
+            train_cost: refs.iter().map(|t| t.outcome.cost).sum::<f64>() / k,
             loss: g.loss as f64,
             kl: f64::NAN,
             alpha: 0.0,
             ..UpdateStats::default()
         };
         match guarded_step(
-            &mut self.adam,
+            &mut self.state.adam,
             params,
             &g.grad,
             stats.loss,
@@ -105,5 +97,12 @@ impl<T: Task> Learner<T> for Reinforce {
         Ok(stats)
     }
 
-    optimizer_state!();
+    fn state(&self) -> Result<serde_json::Value> {
+        encode(&self.state)
+    }
+
+    fn restore(&mut self, state: serde_json::Value, _task: &T) -> Result<()> {
+        self.state = decode(state, "REINFORCE")?;
+        Ok(())
+    }
 }

@@ -30,6 +30,7 @@ impl SlThenRl {
             adam: s.rl_adam.clone(),
             lr_final: s.lr_final,
             weight_decay: s.weight_decay,
+            baseline: Default::default(),
         };
         Ok(SlThenRl {
             sl: Sl::new(&sl, d)?,
