@@ -99,7 +99,11 @@ fn control_expert_then_train_env_runs_the_learners_on_cartpole() {
             .output()
             .unwrap(),
     );
-    assert!(err.contains("continuous"), "{err}");
+    // Hopper's expert is a Gaussian policy: a DQN file is refused, naming the file.
+    assert!(
+        err.contains("cartpole-dqn.json") && err.contains("Gaussian"),
+        "{err}"
+    );
     let err = failed(
         &bin()
             .args(["train", "--env", "CartPole-v1", "--expert"])

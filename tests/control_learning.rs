@@ -30,7 +30,8 @@ fn dqn_balances_cartpole() {
     assert_eq!(e.best.mean_return, 500.0, "history {:?}", e.history);
     assert_eq!(e.history.len(), 20);
     // Greedy on other starts (the test split's), it still balances nearly always.
-    let [_, _, test] = control_splits(&CartPole::new(), e.clone(), Default::default()).unwrap();
+    let [_, _, test] =
+        control_splits(&CartPole::new(), e.clone(), Default::default(), None).unwrap();
     let r = expert_return(&test, 1).unwrap();
     assert!(r > 475.0, "expert return on the test starts {r}");
     // Far above a policy that pushes one way.
@@ -206,6 +207,7 @@ fn aggrevated_learns_cartpole_from_the_dqn_expert() {
     let run = train_control(
         &CartPole::new(),
         e.clone(),
+        None,
         &c.clone().check().unwrap(),
         &TrainOptions::default(),
         |_| {},
@@ -231,6 +233,7 @@ fn aggrevated_learns_cartpole_from_the_dqn_expert() {
     let err = train_control(
         &CartPole::new(),
         e,
+        None,
         &c.check().unwrap(),
         &TrainOptions::default(),
         |_| {},
@@ -262,4 +265,76 @@ fn on_acrobot_pomdp_the_learner_sees_the_angles_and_the_expert_the_full_state() 
     assert!(q.iter().all(|v| v.is_finite()));
     // The full-state expert is not Acrobot-v1's.
     assert!(ControlTask::new(Acrobot::new(), e, 0, 2).is_err());
+}
+
+/// A stand-in expert for Hopper: a fixed linear feedback on the joint angles.
+struct Stiff;
+
+impl aggrevated::control::task::ContinuousExpert for Stiff {
+    fn env_name(&self) -> &str {
+        "Hopper"
+    }
+    fn obs_dim(&self) -> usize {
+        11
+    }
+    fn action_dim(&self) -> usize {
+        3
+    }
+    fn act(&self, obs: &[f64]) -> Vec<f64> {
+        (0..3).map(|j| -obs[2 + j]).collect()
+    }
+}
+
+#[test]
+fn hopper_is_a_continuous_control_task_over_the_horizon() {
+    use aggrevated::control::task::{ContinuousExpert, ControlExpert};
+    use aggrevated::imitation::monte_carlo::expert_cost_to_go;
+    let expert: Arc<dyn ContinuousExpert> = Arc::new(Stiff);
+    let task = ControlTask::new(
+        Hopper::new(),
+        ControlExpert::Continuous(expert.clone()),
+        5,
+        3,
+    )
+    .unwrap()
+    .with_horizon(20)
+    .unwrap();
+    assert_eq!(task.num_actions(), 0);
+    assert!(task.action_space().is_continuous());
+    assert_eq!(task.action_space().dim(), 3);
+    // A discrete action, a wrong width and a NaN are errors that leave the state as it was.
+    let mut s = task.reset(0, 0);
+    assert!(task.step(&mut s, 0).is_err());
+    assert!(task.step_continuous(&mut s, &[0.0; 2]).is_err());
+    assert!(task.step_continuous(&mut s, &[f32::NAN, 0.0, 0.0]).is_err());
+    // The expert's own episodes end at the horizon (or when the hopper falls), and a cloned
+    // state continues bit-identically, so Monte-Carlo Q* replays them exactly.
+    let trajs = rollout::<_, aggrevated::imitation::policy::NnActor>(
+        &task,
+        None,
+        &[0, 1, 2],
+        RollIn::Mixture { alpha: 1.0 },
+        Record {
+            expert_q: false,
+            expert_action: true,
+        },
+        1,
+        2,
+    )
+    .unwrap();
+    for t in &trajs {
+        assert!(t.len() <= 20 && t.len() > 5, "{} steps", t.len());
+        assert_eq!(t.vectors, t.expert_vectors);
+        let q = expert_cost_to_go(&task, t, &[0]).unwrap();
+        let total: f64 = t.costs.iter().sum();
+        assert!((q[0] - total).abs() < 1e-9, "{} vs {total}", q[0]);
+    }
+    // The expert of another robot, or a DQN, is refused.
+    let e = cartpole_expert();
+    assert!(ControlTask::new(Hopper::new(), e, 0, 1).is_err());
+    let err = ControlTask::new(aggrevated::control::Walker::new(), expert, 0, 1)
+        .err()
+        .unwrap();
+    assert!(err.to_string().contains("Hopper"), "{err}");
+    assert!(task.with_horizon(0).is_err());
 }

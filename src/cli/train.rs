@@ -5,8 +5,9 @@ use crate::algebra::experiment::{
     train_parser, Appearance, Features, Inputs, ParserConfig, ParsingTraining,
 };
 use crate::control::dqn::DqnExpert;
-use crate::control::task::train_control;
-use crate::control::{Acrobot, AcrobotPomdp, CartPole, EnvId};
+use crate::control::gaussian_expert::GaussianExpert;
+use crate::control::task::{train_control, ContinuousExpert, ControlExpert};
+use crate::control::{Acrobot, AcrobotPomdp, CartPole, EnvId, Hopper, Walker};
 use crate::error::{Error, Result};
 use crate::imitation::log::LogWriter;
 use crate::imitation::train::{Checkpoint, IterationRecord, TrainOptions};
@@ -95,15 +96,20 @@ pub struct Args {
     #[arg(long)]
     pub print_config: bool,
     /// Train for a control environment instead of parsing (CartPole-v1, Acrobot-v1,
-    /// Acrobot-POMDP; see `control envs`), with the DQN expert of `--expert` (`control
-    /// expert`) as the expert: the same learners, on start states instead of expressions
+    /// Acrobot-POMDP, Hopper, Walker; see `control envs`), with the expert of `--expert`
+    /// (`control expert`): the same learners, on start states instead of expressions
     /// (500 training, 20 validation, 100 test), scored by mean return. `--data`,
     /// `--features`, `--appearance` and `--recognizer-cache` do not apply.
     #[arg(long, requires = "expert")]
     pub env: Option<String>,
-    /// The DQN expert file for `--env`.
+    /// The expert file for `--env`: a DQN (`control expert` on a discrete environment) or a
+    /// TRPO Gaussian policy (Hopper, Walker).
     #[arg(long, requires = "env")]
     pub expert: Option<PathBuf>,
+    /// The imitation horizon H for `--env`: episodes end after H steps if the environment has
+    /// not ended them (default: the paper's, 500 CartPole, 200 Acrobot, 100 Hopper/Walker).
+    #[arg(long, requires = "env", value_parser = at_least_one)]
+    pub horizon: Option<usize>,
 }
 
 /// A count of at least 1 (`--checkpoint-every 0` would never checkpoint before the end).
@@ -337,37 +343,49 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// `train --env`: the same learners on a discrete control environment, with a DQN expert.
-fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Result<()> {
-    let id: EnvId = env.parse()?;
-    if matches!(id, EnvId::Hopper | EnvId::Walker) {
-        return Err(Error::invalid(format!(
-            "{}: its actions are continuous; train --env takes the discrete environments \
-             (CartPole-v1, Acrobot-v1, Acrobot-POMDP)",
-            id.name()
-        )));
-    }
-    let expert_file = expert;
-    let expert = Arc::new(DqnExpert::load(expert_file)?);
-    if expert.env_id()? != id {
+/// The expert of `file` for environment `id`: a DQN for the discrete ones, a Gaussian policy
+/// for Hopper and Walker.
+fn load_expert(file: &Path, id: EnvId) -> Result<ControlExpert> {
+    let (trained_on, expert): (EnvId, ControlExpert) = match id {
+        EnvId::Hopper | EnvId::Walker => {
+            let e = GaussianExpert::load(file)?;
+            let on = e.env_id()?;
+            let e: Arc<dyn ContinuousExpert> = Arc::new(e);
+            (on, e.into())
+        }
+        _ => {
+            let e = DqnExpert::load(file)?;
+            (e.env_id()?, Arc::new(e).into())
+        }
+    };
+    if trained_on != id {
         return Err(Error::invalid(format!(
             "{}: the expert was trained on {}, not {}",
-            expert_file.display(),
-            expert.env,
+            file.display(),
+            trained_on.name(),
             id.name()
         )));
     }
+    Ok(expert)
+}
+
+/// `train --env`: the same learners on a control environment, with its expert.
+fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Result<()> {
+    let id: EnvId = env.parse()?;
+    let expert = load_expert(expert, id)?;
     let out = model_path(args, cfg, &format!("{}-", id.name().to_ascii_lowercase()))?;
     let options = train_options(args, &out)?;
     let mut progress = Progress::new(args, cfg, &out, "return", 2);
     let on_record = |r: &IterationRecord| progress.record(r);
+    let h = args.horizon;
     let run = match id {
-        EnvId::CartPole => train_control(&CartPole::new(), expert, cfg, &options, on_record)?,
-        EnvId::Acrobot => train_control(&Acrobot::new(), expert, cfg, &options, on_record)?,
+        EnvId::CartPole => train_control(&CartPole::new(), expert, h, cfg, &options, on_record)?,
+        EnvId::Acrobot => train_control(&Acrobot::new(), expert, h, cfg, &options, on_record)?,
         EnvId::AcrobotPomdp => {
-            train_control(&AcrobotPomdp::new(), expert, cfg, &options, on_record)?
+            train_control(&AcrobotPomdp::new(), expert, h, cfg, &options, on_record)?
         }
-        EnvId::Hopper | EnvId::Walker => unreachable!("refused above"),
+        EnvId::Hopper => train_control(&Hopper::new(), expert, h, cfg, &options, on_record)?,
+        EnvId::Walker => train_control(&Walker::new(), expert, h, cfg, &options, on_record)?,
     };
     progress.finish()?;
     run.model.save(&out)?;
@@ -381,16 +399,19 @@ fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Re
             "best_iteration": o.best_iteration,
             "return": {"train": o.train, "validation": o.validation, "test": o.test},
             "expert_return": {"validation": run.expert_validation, "test": run.expert_test},
+            "horizon": run.horizon,
+            "distance": run.distance_test.map(|(l, e)| serde_json::json!({"test": l, "expert_test": e})),
             "seconds": o.seconds,
             "config": serde_json::to_value(cfg.get()).map_err(|e| Error::invalid(e.to_string()))?,
         });
         outln!("{v}");
     } else {
         outln!(
-            "{} {} on {}: best iteration {} of {}: return train {:.2} validation {:.2} test {:.2} (expert: validation {:.2} test {:.2}; {:.1} s) -> {}",
+            "{} {} on {} (H = {}): best iteration {} of {}: return train {:.2} validation {:.2} test {:.2} (expert: validation {:.2} test {:.2}{}; {:.1} s) -> {}",
             cfg.algo().name(),
             cfg.policy.name(),
             id.name(),
+            run.horizon,
             o.best_iteration,
             cfg.iterations,
             o.train,
@@ -398,6 +419,9 @@ fn run_control(args: &Args, cfg: &CheckedConfig, env: &str, expert: &Path) -> Re
             o.test,
             run.expert_validation,
             run.expert_test,
+            run.distance_test
+                .map(|(l, e)| format!("; distance test {l:.3} m, expert {e:.3} m"))
+                .unwrap_or_default(),
             o.seconds,
             out.display()
         );

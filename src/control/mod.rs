@@ -14,8 +14,10 @@
 pub mod acrobot;
 pub mod cartpole;
 pub mod dqn;
+pub mod gaussian_expert;
 mod planar;
 pub mod task;
+pub mod trpo;
 pub mod walkers;
 
 pub use acrobot::{Acrobot, AcrobotPomdp};

@@ -166,6 +166,7 @@ fn observe(qpos: &[f64], qvel: &[f64]) -> Vec<f64> {
 }
 
 /// Shared implementation of both robots.
+#[derive(Clone)]
 struct Locomotion {
     name: &'static str,
     sim: Planar,
@@ -291,6 +292,7 @@ impl Locomotion {
 macro_rules! locomotion_env {
     ($(#[$doc:meta])* $ty:ident, $name:literal, $spec:expr, $health:expr, $obs:literal) => {
         $(#[$doc])*
+        #[derive(Clone)]
         pub struct $ty {
             inner: Locomotion,
         }

@@ -76,6 +76,28 @@ pub struct Planar {
     body_invweight0: Vec<f64>,
 }
 
+/// A copy that continues bit-identically: the state and the constants, with a fresh pipeline
+/// (rapier's pipeline keeps only scratch buffers between steps, which a snapshot's
+/// bit-identical restore already relies on).
+impl Clone for Planar {
+    fn clone(&self) -> Self {
+        Planar {
+            spec: self.spec.clone(),
+            state: self.state.clone(),
+            pipeline: PhysicsPipeline::new(),
+            params: self.params,
+            gravity: self.gravity,
+            handles: self.handles.clone(),
+            joint: self.joint,
+            dof: self.dof.clone(),
+            link_ids: self.link_ids.clone(),
+            template: self.template.clone(),
+            dof_invweight0: self.dof_invweight0.clone(),
+            body_invweight0: self.body_invweight0.clone(),
+        }
+    }
+}
+
 fn v(p: [f64; 2]) -> Vector {
     Vector::new(p[0] as Real, p[1] as Real)
 }
