@@ -369,3 +369,33 @@ fn control_expert_trains_trpo_on_hopper() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_shipped_experts_load_and_move_forward() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/experts");
+    // (file, dims, least 100-step return over 3 starts: measured 215-217 and 134-140 on
+    // seeds 0-4, where zero torques get about 100)
+    for (file, dims, least) in [
+        ("hopper-trpo.json", (11, 3), 200.0),
+        ("walker-trpo.json", (17, 6), 125.0),
+    ] {
+        let path = dir.join(file);
+        let size = std::fs::metadata(&path).unwrap().len();
+        assert!(size < 100_000, "{file}: {size} bytes");
+        let e = GaussianExpert::load(&path).unwrap();
+        assert_eq!((e.obs_dim(), e.action_dim()), dims, "{file}");
+        assert_eq!(e.seed, 1);
+        let stats = match e.env_id().unwrap().name() {
+            "Hopper" => e.rollout(&mut Hopper::new(), 3, 0, Some(100)),
+            _ => e.rollout(&mut aggrevated::control::Walker::new(), 3, 0, Some(100)),
+        }
+        .unwrap();
+        assert!(stats.mean_return > least, "{file}: {}", stats.mean_return);
+        assert!(stats.mean_distance.unwrap() > 0.2, "{file}");
+    }
+    // A whole Hopper episode: the expert hops the 1000 steps.
+    let e = GaussianExpert::load(&dir.join("hopper-trpo.json")).unwrap();
+    let full = e.rollout(&mut Hopper::new(), 1, 0, None).unwrap();
+    assert_eq!(full.mean_episode_length, 1000.0);
+    assert!(full.mean_return > 2500.0, "{}", full.mean_return);
+}
