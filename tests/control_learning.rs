@@ -338,3 +338,43 @@ fn hopper_is_a_continuous_control_task_over_the_horizon() {
     assert!(err.to_string().contains("Hopper"), "{err}");
     assert!(task.with_horizon(0).is_err());
 }
+
+#[test]
+fn a_recurrent_policy_trains_on_acrobot_pomdp() {
+    let c = DqnConfig {
+        steps: 600,
+        learning_starts: 200,
+        eval_every: 600,
+        eval_episodes: 1,
+        ..DqnConfig::default()
+    };
+    let e = Arc::new(train_dqn(&mut AcrobotPomdp::new(), &c, |_| {}).unwrap());
+    let mut cfg = TrainConfig {
+        policy: PolicyKind::Lstm { hidden: 8 },
+        iterations: 2,
+        threads: 2,
+        ..TrainConfig::for_algo(Algo::Aggrevated)
+    };
+    cfg.algo.set_episodes(3).unwrap();
+    let run = train_control(
+        &AcrobotPomdp::new(),
+        e,
+        Some(20),
+        &cfg.check().unwrap(),
+        &TrainOptions::default(),
+        |_| {},
+    )
+    .unwrap();
+    assert_eq!(run.horizon, 20);
+    assert_eq!(run.outcome.history.len(), 3);
+    // Every episode lasts the horizon unless the goal is reached: returns are in [-20, 0].
+    assert!(
+        (-20.0..=0.0).contains(&run.outcome.test),
+        "{}",
+        run.outcome.test
+    );
+    assert!(matches!(
+        run.model.header.architecture,
+        aggrevated::nn::Architecture::Lstm(_)
+    ));
+}

@@ -28,6 +28,9 @@ pub enum PolicyArg {
     Mlp,
     /// Linear softmax classifier.
     Linear,
+    /// One LSTM over the observation history (control with partial observations; default 32
+    /// units, the paper's).
+    Lstm,
 }
 
 /// What defines a training run, shared by `train` and `cv run`.
@@ -152,7 +155,8 @@ fn apply_flags(args: &RunArgs, c: &mut TrainConfig) -> Result<()> {
         c.policy = match (p, &c.policy) {
             (PolicyArg::Seq2seq, PolicyKind::Seq2Seq { .. })
             | (PolicyArg::Bilstm, PolicyKind::Bilstm { .. })
-            | (PolicyArg::Mlp, PolicyKind::Mlp { .. }) => c.policy.clone(),
+            | (PolicyArg::Mlp, PolicyKind::Mlp { .. })
+            | (PolicyArg::Lstm, PolicyKind::Lstm { .. }) => c.policy.clone(),
             (p, _) => {
                 let name = p.to_possible_value().expect("no skipped variants");
                 PolicyKind::named(name.get_name()).expect("every --policy has defaults")

@@ -6,7 +6,7 @@ use super::task::{ActionSpace, Task};
 use crate::error::{Error, Result};
 use crate::nn::{
     Action, Actions, Architecture, Context, DistBatch, Episode, EpisodeBatch, HeadConfig,
-    MlpPolicyConfig, Policy, Seq2SeqConfig, StepState,
+    LstmPolicyConfig, MlpPolicyConfig, Policy, Seq2SeqConfig, StepState,
 };
 use ndarray::{Array2, Array3, ArrayView2};
 
@@ -116,6 +116,9 @@ pub enum PolicyKind {
     },
     /// Reactive MLP with ReLU hidden layers.
     Mlp { hidden: Vec<usize> },
+    /// One LSTM over the observation history, a linear head on its state: for partial
+    /// observations (the paper's Acrobot-POMDP policy, 32 units).
+    Lstm { hidden: usize },
     /// A linear softmax classifier (no hidden layer).
     Linear,
 }
@@ -126,12 +129,13 @@ impl PolicyKind {
             PolicyKind::Seq2Seq { .. } => "seq2seq",
             PolicyKind::Bilstm { .. } => "bilstm",
             PolicyKind::Mlp { .. } => "mlp",
+            PolicyKind::Lstm { .. } => "lstm",
             PolicyKind::Linear => "linear",
         }
     }
 
     /// The default settings of the policy `train --policy NAME` picks: 64 LSTM units, the
-    /// paper's 1000 ReLU units for the MLP.
+    /// paper's 1000 ReLU units for the MLP, its 32 units for the recurrent control policy.
     pub fn named(name: &str) -> Option<PolicyKind> {
         Some(match name {
             "seq2seq" => PolicyKind::Seq2Seq {
@@ -143,6 +147,7 @@ impl PolicyKind {
                 attention: false,
             },
             "mlp" => PolicyKind::Mlp { hidden: vec![1000] },
+            "lstm" => PolicyKind::Lstm { hidden: 32 },
             "linear" => PolicyKind::Linear,
             _ => return None,
         })
@@ -188,6 +193,11 @@ impl PolicyKind {
                 obs_dim: task.obs_dim(),
                 hidden: hidden.clone(),
                 activation: crate::nn::Activation::Relu,
+                head,
+            }),
+            PolicyKind::Lstm { hidden } => Architecture::Lstm(LstmPolicyConfig {
+                obs_dim: task.obs_dim(),
+                hidden: *hidden,
                 head,
             }),
             PolicyKind::Linear => Architecture::Mlp(MlpPolicyConfig {
