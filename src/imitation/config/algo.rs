@@ -66,6 +66,9 @@ pub struct ContinuousSettings {
     /// demonstrations from fixed start states: the paper's initialisation on Hopper and
     /// Walker) before AggreVaTeD's own; 0: none.
     pub clone_iterations: usize,
+    /// Adam steps per cloning iteration on its demonstrations (1: one step, as each of SL's
+    /// iterations takes).
+    pub clone_steps: usize,
 }
 
 impl Default for ContinuousSettings {
@@ -75,6 +78,7 @@ impl Default for ContinuousSettings {
             baseline: SwitchBaseline::Linear,
             ridge: 1e-5,
             clone_iterations: 0,
+            clone_steps: 1,
         }
     }
 }
@@ -92,6 +96,9 @@ fn check_continuous(c: &ContinuousSettings, iterations: usize) -> std::result::R
             "continuous.ridge must be positive, got {}",
             c.ridge
         ));
+    }
+    if c.clone_steps == 0 {
+        return Err("continuous.clone_steps must be at least 1".into());
     }
     if c.clone_iterations >= iterations {
         return Err(format!(

@@ -84,7 +84,8 @@ impl AggreVaTeD {
         }
     }
 
-    /// One behaviour-cloning iteration on the expert's demonstrations from K fixed starts.
+    /// One behaviour-cloning iteration: `clone_steps` Adam steps on the expert's
+    /// demonstrations from K fixed starts.
     fn clone_expert<T: Task>(
         &mut self,
         ctx: &Ctx<'_, T>,
@@ -110,14 +111,20 @@ impl AggreVaTeD {
             lr: 1.0,
             decay: 0.0,
         };
-        let mut stats = likelihood_step(
-            &mut self.clone_adam,
-            ctx.policy,
-            params,
-            &batch,
-            scale,
-            (0.0, 0),
-        )?;
+        let mut stats = UpdateStats::default();
+        for _ in 0..self.continuous().clone_steps {
+            stats = likelihood_step(
+                &mut self.clone_adam,
+                ctx.policy,
+                params,
+                &batch,
+                scale,
+                (0.0, 0),
+            )?;
+            if stats.skipped.is_some() {
+                break;
+            }
+        }
         stats.alpha = 1.0;
         stats.train_cost = batch.iter().map(|t| t.outcome.cost).sum::<f64>() / batch.len() as f64;
         Ok(stats)
