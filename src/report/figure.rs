@@ -80,10 +80,12 @@ pub fn csv(panels: &[Panel]) -> Vec<u8> {
     s.into_bytes()
 }
 
-const FONT: &str = "sans-serif";
+/// The family name the embedded font is registered under ([`register_font`]).
+pub(crate) const FONT: &str = "sans-serif";
 
-/// DejaVu Sans, embedded: the figure needs no font installed on the machine.
-fn register_font() -> Result<()> {
+/// DejaVu Sans, embedded: the figure needs no font installed on the machine. Figure 2 draws with
+/// it too.
+pub(crate) fn register_font() -> Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()
@@ -179,8 +181,8 @@ fn draw(
             6,
             expert.stroke_width(2),
         ))?;
-        let mut entries: Vec<(String, RGBColor, bool)> =
-            vec![("expert (UAS 1.0)".to_string(), expert, true)];
+        let mut entries: Vec<(String, RGBColor, Stroke)> =
+            vec![("expert (UAS 1.0)".to_string(), expert, Stroke::Dashed)];
         for s in &p.series {
             let (color, name) = match s.algo {
                 Algo::AggrevatedNatural => (natural, "natural"),
@@ -198,9 +200,13 @@ fn draw(
             entries.push((
                 format!("{name} gradient, validation ({seeds})"),
                 color,
-                false,
+                Stroke::Solid,
             ));
-            entries.push((format!("{name} gradient, test ({seeds})"), color, true));
+            entries.push((
+                format!("{name} gradient, test ({seeds})"),
+                color,
+                Stroke::Dashed,
+            ));
         }
         draw_legend(&legend, &entries)?;
     }
@@ -211,15 +217,25 @@ fn draw(
 /// Height of the legend strip under each plot.
 const LEGEND_HEIGHT: u32 = 84;
 
-/// Entries in two columns: a short line sample (dashed when `.2`) and the label.
-fn draw_legend<DB: DrawingBackend>(
+/// How a curve is stroked, in the plot and in its legend sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stroke {
+    Solid,
+    /// Dashes of 6 px (the legend) or the series' own dash.
+    Dashed,
+    /// Dots of 2 px.
+    Dotted,
+}
+
+/// Entries in two columns: a short line sample and the label. The first entry (the expert) sits
+/// alone on the first line, then two per line, 24 px apart.
+pub(crate) fn draw_legend<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
-    entries: &[(String, RGBColor, bool)],
+    entries: &[(String, RGBColor, Stroke)],
 ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let (w, _) = area.dim_in_pixel();
     let col = (w as i32 - 80) / 2;
-    for (i, (label, color, dashed)) in entries.iter().enumerate() {
-        // Expert alone on the first line, then one algorithm per line.
+    for (i, (label, color, stroke)) in entries.iter().enumerate() {
         let (row, c) = if i == 0 {
             (0, 0)
         } else {
@@ -228,15 +244,16 @@ fn draw_legend<DB: DrawingBackend>(
         let x = 70 + c * col;
         let y = 10 + row * 24;
         let style = color.stroke_width(2);
-        if *dashed {
-            for k in 0..3 {
-                area.draw(&PathElement::new(
-                    [(x + k * 10, y), (x + k * 10 + 6, y)],
-                    style,
-                ))?;
-            }
-        } else {
-            area.draw(&PathElement::new([(x, y), (x + 26, y)], style))?;
+        let (dash, period, count) = match stroke {
+            Stroke::Solid => (26, 26, 1),
+            Stroke::Dashed => (6, 10, 3),
+            Stroke::Dotted => (2, 5, 6),
+        };
+        for k in 0..count {
+            area.draw(&PathElement::new(
+                [(x + k * period, y), (x + k * period + dash, y)],
+                style,
+            ))?;
         }
         area.draw(&Text::new(
             label.clone(),
