@@ -67,7 +67,8 @@ pub enum Command {
         #[command(subcommand)]
         cmd: cv::CvCommand,
     },
-    /// Table 1 (markdown, CSV) and Figure 3 (PNG) from the logs and summaries of training runs.
+    /// Table 1 (markdown, CSV) and Figure 3 (PNG) from the logs and summaries of training runs;
+    /// `report figure2`: Figure 2 (PNG, CSV, markdown) from control runs.
     Report(report::Args),
     /// Handwritten algebra data: import CROHME, generate synthetic handwriting, inspect, export.
     Data(data::DataArgs),

@@ -1,6 +1,7 @@
 //! Experiment reports: Table 1 (markdown and CSV, with the paper's numbers, the features
 //! ablation and the paper's row order) and Figure 3 (PNG) from the logs and summaries that
-//! `train` writes, one pair per run.
+//! `train` writes, one pair per run; and Figure 2 (control tasks) from `train --env` runs
+//! ([`figure2`]).
 //!
 //! Input: a folder with one subfolder per dataset holding `<algo>-<policy>-<features>-s<seed>.csv`
 //! (the `train` log) and `.json` (the `train --json` summary) per run ([`runs`]), and
@@ -12,6 +13,7 @@ pub mod crossval;
 pub mod ensembles;
 pub mod errors;
 pub mod figure;
+pub mod figure2;
 pub mod paper;
 pub mod runs;
 pub mod settings;

@@ -86,3 +86,52 @@ pub const ORDER_CLAIMS: [Claim; 8] = [
 /// seq2seq, each trained by regular AggreVaTeD.
 pub const BEYOND_CLAIMS: [Claim; 1] =
     [((Algo::Aggrevated, "bilstm"), (Algo::Aggrevated, "seq2seq"))];
+
+/// One of the paper's Figure 2 claims about AggreVaTeD on a control task: its return against the
+/// expert's, as (R − R*) / |R*| ([`super::figure2::curves::relative_to_expert`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlClaim {
+    pub env: &'static str,
+    pub text: &'static str,
+    pub relative: f64,
+}
+
+/// The paper's Figure 2 (Sec. 6.1): AggreVaTeD against the DQN and TRPO experts.
+pub const FIGURE2_CLAIMS: [ControlClaim; 5] = [
+    ControlClaim {
+        env: "CartPole-v1",
+        text: "AggreVaTeD beats the expert by 25%",
+        relative: 0.25,
+    },
+    ControlClaim {
+        env: "Acrobot-v1",
+        text: "AggreVaTeD beats the expert by 5.8%",
+        relative: 0.058,
+    },
+    ControlClaim {
+        env: "Acrobot-POMDP",
+        text: "AggreVaTeD reaches 92% of the expert",
+        relative: -0.08,
+    },
+    ControlClaim {
+        env: "Hopper",
+        text: "AggreVaTeD reaches 97% of the expert",
+        relative: -0.03,
+    },
+    ControlClaim {
+        env: "Walker",
+        text: "AggreVaTeD beats the expert by 13.7%",
+        relative: 0.137,
+    },
+];
+
+/// The paper's claim on every control task, beside the returns.
+pub const FIGURE2_SPEED_CLAIM: &str = "AggreVaTeD learns far faster than REINFORCE and TNPG";
+
+/// How Figure 2 names an algorithm (its REINFORCE is our `rl`).
+pub fn control_label(algo: Algo) -> &'static str {
+    match algo {
+        Algo::Rl => "REINFORCE",
+        other => algo_label(other),
+    }
+}
