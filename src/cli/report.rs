@@ -102,9 +102,10 @@ fn figure2(a: Figure2Args) -> Result<()> {
     let done = crate::report::figure2::write_figure2(&a.runs, &a.out, a.wall_seconds)?;
     let files: Vec<String> = done.files.iter().map(|p| p.display().to_string()).collect();
     outln!(
-        "{} runs, {} environments -> {}",
+        "{} runs, {} environment{} -> {}",
         done.runs,
         done.envs,
+        if done.envs == 1 { "" } else { "s" },
         files.join(", ")
     );
     Ok(())
