@@ -3,12 +3,11 @@
 //! baseline b_t the batch mean of G_t at step t (over the episodes that reach it) or a linear
 //! b(s) ([`super::returns`]).
 
-use super::returns::Returns;
+use super::returns::{learner_episodes, Returns};
 use crate::error::Result;
 use crate::imitation::config::RlSettings;
 use crate::imitation::learner::{decode, encode, guarded_step, Ctx, Learner, UpdateStats};
-use crate::imitation::policy::{actions, episode_batch, per_step, NnActor};
-use crate::imitation::rollout::{rollout, Record, RollIn};
+use crate::imitation::policy::{actions, episode_batch, per_step};
 use crate::imitation::task::Task;
 use crate::nn::{Adam, Objective};
 use serde::{Deserialize, Serialize};
@@ -41,20 +40,7 @@ impl Reinforce {
 
 impl<T: Task> Learner<T> for Reinforce {
     fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats> {
-        let instances = ctx.sample_instances(self.settings.episodes, 0);
-        let actor = NnActor {
-            policy: ctx.policy,
-            params,
-        };
-        let trajs = rollout(
-            ctx.task,
-            Some(&actor),
-            &instances,
-            RollIn::Mixture { alpha: 0.0 },
-            Record::default(),
-            ctx.seed,
-            ctx.cfg.threads,
-        )?;
+        let trajs = learner_episodes(ctx, params, self.settings.episodes)?;
         let refs: Vec<_> = trajs.iter().collect();
         let k = refs.len() as f64;
         let adv: Vec<Vec<f32>> = self

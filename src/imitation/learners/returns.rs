@@ -4,8 +4,34 @@
 use crate::error::{Error, Result};
 use crate::imitation::baseline::LinearBaseline;
 use crate::imitation::config::RlBaseline;
+use crate::imitation::learner::Ctx;
+use crate::imitation::policy::NnActor;
+use crate::imitation::rollout::{rollout, Record, RollIn};
+use crate::imitation::task::Task;
 use crate::imitation::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
+
+/// `episodes` of the learner's own (alpha = 0) on the iteration's sampled instances: what a
+/// policy-gradient learner reads.
+pub fn learner_episodes<T: Task>(
+    ctx: &Ctx<'_, T>,
+    params: &[f32],
+    episodes: usize,
+) -> Result<Vec<Trajectory>> {
+    let actor = NnActor {
+        policy: ctx.policy,
+        params,
+    };
+    rollout(
+        ctx.task,
+        Some(&actor),
+        &ctx.sample_instances(episodes, 0),
+        RollIn::Mixture { alpha: 0.0 },
+        Record::default(),
+        ctx.seed,
+        ctx.cfg.threads,
+    )
+}
 
 /// The baseline's state between iterations (what a checkpoint keeps).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]

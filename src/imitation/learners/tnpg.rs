@@ -5,12 +5,11 @@
 //! scaled to the KL bound; no line search, as the method has none.
 
 use super::natural_step::{natural_step, NaturalOutcome};
-use super::returns::Returns;
+use super::returns::{learner_episodes, Returns};
 use crate::error::Result;
 use crate::imitation::config::TnpgSettings;
 use crate::imitation::learner::{decode, encode, Ctx, Learner, UpdateStats};
-use crate::imitation::policy::{actions, episode_batch, per_step, NnActor};
-use crate::imitation::rollout::{rollout, Record, RollIn};
+use crate::imitation::policy::{actions, episode_batch, per_step};
 use crate::imitation::task::Task;
 use crate::nn::{NaturalGradient, Objective};
 
@@ -35,20 +34,7 @@ impl Tnpg {
 
 impl<T: Task> Learner<T> for Tnpg {
     fn iterate(&mut self, ctx: &Ctx<'_, T>, params: &mut [f32]) -> Result<UpdateStats> {
-        let instances = ctx.sample_instances(self.settings.episodes, 0);
-        let actor = NnActor {
-            policy: ctx.policy,
-            params,
-        };
-        let trajs = rollout(
-            ctx.task,
-            Some(&actor),
-            &instances,
-            RollIn::Mixture { alpha: 0.0 },
-            Record::default(),
-            ctx.seed,
-            ctx.cfg.threads,
-        )?;
+        let trajs = learner_episodes(ctx, params, self.settings.episodes)?;
         let refs: Vec<_> = trajs.iter().collect();
         let k = refs.len() as f32;
         let horizon = refs.iter().map(|t| t.len()).sum::<usize>() as f32 / k;
