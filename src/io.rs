@@ -47,6 +47,29 @@ pub fn f32s_from_le_bytes(bytes: &[u8]) -> Option<Vec<f32>> {
 /// little-endian bytes: 5.3 characters a number against about 11 in a JSON array, and no float
 /// formatting, which made a checkpoint every few iterations a large share of a run. Reading
 /// takes either form, so files written as arrays still load.
+/// Checks that the JSON file `path` (its text `text`) says `"format": want` before it is read
+/// whole, so that another kind of file is named as what it is (`what`: what was expected)
+/// rather than failing on its first unexpected field.
+pub fn check_json_format(path: &Path, text: &str, want: &str, what: &str) -> Result<()> {
+    #[derive(serde::Deserialize)]
+    struct Tagged {
+        format: Option<String>,
+    }
+    let tagged: Tagged = serde_json::from_str(text)
+        .map_err(|e| Error::parse(path.display(), e.line(), format!("not {what} (JSON): {e}")))?;
+    match tagged.format.as_deref() {
+        Some(f) if f == want => Ok(()),
+        Some(f) => Err(Error::invalid(format!(
+            "{}: its format is {f}, not {what} ({want})",
+            path.display()
+        ))),
+        None => Err(Error::invalid(format!(
+            "{}: no \"format\" field: not {what} ({want})",
+            path.display()
+        ))),
+    }
+}
+
 pub mod f32_base64 {
     use serde::de::{SeqAccess, Visitor};
     use serde::{Deserializer, Serializer};

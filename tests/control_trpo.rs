@@ -130,7 +130,10 @@ fn bad_expert_files_are_refused_naming_the_file() {
         v
     };
     let err = refuse(&edit("format", "aggrevated-dqn-expert".into()));
-    assert!(err.contains("expected aggrevated-gaussian-expert"), "{err}");
+    assert!(
+        err.contains("format is aggrevated-dqn-expert, not a Gaussian expert"),
+        "{err}"
+    );
     let err = refuse(&edit("version", 7.into()));
     assert!(err.contains("version 7"), "{err}");
     let err = refuse(&edit("obs_dim", 12.into()));

@@ -225,6 +225,7 @@ impl DqnExpert {
     /// Reads an expert file, checking its format and that the parameters fit the network.
     pub fn load(path: &Path) -> Result<DqnExpert> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        crate::io::check_json_format(path, &text, DQN_FORMAT, "a DQN expert")?;
         let mut e: DqnExpert = serde_json::from_str(&text).map_err(|err| {
             Error::parse(
                 path.display(),

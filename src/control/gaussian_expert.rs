@@ -280,6 +280,7 @@ impl GaussianExpert {
     /// environment exists with these dimensions and that the parameters fit the network.
     pub fn load(path: &Path) -> Result<GaussianExpert> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        crate::io::check_json_format(path, &text, GAUSSIAN_FORMAT, "a Gaussian expert")?;
         let e: GaussianExpert = serde_json::from_str(&text).map_err(|err| {
             Error::parse(
                 path.display(),
