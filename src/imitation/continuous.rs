@@ -6,7 +6,7 @@
 
 use super::parallel::episode_rng;
 use super::task::{ActionSpace, Task};
-use super::trajectory::{Actor, Record, RollIn, Trajectory};
+use super::trajectory::{running_rows, Actor, Record, RollIn, Trajectory};
 use crate::error::{Error, Result};
 use ndarray::Array2;
 use rand::rngs::StdRng;
@@ -63,26 +63,18 @@ pub(crate) fn rollout_batch<T: Task, P: Actor>(
         Some(a) => Some(a.start(&states.iter().map(|s| task.context(s)).collect::<Vec<_>>())?),
         None => None,
     };
-    // `live[i]`: the episode that row i of the actor's batch steps; finished episodes leave
-    // the batch once a fifth of it has finished (rows never mix, so nothing else changes).
+    // `live[i]`: the episode that row i of the actor's batch steps (see `running_rows`).
     let mut live: Vec<usize> = (0..b).collect();
     let mut expert = vec![0f32; d];
     let mut action = vec![0f32; d];
     let mut proposal = vec![0f32; d];
     let proposes = actor.is_some() && matches!(roll_in, RollIn::Mixture { .. });
     loop {
-        let mut running: Vec<usize> = (0..live.len())
-            .filter(|&i| !task.is_done(&states[live[i]]))
-            .collect();
+        let (running, _) = running_rows(actor, memory.as_mut(), &mut live, |k| {
+            task.is_done(&states[k])
+        })?;
         if running.is_empty() {
             break;
-        }
-        if running.len() * 5 <= live.len() * 4 {
-            if let (Some(a), Some(m)) = (actor, memory.as_mut()) {
-                *m = a.select(m, &running)?;
-            }
-            live = running.iter().map(|&i| live[i]).collect();
-            running = (0..live.len()).collect();
         }
         let mut obs = Array2::<f32>::zeros((live.len(), od));
         for &i in &running {

@@ -15,6 +15,7 @@ use super::continuous;
 use super::parallel::episode_rng;
 pub(crate) use super::parallel::in_chunks;
 use super::task::Task;
+use super::trajectory::running_rows;
 pub use super::trajectory::{Actor, Record, RollIn, Trajectory};
 use crate::error::{Error, Result};
 use ndarray::Array2;
@@ -225,19 +226,13 @@ fn rollout_batch<T: Task, P: Actor>(
     let mut obs = Array2::<f32>::zeros((b, od));
     let mut legal = Array2::from_elem((b, na), false);
     loop {
-        // The batch rows whose episodes are still running.
-        let mut running: Vec<usize> = (0..rows.len())
-            .filter(|&i| !task.is_done(&states[rows[i]]))
-            .collect();
+        let (running, shrunk) = running_rows(actor, memory.as_mut(), &mut rows, |k| {
+            task.is_done(&states[k])
+        })?;
         if running.is_empty() {
             break;
         }
-        if running.len() * 5 <= rows.len() * 4 {
-            if let (Some(a), Some(m)) = (actor, memory.as_mut()) {
-                *m = a.select(m, &running)?;
-            }
-            rows = running.iter().map(|&i| rows[i]).collect();
-            running = (0..rows.len()).collect();
+        if shrunk {
             obs = Array2::zeros((rows.len(), od));
             legal = Array2::from_elem((rows.len(), na), false);
         }

@@ -42,6 +42,27 @@ pub trait Actor: Sync {
     }
 }
 
+/// The rows of a step-synchronous batch whose episodes still run (`done(k)`: episode `k`
+/// has ended; `rows[i]`: the episode row i steps). Once a fifth of the rows are finished they
+/// leave the batch: `rows` and the actor's memory shrink to the running ones, renumbered, and
+/// the second value is `true`. Rows never mix, so each row's arithmetic stays the same.
+pub(crate) fn running_rows<P: Actor>(
+    actor: Option<&P>,
+    memory: Option<&mut P::Memory>,
+    rows: &mut Vec<usize>,
+    done: impl Fn(usize) -> bool,
+) -> Result<(Vec<usize>, bool)> {
+    let running: Vec<usize> = (0..rows.len()).filter(|&i| !done(rows[i])).collect();
+    if running.is_empty() || running.len() * 5 > rows.len() * 4 {
+        return Ok((running, false));
+    }
+    if let (Some(a), Some(m)) = (actor, memory) {
+        *m = a.select(m, &running)?;
+    }
+    *rows = running.iter().map(|&i| rows[i]).collect();
+    Ok(((0..rows.len()).collect(), true))
+}
+
 /// Who chooses the action at a step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RollIn {
