@@ -599,3 +599,35 @@ fn train_refuses_an_out_that_is_not_a_regular_file_before_writing_anything() {
     assert_eq!(left, ["m.model", "n.csv"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A value the config's validation refuses is named where it was given: the file, the key and
+/// its line; the `--set` or the flag that gave it. Before, each said only `error: config: ...`.
+#[test]
+fn config_validation_errors_name_the_file_key_and_line() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-placed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("lr.toml");
+    std::fs::write(&bad, "iterations = 3\n\n[algo.adam]\nlr = -1\n").unwrap();
+    let err = |extra: &[&str]| {
+        let o = bin()
+            .args(["train", "--config"])
+            .arg(&bad)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = err(&[]);
+    assert!(e.contains("lr.toml:4: algo.adam.lr: "), "{e}");
+    assert!(
+        e.contains("learning rate must be finite and > 0, got -1"),
+        "{e}"
+    );
+    let e = err(&["--set", "algo.adam.lr=0"]);
+    assert!(e.contains("--set algo.adam.lr: "), "{e}");
+    assert!(!e.contains("lr.toml"), "{e}");
+    let e = err(&["--set", "algo.adam.lr=0.1", "--threads", "100000"]);
+    assert!(e.contains("--threads: threads: threads = 100000"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -62,7 +62,8 @@ pub fn run(cmd: CvCommand) -> Result<()> {
 }
 
 fn run_cv(args: RunCvArgs) -> Result<()> {
-    let cfg = config(&args.run)?.check()?;
+    let (cfg, source) = config(&args.run)?;
+    let cfg = cfg.check_in(&source)?;
     if args.jobs == 0 {
         return Err(Error::invalid("--jobs must be at least 1"));
     }

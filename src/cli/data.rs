@@ -209,14 +209,19 @@ pub fn run(args: DataArgs) -> Result<()> {
             let ds = Dataset::open(&name)?;
             let mut s = dataset::stats(&ds);
             if recognizer {
-                let mut cfg = match &config {
-                    Some(p) => crate::imitation::ConfigFile::read(p)?.take_section("recognizer")?,
-                    None => RecognizerConfig::default(),
+                let (mut cfg, source): (RecognizerConfig, _) = match &config {
+                    Some(p) => {
+                        let mut file = crate::imitation::ConfigFile::read(p)?;
+                        (file.take_section("recognizer")?, file.source().clone())
+                    }
+                    None => Default::default(),
                 };
                 cfg.ink |= ink;
                 if extra_data.is_some() {
                     cfg.extra_data = extra_data;
                 }
+                // Checked here, where the file's lines are known (the fit checks it again).
+                cfg.checked().map_err(|e| source.place(e))?;
                 s.recognizer = Some(recognizer_accuracy(&ds, &cfg, seed)?);
             }
             if json {

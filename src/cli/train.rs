@@ -11,7 +11,7 @@ use crate::control::{Acrobot, AcrobotPomdp, CartPole, CartPolePomdp, EnvId, Hopp
 use crate::error::{Error, Result};
 use crate::imitation::log::LogWriter;
 use crate::imitation::train::{Checkpoint, IterationRecord, TrainOptions};
-use crate::imitation::{Algo, CheckedConfig, ConfigFile, PolicyKind, TrainConfig};
+use crate::imitation::{Algo, CheckedConfig, ConfigFile, ConfigSource, PolicyKind, TrainConfig};
 use clap::ValueEnum;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -139,21 +139,27 @@ fn config_file(args: &RunArgs) -> Result<ConfigFile> {
     Ok(file)
 }
 
-/// A parsing run's config: defaults, then the file and `--set`, then the flags.
-pub fn config(args: &RunArgs) -> Result<ParserConfig> {
-    let mut c = ParserConfig::from_file(config_file(args)?, args.algo)?;
-    apply_flags(args, &mut c.train)?;
-    Ok(c)
+/// A parsing run's config: defaults, then the file and `--set`, then the flags; with where
+/// each key was given, to place its validation errors ([`ParserConfig::check_in`]).
+pub fn config(args: &RunArgs) -> Result<(ParserConfig, ConfigSource)> {
+    let file = config_file(args)?;
+    let mut source = file.source().clone();
+    let mut c = ParserConfig::from_file(file, args.algo)?;
+    apply_flags(args, &mut c.train, &mut source)?;
+    Ok((c, source))
 }
 
 /// A control run's config: as [`config`], without the parsing sections.
-fn control_config(args: &RunArgs) -> Result<TrainConfig> {
-    let mut c = config_file(args)?.train_config(args.algo)?;
-    apply_flags(args, &mut c)?;
-    Ok(c)
+fn control_config(args: &RunArgs) -> Result<(TrainConfig, ConfigSource)> {
+    let file = config_file(args)?;
+    let mut source = file.source().clone();
+    let mut c = file.train_config(args.algo)?;
+    apply_flags(args, &mut c, &mut source)?;
+    Ok((c, source))
 }
 
-fn apply_flags(args: &RunArgs, c: &mut TrainConfig) -> Result<()> {
+/// The flags over the config, each recorded in `source` as the place of the key it sets.
+fn apply_flags(args: &RunArgs, c: &mut TrainConfig, source: &mut ConfigSource) -> Result<()> {
     if let Some(p) = args.policy {
         c.policy = match (p, &c.policy) {
             (PolicyArg::Seq2seq, PolicyKind::Seq2Seq { .. })
@@ -163,21 +169,26 @@ fn apply_flags(args: &RunArgs, c: &mut TrainConfig) -> Result<()> {
             | (PolicyArg::Gru, PolicyKind::Gru { .. }) => c.policy.clone(),
             (p, _) => {
                 let name = p.to_possible_value().expect("no skipped variants");
+                source.flag("policy", "--policy");
                 PolicyKind::named(name.get_name()).expect("every --policy has defaults")
             }
         };
     }
     if let Some(n) = args.iterations {
         c.iterations = n;
+        source.flag("iterations", "--iterations");
     }
     if let Some(s) = args.seed {
         c.seed = s;
+        source.flag("seed", "--seed");
     }
     if let Some(k) = args.episodes {
         c.algo.set_episodes(k)?;
+        source.flag("algo.episodes", "--episodes");
     }
     if let Some(t) = args.threads {
         c.threads = t;
+        source.flag("threads", "--threads");
     }
     Ok(())
 }
@@ -291,7 +302,7 @@ fn train_options(args: &Args, out: &std::path::Path) -> Result<TrainOptions> {
 
 pub fn run(args: Args) -> Result<()> {
     if let (Some(env), Some(expert)) = (&args.env, &args.expert) {
-        let cfg = control_config(&args.run)?;
+        let (cfg, source) = control_config(&args.run)?;
         if args.print_config {
             out!(
                 "{}",
@@ -299,15 +310,15 @@ pub fn run(args: Args) -> Result<()> {
             );
             return Ok(());
         }
-        let cfg = cfg.check()?;
+        let cfg = cfg.check_in(&source)?;
         return run_control(&args, &cfg, env, expert);
     }
-    let parser = config(&args.run)?;
+    let (parser, source) = config(&args.run)?;
     if args.print_config {
         out!("{}", parser.to_toml()?);
         return Ok(());
     }
-    let parser = parser.check()?;
+    let parser = parser.check_in(&source)?;
     let cfg = &parser.train;
     let ds = Dataset::open(&args.run.data)?;
     let out = model_path(&args, cfg, "")?;

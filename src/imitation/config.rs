@@ -6,17 +6,19 @@
 //! Applications keep their own sections (the parser's `[parsing]`, the recognizer's
 //! `[recognizer]`) and take them out before this config is read (see [`ConfigFile`]).
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::nn::{AdamConfig, NaturalGradient};
 use serde::{Deserialize, Serialize};
 
 mod algo;
 mod file;
+mod place;
 pub use algo::{
     AggrevatedSettings, AlgoConfig, ContinuousSettings, DaggerSettings, NaturalSettings,
     RandomSettings, RlBaseline, RlSettings, SlRlSettings, SlSettings, SwitchBaseline, TnpgSettings,
 };
 pub use file::ConfigFile;
+pub use place::{ConfigSource, KeyError};
 
 /// The learning algorithms (the paper's AggreVaTeD and its baselines).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -179,59 +181,71 @@ impl TrainConfig {
         }
     }
 
-    /// Validates every hyperparameter once, before training.
+    /// Validates every hyperparameter once, before training; errors name the key at fault.
     pub fn check(self) -> Result<CheckedConfig> {
-        let bad = |m: String| Err(Error::invalid(format!("config: {m}")));
+        self.checked().map_err(KeyError::unplaced)
+    }
+
+    /// [`Self::check`] for a config read from `source`: errors name where the key was given.
+    pub fn check_in(self, source: &ConfigSource) -> Result<CheckedConfig> {
+        self.checked().map_err(|e| source.place(e))
+    }
+
+    /// [`Self::check`], its error by key, to be placed where the key was given.
+    pub fn checked(self) -> std::result::Result<CheckedConfig, KeyError> {
+        let at_least_one = |key: &str| Err(KeyError::new(key, format!("{key} must be at least 1")));
         if self.iterations == 0 {
-            return bad("iterations must be at least 1".into());
+            return at_least_one("iterations");
         }
         if self.threads == 0 {
-            return bad("threads must be at least 1".into());
+            return at_least_one("threads");
         }
         if self.eval_every == 0 {
-            return bad("eval_every must be at least 1".into());
+            return at_least_one("eval_every");
         }
         if !(0.0..1.0).contains(&self.average) {
-            return bad(format!(
-                "average must be a decay in [0, 1) (0: no averaging), got {}",
-                self.average
+            return Err(KeyError::new(
+                "average",
+                format!(
+                    "average must be a decay in [0, 1) (0: no averaging), got {}",
+                    self.average
+                ),
             ));
         }
-        if let Err(m) = check_size("threads", self.threads, MAX_THREADS, "a thread each") {
-            return bad(m);
-        }
+        check_size("threads", self.threads, MAX_THREADS, "a thread each")
+            .map_err(|m| KeyError::new("threads", m))?;
+        let hidden = |m: String| KeyError::new("policy.hidden", m);
         match &self.policy {
-            crate::imitation::PolicyKind::Seq2Seq { hidden, .. }
-            | crate::imitation::PolicyKind::Bilstm { hidden, .. }
-                if *hidden == 0 =>
+            crate::imitation::PolicyKind::Seq2Seq { hidden: h, .. }
+            | crate::imitation::PolicyKind::Bilstm { hidden: h, .. }
+                if *h == 0 =>
             {
-                return bad(format!("{} hidden must be positive", self.policy.name()))
+                return Err(hidden(format!(
+                    "{} hidden must be positive",
+                    self.policy.name()
+                )))
             }
-            crate::imitation::PolicyKind::Mlp { hidden } if hidden.contains(&0) => {
-                return bad("MLP hidden widths must be positive".into())
+            crate::imitation::PolicyKind::Mlp { hidden: h } if h.contains(&0) => {
+                return Err(hidden("MLP hidden widths must be positive".into()))
             }
-            crate::imitation::PolicyKind::Seq2Seq { hidden, .. }
-            | crate::imitation::PolicyKind::Bilstm { hidden, .. } => {
-                if let Err(m) = check_size("policy.hidden", *hidden, MAX_WIDTH, WIDTH_WHY) {
-                    return bad(m);
-                }
+            crate::imitation::PolicyKind::Seq2Seq { hidden: h, .. }
+            | crate::imitation::PolicyKind::Bilstm { hidden: h, .. } => {
+                check_size("policy.hidden", *h, MAX_WIDTH, WIDTH_WHY).map_err(hidden)?;
             }
-            crate::imitation::PolicyKind::Mlp { hidden } => {
-                for &h in hidden {
-                    if let Err(m) = check_size("policy.hidden", h, MAX_WIDTH, WIDTH_WHY) {
-                        return bad(m);
-                    }
+            crate::imitation::PolicyKind::Mlp { hidden: h } => {
+                for &w in h {
+                    check_size("policy.hidden", w, MAX_WIDTH, WIDTH_WHY).map_err(hidden)?;
                 }
-                if let Err(m) =
-                    check_size("policy.hidden (layers)", hidden.len(), 64, "a layer each")
-                {
-                    return bad(m);
-                }
+                check_size("policy.hidden (layers)", h.len(), 64, "a layer each")
+                    .map_err(hidden)?;
             }
             _ => {}
         }
-        let natural = algo::check(&self.algo, self.iterations)
-            .map_err(|m| Error::invalid(format!("config: algo ({}): {m}", self.algo().name())))?;
+        // The algorithm's name stays in the message: a key of `[algo]` depends on it.
+        let natural = algo::check(&self.algo, self.iterations).map_err(|e| {
+            let msg = format!("algo ({}): {}", self.algo().name(), e.message());
+            e.with_message(msg)
+        })?;
         Ok(CheckedConfig {
             config: self,
             natural,

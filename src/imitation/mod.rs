@@ -20,7 +20,9 @@ pub mod task;
 pub mod train;
 pub mod trajectory;
 
-pub use config::{Algo, AlgoConfig, AlphaSchedule, CheckedConfig, ConfigFile, TrainConfig};
+pub use config::{
+    Algo, AlgoConfig, AlphaSchedule, CheckedConfig, ConfigFile, ConfigSource, KeyError, TrainConfig,
+};
 pub use policy::PolicyKind;
 pub use task::{Outcome, Task};
 pub use train::{train, IterationRecord, TrainOutcome};

@@ -23,21 +23,23 @@ pub fn clip_grad_norm(grad: &mut [f32], max_norm: f64) -> f64 {
     n
 }
 
-fn check_lr(lr: f64) -> Result<()> {
-    if !(lr.is_finite() && lr > 0.0) {
-        return Err(Error::invalid(format!(
-            "learning rate must be finite and > 0, got {lr}"
-        )));
-    }
-    Ok(())
+fn check_lr(lr: f64) -> Option<(&'static str, String)> {
+    let bad = !(lr.is_finite() && lr > 0.0);
+    bad.then(|| {
+        (
+            "lr",
+            format!("learning rate must be finite and > 0, got {lr}"),
+        )
+    })
 }
 
-fn check_clip(c: Option<f64>) -> Result<()> {
+fn check_clip(c: Option<f64>) -> Option<(&'static str, String)> {
     match c {
-        Some(c) if !(c.is_finite() && c > 0.0) => Err(Error::invalid(format!(
-            "clip norm must be finite and > 0, got {c}"
-        ))),
-        _ => Ok(()),
+        Some(c) if !(c.is_finite() && c > 0.0) => Some((
+            "clip_norm",
+            format!("clip norm must be finite and > 0, got {c}"),
+        )),
+        _ => None,
     }
 }
 
@@ -53,14 +55,18 @@ pub struct SgdConfig {
 impl SgdConfig {
     /// Validates and builds an optimizer for `d` parameters.
     pub fn build(&self, d: usize) -> Result<Sgd> {
-        check_lr(self.lr)?;
-        if !(0.0..1.0).contains(&self.momentum) {
-            return Err(Error::invalid(format!(
-                "momentum must be in [0, 1), got {}",
-                self.momentum
-            )));
+        let momentum = (!(0.0..1.0).contains(&self.momentum)).then(|| {
+            (
+                "momentum",
+                format!("momentum must be in [0, 1), got {}", self.momentum),
+            )
+        });
+        if let Some((_, m)) = check_lr(self.lr)
+            .or(momentum)
+            .or_else(|| check_clip(self.clip_norm))
+        {
+            return Err(Error::invalid(m));
         }
-        check_clip(self.clip_norm)?;
         Ok(Sgd {
             config: self.clone(),
             velocity: vec![0.0; d],
@@ -148,21 +154,31 @@ impl Default for AdamConfig {
 }
 
 impl AdamConfig {
-    /// Validates and builds an optimizer for `d` parameters.
-    pub fn build(&self, d: usize) -> Result<Adam> {
-        check_lr(self.lr)?;
+    /// The first invalid setting, by its key, and what is wrong with it: a config's error
+    /// names the key (`algo.adam.beta2`).
+    pub fn invalid_field(&self) -> Option<(&'static str, String)> {
+        if let Some(e) = check_lr(self.lr) {
+            return Some(e);
+        }
         for (name, b) in [("beta1", self.beta1), ("beta2", self.beta2)] {
             if !(0.0..1.0).contains(&b) {
-                return Err(Error::invalid(format!("{name} must be in [0, 1), got {b}")));
+                return Some((name, format!("{name} must be in [0, 1), got {b}")));
             }
         }
         if !(self.eps.is_finite() && self.eps > 0.0) {
-            return Err(Error::invalid(format!(
-                "eps must be finite and > 0, got {}",
-                self.eps
-            )));
+            return Some((
+                "eps",
+                format!("eps must be finite and > 0, got {}", self.eps),
+            ));
         }
-        check_clip(self.clip_norm)?;
+        check_clip(self.clip_norm)
+    }
+
+    /// Validates and builds an optimizer for `d` parameters.
+    pub fn build(&self, d: usize) -> Result<Adam> {
+        if let Some((_, m)) = self.invalid_field() {
+            return Err(Error::invalid(m));
+        }
         Ok(Adam {
             config: self.clone(),
             m: vec![0.0; d],

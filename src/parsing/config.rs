@@ -3,7 +3,8 @@
 
 use super::augment::GeometryJitter;
 use super::features::{FeatureOverrides, FeatureSet};
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::imitation::KeyError;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -30,27 +31,36 @@ fn is_zero(v: &f64) -> bool {
 
 impl ParsingConfig {
     pub fn validate(&self) -> Result<()> {
-        let bad = |m: String| Err(Error::invalid(format!("config: parsing: {m}")));
+        self.checked().map_err(KeyError::unplaced)
+    }
+
+    /// [`Self::validate`], its error by key (`parsing.geometry_jitter`), to be placed where the
+    /// key was given.
+    pub fn checked(&self) -> std::result::Result<(), KeyError> {
+        let bad = |key: &str, m: String| Err(KeyError::new(format!("parsing.{key}"), m));
         let f = self.features;
         for (name, n) in [("stack", f.stack), ("buffer", f.buffer), ("arcs", f.arcs)] {
             if let Some(n) = n.filter(|&n| n > FeatureOverrides::MAX_ITEMS) {
-                return bad(format!(
+                let m = format!(
                     "features.{name} must be at most {}, got {n}",
                     FeatureOverrides::MAX_ITEMS
-                ));
+                );
+                return bad(&format!("features.{name}"), m);
             }
         }
         if !(self.geometry_jitter.is_finite() && self.geometry_jitter >= 0.0) {
-            return bad(format!(
+            let m = format!(
                 "geometry_jitter must be finite and >= 0, got {}",
                 self.geometry_jitter
-            ));
+            );
+            return bad("geometry_jitter", m);
         }
         if !(0.0..=1.0).contains(&self.appearance_resample) {
-            return bad(format!(
+            let m = format!(
                 "appearance_resample must be a probability in [0, 1], got {}",
                 self.appearance_resample
-            ));
+            );
+            return bad("appearance_resample", m);
         }
         Ok(())
     }

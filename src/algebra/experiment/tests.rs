@@ -143,3 +143,28 @@ fn the_presets_read_and_default_toml_is_the_default() {
     }
     assert!(n >= 28, "{n} presets");
 }
+
+/// The parser's own sections are placed as the training keys are: at the key's line, and the
+/// recognizer's section named once.
+#[test]
+fn section_errors_name_the_key_and_line() {
+    use crate::imitation::ConfigFile;
+    let text = "seed = 1\n[recognizer]\nepochs = 3\nmembers = 0\n[parsing]\ngeometry_jitter = -1\n";
+    let f = ConfigFile::parse("t.toml", text).unwrap();
+    let source = f.source().clone();
+    let p = ParserConfig::from_file(f, None).unwrap();
+    let e = p.clone().check_in(&source).unwrap_err().to_string();
+    assert!(e.starts_with("t.toml:6: parsing.geometry_jitter: "), "{e}");
+    let mut p = p;
+    p.parsing.geometry_jitter = 0.0;
+    let e = p.clone().check_in(&source).unwrap_err().to_string();
+    // The section is named once, by the key (it read `config: recognizer: recognizer:`).
+    assert_eq!(
+        e,
+        "t.toml:4: recognizer.members: members must be at least 1"
+    );
+    assert_eq!(
+        p.check().unwrap_err().to_string(),
+        "config: recognizer.members: members must be at least 1"
+    );
+}

@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::imitation::train::{
     train, with_threads, IterationRecord, Splits, TrainOptions, TrainOutcome,
 };
-use crate::imitation::{Algo, CheckedConfig, ConfigFile, TrainConfig};
+use crate::imitation::{Algo, CheckedConfig, ConfigFile, ConfigSource, KeyError, TrainConfig};
 use crate::nn::Model;
 use crate::parsing::ParsingConfig;
 
@@ -52,14 +52,21 @@ impl ParserConfig {
         })
     }
 
-    /// Validates every section once, before training.
+    /// Validates every section once, before training; errors name the key at fault.
     pub fn check(self) -> Result<CheckedParserConfig> {
-        self.parsing.validate()?;
-        self.recognizer
-            .validate()
-            .map_err(|e| Error::invalid(format!("config: recognizer: {e}")))?;
+        self.checked().map_err(KeyError::unplaced)
+    }
+
+    /// [`Self::check`] for a config read from `source`: errors name where the key was given.
+    pub fn check_in(self, source: &ConfigSource) -> Result<CheckedParserConfig> {
+        self.checked().map_err(|e| source.place(e))
+    }
+
+    fn checked(self) -> std::result::Result<CheckedParserConfig, KeyError> {
+        self.parsing.checked()?;
+        self.recognizer.checked()?;
         Ok(CheckedParserConfig {
-            train: self.train.check()?,
+            train: self.train.checked()?,
             parsing: self.parsing,
             recognizer: self.recognizer,
         })

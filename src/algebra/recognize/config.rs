@@ -3,7 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::imitation::KeyError;
 
 /// Hyperparameters of [`SymbolClassifier::fit`](super::SymbolClassifier::fit), validated there.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -119,40 +120,58 @@ impl RecognizerConfig {
     }
 
     pub fn validate(&self) -> Result<()> {
-        let bad = |m: String| Err(Error::invalid(format!("recognizer: {m}")));
+        self.checked().map_err(KeyError::unplaced)
+    }
+
+    /// [`Self::validate`], its error by key (`recognizer.members`), to be placed where the key
+    /// was given.
+    pub fn checked(&self) -> std::result::Result<(), KeyError> {
+        // The key names the section: the message says only what is wrong with it (it read
+        // `config: recognizer: recognizer: ...` when both said so).
+        let bad =
+            |key: &'static str| move |m: String| KeyError::new(format!("recognizer.{key}"), m);
+        let fail = |key: &'static str, m: String| Err(bad(key)(m));
         if self.hidden.contains(&0) {
-            return bad("hidden layer widths must be positive".into());
+            return fail("hidden", "hidden layer widths must be positive".into());
         }
         use crate::imitation::config::{check_size, MAX_WIDTH, WIDTH_WHY};
         for &h in &self.hidden {
-            check_size("hidden", h, MAX_WIDTH, WIDTH_WHY).or_else(bad)?;
+            check_size("hidden", h, MAX_WIDTH, WIDTH_WHY).map_err(bad("hidden"))?;
         }
-        check_size("hidden (layers)", self.hidden.len(), 64, "a layer each").or_else(bad)?;
-        check_size("members", self.members, 1000, "a network each").or_else(bad)?;
-        check_size("folds", self.folds, 1000, "a network each").or_else(bad)?;
-        check_size("batch", self.batch, 1 << 20, "a batch is held in memory").or_else(bad)?;
+        check_size("hidden (layers)", self.hidden.len(), 64, "a layer each")
+            .map_err(bad("hidden"))?;
+        check_size("members", self.members, 1000, "a network each").map_err(bad("members"))?;
+        check_size("folds", self.folds, 1000, "a network each").map_err(bad("folds"))?;
+        check_size("batch", self.batch, 1 << 20, "a batch is held in memory")
+            .map_err(bad("batch"))?;
         if self.epochs == 0 || self.batch == 0 {
-            return bad("epochs and batch must be positive".into());
+            let key = if self.epochs == 0 { "epochs" } else { "batch" };
+            return fail(key, "epochs and batch must be positive".into());
         }
         if !(self.lr.is_finite() && self.lr > 0.0) {
-            return bad(format!("lr must be finite and > 0, got {}", self.lr));
+            return fail("lr", format!("lr must be finite and > 0, got {}", self.lr));
         }
         if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
-            return bad(format!(
+            let m = format!(
                 "weight_decay must be finite and >= 0, got {}",
                 self.weight_decay
-            ));
+            );
+            return fail("weight_decay", m);
         }
         if self.members == 0 {
-            return bad("members must be at least 1".into());
+            return fail("members", "members must be at least 1".into());
         }
         if let Temperature::Fixed(t) = self.temperature {
             if !(t.is_finite() && t > 0.0) {
-                return bad(format!("temperature must be finite and > 0, got {t}"));
+                let m = format!("temperature must be finite and > 0, got {t}");
+                return fail("temperature", m);
             }
         }
         if self.folds < 2 {
-            return bad(format!("folds must be at least 2, got {}", self.folds));
+            return fail(
+                "folds",
+                format!("folds must be at least 2, got {}", self.folds),
+            );
         }
         Ok(())
     }

@@ -1,6 +1,7 @@
 //! Each algorithm's own settings: the config's `[algo]` section, tagged by `name`, with their
 //! defaults and their validation.
 
+use super::place::KeyError;
 use super::{Algo, AlphaSchedule};
 use crate::error::{Error, Result};
 use crate::nn::{AdamConfig, Damping, NaturalConfig, NaturalGradient, Solver};
@@ -87,24 +88,34 @@ fn is_default_continuous(c: &ContinuousSettings) -> bool {
     *c == ContinuousSettings::default()
 }
 
-fn check_continuous(c: &ContinuousSettings, iterations: usize) -> std::result::Result<(), String> {
+/// A failed check of `[algo]`: the key under it, dotted, and the message.
+type Checked<T = ()> = std::result::Result<T, KeyError>;
+
+fn bad<T>(key: &str, msg: String) -> Checked<T> {
+    Err(KeyError::new(format!("algo.{key}"), msg))
+}
+
+fn check_continuous(c: &ContinuousSettings, iterations: usize) -> Checked {
     if c.switches == 0 {
-        return Err("continuous.switches must be at least 1".into());
+        return bad(
+            "continuous.switches",
+            "continuous.switches must be at least 1".into(),
+        );
     }
     if !(c.ridge.is_finite() && c.ridge > 0.0) {
-        return Err(format!(
-            "continuous.ridge must be positive, got {}",
-            c.ridge
-        ));
+        let m = format!("continuous.ridge must be positive, got {}", c.ridge);
+        return bad("continuous.ridge", m);
     }
     if c.clone_steps == 0 {
-        return Err("continuous.clone_steps must be at least 1".into());
+        let m = "continuous.clone_steps must be at least 1".into();
+        return bad("continuous.clone_steps", m);
     }
     if c.clone_iterations >= iterations {
-        return Err(format!(
+        let m = format!(
             "continuous.clone_iterations ({}) must be below iterations ({iterations})",
             c.clone_iterations
-        ));
+        );
+        return Err(KeyError::new("algo.continuous.clone_iterations", m).or_at("iterations"));
     }
     Ok(())
 }
@@ -425,9 +436,9 @@ impl AlgoConfig {
     }
 }
 
-fn check_episodes(k: usize) -> std::result::Result<(), String> {
+fn check_episodes(k: usize) -> Checked {
     if k == 0 {
-        return Err("episodes (K) must be at least 1".into());
+        return bad("episodes", "episodes (K) must be at least 1".into());
     }
     super::check_size(
         "episodes",
@@ -435,28 +446,35 @@ fn check_episodes(k: usize) -> std::result::Result<(), String> {
         super::MAX_EPISODES,
         "an iteration holds every episode's trajectory",
     )
+    .or_else(|m| bad("episodes", m))
 }
 
-fn check_alpha(a: &AlphaSchedule) -> std::result::Result<(), String> {
-    if !(0.0..=1.0).contains(&a.initial) || !(0.0..=1.0).contains(&a.decay) {
-        return Err(format!(
-            "alpha initial {} and decay {} must be in [0, 1]",
-            a.initial, a.decay
-        ));
+fn check_alpha(a: &AlphaSchedule) -> Checked {
+    for (key, v) in [("initial", a.initial), ("decay", a.decay)] {
+        if !(0.0..=1.0).contains(&v) {
+            let m = format!(
+                "alpha initial {} and decay {} must be in [0, 1]",
+                a.initial, a.decay
+            );
+            return bad(&format!("alpha.{key}"), m);
+        }
     }
     Ok(())
 }
 
-fn check_entropy(tau: f64) -> std::result::Result<(), String> {
+fn check_entropy(tau: f64) -> Checked {
     if !(tau.is_finite() && tau >= 0.0) {
-        return Err(format!("entropy must be finite and >= 0, got {tau}"));
+        return bad(
+            "entropy",
+            format!("entropy must be finite and >= 0, got {tau}"),
+        );
     }
     Ok(())
 }
 
-fn check_steps(steps: usize) -> std::result::Result<(), String> {
+fn check_steps(steps: usize) -> Checked {
     if steps == 0 {
-        return Err("steps must be at least 1".into());
+        return bad("steps", "steps must be at least 1".into());
     }
     Ok(())
 }
@@ -467,37 +485,45 @@ fn check_adam(
     lr_final: f64,
     weight_decay: f64,
     input_dropout: f64,
-) -> std::result::Result<(), String> {
+) -> Checked {
     for (name, adam) in adams {
-        adam.build(1).map_err(|e| format!("{name}: {e}"))?;
+        if let Some((key, m)) = adam.invalid_field() {
+            return bad(&format!("{name}.{key}"), format!("{name}: {m}"));
+        }
     }
     if !(0.0..1.0).contains(&input_dropout) {
-        return Err(format!(
-            "input_dropout must be in [0, 1), got {input_dropout}"
-        ));
+        let m = format!("input_dropout must be in [0, 1), got {input_dropout}");
+        return bad("input_dropout", m);
     }
     if !(lr_final > 0.0 && lr_final <= 1.0) {
-        return Err(format!("lr_final must be in (0, 1], got {lr_final}"));
+        return bad(
+            "lr_final",
+            format!("lr_final must be in (0, 1], got {lr_final}"),
+        );
     }
     if !(weight_decay.is_finite() && weight_decay >= 0.0) {
-        return Err(format!(
-            "weight_decay must be finite and >= 0, got {weight_decay}"
-        ));
+        let m = format!("weight_decay must be finite and >= 0, got {weight_decay}");
+        return bad("weight_decay", m);
     }
     let lr = adams.iter().map(|(_, a)| a.lr).fold(0.0, f64::max);
     if weight_decay * lr >= 1.0 {
-        return Err(format!(
-            "weight_decay {weight_decay} times the learning rate must stay below 1"
-        ));
+        let m = format!("weight_decay {weight_decay} times the learning rate must stay below 1");
+        return bad("weight_decay", m);
     }
     Ok(())
 }
 
+/// The natural gradient's solver, or the error of the first invalid key of `[algo.natural]`.
+fn build_natural(n: &NaturalConfig) -> Checked<NaturalGradient> {
+    if let Some((key, m)) = n.invalid_field() {
+        return bad(&format!("natural.{key}"), format!("natural: {m}"));
+    }
+    n.build()
+        .or_else(|e| bad("natural", format!("natural: {e}")))
+}
+
 /// Checks `algo`'s settings for a run of `iterations`; builds the natural gradient's solver.
-pub(super) fn check(
-    algo: &AlgoConfig,
-    iterations: usize,
-) -> std::result::Result<Option<NaturalGradient>, String> {
+pub(super) fn check(algo: &AlgoConfig, iterations: usize) -> Checked<Option<NaturalGradient>> {
     match algo {
         AlgoConfig::Aggrevated(s) => {
             check_episodes(s.episodes)?;
@@ -518,8 +544,7 @@ pub(super) fn check(
             check_entropy(s.entropy)?;
             check_steps(s.steps)?;
             check_continuous(&s.continuous, iterations)?;
-            let ng = s.natural.build().map_err(|e| format!("natural: {e}"))?;
-            return Ok(Some(ng));
+            return build_natural(&s.natural).map(Some);
         }
         AlgoConfig::Sl(s) => {
             check_episodes(s.episodes)?;
@@ -539,10 +564,11 @@ pub(super) fn check(
                 s.input_dropout,
             )?;
             if s.sl_iterations >= iterations {
-                return Err(format!(
+                let m = format!(
                     "sl_iterations ({}) must be below iterations ({iterations})",
                     s.sl_iterations
-                ));
+                );
+                return Err(KeyError::new("algo.sl_iterations", m).or_at("iterations"));
             }
         }
         AlgoConfig::Rl(s) => {
@@ -551,8 +577,7 @@ pub(super) fn check(
         }
         AlgoConfig::Tnpg(s) => {
             check_episodes(s.episodes)?;
-            let ng = s.natural.build().map_err(|e| format!("natural: {e}"))?;
-            return Ok(Some(ng));
+            return build_natural(&s.natural).map(Some);
         }
         AlgoConfig::Dagger(s) => {
             check_episodes(s.episodes)?;

@@ -2,6 +2,7 @@
 //! 0.01` keeps the default's clipping), `--set key=value` overrides, and errors that name the
 //! file and line of the key at fault.
 
+use super::place::{ConfigSource, KeyError};
 use super::{Algo, TrainConfig};
 use crate::error::{Error, Result};
 use serde::de::DeserializeOwned;
@@ -16,22 +17,17 @@ const WHOLE: [&str; 2] = ["policy", "algo.natural.solver"];
 /// application takes its own sections and the rest becomes a [`TrainConfig`].
 #[derive(Clone, Debug)]
 pub struct ConfigFile {
-    /// The file's name in messages (`--set` for overrides alone).
-    name: String,
-    text: String,
     table: toml::Table,
-    /// Keys set from the command line, dotted.
-    overrides: Vec<String>,
+    /// Where each key was given, for the errors of reading and of validation.
+    source: ConfigSource,
 }
 
 impl ConfigFile {
     /// No file: every setting at its default.
     pub fn empty() -> ConfigFile {
         ConfigFile {
-            name: "config".into(),
-            text: String::new(),
             table: toml::Table::new(),
-            overrides: Vec::new(),
+            source: ConfigSource::default(),
         }
     }
 
@@ -49,10 +45,8 @@ impl ConfigFile {
             Error::parse(name, line, e.message().to_string())
         })?;
         Ok(ConfigFile {
-            name: name.into(),
-            text: text.into(),
             table,
-            overrides: Vec::new(),
+            source: ConfigSource::file(name, text),
         })
     }
 
@@ -95,8 +89,13 @@ impl ConfigFile {
             };
         }
         table.insert(path[path.len() - 1].clone(), value);
-        self.overrides.push(path.join("."));
+        self.source.set(path.join("."));
         Ok(())
+    }
+
+    /// Where the keys were given: validation errors of the config read are placed by it.
+    pub fn source(&self) -> &ConfigSource {
+        &self.source
     }
 
     /// Whether the config gives section or key `key` (top level).
@@ -206,20 +205,7 @@ impl ConfigFile {
 
     /// An error about the key at `path`: at its line in the file, or naming the override.
     fn error(&self, path: &[String], msg: &str) -> Error {
-        let dotted = path.join(".");
-        let key = if dotted.is_empty() {
-            String::new()
-        } else {
-            format!("{dotted}: ")
-        };
-        if self
-            .overrides
-            .iter()
-            .any(|o| o == &dotted || o.starts_with(&format!("{dotted}.")))
-        {
-            return Error::invalid(format!("--set {key}{msg}"));
-        }
-        Error::parse(&self.name, line_of(&self.text, path), format!("{key}{msg}"))
+        self.source.place_read(KeyError::new(path.join("."), msg))
     }
 }
 
@@ -274,28 +260,6 @@ fn insert_path(t: &mut toml::Table, path: &[String], v: toml::Value) {
             }
         }
     }
-}
-
-/// The line of the key at `path` in TOML `text` (1 when it cannot be found).
-fn line_of(text: &str, path: &[String]) -> usize {
-    let Ok(doc) = toml_edit::ImDocument::parse(text) else {
-        return 1;
-    };
-    let mut table: &dyn toml_edit::TableLike = doc.as_table();
-    let mut span = None;
-    for (i, k) in path.iter().enumerate() {
-        let Some((key, item)) = table.get_key_value(k) else {
-            break;
-        };
-        span = key.span().or_else(|| item.span()).or(span);
-        if i + 1 < path.len() {
-            match item.as_table_like() {
-                Some(t) => table = t,
-                None => break,
-            }
-        }
-    }
-    span.map_or(1, |s| 1 + text[..s.start].matches('\n').count())
 }
 
 #[cfg(test)]

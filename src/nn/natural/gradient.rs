@@ -78,28 +78,32 @@ pub enum Damping {
 const DIAGONAL_FLOOR: f64 = 1e-3;
 
 impl NaturalConfig {
-    /// Validates into a [`NaturalGradient`].
-    pub fn build(&self) -> Result<NaturalGradient> {
+    /// The first invalid setting, by its key, and what is wrong with it: a config's error
+    /// names the key (`algo.natural.max_kl`).
+    pub fn invalid_field(&self) -> Option<(&'static str, String)> {
         if !(self.lambda.is_finite() && self.lambda >= 0.0) {
-            return Err(Error::invalid(format!(
-                "lambda must be finite and >= 0, got {}",
-                self.lambda
-            )));
+            let m = format!("lambda must be finite and >= 0, got {}", self.lambda);
+            return Some(("lambda", m));
         }
         if !(self.max_kl.is_finite() && self.max_kl > 0.0) {
-            return Err(Error::invalid(format!(
-                "max_kl must be finite and > 0, got {}",
-                self.max_kl
-            )));
+            let m = format!("max_kl must be finite and > 0, got {}", self.max_kl);
+            return Some(("max_kl", m));
         }
         match self.solver {
             Solver::Cg { iters: 0 } | Solver::CgGram { iters: 0 } => {
-                return Err(Error::invalid("CG needs at least one iteration"))
+                Some(("solver.iters", "CG needs at least one iteration".into()))
             }
             Solver::Woodbury if self.lambda == 0.0 => {
-                return Err(Error::invalid("the Woodbury solve needs lambda > 0"))
+                Some(("lambda", "the Woodbury solve needs lambda > 0".into()))
             }
-            _ => {}
+            _ => None,
+        }
+    }
+
+    /// Validates into a [`NaturalGradient`].
+    pub fn build(&self) -> Result<NaturalGradient> {
+        if let Some((_, m)) = self.invalid_field() {
+            return Err(Error::invalid(m));
         }
         Ok(NaturalGradient {
             config: self.clone(),
