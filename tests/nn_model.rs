@@ -131,3 +131,65 @@ fn a_failed_write_keeps_the_old_file() {
     assert_eq!(Model::load(&path).unwrap(), m2);
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// A corrupt model file's error names the part at fault, not only the file: the header's
+/// field (by its JSON path), the parameter count, the non-finite parameter and its block.
+#[test]
+fn corrupt_files_name_the_part_at_fault() {
+    let d = tmpdir("part");
+    let m = model();
+    let path = d.join("m.bin");
+    m.save(&path).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let magic = b"AGGREVATED-POLICY\n".len();
+    let n = u64::from_le_bytes(bytes[magic..magic + 8].try_into().unwrap()) as usize;
+    let head: serde_json::Value = serde_json::from_slice(&bytes[magic + 8..magic + 8 + n]).unwrap();
+    let body = bytes[magic + 8 + n..].to_vec();
+    let write = |head: &serde_json::Value, body: &[u8]| {
+        let h = serde_json::to_vec(head).unwrap();
+        let mut b = b"AGGREVATED-POLICY\n".to_vec();
+        b.extend_from_slice(&(h.len() as u64).to_le_bytes());
+        b.extend_from_slice(&h);
+        b.extend_from_slice(body);
+        std::fs::write(&path, b).unwrap();
+        Model::load(&path).unwrap_err().to_string()
+    };
+    let mut h = head.clone();
+    h["actions"][2] = serde_json::json!(7);
+    let e = write(&h, &body);
+    assert!(
+        e.contains("m.bin: header: actions[2]: invalid type: integer"),
+        "{e}"
+    );
+    let mut h = head.clone();
+    h["num_params"] = serde_json::json!("many");
+    let e = write(&h, &body);
+    assert!(e.contains("m.bin: header: num_params: invalid type"), "{e}");
+    let mut h = head.clone();
+    h["architecture"]["hidden"] = serde_json::json!("x");
+    let e = write(&h, &body);
+    assert!(
+        e.contains("m.bin: header: architecture: invalid type"),
+        "{e}"
+    );
+    let e = write(&head, &body[..body.len() - 8]);
+    let len = m.params.len();
+    let want = format!(
+        "m.bin: parameters: {} values, the architecture has {len}",
+        len - 2
+    );
+    assert!(e.contains(&want), "{e}");
+    let mut h = head.clone();
+    h["num_params"] = serde_json::json!(len + 1);
+    let e = write(&h, &body);
+    assert!(e.contains("m.bin: header: num_params: "), "{e}");
+    let mut nan = body.clone();
+    nan[4 * (len - 1)..4 * len].copy_from_slice(&f32::NAN.to_le_bytes());
+    let e = write(&head, &nan);
+    assert!(
+        e.contains(&format!("m.bin: parameter {} (block ", len - 1)),
+        "{e}"
+    );
+    assert!(e.ends_with(") is not finite"), "{e}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

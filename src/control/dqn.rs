@@ -230,7 +230,10 @@ impl DqnExpert {
             Error::parse(
                 path.display(),
                 err.line(),
-                format!("not a DQN expert: {err}"),
+                format!(
+                    "not a DQN expert: {}",
+                    crate::nn::json_path::describe(text.as_bytes(), &err)
+                ),
             )
         })?;
         if e.format != DQN_FORMAT || e.version != DQN_VERSION {
@@ -241,7 +244,9 @@ impl DqnExpert {
                 e.version
             )));
         }
-        e.config.check()?;
+        e.config
+            .check()
+            .map_err(|err| Error::invalid(format!("{}: {err}", path.display())))?;
         let (layout, mlp) = q_network(e.obs_dim, &e.config.hidden, e.actions);
         if layout.len() != e.params.len() {
             return Err(Error::invalid(format!(

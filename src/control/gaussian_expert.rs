@@ -285,7 +285,10 @@ impl GaussianExpert {
             Error::parse(
                 path.display(),
                 err.line(),
-                format!("not a Gaussian expert: {err}"),
+                format!(
+                    "not a Gaussian expert: {}",
+                    crate::nn::json_path::describe(text.as_bytes(), &err)
+                ),
             )
         })?;
         let at = |m: String| Error::invalid(format!("{}: {m}", path.display()));

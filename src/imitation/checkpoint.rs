@@ -45,7 +45,8 @@ impl Checkpoint {
     pub fn load(path: &Path) -> Result<Checkpoint> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         let c: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| {
-            Error::parse(path.display(), e.line(), format!("not a checkpoint: {e}"))
+            let at = crate::nn::json_path::describe(&bytes, &e);
+            Error::parse(path.display(), e.line(), format!("not a checkpoint: {at}"))
         })?;
         if c.format != CHECKPOINT_FORMAT || c.version != CHECKPOINT_VERSION {
             return Err(Error::invalid(format!(

@@ -29,6 +29,7 @@ mod common;
 pub mod gradcheck;
 pub mod gru;
 pub mod heads;
+pub mod json_path;
 pub mod layers;
 pub mod lstm;
 pub mod mlp;

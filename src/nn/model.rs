@@ -15,6 +15,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 pub use super::architecture::Architecture;
+use super::json_path;
 use super::policy::Policy;
 use super::real::Real;
 use super::recurrent_policy::Cell;
@@ -95,11 +96,23 @@ impl Model {
 
     /// Rebuilds the policy, checking that dimensions and parameter count agree.
     pub fn policy(&self) -> Result<Box<dyn Policy<f32>>> {
-        let p = self.header.architecture.build::<f32>()?;
-        if p.num_params() != self.header.num_params || self.params.len() != self.header.num_params {
+        // Each message names the part of the file at fault (the header's field, or the
+        // parameters), which `load` prefixes with the file.
+        let p = self
+            .header
+            .architecture
+            .build::<f32>()
+            .map_err(|e| Error::invalid(format!("header: architecture: {e}")))?;
+        if self.params.len() != p.num_params() {
             return Err(Error::invalid(format!(
-                "model has {} parameters (header says {}), its architecture needs {}",
+                "parameters: {} values, the architecture has {}",
                 self.params.len(),
+                p.num_params()
+            )));
+        }
+        if self.header.num_params != p.num_params() {
+            return Err(Error::invalid(format!(
+                "header: num_params: {} parameters, the architecture has {}",
                 self.header.num_params,
                 p.num_params()
             )));
@@ -124,13 +137,13 @@ impl Model {
         let h = &self.header;
         if h.format != MODEL_FORMAT {
             return Err(Error::invalid(format!(
-                "not a policy file (format {:?})",
+                "header: format: not a policy file (format {:?})",
                 h.format
             )));
         }
         if h.version != MODEL_VERSION {
             return Err(Error::invalid(format!(
-                "policy file version {} is not supported (this build reads version {MODEL_VERSION})",
+                "header: version: policy file version {} is not supported (this build reads version {MODEL_VERSION})",
                 h.version
             )));
         }
@@ -138,12 +151,19 @@ impl Model {
         let out = p.head().config.out_dim();
         if !h.actions.is_empty() && h.actions.len() != out {
             return Err(Error::invalid(format!(
-                "action table has {} names for {out} actions",
+                "header: actions: action table has {} names for {out} actions",
                 h.actions.len()
             )));
         }
         if let Some(i) = self.params.iter().position(|v| !v.is_finite()) {
-            return Err(Error::invalid(format!("parameter {i} is not finite")));
+            let layout = p.layout().blocks();
+            let block = layout
+                .iter()
+                .find(|b| (b.offset..b.offset + b.len()).contains(&i));
+            let name = block.map_or("?", |b| b.name.as_str());
+            return Err(Error::invalid(format!(
+                "parameter {i} (block {name}) is not finite"
+            )));
         }
         Ok(())
     }
@@ -177,52 +197,58 @@ impl Model {
     pub fn load(path: &Path) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         let bad = |msg: String| Error::invalid(format!("{}: {msg}", path.display()));
-        let (header_json, params): (serde_json::Value, Option<Vec<f32>>) =
-            if bytes.starts_with(MAGIC) {
-                let rest = &bytes[MAGIC.len()..];
-                if rest.len() < 8 {
-                    return Err(bad("truncated policy file".into()));
-                }
-                let n = u64::from_le_bytes(rest[..8].try_into().expect("8 bytes")) as usize;
-                let rest = &rest[8..];
-                if rest.len() < n {
-                    return Err(bad("truncated policy header".into()));
-                }
-                let v = serde_json::from_slice(&rest[..n])
-                    .map_err(|e| bad(format!("bad policy header: {e}")))?;
-                let body = &rest[n..];
-                let p = crate::io::f32s_from_le_bytes(body)
-                    .ok_or_else(|| bad("parameter section is not a whole number of f32".into()))?;
-                (v, Some(p))
-            } else {
-                let v = serde_json::from_slice(&bytes)
-                    .map_err(|e| bad(format!("not a policy file: {e}")))?;
-                (v, None)
-            };
+        // The binary form's parameters come with its header's bytes, read again below.
+        type Binary<'a> = Option<(Vec<f32>, &'a [u8])>;
+        let (header_json, params): (serde_json::Value, Binary) = if bytes.starts_with(MAGIC) {
+            let rest = &bytes[MAGIC.len()..];
+            if rest.len() < 8 {
+                return Err(bad("truncated policy file".into()));
+            }
+            let n = u64::from_le_bytes(rest[..8].try_into().expect("8 bytes")) as usize;
+            let rest = &rest[8..];
+            if rest.len() < n {
+                return Err(bad("header: truncated policy header".into()));
+            }
+            let head = &rest[..n];
+            let v = serde_json::from_slice(head)
+                .map_err(|e| bad(format!("header: {}", json_path::describe(head, &e))))?;
+            let body = &rest[n..];
+            let p = crate::io::f32s_from_le_bytes(body)
+                .ok_or_else(|| bad("parameters: not a whole number of f32".into()))?;
+            (v, Some((p, head)))
+        } else {
+            let v = serde_json::from_slice(&bytes)
+                .map_err(|e| bad(format!("not a policy file: {e}")))?;
+            (v, None)
+        };
         // Check format and version before the rest, so an old or foreign file gets that message.
         let format = header_json
             .get("format")
             .and_then(|v| v.as_str())
             .unwrap_or("");
         if format != MODEL_FORMAT {
-            return Err(bad(format!("not a policy file (format {format:?})")));
+            return Err(bad(format!(
+                "header: format: not a policy file (format {format:?})"
+            )));
         }
         let version = header_json.get("version").and_then(|v| v.as_u64());
         if version != Some(MODEL_VERSION as u64) {
             return Err(bad(format!(
-                "policy file version {} is not supported (this build reads version {MODEL_VERSION})",
+                "header: version: policy file version {} is not supported (this build reads version {MODEL_VERSION})",
                 version.map(|v| v.to_string()).unwrap_or_else(|| "?".into())
             )));
         }
+        // Read from the text, not the value, so that an error has a position to name the JSON
+        // path of (`header: architecture.hidden: ...`).
         let model = match params {
-            Some(p) => Model {
-                header: serde_json::from_value(header_json)
-                    .map_err(|e| bad(format!("bad policy header: {e}")))?,
+            Some((p, head)) => Model {
+                header: serde_json::from_slice(head)
+                    .map_err(|e| bad(format!("header: {}", json_path::describe(head, &e))))?,
                 params: p,
             },
             None => {
-                let j: JsonModel = serde_json::from_value(header_json)
-                    .map_err(|e| bad(format!("bad policy file: {e}")))?;
+                let j: JsonModel = serde_json::from_slice(&bytes)
+                    .map_err(|e| bad(json_path::describe(&bytes, &e)))?;
                 Model {
                     header: j.header,
                     params: j.params,
