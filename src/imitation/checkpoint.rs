@@ -107,7 +107,8 @@ impl Checkpoint {
     pub fn load(path: &Path) -> Result<Checkpoint> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         let not_one = |e: serde_json::Error| {
-            Error::parse(path.display(), e.line(), format!("not a checkpoint: {e}"))
+            let at = crate::nn::json_path::describe(&bytes, &e);
+            Error::parse(path.display(), e.line(), format!("not a checkpoint: {at}"))
         };
         let c: Checkpoint = serde_json::from_slice(&bytes).map_err(not_one)?;
         let sum: StoredSum = serde_json::from_slice(&bytes).map_err(not_one)?;
