@@ -369,7 +369,7 @@ fn posterior_appearance_model_carries_its_recognizer() {
     let (x, _) = aggrevated::algebra::recognize::split_rows(
         &ds,
         aggrevated::algebra::dataset::Split::Test,
-        0,
+        aggrevated::algebra::recognize::Columns::default(),
     )
     .unwrap();
     let predicted: Vec<String> = clf
@@ -629,5 +629,54 @@ fn config_validation_errors_name_the_file_key_and_line() {
     assert!(!e.contains("lr.toml"), "{e}");
     let e = err(&["--set", "algo.adam.lr=0.1", "--threads", "100000"]);
     assert!(e.contains("--threads: threads: threads = 100000"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A convolutional recognizer (`[recognizer.conv]`) goes through train, eval and parse: the
+/// model holds it, eval and parse hand it each symbol's raster, and a dataset whose images are
+/// gone is an error naming the image file, not a parse from blank rasters.
+#[test]
+fn a_convolutional_recognizer_trains_evaluates_and_parses() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-conv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("m.bin");
+    let train = ok(&bin()
+        .args(["train", "--data", "synthetic", "--appearance", "posterior"])
+        .args(["--iterations", "2", "--json", "--out"])
+        .arg(&model)
+        .args(["--set", "recognizer.epochs=4", "--set", "recognizer.folds=2"])
+        .args(["--set", "recognizer.hidden=[32]"])
+        .args(["--set", "recognizer.conv.channels=[4, 8]"])
+        .output()
+        .unwrap());
+    assert_eq!(
+        train["config"]["recognizer"]["conv"]["channels"],
+        serde_json::json!([4, 8])
+    );
+    let eval = eval_ensemble(&[&model]);
+    let acc = eval["recognition"]["accuracy"].as_f64().unwrap();
+    assert!(acc > 0.5, "the conv recognizer's test accuracy {acc}");
+    let scored = parse_test_split_and_score(&dir, &model);
+    assert_eq!(scored["uas"], eval["uas"], "parse reads the rasters eval reads");
+    // The dataset without its images.
+    let copy = dir.join("synthetic");
+    std::fs::create_dir_all(copy.join("images")).unwrap();
+    for f in std::fs::read_dir("data/synthetic").unwrap() {
+        let f = f.unwrap();
+        if f.file_type().unwrap().is_file() {
+            std::fs::copy(f.path(), copy.join(f.file_name())).unwrap();
+        }
+    }
+    let o = bin()
+        .args(["eval", "--model"])
+        .arg(&model)
+        .arg("--data")
+        .arg(&copy)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(".png"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -4,7 +4,7 @@
 use aggrevated::algebra::dataset::{Dataset, Split};
 use aggrevated::algebra::experiment::{parsing_splits, Appearance, Recognition};
 use aggrevated::algebra::recognize::{
-    accuracy, split_rows, tempered_nll, RecognizerConfig, Temperature,
+    accuracy, split_rows, tempered_nll, Columns, RecognizerConfig, Temperature,
 };
 use aggrevated::parsing::{FeatureSet, ParsingTask};
 
@@ -47,11 +47,11 @@ fn training_posteriors_are_out_of_fold() {
         ink, 0,
         "the default recognizer reads HoG and box shape only"
     );
-    let (x, y) = split_rows(&ds, Split::Train, ink).unwrap();
+    let (x, y) = split_rows(&ds, Split::Train, Columns::ink(ink)).unwrap();
     let in_sample = accuracy(&rec.classifier, x.view(), &y).unwrap();
     let out_of_fold = argmax_accuracy(&splits.train, &ds, Split::Train);
     let validation = argmax_accuracy(&splits.validation, &ds, Split::Validation);
-    let (xv, yv) = split_rows(&ds, Split::Validation, ink).unwrap();
+    let (xv, yv) = split_rows(&ds, Split::Validation, Columns::ink(ink)).unwrap();
     assert_eq!(
         validation,
         accuracy(&rec.classifier, xv.view(), &yv).unwrap(),
@@ -195,7 +195,7 @@ fn extra_data_lends_symbols_only_to_fits_that_train_on_their_writer() {
     relabelled.meta.classes.reverse();
     let dropped = relabelled.meta.classes.remove(0);
     let extra = ExtraData::open(&relabelled, &quick).unwrap().unwrap();
-    let (x, y) = extra.rows(&with_half, 0).unwrap();
+    let (x, y) = extra.rows(&with_half, Columns::default()).unwrap();
     let expected: Vec<&str> = extra
         .expressions(&with_half)
         .flat_map(|e| &e.symbols)
@@ -231,7 +231,7 @@ fn extra_data_lends_symbols_only_to_fits_that_train_on_their_writer() {
     );
     let posteriors = |cfg: &RecognizerConfig| {
         let rec = Recognition::fit(&ds, cfg, 1).unwrap();
-        let (x, _) = split_rows(&ds, Split::Validation, 0).unwrap();
+        let (x, _) = split_rows(&ds, Split::Validation, Columns::default()).unwrap();
         rec.classifier.posteriors(x.view()).unwrap()
     };
     let lent = posteriors(&quick);

@@ -401,3 +401,45 @@ fn entropy_gradient_through_the_policy() {
     let err = check_all(&mut f, &p, &grad, 1e-5);
     assert!(err < TOL, "Gaussian entropy gradient relative error {err}");
 }
+
+/// The conv net's cross-entropy gradient (conv, ReLU, max pool, side inputs, dense layers)
+/// against central differences, at every parameter of a small net and random inputs. Pixels
+/// are spread so that no max-pool tie or ReLU kink sits within the step.
+#[test]
+fn conv_net_cross_entropy() {
+    use aggrevated::nn::convnet::ConvNetConfig;
+    use ndarray::Array2;
+    use rand::{RngExt, SeedableRng};
+    let cfg = ConvNetConfig {
+        size: 8,
+        channels: vec![3, 4],
+        kernel: 3,
+        side: 2,
+        hidden: vec![6],
+        classes: 4,
+    };
+    let net = cfg.build().unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let flat: Vec<f64> = net
+        .init_params::<f64>(5)
+        .into_iter()
+        .map(|v| v + rng.random_range(-0.05..0.05))
+        .collect();
+    let px = Array2::from_shape_fn((3, 64), |_| rng.random_range(0.0..1.0));
+    let side = Array2::from_shape_fn((3, 2), |_| rng.random_range(-1.0..1.0));
+    let labels = [1, 3, 0];
+    let (_, g) = net
+        .loss_and_gradient(&flat, px.view(), side.view(), &labels, 1.0 / 3.0)
+        .unwrap();
+    let mut f = |p: &[f64]| {
+        net.loss_and_gradient(p, px.view(), side.view(), &labels, 1.0 / 3.0)
+            .unwrap()
+            .0
+    };
+    let err = check_all(&mut f, &flat, &g, 1e-5);
+    assert!(err < TOL, "max relative error {err}");
+    assert!(
+        g.iter().any(|v| v.abs() > 1e-3),
+        "a gradient that is all zeros checks nothing"
+    );
+}

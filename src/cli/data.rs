@@ -312,17 +312,17 @@ fn recognizer_accuracy(
     seed: u64,
 ) -> Result<dataset::RecognizerStats> {
     use crate::algebra::recognize::{
-        accuracy, fraction_right, ink_dim_for, split_rows, ExtraData, SymbolClassifier,
+        accuracy, columns_for, fraction_right, split_rows, ExtraData, SymbolClassifier,
     };
     let t0 = std::time::Instant::now();
-    let ink_dim = ink_dim_for(ds, cfg)?;
-    let (mut x, mut y) = split_rows(ds, Split::Train, ink_dim)?;
+    let cols = columns_for(ds, cfg)?;
+    let (mut x, mut y) = split_rows(ds, Split::Train, cols)?;
     if let Some(extra) = ExtraData::open(ds, cfg)? {
         let writers = ds.split(Split::Train).map(|e| e.writer.as_str()).collect();
-        (x, y) = extra.extend(x, y, &writers, ink_dim)?;
+        (x, y) = extra.extend(x, y, &writers, cols)?;
     }
-    let clf = SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), ink_dim, cfg, seed)?;
-    let (x, y) = split_rows(ds, Split::Validation, ink_dim)?;
+    let clf = SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), cols, cfg, seed)?;
+    let (x, y) = split_rows(ds, Split::Validation, cols)?;
     let predicted = clf.predict(x.view())?;
     let validation = fraction_right(&predicted, &y);
     let mut confusions: std::collections::BTreeMap<(usize, usize), usize> = Default::default();
@@ -331,7 +331,7 @@ fn recognizer_accuracy(
             *confusions.entry((t, p)).or_default() += 1;
         }
     }
-    let (x, y) = split_rows(ds, Split::Test, ink_dim)?;
+    let (x, y) = split_rows(ds, Split::Test, cols)?;
     let mut confusions: Vec<_> = confusions.into_iter().collect();
     confusions.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
     let c = &ds.meta.classes;

@@ -94,7 +94,13 @@ fn eval_model(models: &[PathBuf], data: &str, args: &Args) -> Result<()> {
     // Head accuracy per symbol class, per gold relation and by whether the recognizer got the
     // symbol right, and correct heads per expression (what a bootstrap over the split's
     // expressions needs); instances follow the split's expression order.
-    let recognized = ensemble.recognized(&instances(&ds, split)?)?;
+    let plain = instances(&ds, split)?;
+    let plain = if ensemble.reads_rasters() {
+        crate::algebra::experiment::with_rasters(&ds, split, plain)?
+    } else {
+        plain
+    };
+    let recognized = ensemble.recognized(&plain)?;
     let b = expression_heads(&ds, split, &parses, recognized.as_deref());
     let counts = |m: &std::collections::BTreeMap<&str, HeadCount>| {
         m.iter()

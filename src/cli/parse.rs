@@ -6,11 +6,13 @@ use crate::algebra::dataset::{symbol_features, Dataset, Split};
 use crate::algebra::experiment::ParsingEnsemble;
 use crate::algebra::features::Featurizer;
 use crate::algebra::inkml::read_inkml;
+use crate::algebra::recognize::conv::{raster_row, raster_rows};
 use crate::error::{Error, Result};
 use crate::parsing::conllu::{self, Row, Sentence, Token};
 use crate::parsing::instance::{feature_arrays, ink_array};
 use crate::parsing::tree::DepTree;
 use crate::parsing::ParseInstance;
+use ndarray::Array2;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -60,7 +62,8 @@ fn from_dataset(name: &str, split: Option<Split>) -> Result<Vec<Item>> {
                     gold_free.appearance,
                     Some(gold_free.geometry),
                 )?
-                .with_ink(gold_free.ink)?,
+                .with_ink(gold_free.ink)?
+                .with_raster(raster_rows(&ds, [e], |_| true)?)?,
             })
         })
         .collect()
@@ -103,6 +106,12 @@ fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
     let rows = feats.iter().map(|f| (f.features.as_slice(), &f.geometry));
     let (appearance, geometry) = feature_arrays(&name, rows, fz.hog_dim())?;
     let pen = ink_array(&name, feats.iter().map(|f| f.ink.as_slice()))?;
+    let size = fz.render.size as usize;
+    let raster = Array2::from_shape_vec(
+        (feats.len(), size * size),
+        feats.iter().flat_map(|f| raster_row(&f.image)).collect(),
+    )
+    .map_err(|e| Error::invalid(format!("{name}: {e}")))?;
     let id = ink.ui.clone().unwrap_or_else(|| name.clone());
     Ok(Item {
         id: id.clone(),
@@ -111,7 +120,9 @@ fn from_inkml(path: &Path, fz: &Featurizer) -> Result<Item> {
             .iter()
             .map(|&i| ink.symbols[i].class.clone())
             .collect(),
-        instance: ParseInstance::to_parse(id, appearance, Some(geometry))?.with_ink(pen)?,
+        instance: ParseInstance::to_parse(id, appearance, Some(geometry))?
+            .with_ink(pen)?
+            .with_raster(raster)?,
     })
 }
 

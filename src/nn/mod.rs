@@ -26,6 +26,8 @@
 pub mod architecture;
 pub mod attention;
 mod common;
+pub mod conv;
+pub mod convnet;
 pub mod gradcheck;
 pub mod gru;
 pub mod heads;

@@ -25,6 +25,9 @@ pub struct ParseInstance {
     /// `n x ink_dim` online pen features for the symbol recognizer, or `n x 0` without them.
     /// The parser's observations never read them.
     pub ink: Array2<f32>,
+    /// `n x (size * size)` symbol rasters (ink 1, paper 0) for a convolutional recognizer, or
+    /// `n x 0` without them. The parser's observations never read them.
+    pub raster: Array2<f32>,
     pub gold: DepTree,
 }
 
@@ -64,6 +67,7 @@ impl ParseInstance {
             appearance,
             geometry,
             ink: Array2::zeros((n, 0)),
+            raster: Array2::zeros((n, 0)),
             gold,
         })
     }
@@ -85,6 +89,20 @@ impl ParseInstance {
             )));
         }
         self.ink = ink;
+        Ok(self)
+    }
+
+    /// The instance with symbol rasters `raster` (one row per token) for its recognizer.
+    pub fn with_raster(mut self, raster: Array2<f32>) -> Result<Self> {
+        if raster.nrows() != self.len() {
+            return Err(Error::invalid(format!(
+                "{}: {} rasters for {} tokens",
+                self.id,
+                raster.nrows(),
+                self.len()
+            )));
+        }
+        self.raster = raster;
         Ok(self)
     }
 

@@ -230,11 +230,26 @@ impl Dataset {
         if let Some(im) = &self.images {
             return Ok(im[i].clone());
         }
+        self.images_of(&self.expressions[i])
+    }
+
+    /// The symbol images of `e`, one of this dataset's expressions (by identity when the
+    /// images are in memory, by its id's PNG otherwise).
+    pub fn images_of(&self, e: &Expression) -> Result<Vec<GrayImage>> {
+        if let Some(im) = &self.images {
+            let i = self
+                .expressions
+                .iter()
+                .position(|x| std::ptr::eq(x, e))
+                .ok_or_else(|| {
+                    Error::invalid(format!("{}: not in dataset {}", e.id, self.meta.name))
+                })?;
+            return Ok(im[i].clone());
+        }
         let dir = self
             .dir
             .as_ref()
             .ok_or_else(|| Error::invalid("dataset has no images"))?;
-        let e = &self.expressions[i];
         let path = dir.join("images").join(format!("{}.png", e.id));
         let strip = image::open(&path)
             .map_err(|err| Error::invalid(format!("{}: {err}", path.display())))?

@@ -52,6 +52,14 @@ impl ParsingEnsemble {
         )
     }
 
+    /// Whether a member's recognizer reads symbol rasters (instances must carry them).
+    pub fn reads_rasters(&self) -> bool {
+        self.members
+            .iter()
+            .filter_map(|m| m.training.recognizer.as_ref())
+            .any(|c| c.raster() > 0)
+    }
+
     /// The class each symbol of `instances` is recognized as, by the recognizer of the first
     /// member that reads one (the instances' appearance is HoG, as for [`Self::task_for`]);
     /// `None` when no member reads posteriors.
@@ -70,6 +78,7 @@ impl ParsingEnsemble {
                     inst.appearance.view(),
                     inst.geometry.view(),
                     inst.ink.view(),
+                    inst.raster.view(),
                 )?;
                 Ok(clf
                     .predict(x.view())?

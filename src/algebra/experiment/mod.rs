@@ -15,7 +15,9 @@ pub use ensemble::{score_parses, ParsingEnsemble};
 pub use heads::{expression_heads, ExpressionHeads, HeadBreakdown, HeadCount, RecognitionHeads};
 pub use model::{parsing_model, ParsingModel, ParsingTraining, UasTriple, PARSING_TASK};
 pub use recognition::Recognition;
-pub use tasks::{instance, instances, parsing_splits, split_task, system, ParsingSplits};
+pub use tasks::{
+    instance, instances, parsing_splits, split_task, system, with_rasters, ParsingSplits,
+};
 pub use training::{train_parser, CheckedParserConfig, ParserConfig};
 
 use crate::imitation::policy::PolicyKind;

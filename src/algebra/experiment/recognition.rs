@@ -191,16 +191,17 @@ impl Recognition {
             .enumerate()
             .map(|(k, &w)| (writers[w], k % cfg.folds))
             .collect();
-        let ink_dim = recognize::ink_dim_for(ds, cfg)?;
-        let rows = |es: &[&Expression]| symbol_rows(es, ds.meta.hog_dim, ink_dim);
+        let cols = recognize::columns_for(ds, cfg)?;
+        let rows =
+            |es: &[&Expression]| recognize::expression_rows(ds, es.iter().copied(), |_| true, cols);
         let classes = ds.meta.classes.clone();
         let fit = |es: &[&Expression], salt: u64| -> Result<SymbolClassifier> {
             let (mut x, mut y) = rows(es)?;
             if let Some(extra) = extra {
                 let writers: HashSet<&str> = es.iter().map(|e| e.writer.as_str()).collect();
-                (x, y) = extra.extend(x, y, &writers, ink_dim)?;
+                (x, y) = extra.extend(x, y, &writers, cols)?;
             }
-            SymbolClassifier::fit(x.view(), &y, classes.clone(), ink_dim, cfg, seed ^ salt)
+            SymbolClassifier::fit(x.view(), &y, classes.clone(), cols, cfg, seed ^ salt)
         };
         // The folds' recognizers and the full one are independent: fit them in parallel.
         let fitted: Vec<(SymbolClassifier, Vec<&Expression>)> = (0..=cfg.folds)
@@ -227,12 +228,4 @@ impl Recognition {
             train_posteriors,
         })
     }
-}
-
-fn symbol_rows(
-    es: &[&Expression],
-    hog_dim: usize,
-    ink_dim: usize,
-) -> Result<(Array2<f32>, Vec<usize>)> {
-    recognize::symbol_rows(es.iter().flat_map(|e| &e.symbols), hog_dim, ink_dim)
 }

@@ -5,6 +5,7 @@ use super::recognition::Recognition;
 use super::Appearance;
 use crate::algebra::convert::{DEP_LABELS, ROOT};
 use crate::algebra::dataset::{Dataset, Expression, Split};
+use crate::algebra::recognize::conv::raster_rows;
 use crate::algebra::recognize::SymbolClassifier;
 use crate::error::{Error, Result};
 use crate::parsing::instance::{feature_arrays, ink_array};
@@ -32,6 +33,20 @@ pub fn instances(ds: &Dataset, split: Split) -> Result<Vec<ParseInstance>> {
         .collect()
 }
 
+/// `instances` of `split` (in [`instances`]' order) with their symbols' rasters, for a
+/// convolutional recognizer.
+pub fn with_rasters(
+    ds: &Dataset,
+    split: Split,
+    instances: Vec<ParseInstance>,
+) -> Result<Vec<ParseInstance>> {
+    instances
+        .into_iter()
+        .zip(ds.split(split))
+        .map(|(inst, e)| inst.with_raster(raster_rows(ds, [e], |_| true)?))
+        .collect()
+}
+
 /// `inst` with the appearance `clf`'s posteriors of its symbols (from its HoG and geometry) give.
 pub(crate) fn recognized(
     inst: ParseInstance,
@@ -42,6 +57,7 @@ pub(crate) fn recognized(
         inst.appearance.view(),
         inst.geometry.view(),
         inst.ink.view(),
+        inst.raster.view(),
     )?;
     let post = clf.posteriors(x.view())?;
     with_posteriors(inst, post.view(), appearance)
@@ -119,6 +135,11 @@ fn split_instances(
     }
     let clf = classifier
         .ok_or_else(|| Error::invalid("posterior appearance needs a symbol recognizer"))?;
+    let plain = if clf.raster() > 0 {
+        with_rasters(ds, split, plain)?
+    } else {
+        plain
+    };
     plain
         .into_iter()
         .map(|inst| match out_of_fold.and_then(|m| m.get(&inst.id)) {

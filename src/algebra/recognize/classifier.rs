@@ -7,9 +7,11 @@ use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use super::config::RecognizerConfig;
-use super::inputs::{inputs, SHAPE_DIM};
+use super::conv;
+use super::inputs::{inputs, Columns, SHAPE_DIM};
 use super::temperature::temper;
 use crate::error::{Error, Result};
+use crate::nn::convnet::ConvNetConfig;
 use crate::nn::{
     Actions, Activation, AdamConfig, DistBatch, EpisodeBatch, HeadConfig, MlpPolicy,
     MlpPolicyConfig, Objective, Policy,
@@ -41,21 +43,46 @@ pub struct SymbolClassifier {
     /// [`RecognizerConfig::temperature`] its posteriors are tempered with.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     temperature: f64,
+    /// The convolutional network, when its inputs end with a raster (`size * size` columns,
+    /// after the online features) and `network` is unused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    conv: Option<ConvNetConfig>,
 }
 
 impl SymbolClassifier {
-    /// Trains on rows `x` (from [`inputs`], the last `ink_dim` columns online features)
-    /// labelled `y` (indices into `classes`).
+    /// Trains on rows `x` (from [`inputs`]: the online features' `ink_dim` columns, then,
+    /// for a convolutional recognizer, a `raster x raster` image's) labelled `y` (indices into
+    /// `classes`).
     pub fn fit(
         x: ArrayView2<f32>,
         y: &[usize],
         classes: Vec<String>,
-        ink_dim: usize,
+        cols: Columns,
         cfg: &RecognizerConfig,
         seed: u64,
     ) -> Result<SymbolClassifier> {
         cfg.validate()?;
+        let Columns {
+            ink: ink_dim,
+            raster,
+        } = cols;
+        if cfg.conv.is_some() != (raster > 0) {
+            return Err(Error::invalid(format!(
+                "recognizer: {} with {raster}-pixel rasters",
+                if cfg.conv.is_some() {
+                    "a conv net"
+                } else {
+                    "an MLP"
+                }
+            )));
+        }
+        let pixels = raster * raster;
         let (n, d) = x.dim();
+        let d = d.checked_sub(pixels).ok_or_else(|| {
+            Error::invalid(format!(
+                "recognizer: {d} inputs cannot end with {pixels} pixels"
+            ))
+        })?;
         if ink_dim + SHAPE_DIM > d {
             return Err(Error::invalid(format!(
                 "recognizer: {d} inputs cannot end with {ink_dim} online features"
@@ -76,9 +103,11 @@ impl SymbolClassifier {
         if x.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("recognizer: a training input is not finite"));
         }
+        let (x, px) = (x.slice(s![.., ..d]), x.slice(s![.., d..]));
         let mean = x.mean_axis(Axis(0)).expect("n > 0");
         let std = x.std_axis(Axis(0), 0.0);
         let scale: Vec<f32> = std.iter().map(|&s| 1.0 / s.max(1e-3)).collect();
+        let n_classes = classes.len();
         let network = MlpPolicyConfig {
             obs_dim: d,
             hidden: cfg.hidden.clone(),
@@ -97,17 +126,20 @@ impl SymbolClassifier {
             network,
             ink_dim,
             temperature: 1.0,
+            conv: cfg
+                .conv
+                .as_ref()
+                .map(|c| conv::network(cfg, c, raster, d, n_classes)),
         };
+        let net = clf.conv.as_ref().map(|c| c.build()).transpose()?;
         let z = clf.standardise(x);
         for m in 0..cfg.members {
             // Member 0 keeps the seed, so one member is the classifier of before.
-            let params = train(
-                &policy,
-                z.view(),
-                y,
-                cfg,
-                seed.wrapping_add(7919 * m as u64),
-            )?;
+            let seed = seed.wrapping_add(7919 * m as u64);
+            let params = match (&net, &cfg.conv) {
+                (Some(net), Some(c)) => conv::train(net, z.view(), px, y, cfg, c, seed)?,
+                _ => train(&policy, z.view(), y, cfg, seed)?,
+            };
             if m == 0 {
                 clf.params = params;
             } else {
@@ -129,7 +161,12 @@ impl SymbolClassifier {
     }
 
     pub fn input_dim(&self) -> usize {
-        self.mean.len()
+        self.mean.len() + self.raster() * self.raster()
+    }
+
+    /// Side of the raster its inputs end with (0: none, an MLP).
+    pub fn raster(&self) -> usize {
+        self.conv.as_ref().map_or(0, |c| c.size)
     }
 
     fn members(&self) -> impl Iterator<Item = &Vec<f32>> {
@@ -147,17 +184,16 @@ impl SymbolClassifier {
     }
 
     /// Its inputs for symbols with these features: `ink` is dropped when it reads none, and
-    /// must have its width otherwise.
+    /// must have its width otherwise; so for `raster` (the symbols' images, `n x 0` when
+    /// absent), which only a convolutional recognizer reads.
     pub fn inputs_for(
         &self,
         hog: ArrayView2<f32>,
         geometry: ArrayView2<f32>,
         ink: ArrayView2<f32>,
+        raster: ArrayView2<f32>,
     ) -> Result<Array2<f32>> {
-        if self.ink_dim == 0 {
-            return inputs(hog, geometry, ink.slice(s![.., ..0]));
-        }
-        if ink.ncols() != self.ink_dim {
+        if self.ink_dim > 0 && ink.ncols() != self.ink_dim {
             return Err(Error::invalid(format!(
                 "the recognizer reads {} online features per symbol, the data has {}{}",
                 self.ink_dim,
@@ -169,7 +205,21 @@ impl SymbolClassifier {
                 }
             )));
         }
-        inputs(hog, geometry, ink)
+        let x = inputs(hog, geometry, ink.slice(s![.., ..self.ink_dim]))?;
+        let pixels = self.raster() * self.raster();
+        if pixels == 0 {
+            return Ok(x);
+        }
+        if raster.ncols() != pixels || raster.nrows() != x.nrows() {
+            return Err(Error::invalid(format!(
+                "the recognizer reads {0}x{0} symbol rasters, the data has {1} rows of {2} pixels",
+                self.raster(),
+                raster.nrows(),
+                raster.ncols()
+            )));
+        }
+        ndarray::concatenate(Axis(1), &[x.view(), raster])
+            .map_err(|e| Error::invalid(format!("recognizer: {e}")))
     }
 
     /// Class posteriors, one row per input row.
@@ -185,6 +235,9 @@ impl SymbolClassifier {
         let c = self.classes.len();
         if n == 0 {
             return Ok(Array2::zeros((0, c)));
+        }
+        if let Some(cfg) = &self.conv {
+            return self.conv_posteriors(cfg, x);
         }
         let policy: MlpPolicy = self.network.build()?;
         let need = Policy::<f32>::num_params(&policy);
@@ -206,6 +259,38 @@ impl SymbolClassifier {
             match policy.forward(params, &batch)?.dist {
                 DistBatch::Categorical { probs, .. } => mean += &probs.index_axis(Axis(0), 0),
                 DistBatch::Gaussian { .. } => unreachable!("a categorical head"),
+            }
+        }
+        let mut mean = mean / self.num_members() as f32;
+        temper(&mut mean, self.temperature);
+        Ok(mean)
+    }
+
+    fn conv_posteriors(&self, cfg: &ConvNetConfig, x: ArrayView2<f32>) -> Result<Array2<f32>> {
+        let net = cfg.build()?;
+        if let Some(bad) = self.members().find(|p| p.len() != net.num_params()) {
+            return Err(Error::invalid(format!(
+                "recognizer has {} parameters, its network needs {}",
+                bad.len(),
+                net.num_params()
+            )));
+        }
+        let d = self.mean.len();
+        let z = self.standardise(x.slice(s![.., ..d]));
+        let px = x.slice(s![.., d..]);
+        let mut mean = Array2::zeros((x.nrows(), self.classes.len()));
+        // In chunks, so that the patch matrices of a whole dataset are never held at once.
+        const CHUNK: usize = 512;
+        for start in (0..x.nrows()).step_by(CHUNK) {
+            let r = start..(start + CHUNK).min(x.nrows());
+            let mut m = mean.slice_mut(s![r.clone(), ..]);
+            for params in self.members() {
+                let p = net.probabilities(
+                    params,
+                    px.slice(s![r.clone(), ..]),
+                    z.slice(s![r.clone(), ..]),
+                )?;
+                m += &p;
             }
         }
         let mut mean = mean / self.num_members() as f32;
@@ -352,7 +437,8 @@ mod tests {
     #[test]
     fn learns_separable_classes_and_is_seeded() {
         let (x, y) = blobs(300, 1);
-        let clf = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7).unwrap();
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), Columns::default(), &small(), 7)
+            .unwrap();
         let (xt, yt) = blobs(150, 2);
         let acc = accuracy(&clf, xt.view(), &yt).unwrap();
         assert!(acc > 0.95, "held-out accuracy {acc}");
@@ -361,9 +447,11 @@ mod tests {
         for r in p.rows() {
             assert!((r.sum() - 1.0).abs() < 1e-5);
         }
-        let again = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7).unwrap();
+        let again = SymbolClassifier::fit(x.view(), &y, classes(), Columns::default(), &small(), 7)
+            .unwrap();
         assert_eq!(again.params, clf.params, "same seed, same classifier");
-        let other = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 8).unwrap();
+        let other = SymbolClassifier::fit(x.view(), &y, classes(), Columns::default(), &small(), 8)
+            .unwrap();
         assert_ne!(other.params, clf.params);
         // A saved classifier predicts the same.
         let back: SymbolClassifier =
@@ -379,12 +467,20 @@ mod tests {
             members: 3,
             ..small()
         };
-        let bag = SymbolClassifier::fit(x.view(), &y, classes(), 0, &three, 7).unwrap();
+        let bag =
+            SymbolClassifier::fit(x.view(), &y, classes(), Columns::default(), &three, 7).unwrap();
         assert_eq!(bag.num_members(), 3);
         let mut mean = Array2::<f32>::zeros((40, 3));
         for m in 0..3u64 {
-            let one =
-                SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7 + 7919 * m).unwrap();
+            let one = SymbolClassifier::fit(
+                x.view(),
+                &y,
+                classes(),
+                Columns::default(),
+                &small(),
+                7 + 7919 * m,
+            )
+            .unwrap();
             assert_eq!(one.num_members(), 1);
             mean += &one.posteriors(xt.view()).unwrap();
             if m == 0 {
@@ -413,7 +509,8 @@ mod tests {
     fn temperature_softens_posteriors_without_changing_their_order() {
         let (x, y) = blobs(150, 1);
         let (xt, _) = blobs(40, 2);
-        let clf = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 7).unwrap();
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), Columns::default(), &small(), 7)
+            .unwrap();
         let sharp = clf.posteriors(xt.view()).unwrap();
         let mut same = sharp.clone();
         temper(&mut same, 1.0);
@@ -465,7 +562,7 @@ mod tests {
     fn bad_input_is_an_error() {
         let (x, y) = blobs(30, 1);
         let fit = |x: ArrayView2<f32>, y: &[usize], cfg: &RecognizerConfig| {
-            SymbolClassifier::fit(x, y, classes(), 0, cfg, 1)
+            SymbolClassifier::fit(x, y, classes(), Columns::default(), cfg, 1)
                 .unwrap_err()
                 .to_string()
         };
@@ -481,7 +578,8 @@ mod tests {
             ..small()
         };
         assert!(fit(x.view(), &y, &zero).contains("epochs"));
-        let clf = SymbolClassifier::fit(x.view(), &y, classes(), 0, &small(), 1).unwrap();
+        let clf = SymbolClassifier::fit(x.view(), &y, classes(), Columns::default(), &small(), 1)
+            .unwrap();
         let narrow = Array2::<f32>::zeros((2, 5));
         assert!(clf.posteriors(narrow.view()).is_err());
         let geometry = Array2::<f32>::zeros((3, 5));

@@ -42,6 +42,33 @@ pub struct RecognizerConfig {
     /// the posteriors as they are.
     #[serde(skip_serializing_if = "Temperature::is_default")]
     pub temperature: Temperature,
+    /// A convolutional network over each symbol's raster, its features joined with the rows
+    /// above (HoG, box shape, pen features) before the `hidden` layers; `None`: the MLP alone.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub conv: Option<ConvSettings>,
+}
+
+/// The convolutional recognizer's blocks (`[recognizer.conv]`): conv, ReLU, 2x2 max pool each.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConvSettings {
+    /// Output channels of each block; each block halves the raster.
+    pub channels: Vec<usize>,
+    /// Odd kernel side.
+    pub kernel: usize,
+    /// Strength of the seeded affine distortion of each training raster (0: none; 1: up to
+    /// 0.15 rad rotation, 12% scale, 0.15 shear, 1.5 px shift).
+    pub augment: f64,
+}
+
+impl Default for ConvSettings {
+    fn default() -> Self {
+        ConvSettings {
+            channels: vec![16, 32, 64],
+            kernel: 3,
+            augment: 1.0,
+        }
+    }
 }
 
 /// How the posteriors a parser reads are tempered (see [`temper`](super::temper)).
@@ -105,6 +132,7 @@ impl Default for RecognizerConfig {
             ink: false,
             extra_data: None,
             temperature: Temperature::default(),
+            conv: None,
         }
     }
 }
@@ -165,6 +193,27 @@ impl RecognizerConfig {
             if !(t.is_finite() && t > 0.0) {
                 let m = format!("temperature must be finite and > 0, got {t}");
                 return fail("temperature", m);
+            }
+        }
+        if let Some(c) = &self.conv {
+            let key = "conv.channels";
+            if c.channels.is_empty() || c.channels.len() > 6 {
+                let m = format!("1 to 6 blocks, got {}", c.channels.len());
+                return fail(key, m);
+            }
+            for &w in &c.channels {
+                if w == 0 {
+                    return fail(key, "channels must be positive".into());
+                }
+                check_size("channels", w, MAX_WIDTH, WIDTH_WHY).map_err(bad(key))?;
+            }
+            if c.kernel.is_multiple_of(2) || c.kernel > 9 {
+                let m = format!("kernel must be odd and at most 9, got {}", c.kernel);
+                return fail("conv.kernel", m);
+            }
+            if !(c.augment.is_finite() && (0.0..=4.0).contains(&c.augment)) {
+                let m = format!("augment must be in 0..=4, got {}", c.augment);
+                return fail("conv.augment", m);
             }
         }
         if self.folds < 2 {

@@ -7,8 +7,8 @@ use std::collections::HashSet;
 use ndarray::{Array2, Axis};
 
 use super::config::RecognizerConfig;
-use super::inputs::symbol_rows;
-use crate::algebra::dataset::{Dataset, Expression};
+use super::inputs::{expression_rows, Columns};
+use crate::algebra::dataset::{Dataset, Expression, Symbol};
 use crate::error::{Error, Result};
 
 /// Labelled symbols another prepared dataset lends a recognizer for `ds`
@@ -85,18 +85,16 @@ impl ExtraData {
             .map(|(e, _)| e)
     }
 
-    /// [`symbol_rows`] of those expressions' symbols of known classes, labelled in `ds`'s
-    /// class list.
+    /// [`expression_rows`] of those expressions' symbols of known classes, labelled in
+    /// `ds`'s class list.
     pub fn rows(
         &self,
         writers: &HashSet<&str>,
-        ink_dim: usize,
+        cols: Columns,
     ) -> Result<(Array2<f32>, Vec<usize>)> {
-        let symbols = self
-            .expressions(writers)
-            .flat_map(|e| &e.symbols)
-            .filter(|s| self.class_map[s.class_id].is_some());
-        let (x, y) = symbol_rows(symbols, self.pool.meta.hog_dim, ink_dim)?;
+        let es: Vec<&Expression> = self.expressions(writers).collect();
+        let known = |s: &Symbol| self.class_map[s.class_id].is_some();
+        let (x, y) = expression_rows(&self.pool, es.iter().copied(), known, cols)?;
         let y = y
             .into_iter()
             .map(|c| self.class_map[c].expect("filtered to known classes"))
@@ -110,9 +108,9 @@ impl ExtraData {
         x: Array2<f32>,
         mut y: Vec<usize>,
         writers: &HashSet<&str>,
-        ink_dim: usize,
+        cols: Columns,
     ) -> Result<(Array2<f32>, Vec<usize>)> {
-        let (xe, ye) = self.rows(writers, ink_dim)?;
+        let (xe, ye) = self.rows(writers, cols)?;
         let x = ndarray::concatenate(Axis(0), &[x.view(), xe.view()])
             .map_err(|e| Error::invalid(format!("recognizer extra_data: {e}")))?;
         y.extend(ye);

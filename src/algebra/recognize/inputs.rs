@@ -4,7 +4,7 @@
 use ndarray::{s, Array2, ArrayView2};
 
 use super::config::RecognizerConfig;
-use crate::algebra::dataset::{Dataset, Split, Symbol};
+use crate::algebra::dataset::{Dataset, Expression, Split, Symbol};
 use crate::algebra::features::GEOMETRY_DIM;
 use crate::error::{Error, Result};
 
@@ -88,11 +88,65 @@ pub fn ink_dim_for(ds: &Dataset, cfg: &RecognizerConfig) -> Result<usize> {
     }
 }
 
-/// [`symbol_rows`] of every symbol of `split`.
-pub fn split_rows(ds: &Dataset, split: Split, ink_dim: usize) -> Result<(Array2<f32>, Vec<usize>)> {
-    symbol_rows(
-        ds.split(split).flat_map(|e| &e.symbols),
-        ds.meta.hog_dim,
-        ink_dim,
-    )
+/// The column groups a recognizer's rows end with: `ink` online features, then the pixels
+/// of a `raster x raster` image (0: none, for the MLP recognizer).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Columns {
+    pub ink: usize,
+    pub raster: usize,
+}
+
+impl Columns {
+    /// Online features only: the MLP recognizer's rows.
+    pub fn ink(ink: usize) -> Columns {
+        Columns { ink, raster: 0 }
+    }
+}
+
+/// The columns a recognizer with `cfg` reads on `ds` (see [`ink_dim_for`]); its raster is
+/// the dataset's symbol image.
+pub fn columns_for(ds: &Dataset, cfg: &RecognizerConfig) -> Result<Columns> {
+    Ok(Columns {
+        ink: ink_dim_for(ds, cfg)?,
+        raster: if cfg.conv.is_some() {
+            ds.meta.image_size as usize
+        } else {
+            0
+        },
+    })
+}
+
+/// [`symbol_rows`] of the symbols of `expressions` that `keep` keeps, followed by their
+/// rasters when `cols` has them.
+pub fn expression_rows<'a>(
+    ds: &Dataset,
+    expressions: impl IntoIterator<Item = &'a Expression> + Clone,
+    keep: impl Fn(&Symbol) -> bool + Copy,
+    cols: Columns,
+) -> Result<(Array2<f32>, Vec<usize>)> {
+    let symbols = expressions
+        .clone()
+        .into_iter()
+        .flat_map(|e| &e.symbols)
+        .filter(|s| keep(s));
+    let (x, y) = symbol_rows(symbols, ds.meta.hog_dim, cols.ink)?;
+    if cols.raster == 0 {
+        return Ok((x, y));
+    }
+    if cols.raster != ds.meta.image_size as usize {
+        return Err(Error::invalid(format!(
+            "recognizer: {}-pixel rasters, dataset {} has {}-pixel images",
+            cols.raster, ds.meta.name, ds.meta.image_size
+        )));
+    }
+    let px = super::conv::raster_rows(ds, expressions, keep)?;
+    let x = ndarray::concatenate(ndarray::Axis(1), &[x.view(), px.view()])
+        .map_err(|e| Error::invalid(format!("recognizer: {e}")))?;
+    Ok((x, y))
+}
+
+/// [`expression_rows`] of every symbol of `split`.
+pub fn split_rows(ds: &Dataset, split: Split, cols: Columns) -> Result<(Array2<f32>, Vec<usize>)> {
+    let es: Vec<&Expression> = ds.split(split).collect();
+    expression_rows(ds, es.iter().copied(), |_| true, cols)
 }

@@ -15,19 +15,25 @@
 //! - [`config`]: the hyperparameters ([`RecognizerConfig`], [`Temperature`]) and their checks.
 //! - [`inputs`](mod@inputs): the classifier's input rows from a dataset's symbols.
 //! - [`classifier`]: the network, its training and its posteriors ([`SymbolClassifier`]).
+//! - [`conv`]: the convolutional network's rasters and fit ([`ConvSettings`]); [`augment`]:
+//!   the seeded distortions of its training rasters.
 //! - [`temperature`]: tempering posteriors and fitting the temperature.
 //! - [`extra_data`]: symbols another prepared dataset lends the training ([`ExtraData`]).
 //!
 //! Everything public is re-exported here, so `recognize::X` names every item.
 
+pub mod augment;
 pub mod classifier;
 pub mod config;
+pub mod conv;
 pub mod extra_data;
 pub mod inputs;
 pub mod temperature;
 
 pub use classifier::{accuracy, fraction_right, SymbolClassifier};
-pub use config::{RecognizerConfig, Temperature};
+pub use config::{ConvSettings, RecognizerConfig, Temperature};
 pub use extra_data::ExtraData;
-pub use inputs::{ink_dim_for, inputs, split_rows, symbol_rows, SHAPE_DIM};
+pub use inputs::{
+    columns_for, expression_rows, ink_dim_for, inputs, split_rows, symbol_rows, Columns, SHAPE_DIM,
+};
 pub use temperature::{fit_temperature, temper, tempered_nll, TEMPERATURE_RANGE};

@@ -1,0 +1,345 @@
+//! 2-D convolution (stride 1, zero "same" padding) by im2col and one matrix product, and 2x2
+//! max pooling, forward and backward, on channels-last batches.
+//!
+//! A batch of `N` images of `H x W` pixels and `C` channels is an `N x (H*W*C)` matrix, each
+//! row pixel-major with the channels innermost, so that im2col of the whole batch is one
+//! `(N*H*W) x (k*k*C)` matrix and the convolution one product with the `(k*k*C) x C_out` kernel:
+//! its output is already channels-last, with no transpose between layers.
+
+use ndarray::{linalg::general_mat_mul, Array2, ArrayView2, ArrayViewMut2, Axis};
+use rand::rngs::StdRng;
+use rand::RngExt;
+
+use super::params::{Block, Layout};
+use super::real::Real;
+
+/// Image geometry of one layer's input: `height x width` pixels of `channels`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shape {
+    pub height: usize,
+    pub width: usize,
+    pub channels: usize,
+}
+
+impl Shape {
+    pub fn len(&self) -> usize {
+        self.height * self.width * self.channels
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn pixels(&self) -> usize {
+        self.height * self.width
+    }
+}
+
+/// `k x k` convolution from `input` to `outputs` channels, same height and width.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Conv2d {
+    /// `(k*k*C_in) x C_out`, rows ordered (dy, dx, c_in).
+    pub w: Block,
+    pub b: Block,
+    pub input: Shape,
+    pub kernel: usize,
+}
+
+impl Conv2d {
+    /// Adds blocks `{name}.w` and `{name}.b`. `kernel` must be odd (the padding is `kernel/2`).
+    pub fn new(
+        layout: &mut Layout,
+        name: &str,
+        input: Shape,
+        outputs: usize,
+        kernel: usize,
+    ) -> Self {
+        assert!(!kernel.is_multiple_of(2), "odd kernel");
+        let w = layout.add(
+            format!("{name}.w"),
+            kernel * kernel * input.channels,
+            outputs,
+        );
+        let b = layout.add(format!("{name}.b"), 1, outputs);
+        Conv2d {
+            w,
+            b,
+            input,
+            kernel,
+        }
+    }
+
+    pub fn output(&self) -> Shape {
+        Shape {
+            channels: self.w.cols,
+            ..self.input
+        }
+    }
+
+    /// He-uniform weights for a ReLU after it, zero bias.
+    pub fn init<F: Real>(&self, flat: &mut [F], rng: &mut StdRng) {
+        let a = (6.0 / self.w.rows as f64).sqrt();
+        for v in self.w.slice_mut(flat) {
+            *v = F::c(rng.random_range(-a..a));
+        }
+        self.b.slice_mut(flat).fill(F::zero());
+    }
+
+    /// The `(N*H*W) x (k*k*C)` patch matrix of `x` (`N x (H*W*C)`), zeros outside the image.
+    pub fn im2col<F: Real>(&self, x: ArrayView2<F>) -> Array2<F> {
+        let Shape {
+            height: h,
+            width: w,
+            channels: c,
+        } = self.input;
+        let (k, pad) = (self.kernel, self.kernel / 2);
+        let n = x.nrows();
+        let mut cols = Array2::zeros((n * h * w, k * k * c));
+        for (e, img) in x.outer_iter().enumerate() {
+            let img = img.as_slice().expect("contiguous rows");
+            for i in 0..h {
+                for j in 0..w {
+                    let mut row = cols.row_mut((e * h + i) * w + j);
+                    let row = row.as_slice_mut().expect("contiguous");
+                    for di in 0..k {
+                        let ii = (i + di).wrapping_sub(pad);
+                        if ii >= h {
+                            continue;
+                        }
+                        for dj in 0..k {
+                            let jj = (j + dj).wrapping_sub(pad);
+                            if jj >= w {
+                                continue;
+                            }
+                            let src = (ii * w + jj) * c;
+                            let dst = (di * k + dj) * c;
+                            row[dst..dst + c].copy_from_slice(&img[src..src + c]);
+                        }
+                    }
+                }
+            }
+        }
+        cols
+    }
+
+    /// Output `N x (H*W*C_out)` and the patch matrix that backward reads.
+    pub fn forward<F: Real>(&self, flat: &[F], x: ArrayView2<F>) -> (Array2<F>, Array2<F>) {
+        let cols = self.im2col(x);
+        let out = self.w.cols;
+        let bias = self.b.slice(flat);
+        let mut y = Array2::from_shape_fn((cols.nrows(), out), |(_, o)| bias[o]);
+        general_mat_mul(F::one(), &cols, &self.w.view(flat), F::one(), &mut y);
+        let n = x.nrows();
+        let y = y
+            .into_shape_with_order((n, self.output().len()))
+            .expect("contiguous");
+        (y, cols)
+    }
+
+    /// Adds the parameter gradients for output gradient `dy` into `grad`, and returns the
+    /// input gradient when `want_input`.
+    pub fn backward<F: Real>(
+        &self,
+        flat: &[F],
+        cols: &Array2<F>,
+        dy: ArrayView2<F>,
+        grad: &mut [F],
+        want_input: bool,
+    ) -> Option<Array2<F>> {
+        let n = dy.nrows();
+        let out = self.w.cols;
+        let dy = dy
+            .as_standard_layout()
+            .into_owned()
+            .into_shape_with_order((n * self.input.pixels(), out))
+            .expect("contiguous");
+        let mut dw = self.w.view_mut(grad);
+        general_mat_mul(F::one(), &cols.t(), &dy, F::one(), &mut dw);
+        let db = dy.sum_axis(Axis(0));
+        for (g, d) in self.b.slice_mut(grad).iter_mut().zip(db.iter()) {
+            *g += *d;
+        }
+        if !want_input {
+            return None;
+        }
+        let mut dcols = Array2::zeros(cols.dim());
+        general_mat_mul(F::one(), &dy, &self.w.view(flat).t(), F::zero(), &mut dcols);
+        Some(self.col2im(dcols.view(), n))
+    }
+
+    /// The adjoint of [`Conv2d::im2col`]: each patch entry added back onto its pixel.
+    fn col2im<F: Real>(&self, dcols: ArrayView2<F>, n: usize) -> Array2<F> {
+        let Shape {
+            height: h,
+            width: w,
+            channels: c,
+        } = self.input;
+        let (k, pad) = (self.kernel, self.kernel / 2);
+        let mut dx = Array2::zeros((n, self.input.len()));
+        for (e, mut img) in dx.outer_iter_mut().enumerate() {
+            let img = img.as_slice_mut().expect("contiguous");
+            for i in 0..h {
+                for j in 0..w {
+                    let row = dcols.row((e * h + i) * w + j);
+                    let row = row.as_slice().expect("contiguous");
+                    for di in 0..k {
+                        let ii = (i + di).wrapping_sub(pad);
+                        if ii >= h {
+                            continue;
+                        }
+                        for dj in 0..k {
+                            let jj = (j + dj).wrapping_sub(pad);
+                            if jj >= w {
+                                continue;
+                            }
+                            let dst = (ii * w + jj) * c;
+                            let src = (di * k + dj) * c;
+                            for (a, b) in img[dst..dst + c].iter_mut().zip(&row[src..src + c]) {
+                                *a += *b;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        dx
+    }
+}
+
+/// 2x2 max pooling with stride 2 (an odd last row or column is dropped).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MaxPool2 {
+    pub input: Shape,
+}
+
+impl MaxPool2 {
+    pub fn output(&self) -> Shape {
+        Shape {
+            height: self.input.height / 2,
+            width: self.input.width / 2,
+            channels: self.input.channels,
+        }
+    }
+
+    /// Output and, per output entry, the index within its row of the input that won.
+    pub fn forward<F: Real>(&self, x: ArrayView2<F>) -> (Array2<F>, Vec<u32>) {
+        let Shape {
+            width: w,
+            channels: c,
+            ..
+        } = self.input;
+        let o = self.output();
+        let n = x.nrows();
+        let mut y = Array2::zeros((n, o.len()));
+        let mut arg = vec![0u32; n * o.len()];
+        for (e, (img, mut out)) in x.outer_iter().zip(y.outer_iter_mut()).enumerate() {
+            let img = img.as_slice().expect("contiguous rows");
+            let out = out.as_slice_mut().expect("contiguous");
+            let arg = &mut arg[e * o.len()..(e + 1) * o.len()];
+            for i in 0..o.height {
+                for j in 0..o.width {
+                    for ch in 0..c {
+                        let at = |di: usize, dj: usize| ((2 * i + di) * w + 2 * j + dj) * c + ch;
+                        let mut best = at(0, 0);
+                        for (di, dj) in [(0, 1), (1, 0), (1, 1)] {
+                            if img[at(di, dj)] > img[best] {
+                                best = at(di, dj);
+                            }
+                        }
+                        let q = (i * o.width + j) * c + ch;
+                        out[q] = img[best];
+                        arg[q] = best as u32;
+                    }
+                }
+            }
+        }
+        (y, arg)
+    }
+
+    /// Input gradient: each output's gradient to the input entry that won.
+    pub fn backward<F: Real>(&self, arg: &[u32], dy: ArrayView2<F>) -> Array2<F> {
+        let n = dy.nrows();
+        let m = self.output().len();
+        let mut dx = Array2::zeros((n, self.input.len()));
+        for (e, (d, mut g)) in dy.outer_iter().zip(dx.outer_iter_mut()).enumerate() {
+            for (q, &v) in d.iter().enumerate() {
+                g[arg[e * m + q] as usize] += v;
+            }
+        }
+        dx
+    }
+}
+
+/// `grad_block += x^T dy` for a dense layer's weight block.
+pub(crate) fn add_outer<F: Real>(mut dw: ArrayViewMut2<F>, x: ArrayView2<F>, dy: ArrayView2<F>) {
+    general_mat_mul(F::one(), &x.t(), &dy, F::one(), &mut dw);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// The convolution by im2col equals the definition summed by hand.
+    #[test]
+    fn matches_the_direct_sum() {
+        let mut layout = Layout::new();
+        let input = Shape {
+            height: 5,
+            width: 4,
+            channels: 2,
+        };
+        let conv = Conv2d::new(&mut layout, "c", input, 3, 3);
+        let mut rng = StdRng::seed_from_u64(1);
+        let flat: Vec<f64> = (0..layout.len())
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let x = Array2::from_shape_fn((2, input.len()), |_| rng.random_range(-1.0..1.0));
+        let (y, _) = conv.forward(&flat, x.view());
+        let w = conv.w.view(&flat);
+        for e in 0..2 {
+            for i in 0..5i64 {
+                for j in 0..4i64 {
+                    for o in 0..3 {
+                        let mut s = conv.b.slice(&flat)[o];
+                        for di in 0..3i64 {
+                            for dj in 0..3i64 {
+                                let (ii, jj) = (i + di - 1, j + dj - 1);
+                                if !(0..5).contains(&ii) || !(0..4).contains(&jj) {
+                                    continue;
+                                }
+                                for c in 0..2 {
+                                    let px = x[[e, ((ii * 4 + jj) * 2 + c) as usize]];
+                                    s += px * w[[((di * 3 + dj) * 2 + c) as usize, o]];
+                                }
+                            }
+                        }
+                        let got = y[[e, ((i * 4 + j) * 3) as usize + o]];
+                        assert!((got - s).abs() < 1e-12, "{got} vs {s}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pooling_takes_the_maximum_of_each_square() {
+        let pool = MaxPool2 {
+            input: Shape {
+                height: 2,
+                width: 4,
+                channels: 1,
+            },
+        };
+        let x =
+            Array2::from_shape_vec((1, 8), vec![1.0, 5.0, 2.0, 0.0, 3.0, 4.0, 7.0, 1.0]).unwrap();
+        let (y, arg) = pool.forward::<f64>(x.view());
+        assert_eq!(y.row(0).to_vec(), vec![5.0, 7.0]);
+        assert_eq!(arg, vec![1, 6]);
+        let dx = pool.backward(&arg, Array2::from_elem((1, 2), 1.0).view());
+        assert_eq!(
+            dx.row(0).to_vec(),
+            vec![0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+        );
+    }
+}

@@ -1,0 +1,333 @@
+//! An image classifier: convolution blocks (conv, ReLU, 2x2 max pool) over a square grey
+//! raster, their features joined with side inputs (box shape, pen features), then a ReLU MLP
+//! and a softmax over classes; trained by softmax cross-entropy.
+
+use ndarray::{concatenate, s, Array2, ArrayView2, Axis};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use super::conv::{add_outer, Conv2d, MaxPool2, Shape};
+use super::layers::Linear;
+use super::params::Layout;
+use super::real::Real;
+use crate::error::{Error, Result};
+
+/// The network's shape; [`ConvNetConfig::build`] validates it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ConvNetConfig {
+    /// Side of the square input raster, in pixels.
+    pub size: usize,
+    /// Output channels of each conv block; each block halves the raster.
+    pub channels: Vec<usize>,
+    /// Odd kernel side.
+    pub kernel: usize,
+    /// Side inputs joined after the convolutions.
+    pub side: usize,
+    /// Widths of the hidden dense layers.
+    pub hidden: Vec<usize>,
+    pub classes: usize,
+}
+
+/// Largest width of any layer (channels, hidden units), and of the raster's side.
+pub const MAX_WIDTH: usize = 4096;
+pub const MAX_SIZE: usize = 256;
+
+impl ConvNetConfig {
+    pub fn build(&self) -> Result<ConvNet> {
+        let bad = |m: String| Err(Error::invalid(format!("conv net: {m}")));
+        if self.size == 0 || self.size > MAX_SIZE {
+            return bad(format!("size {} (1 to {MAX_SIZE})", self.size));
+        }
+        if self.kernel.is_multiple_of(2) || self.kernel > 9 {
+            return bad(format!("kernel {} (odd, at most 9)", self.kernel));
+        }
+        if self.size >> self.channels.len() == 0 {
+            return bad(format!(
+                "{} blocks halve a {}-pixel raster to nothing",
+                self.channels.len(),
+                self.size
+            ));
+        }
+        for &w in self.channels.iter().chain(&self.hidden) {
+            if w == 0 || w > MAX_WIDTH {
+                return bad(format!("a layer of width {w} (1 to {MAX_WIDTH})"));
+            }
+        }
+        if self.classes < 2 || self.side > MAX_WIDTH {
+            return bad(format!(
+                "{} classes, {} side inputs",
+                self.classes, self.side
+            ));
+        }
+        let mut layout = Layout::new();
+        let mut shape = Shape {
+            height: self.size,
+            width: self.size,
+            channels: 1,
+        };
+        let mut blocks = Vec::new();
+        for (l, &c) in self.channels.iter().enumerate() {
+            let conv = Conv2d::new(&mut layout, &format!("conv.{l}"), shape, c, self.kernel);
+            let pool = MaxPool2 {
+                input: conv.output(),
+            };
+            shape = pool.output();
+            blocks.push((conv, pool));
+        }
+        let mut dims = vec![shape.len() + self.side];
+        dims.extend(&self.hidden);
+        dims.push(self.classes);
+        let dense = dims
+            .windows(2)
+            .enumerate()
+            .map(|(l, w)| Linear::new(&mut layout, &format!("dense.{l}"), w[0], w[1]))
+            .collect();
+        Ok(ConvNet {
+            config: self.clone(),
+            blocks,
+            dense,
+            layout,
+        })
+    }
+}
+
+/// The built network over one flat parameter vector.
+#[derive(Debug, Clone)]
+pub struct ConvNet {
+    pub config: ConvNetConfig,
+    blocks: Vec<(Conv2d, MaxPool2)>,
+    dense: Vec<Linear>,
+    pub layout: Layout,
+}
+
+/// What backward reads: each block's patches, post-ReLU output and pool winners; each dense
+/// layer's input.
+struct Cache<F> {
+    cols: Vec<Array2<F>>,
+    relu: Vec<Array2<F>>,
+    arg: Vec<Vec<u32>>,
+    dense_in: Vec<Array2<F>>,
+}
+
+impl ConvNet {
+    pub fn num_params(&self) -> usize {
+        self.layout.len()
+    }
+
+    pub fn init_params<F: Real>(&self, seed: u64) -> Vec<F> {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let mut flat = vec![F::zero(); self.num_params()];
+        for (conv, _) in &self.blocks {
+            conv.init(&mut flat, &mut rng);
+        }
+        let n = self.dense.len();
+        for (l, d) in self.dense.iter().enumerate() {
+            d.init(
+                &mut flat,
+                if l + 1 == n { 1.0 } else { 2f64.sqrt() },
+                &mut rng,
+            );
+        }
+        flat
+    }
+
+    fn check<F>(&self, flat: &[F], pixels: ArrayView2<F>, side: ArrayView2<F>) -> Result<()> {
+        self.layout.check(flat.len(), "conv net")?;
+        let want = self.config.size * self.config.size;
+        if pixels.ncols() != want || side.ncols() != self.config.side {
+            return Err(Error::invalid(format!(
+                "conv net reads {want} pixels and {} side inputs per row, got {} and {}",
+                self.config.side,
+                pixels.ncols(),
+                side.ncols()
+            )));
+        }
+        if pixels.nrows() != side.nrows() {
+            return Err(Error::invalid(format!(
+                "conv net: {} rasters against {} side rows",
+                pixels.nrows(),
+                side.nrows()
+            )));
+        }
+        Ok(())
+    }
+
+    fn forward<F: Real>(
+        &self,
+        flat: &[F],
+        pixels: ArrayView2<F>,
+        side: ArrayView2<F>,
+    ) -> (Array2<F>, Cache<F>) {
+        let mut cache = Cache {
+            cols: Vec::new(),
+            relu: Vec::new(),
+            arg: Vec::new(),
+            dense_in: Vec::new(),
+        };
+        let mut x = pixels.as_standard_layout().into_owned();
+        for (conv, pool) in &self.blocks {
+            let (mut y, cols) = conv.forward(flat, x.view());
+            y.mapv_inplace(|v| v.max(F::zero()));
+            let (p, arg) = pool.forward(y.view());
+            cache.cols.push(cols);
+            cache.relu.push(y);
+            cache.arg.push(arg);
+            x = p;
+        }
+        let mut h = concatenate(Axis(1), &[x.view(), side]).expect("same rows");
+        let n = self.dense.len();
+        for (l, d) in self.dense.iter().enumerate() {
+            let mut y = d.forward(flat, h.view());
+            if l + 1 < n {
+                y.mapv_inplace(|v| v.max(F::zero()));
+            }
+            cache.dense_in.push(h);
+            h = y;
+        }
+        (h, cache)
+    }
+
+    /// Class probabilities, one row per raster.
+    pub fn probabilities<F: Real>(
+        &self,
+        flat: &[F],
+        pixels: ArrayView2<F>,
+        side: ArrayView2<F>,
+    ) -> Result<Array2<F>> {
+        self.check(flat, pixels, side)?;
+        let (mut z, _) = self.forward(flat, pixels, side);
+        softmax_rows(&mut z);
+        Ok(z)
+    }
+
+    /// Summed cross-entropy of `labels` times `weight` and its gradient (same layout as the
+    /// parameters); `weight = 1/N` gives the mean.
+    pub fn loss_and_gradient<F: Real>(
+        &self,
+        flat: &[F],
+        pixels: ArrayView2<F>,
+        side: ArrayView2<F>,
+        labels: &[usize],
+        weight: F,
+    ) -> Result<(F, Vec<F>)> {
+        self.check(flat, pixels, side)?;
+        if labels.len() != pixels.nrows() {
+            return Err(Error::invalid(format!(
+                "conv net: {} labels for {} rasters",
+                labels.len(),
+                pixels.nrows()
+            )));
+        }
+        if let Some(&c) = labels.iter().find(|&&c| c >= self.config.classes) {
+            return Err(Error::invalid(format!(
+                "conv net: label {c} of {} classes",
+                self.config.classes
+            )));
+        }
+        let (mut p, cache) = self.forward(flat, pixels, side);
+        softmax_rows(&mut p);
+        let mut loss = F::zero();
+        for (k, &c) in labels.iter().enumerate() {
+            loss -= p[[k, c]].max(F::c(1e-30)).ln() * weight;
+            p[[k, c]] -= F::one();
+        }
+        p *= weight;
+        let mut grad = vec![F::zero(); self.num_params()];
+        let mut dy = p;
+        for (l, d) in self.dense.iter().enumerate().rev() {
+            let x = &cache.dense_in[l];
+            add_outer(d.w.view_mut(&mut grad), x.view(), dy.view());
+            let db = dy.sum_axis(Axis(0));
+            for (g, v) in d.b.slice_mut(&mut grad).iter_mut().zip(db.iter()) {
+                *g += *v;
+            }
+            let mut dx = dy.dot(&d.w.view(flat).t());
+            if l > 0 {
+                // The dense layer's input is the previous layer's ReLU output.
+                dx.zip_mut_with(x, |g, &v| {
+                    if v <= F::zero() {
+                        *g = F::zero()
+                    }
+                });
+            }
+            dy = dx;
+        }
+        let conv_out = dy.ncols() - self.config.side;
+        let mut d = dy.slice(s![.., ..conv_out]).to_owned();
+        for (b, (conv, pool)) in self.blocks.iter().enumerate().rev() {
+            let mut dr = pool.backward(&cache.arg[b], d.view());
+            dr.zip_mut_with(&cache.relu[b], |g, &v| {
+                if v <= F::zero() {
+                    *g = F::zero()
+                }
+            });
+            match conv.backward(flat, &cache.cols[b], dr.view(), &mut grad, b > 0) {
+                Some(dx) => d = dx,
+                None => break,
+            }
+        }
+        Ok((loss, grad))
+    }
+}
+
+fn softmax_rows<F: Real>(z: &mut Array2<F>) {
+    for mut r in z.rows_mut() {
+        let m = r.fold(F::neg_infinity(), |a, &b| a.max(b));
+        r.mapv_inplace(|v| (v - m).exp());
+        let s = r.sum();
+        r /= s;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bad_shape_is_an_error_not_a_panic() {
+        let cfg = ConvNetConfig {
+            size: 8,
+            channels: vec![2, 3],
+            kernel: 3,
+            side: 2,
+            hidden: vec![5],
+            classes: 3,
+        };
+        let net = cfg.build().unwrap();
+        let flat: Vec<f32> = net.init_params(1);
+        let px = Array2::zeros((2, 64));
+        let side = Array2::zeros((2, 2));
+        assert_eq!(
+            net.probabilities(&flat, px.view(), side.view())
+                .unwrap()
+                .dim(),
+            (2, 3)
+        );
+        let narrow = Array2::zeros((2, 63));
+        assert!(net
+            .probabilities(&flat, narrow.view(), side.view())
+            .is_err());
+        assert!(net
+            .loss_and_gradient(&flat, px.view(), side.view(), &[0, 3], 1.0)
+            .unwrap_err()
+            .to_string()
+            .contains("label 3"));
+        for bad in [
+            ConvNetConfig {
+                kernel: 2,
+                ..cfg.clone()
+            },
+            ConvNetConfig {
+                channels: vec![2; 4],
+                ..cfg.clone()
+            },
+            ConvNetConfig {
+                hidden: vec![0],
+                ..cfg.clone()
+            },
+        ] {
+            assert!(bad.build().is_err(), "{bad:?}");
+        }
+    }
+}
