@@ -8,7 +8,7 @@ use std::time::Instant;
 use aggrevated::algebra::crohme::read_crohme;
 use aggrevated::algebra::dataset::{
     from_crohme, nearest_centroid_accuracy, nearest_neighbour_accuracy, to_conllu, Benchmark,
-    Dataset, Split,
+    Dataset, Split, SplitScheme,
 };
 use aggrevated::algebra::features::Featurizer;
 
@@ -49,7 +49,7 @@ fn benchmarks_round_trip_and_load_fast() {
         (Benchmark::CrohmeProjective, 1578, 1573),
     ] {
         let t = Instant::now();
-        let ds = from_crohme(&imp, b, "crohme", 1, &fz, false).unwrap();
+        let ds = from_crohme(&imp, b, "crohme", (1, SplitScheme::Writer), &fz, false).unwrap();
         let built = t.elapsed();
         assert_eq!(ds.expressions.len(), n);
         assert!(ds.expressions.iter().all(|e| !e.tree.has_crossing_arcs()));
@@ -77,9 +77,9 @@ fn benchmarks_round_trip_and_load_fast() {
             );
         }
         // Same seed, same split; another seed, another split.
-        let again = from_crohme(&imp, b, "crohme", 1, &fz, false).unwrap();
+        let again = from_crohme(&imp, b, "crohme", (1, SplitScheme::Writer), &fz, false).unwrap();
         assert_eq!(again.expressions, ds.expressions);
-        let other = from_crohme(&imp, b, "crohme", 2, &fz, false).unwrap();
+        let other = from_crohme(&imp, b, "crohme", (2, SplitScheme::Writer), &fz, false).unwrap();
         assert_ne!(
             other
                 .expressions
@@ -135,8 +135,24 @@ fn crohme_algebra_adds_training_data_and_keeps_the_equations_evaluation_splits()
     let Some(d) = crohme_dir() else { return };
     let imp = read_crohme(&d, false).unwrap();
     let fz = Featurizer::default();
-    let eq = from_crohme(&imp, Benchmark::CrohmeEquations, "crohme", 1, &fz, false).unwrap();
-    let alg = from_crohme(&imp, Benchmark::CrohmeAlgebra, "crohme", 1, &fz, false).unwrap();
+    let eq = from_crohme(
+        &imp,
+        Benchmark::CrohmeEquations,
+        "crohme",
+        (1, SplitScheme::Writer),
+        &fz,
+        false,
+    )
+    .unwrap();
+    let alg = from_crohme(
+        &imp,
+        Benchmark::CrohmeAlgebra,
+        "crohme",
+        (1, SplitScheme::Writer),
+        &fz,
+        false,
+    )
+    .unwrap();
     let ids = |ds: &Dataset, s: Split| {
         let mut v: Vec<String> = ds.split(s).map(|e| e.id.clone()).collect();
         v.sort();

@@ -644,7 +644,12 @@ fn a_convolutional_recognizer_trains_evaluates_and_parses() {
         .args(["train", "--data", "synthetic", "--appearance", "posterior"])
         .args(["--iterations", "2", "--json", "--out"])
         .arg(&model)
-        .args(["--set", "recognizer.epochs=4", "--set", "recognizer.folds=2"])
+        .args([
+            "--set",
+            "recognizer.epochs=4",
+            "--set",
+            "recognizer.folds=2",
+        ])
         .args(["--set", "recognizer.hidden=[32]"])
         .args(["--set", "recognizer.conv.channels=[4, 8]"])
         .output()
@@ -657,7 +662,10 @@ fn a_convolutional_recognizer_trains_evaluates_and_parses() {
     let acc = eval["recognition"]["accuracy"].as_f64().unwrap();
     assert!(acc > 0.5, "the conv recognizer's test accuracy {acc}");
     let scored = parse_test_split_and_score(&dir, &model);
-    assert_eq!(scored["uas"], eval["uas"], "parse reads the rasters eval reads");
+    assert_eq!(
+        scored["uas"], eval["uas"],
+        "parse reads the rasters eval reads"
+    );
     // The dataset without its images.
     let copy = dir.join("synthetic");
     std::fs::create_dir_all(copy.join("images")).unwrap();

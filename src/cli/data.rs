@@ -6,7 +6,7 @@ use std::time::Instant;
 use clap::{Args, Subcommand};
 
 use crate::algebra::crohme::read_crohme;
-use crate::algebra::dataset::{self, from_crohme, Benchmark, Dataset, Split};
+use crate::algebra::dataset::{self, from_crohme, Benchmark, Dataset, Split, SplitScheme};
 use crate::algebra::features::{Featurizer, HogConfig};
 use crate::algebra::recognize::RecognizerConfig;
 use crate::algebra::render::RenderOptions;
@@ -37,6 +37,10 @@ pub enum DataCommand {
         /// Side of the symbol images (HoG uses 8-pixel cells: a multiple of 8).
         #[arg(long, default_value_t = 32)]
         image_size: u32,
+        /// writer: writer-disjoint over all expressions; collection-writer: writer-disjoint
+        /// within each collection, so every split holds each collection's share.
+        #[arg(long, default_value = "writer")]
+        split_by: String,
     },
     /// Generate synthetic handwritten equations (the committed set: --equations 400 --seed 2017).
     Synth {
@@ -153,8 +157,10 @@ pub fn run(args: DataArgs) -> Result<()> {
             benchmark,
             seed,
             image_size,
+            split_by,
         } => {
             let b = Benchmark::from_name(&benchmark)?;
+            let scheme = SplitScheme::from_name(&split_by)?;
             let fz = featurizer(image_size)?;
             let t = Instant::now();
             let imp = read_crohme(&dir, true)?;
@@ -170,7 +176,14 @@ pub fn run(args: DataArgs) -> Result<()> {
                 imp.skipped.len(),
                 t.elapsed()
             );
-            let ds = from_crohme(&imp, b, &dir.display().to_string(), seed, &fz, true)?;
+            let ds = from_crohme(
+                &imp,
+                b,
+                &dir.display().to_string(),
+                (seed, scheme),
+                &fz,
+                true,
+            )?;
             save_atomically(&ds, &out)?;
             print_splits(&ds)?;
             outln!("wrote {} ({:.2?} in all)", out.display(), t.elapsed());

@@ -3,7 +3,7 @@
 use std::collections::BTreeSet;
 
 use super::featurize::featurize;
-use super::splits::split_by_writer;
+use super::splits::SplitScheme;
 use super::{Dataset, Split};
 use crate::algebra::crohme::CrohmeImport;
 use crate::algebra::features::Featurizer;
@@ -71,7 +71,7 @@ pub fn from_crohme(
     imp: &CrohmeImport,
     benchmark: Benchmark,
     source: &str,
-    seed: u64,
+    (seed, scheme): (u64, SplitScheme),
     fz: &Featurizer,
     progress: bool,
 ) -> Result<Dataset> {
@@ -88,14 +88,13 @@ pub fn from_crohme(
         )));
     }
     let (chosen, splits) = match benchmark {
-        Benchmark::CrohmeAlgebra => equations_split_plus_training(chosen, seed),
+        Benchmark::CrohmeAlgebra => equations_split_plus_training(chosen, seed, scheme),
         _ => {
-            let writers: Vec<&str> = chosen.iter().map(|e| e.writer.as_str()).collect();
-            let splits = split_by_writer(&writers, seed);
+            let splits = split_of(&chosen, seed, scheme);
             (chosen, splits)
         }
     };
-    featurize(
+    let mut ds = featurize(
         benchmark.name(),
         source,
         seed,
@@ -103,7 +102,15 @@ pub fn from_crohme(
         &splits,
         fz,
         progress,
-    )
+    )?;
+    ds.meta.split_scheme = scheme;
+    Ok(ds)
+}
+
+fn split_of(expressions: &[InkExpression], seed: u64, scheme: SplitScheme) -> Vec<Split> {
+    let ids: Vec<&str> = expressions.iter().map(|e| e.id.as_str()).collect();
+    let writers: Vec<&str> = expressions.iter().map(|e| e.writer.as_str()).collect();
+    scheme.split(&ids, &writers, seed)
 }
 
 /// crohme-algebra's split: the equations split exactly as crohme-equations splits them, the
@@ -112,11 +119,11 @@ pub fn from_crohme(
 fn equations_split_plus_training(
     chosen: Vec<InkExpression>,
     seed: u64,
+    scheme: SplitScheme,
 ) -> (Vec<InkExpression>, Vec<Split>) {
     let (equations, others): (Vec<_>, Vec<_>) =
         chosen.into_iter().partition(|e| e.is_algebra_equation());
-    let writers: Vec<&str> = equations.iter().map(|e| e.writer.as_str()).collect();
-    let mut splits = split_by_writer(&writers, seed);
+    let mut splits = split_of(&equations, seed, scheme);
     let held_out: BTreeSet<String> = equations
         .iter()
         .zip(&splits)

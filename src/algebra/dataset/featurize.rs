@@ -118,6 +118,7 @@ pub fn featurize(
         name: name.to_string(),
         source: source.to_string(),
         seed,
+        split_scheme: Default::default(),
         image_size: fz.render.size,
         margin: fz.render.margin,
         stroke_width: fz.render.stroke_width,

@@ -47,7 +47,7 @@ pub use benchmarks::{from_crohme, Benchmark};
 pub use featurize::{featurize, symbol_features, SymbolFeatures};
 pub use format::{digest, to_conllu, FORMAT_VERSION};
 pub use nearest::{nearest_centroid_accuracy, nearest_neighbour_accuracy};
-pub use splits::{split_by_writer, writer_folds};
+pub use splits::{split_by_writer, writer_folds, SplitScheme};
 pub use stats::{stats, RecognizerStats, SizeSummary, Stats};
 
 use std::path::PathBuf;
@@ -153,6 +153,9 @@ pub struct DatasetMeta {
     pub source: String,
     /// Seed of the writer-disjoint split (and of generation, for synthetic data).
     pub seed: u64,
+    /// How the splits were drawn with `seed` (absent: by writer over all expressions).
+    #[serde(default, skip_serializing_if = "SplitScheme::is_default")]
+    pub split_scheme: SplitScheme,
     pub image_size: u32,
     pub margin: f32,
     pub stroke_width: f32,

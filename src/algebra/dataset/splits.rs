@@ -6,6 +6,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
 
 use super::{Dataset, Split};
 use crate::{Error, Result};
@@ -46,6 +47,60 @@ pub fn split_by_writer(writers: &[&str], seed: u64) -> Vec<Split> {
         }
     }
     out
+}
+
+/// How a benchmark's expressions are split into train / validation / test.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SplitScheme {
+    /// [`split_by_writer`] over all expressions.
+    #[default]
+    Writer,
+    /// [`split_by_writer`] within each collection (a writer's stratum is the collection of
+    /// their first expression), so that each split holds every collection's share: over all
+    /// of crohme-all, two MathBrush sessions of 164 and 75 expressions made its test split
+    /// one collection's.
+    CollectionWriter,
+}
+
+impl SplitScheme {
+    pub fn from_name(name: &str) -> Result<SplitScheme> {
+        match name {
+            "writer" => Ok(SplitScheme::Writer),
+            "collection-writer" => Ok(SplitScheme::CollectionWriter),
+            _ => Err(Error::invalid(format!(
+                "unknown split scheme {name:?} (writer, collection-writer)"
+            ))),
+        }
+    }
+
+    pub fn is_default(&self) -> bool {
+        *self == SplitScheme::default()
+    }
+
+    /// The split of items with these writers and collections (ids `collection/name`).
+    pub fn split(self, ids: &[&str], writers: &[&str], seed: u64) -> Vec<Split> {
+        if self == SplitScheme::Writer {
+            return split_by_writer(writers, seed);
+        }
+        let mut stratum_of: BTreeMap<&str, &str> = BTreeMap::new();
+        for (id, w) in ids.iter().zip(writers) {
+            let collection = id.split_once('/').map_or("", |(c, _)| c);
+            stratum_of.entry(w).or_insert(collection);
+        }
+        let mut strata: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+        for (i, w) in writers.iter().enumerate() {
+            strata.entry(stratum_of[w]).or_default().push(i);
+        }
+        let mut out = vec![Split::Train; writers.len()];
+        for items in strata.values() {
+            let ws: Vec<&str> = items.iter().map(|&i| writers[i]).collect();
+            for (&i, s) in items.iter().zip(split_by_writer(&ws, seed)) {
+                out[i] = s;
+            }
+        }
+        out
+    }
 }
 
 /// Writer-disjoint folds for cross-validation: the fold (`0..k`) of each item, folds about
@@ -106,6 +161,55 @@ impl Dataset {
 mod tests {
     use super::*;
     use std::collections::HashMap;
+
+    /// Within each collection, each split gets about its share (whole writers), and a writer
+    /// who wrote in two collections stays in one split.
+    #[test]
+    fn collection_writer_split_stratifies_by_collection() {
+        let mut ids = Vec::new();
+        let mut writers = Vec::new();
+        for (c, n_writers) in [("A", 40), ("B", 20)] {
+            for w in 0..n_writers {
+                for k in 0..5 {
+                    ids.push(format!("{c}/{w}-{k}"));
+                    writers.push(format!("{c}{w}"));
+                }
+            }
+        }
+        // A writer of collection A also wrote in B.
+        ids.push("B/extra".into());
+        writers.push("A3".into());
+        let ids: Vec<&str> = ids.iter().map(|s| s.as_str()).collect();
+        let ws: Vec<&str> = writers.iter().map(|s| s.as_str()).collect();
+        let out = SplitScheme::CollectionWriter.split(&ids, &ws, 7);
+        for c in ["A/", "B/"] {
+            let mut n = [0usize; 3];
+            for (id, s) in ids.iter().zip(&out) {
+                if id.starts_with(c) {
+                    n[Split::ALL.iter().position(|x| x == s).unwrap()] += 1;
+                }
+            }
+            let total: usize = n.iter().sum();
+            assert!(
+                n[1] * 10 >= total * 8 / 10 && n[2] * 10 >= total * 8 / 10,
+                "{c} {n:?}"
+            );
+        }
+        let mut split_of: HashMap<&str, Split> = HashMap::new();
+        for (w, s) in ws.iter().zip(&out) {
+            assert_eq!(
+                *split_of.entry(w).or_insert(*s),
+                *s,
+                "writer {w} in two splits"
+            );
+        }
+        assert_eq!(out, SplitScheme::CollectionWriter.split(&ids, &ws, 7));
+        assert_eq!(
+            SplitScheme::Writer.split(&ids, &ws, 7),
+            split_by_writer(&ws, 7)
+        );
+        assert!(SplitScheme::from_name("by-pen").is_err());
+    }
 
     #[test]
     fn writer_disjoint_seeded_split() {
