@@ -21,6 +21,9 @@ fn smoke_benchmark_reports_every_figure() {
     // One seq2seq row per (length, batch) and one MLP row per batch.
     assert_eq!(r.passes.len(), 2 + 2);
     assert!(r.text().contains("training iteration"));
+    assert!(r.text().contains("conv recognizer"));
+    let c = &r.recognizer_conv;
+    assert!(c.forward_backward_ms > 0.0 && c.gflops.is_finite() && c.gflops > 0.0);
     assert!(
         r.bilstm_params > r.seq2seq_params,
         "the backward encoder and wider decoder"

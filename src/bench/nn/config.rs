@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use crate::nn::convnet::ConvNetConfig;
 use crate::{Error, Result};
 
 /// Sizes and repetitions.
@@ -23,6 +24,10 @@ pub struct BenchConfig {
     /// Symbols per equation in the training-iteration benchmark.
     pub symbols: usize,
     pub cg_iters: usize,
+    /// The convolutional recognizer's network: raster side, channels per block, side inputs
+    /// (HoG, box shape, pen features), classes, and the minibatch it trains on.
+    pub conv: ConvNetConfig,
+    pub conv_batch: usize,
     pub repeats: usize,
     pub seed: u64,
 }
@@ -40,6 +45,15 @@ impl Default for BenchConfig {
             k: 50,
             symbols: 10,
             cg_iters: 10,
+            conv: ConvNetConfig {
+                size: 32,
+                channels: vec![16, 32, 64],
+                kernel: 3,
+                side: 324 + 3 + 165,
+                hidden: vec![512],
+                classes: 101,
+            },
+            conv_batch: 64,
             repeats: 5,
             seed: 7,
         }
@@ -60,6 +74,15 @@ impl BenchConfig {
             k: 4,
             symbols: 3,
             cg_iters: 3,
+            conv: ConvNetConfig {
+                size: 8,
+                channels: vec![2, 3],
+                kernel: 3,
+                side: 4,
+                hidden: vec![5],
+                classes: 3,
+            },
+            conv_batch: 4,
             repeats: 1,
             seed: 1,
         }
@@ -74,6 +97,7 @@ impl BenchConfig {
             self.k,
             self.symbols,
             self.cg_iters,
+            self.conv_batch,
             self.repeats,
         ];
         if all.contains(&0)

@@ -7,9 +7,10 @@
 //! `report.rs` ([`BenchReport`], [`PassTiming`], the text summary); each benchmark in its own
 //! file: `passes.rs` (forward and backward passes, the reference LSTM), `solves.rs` (score
 //! vectors and natural-gradient solves), `iteration.rs` (whole training iterations),
-//! `peak.rs` (one core's peak). [`run`] runs them in that order from one seeded generator.
+//! `peak.rs` (one core's peak), `conv.rs` (the convolutional recognizer's network). [`run`] runs them in that order from one seeded generator.
 
 mod config;
+mod conv;
 mod harness;
 mod iteration;
 mod passes;
@@ -18,6 +19,7 @@ mod report;
 mod solves;
 
 pub use config::BenchConfig;
+pub use conv::ConvTiming;
 pub use report::{BenchReport, PassTiming};
 
 use rand::rngs::StdRng;
@@ -60,6 +62,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
     let (s2s_solves, mlp_solves) =
         solves::scores_and_solves(cfg, (&s2s, &ps), (&mlp, &pm), &mut rng)?;
     let it = iteration::iterations(cfg, &s2s)?;
+    let recognizer_conv = conv::conv_passes(cfg, &mut rng)?;
     let (peak_gflops_measured, peak_gflops_theoretical, peak_note) = peak::peak(cfg.repeats)?;
     Ok(BenchReport {
         config: cfg.clone(),
@@ -87,6 +90,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         bilstm_params: it.bilstm_params,
         bilstm_pointers: it.bilstm_pointers,
         gflops: gflops_k,
+        recognizer_conv,
         peak_gflops_measured,
         peak_gflops_theoretical,
         peak_note,

@@ -61,6 +61,8 @@ pub struct BenchReport {
     pub bilstm_pointers: usize,
     /// LSTM matrix-product GFLOP/s in the seq2seq forward+backward at batch K.
     pub gflops: f64,
+    /// The convolutional recognizer's network at its minibatch.
+    pub recognizer_conv: super::ConvTiming,
     /// Measured single-thread sgemm rate on 1024^3 (same kernel): the practical peak of one core.
     pub peak_gflops_measured: f64,
     /// cores x GHz x f32 FLOP/cycle (2 FMA units x SIMD lanes x 2), from /proc/cpuinfo.
@@ -121,6 +123,11 @@ impl BenchReport {
         s += &format!(
             "bilstm training iteration ({} parameters, {} pointed items): {:.1} ms with Woodbury\n",
             self.bilstm_params, self.bilstm_pointers, self.bilstm_iteration_ms
+        );
+        let c = &self.recognizer_conv;
+        s += &format!(
+            "conv recognizer ({} parameters, batch {}): forward {:.1} ms, forward+backward {:.1} ms ({:.1} GFLOP/s)\n",
+            c.params, c.batch, c.forward_ms, c.forward_backward_ms, c.gflops
         );
         s += &format!(
             "LSTM products: {:.1} GFLOP/s; peak of one core: {:.1} GFLOP/s measured, {} theoretical\n({})\n",
