@@ -652,6 +652,7 @@ fn a_convolutional_recognizer_trains_evaluates_and_parses() {
         ])
         .args(["--set", "recognizer.hidden=[32]"])
         .args(["--set", "recognizer.conv.channels=[4, 8]"])
+        .args(["--set", "recognizer.context=true"])
         .output()
         .unwrap());
     assert_eq!(

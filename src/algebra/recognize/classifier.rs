@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::RecognizerConfig;
 use super::conv;
-use super::inputs::{inputs, Columns, SHAPE_DIM};
+use super::inputs::{inputs_with, Columns, SHAPE_DIM};
 use super::temperature::temper;
 use crate::error::{Error, Result};
 use crate::nn::convnet::ConvNetConfig;
@@ -47,6 +47,9 @@ pub struct SymbolClassifier {
     /// after the online features) and `network` is unused.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     conv: Option<ConvNetConfig>,
+    /// Whether its rows hold the neighbour geometry after the box shape.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    context: bool,
 }
 
 impl SymbolClassifier {
@@ -65,6 +68,7 @@ impl SymbolClassifier {
         let Columns {
             ink: ink_dim,
             raster,
+            context,
         } = cols;
         if cfg.conv.is_some() != (raster > 0) {
             return Err(Error::invalid(format!(
@@ -126,6 +130,7 @@ impl SymbolClassifier {
             network,
             ink_dim,
             temperature: 1.0,
+            context,
             conv: cfg
                 .conv
                 .as_ref()
@@ -205,7 +210,12 @@ impl SymbolClassifier {
                 }
             )));
         }
-        let x = inputs(hog, geometry, ink.slice(s![.., ..self.ink_dim]))?;
+        let x = inputs_with(
+            hog,
+            geometry,
+            ink.slice(s![.., ..self.ink_dim]),
+            self.context,
+        )?;
         let pixels = self.raster() * self.raster();
         if pixels == 0 {
             return Ok(x);
@@ -401,6 +411,7 @@ pub fn fraction_right(predicted: &[usize], y: &[usize]) -> f64 {
 mod tests {
     use super::*;
     use crate::algebra::recognize::config::Temperature;
+    use crate::algebra::recognize::inputs;
     use rand_distr::{Distribution, Normal};
 
     /// Three classes of noisy prototypes in a 12-wide "HoG", with box sizes.

@@ -42,6 +42,10 @@ pub struct RecognizerConfig {
     /// the posteriors as they are.
     #[serde(skip_serializing_if = "Temperature::is_default")]
     pub temperature: Temperature,
+    /// Read the symbol's neighbours' geometry beside its own
+    /// ([`context_rows`](super::context_rows)).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub context: bool,
     /// A convolutional network over each symbol's raster, its features joined with the rows
     /// above (HoG, box shape, pen features) before the `hidden` layers; `None`: the MLP alone.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -133,6 +137,7 @@ impl Default for RecognizerConfig {
             extra_data: None,
             temperature: Temperature::default(),
             conv: None,
+            context: false,
         }
     }
 }

@@ -196,7 +196,10 @@ mod tests {
     fn learns_shapes_from_rasters_and_is_seeded() {
         let (x, y) = strokes(240, 1);
         let classes: Vec<String> = ["|", "-", "/"].map(String::from).to_vec();
-        let cols = Columns { ink: 0, raster: 12 };
+        let cols = Columns {
+            raster: 12,
+            ..Columns::default()
+        };
         let fit = |seed| SymbolClassifier::fit(x.view(), &y, classes.clone(), cols, &small(), seed);
         let clf = fit(7).unwrap();
         assert_eq!(clf.raster(), 12);

@@ -34,6 +34,7 @@ pub use classifier::{accuracy, fraction_right, SymbolClassifier};
 pub use config::{ConvSettings, RecognizerConfig, Temperature};
 pub use extra_data::ExtraData;
 pub use inputs::{
-    columns_for, expression_rows, ink_dim_for, inputs, split_rows, symbol_rows, Columns, SHAPE_DIM,
+    columns_for, context_rows, expression_rows, ink_dim_for, inputs, inputs_with, split_rows,
+    symbol_rows, Columns, CONTEXT_DIM, SHAPE_DIM,
 };
 pub use temperature::{fit_temperature, temper, tempered_nll, TEMPERATURE_RANGE};

@@ -29,7 +29,9 @@ pub(super) fn conv_passes(cfg: &BenchConfig, rng: &mut StdRng) -> Result<ConvTim
     let px = Array2::from_shape_fn((b, c.size * c.size), |_| rng.random_range(0.0..1.0f32));
     let side = Array2::from_shape_fn((b, c.side), |_| rng.random_range(-1.0..1.0f32));
     let labels: Vec<usize> = (0..b).map(|_| rng.random_range(0..c.classes)).collect();
-    let forward = time_ms(cfg.repeats, || net.probabilities(&flat, px.view(), side.view()))?;
+    let forward = time_ms(cfg.repeats, || {
+        net.probabilities(&flat, px.view(), side.view())
+    })?;
     let half = b.div_ceil(2);
     let part = |r: std::ops::Range<usize>| {
         net.loss_and_gradient(
