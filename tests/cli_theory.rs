@@ -1,4 +1,5 @@
-//! `theory gap` at `scripts/gap.sh --quick` sizes: its files, its JSON, and clear errors.
+//! `theory gap` at `scripts/gap.sh --quick` sizes and `theory api` at a small depth: their
+//! files, their JSON, and clear errors.
 
 use std::process::Command;
 
@@ -66,6 +67,79 @@ fn theory_gap_bad_settings_are_clear_errors() {
             .arg(std::env::temp_dir().join("aggrevated-theory-never"))
             .output()
             .unwrap();
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn theory_api_prints_every_members_costs_gap_and_the_weak_step() {
+    let args = [
+        "theory",
+        "api",
+        "--mdp",
+        "tree",
+        "--depth",
+        "4",
+        "--iterations",
+        "40",
+    ];
+    let o = bin()
+        .args(args)
+        .args(["--seeds", "1,2", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let runs = v["runs"].as_array().unwrap();
+    // 5 members x 2 seeds, each with J(pi_0) ... J(pi_40).
+    assert_eq!(runs.len(), 10);
+    for r in runs {
+        let costs = r["costs"].as_array().unwrap();
+        assert_eq!(costs.len(), 41);
+        let gap = r["gap"].as_f64().unwrap();
+        assert!((0.0..0.05).contains(&gap), "{r}");
+        if r["member"] == "cpi" {
+            assert_eq!(r["increases"], 0, "{r}");
+        }
+    }
+    assert_eq!(runs[0]["member"], "aggrevate");
+    assert_eq!(runs[0]["gap"].as_f64().unwrap(), 0.0);
+    for w in v["weak"].as_array().unwrap() {
+        let (weak, step) = (
+            w["exact"]["weak"].as_f64().unwrap(),
+            w["exact"]["improved"].as_f64().unwrap(),
+        );
+        assert!(step < weak, "{w}");
+    }
+    let md = bin().args(args).args(["--seeds", "1,2"]).output().unwrap();
+    let text = String::from_utf8_lossy(&md.stdout);
+    assert!(
+        text.contains("| npg-ipw |") && text.contains("J(step), exact"),
+        "{text}"
+    );
+    // The same settings give the same numbers.
+    let again = bin()
+        .args(args)
+        .args(["--seeds", "1,2", "--json"])
+        .output()
+        .unwrap();
+    let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(v["runs"], w["runs"]);
+}
+
+#[test]
+fn theory_api_bad_settings_are_clear_errors() {
+    for (flag, says) in [
+        ("--depth=0", "depth 0"),
+        ("--iterations=0", "0 iterations"),
+        ("--mdp=grid", "grid"),
+        ("--estimator=td", "td"),
+        ("--weak-p=2", "p 2"),
+    ] {
+        let o = bin().args(["theory", "api", flag]).output().unwrap();
         assert!(!o.status.success());
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains(says), "{err}");

@@ -82,7 +82,7 @@ pub enum Command {
     /// The fuzz harness: mutated inputs of every file format read, counted by outcome.
     Fuzz(fuzz::Args),
     /// The paper's Section 5 on tabular MDPs: `theory gap` measures the regret of imitation
-    /// against RL on the tree MDP.
+    /// against RL on the tree MDP; `theory api` the approximate-policy-improvement family.
     Theory {
         #[command(subcommand)]
         cmd: theory::TheoryCommand,

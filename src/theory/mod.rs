@@ -8,6 +8,9 @@
 //! - [`il`]: AggreVaTe with follow-the-leader and AggreVaTeD with weighted majority.
 //! - [`rl`]: REINFORCE and UCB-Q (Jin et al. 2018), which see only sampled costs.
 //! - [`gap`] and [`gap_report`]: the regret-against-N-and-K measurement behind `aggrevated theory gap`.
+//! - [`api`]: approximate policy improvement as parts (advantage estimator, policy
+//!   representation, update) and its members (AggreVaTe, CPI, boosting, the natural gradient),
+//!   behind `aggrevated theory api`.
 //!
 //! The tabular learners are their own module, not learners of [`crate::imitation`]'s task
 //! interface: the theorems are about policies indexed by (step, state) and regrets computed
@@ -15,6 +18,7 @@
 //! scores) neither need nor expose. Each learner reads only what its theorem allows: the IL
 //! learners the oracle's Q* at the states they visit, the RL learners the sampled costs.
 
+pub mod api;
 pub mod dp;
 pub mod gap;
 mod gap_plot;
@@ -25,6 +29,8 @@ pub mod mdp;
 pub mod oracle;
 pub mod rl;
 
+#[cfg(test)]
+mod tests_api;
 #[cfg(test)]
 mod tests_dp;
 #[cfg(test)]
