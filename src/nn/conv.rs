@@ -85,39 +85,48 @@ impl Conv2d {
         self.b.slice_mut(flat).fill(F::zero());
     }
 
-    /// The `(N*H*W) x (k*k*C)` patch matrix of `x` (`N x (H*W*C)`), zeros outside the image.
-    pub fn im2col<F: Real>(&self, x: ArrayView2<F>) -> Array2<F> {
+    /// Calls `f(row, pixel, slot)` for every in-image entry of every patch of one image: patch
+    /// `row` (pixel-major), the source pixel's offset in the image and the slot's offset in the
+    /// patch row, each `C` wide. im2col copies along these pairs and col2im adds back along
+    /// them, which is what makes one the other's adjoint.
+    fn for_each_patch_entry(&self, mut f: impl FnMut(usize, usize, usize)) {
         let Shape {
             height: h,
             width: w,
             channels: c,
         } = self.input;
         let (k, pad) = (self.kernel, self.kernel / 2);
-        let n = x.nrows();
-        let mut cols = Array2::zeros((n * h * w, k * k * c));
-        for (e, img) in x.outer_iter().enumerate() {
-            let img = img.as_slice().expect("contiguous rows");
-            for i in 0..h {
-                for j in 0..w {
-                    let mut row = cols.row_mut((e * h + i) * w + j);
-                    let row = row.as_slice_mut().expect("contiguous");
-                    for di in 0..k {
-                        let ii = (i + di).wrapping_sub(pad);
-                        if ii >= h {
-                            continue;
-                        }
-                        for dj in 0..k {
-                            let jj = (j + dj).wrapping_sub(pad);
-                            if jj >= w {
-                                continue;
-                            }
-                            let src = (ii * w + jj) * c;
-                            let dst = (di * k + dj) * c;
-                            row[dst..dst + c].copy_from_slice(&img[src..src + c]);
+        for i in 0..h {
+            for j in 0..w {
+                for di in 0..k {
+                    let ii = (i + di).wrapping_sub(pad);
+                    if ii >= h {
+                        continue;
+                    }
+                    for dj in 0..k {
+                        let jj = (j + dj).wrapping_sub(pad);
+                        if jj < w {
+                            f(i * w + j, (ii * w + jj) * c, (di * k + dj) * c);
                         }
                     }
                 }
             }
+        }
+    }
+
+    /// The `(N*H*W) x (k*k*C)` patch matrix of `x` (`N x (H*W*C)`), zeros outside the image.
+    pub fn im2col<F: Real>(&self, x: ArrayView2<F>) -> Array2<F> {
+        let (hw, c, k) = (self.input.pixels(), self.input.channels, self.kernel);
+        let mut cols = Array2::zeros((x.nrows() * hw, k * k * c));
+        let width = cols.ncols();
+        let out = cols.as_slice_mut().expect("fresh array");
+        for (e, img) in x.outer_iter().enumerate() {
+            let img = img.as_slice().expect("contiguous rows");
+            let base = e * hw * width;
+            self.for_each_patch_entry(|row, src, dst| {
+                let at = base + row * width + dst;
+                out[at..at + c].copy_from_slice(&img[src..src + c]);
+            });
         }
         cols
     }
@@ -169,38 +178,19 @@ impl Conv2d {
 
     /// The adjoint of [`Conv2d::im2col`]: each patch entry added back onto its pixel.
     fn col2im<F: Real>(&self, dcols: ArrayView2<F>, n: usize) -> Array2<F> {
-        let Shape {
-            height: h,
-            width: w,
-            channels: c,
-        } = self.input;
-        let (k, pad) = (self.kernel, self.kernel / 2);
+        let (hw, c) = (self.input.pixels(), self.input.channels);
+        let width = dcols.ncols();
+        let dcols = dcols.as_slice().expect("contiguous");
         let mut dx = Array2::zeros((n, self.input.len()));
         for (e, mut img) in dx.outer_iter_mut().enumerate() {
             let img = img.as_slice_mut().expect("contiguous");
-            for i in 0..h {
-                for j in 0..w {
-                    let row = dcols.row((e * h + i) * w + j);
-                    let row = row.as_slice().expect("contiguous");
-                    for di in 0..k {
-                        let ii = (i + di).wrapping_sub(pad);
-                        if ii >= h {
-                            continue;
-                        }
-                        for dj in 0..k {
-                            let jj = (j + dj).wrapping_sub(pad);
-                            if jj >= w {
-                                continue;
-                            }
-                            let dst = (ii * w + jj) * c;
-                            let src = (di * k + dj) * c;
-                            for (a, b) in img[dst..dst + c].iter_mut().zip(&row[src..src + c]) {
-                                *a += *b;
-                            }
-                        }
-                    }
+            let base = e * hw * width;
+            self.for_each_patch_entry(|row, dst, src| {
+                let at = base + row * width + src;
+                for (a, b) in img[dst..dst + c].iter_mut().zip(&dcols[at..at + c]) {
+                    *a += *b;
                 }
-            }
+            });
         }
         dx
     }
