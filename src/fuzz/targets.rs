@@ -87,10 +87,11 @@ const LG: &str = "# IUD, x^2+1\n# Objects(4):\nO, x_1, x, 1.0, 0, 1\nO, 2_1, 2, 
 O, +_1, +, 1.0, 3, 4\nO, 1_1, 1, 1.0, 5\n\n# Relations from SRT:\nR, x_1, 2_1, Sup, 1.0\n\
 R, x_1, +_1, Right, 1.0\nR, +_1, 1_1, Right, 1.0\n";
 
-const CONFIGS: [&str; 3] = [
+const CONFIGS: [&str; 4] = [
     include_str!("../../configs/table1/aggrevated-seq2seq.toml"),
     include_str!("../../configs/control/hopper.toml"),
     include_str!("../../configs/paper-aggrevated-natural.toml"),
+    include_str!("../../configs/recognizer/conv.toml"),
 ];
 
 /// The files of a prepared dataset that an input may replace.
