@@ -269,6 +269,36 @@ impl ConvNet {
         }
         Ok((loss, grad))
     }
+
+    /// [`ConvNet::loss_and_gradient`] of the rows' two halves on two threads, summed: what a
+    /// minibatch step costs on two cores (one row: one thread).
+    pub fn loss_and_gradient_halves<F: Real>(
+        &self,
+        flat: &[F],
+        pixels: ArrayView2<F>,
+        side: ArrayView2<F>,
+        labels: &[usize],
+        weight: F,
+    ) -> Result<(F, Vec<F>)> {
+        let b = pixels.nrows();
+        let part = |r: std::ops::Range<usize>| {
+            self.loss_and_gradient(
+                flat,
+                pixels.slice(s![r.clone(), ..]),
+                side.slice(s![r.clone(), ..]),
+                labels.get(r.clone()).unwrap_or(&[]),
+                weight,
+            )
+        };
+        if b < 2 {
+            return part(0..b);
+        }
+        let half = b.div_ceil(2);
+        let (a, c) = rayon::join(|| part(0..half), || part(half..b));
+        let ((la, mut grad), (lc, gc)) = (a?, c?);
+        grad.iter_mut().zip(&gc).for_each(|(g, v)| *g += *v);
+        Ok((la + lc, grad))
+    }
 }
 
 fn softmax_rows<F: Real>(z: &mut Array2<F>) {

@@ -43,8 +43,13 @@ pub fn with_rasters(
     instances
         .into_iter()
         .zip(ds.split(split))
-        .map(|(inst, e)| inst.with_raster(raster_rows(ds, [e], |_| true)?))
+        .map(|(inst, e)| with_raster_of(ds, e, inst))
         .collect()
+}
+
+/// `inst` with the rasters of `e`, its expression.
+fn with_raster_of(ds: &Dataset, e: &Expression, inst: ParseInstance) -> Result<ParseInstance> {
+    inst.with_raster(raster_rows(ds, [e], |_| true)?)
 }
 
 /// `inst` with the appearance `clf`'s posteriors of its symbols (from its HoG and geometry) give.
@@ -135,20 +140,21 @@ fn split_instances(
     }
     let clf = classifier
         .ok_or_else(|| Error::invalid("posterior appearance needs a symbol recognizer"))?;
-    let plain = if clf.raster() > 0 {
-        with_rasters(ds, split, plain)?
-    } else {
-        plain
-    };
     plain
         .into_iter()
-        .map(|inst| match out_of_fold.and_then(|m| m.get(&inst.id)) {
-            Some(p) if split == Split::Train => {
-                let p = p.clone();
-                with_posteriors(inst, p.view(), appearance)
-            }
-            _ => recognized(inst, clf, appearance),
-        })
+        .zip(ds.split(split))
+        .map(
+            |(inst, e)| match out_of_fold.and_then(|m| m.get(&inst.id)) {
+                Some(p) if split == Split::Train => {
+                    let p = p.clone();
+                    with_posteriors(inst, p.view(), appearance)
+                }
+                // Only the instances recognized here read their images (the training split's come
+                // with out-of-fold posteriors, from a fit that read them already).
+                _ if clf.raster() > 0 => recognized(with_raster_of(ds, e, inst)?, clf, appearance),
+                _ => recognized(inst, clf, appearance),
+            },
+        )
         .collect()
 }
 

@@ -1,20 +1,18 @@
 //! The trained classifier: input standardisation, a ReLU MLP (or several, averaged) fitted with
 //! Adam on minibatch cross-entropy, its posteriors and predictions.
 
-use ndarray::{s, Array2, Array3, ArrayView2, Axis};
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
+use ndarray::{s, Array2, ArrayView2, Axis};
 use serde::{Deserialize, Serialize};
 
 use super::config::RecognizerConfig;
 use super::conv;
 use super::inputs::{inputs_with, Columns, SHAPE_DIM};
+use super::mlp_fit::train;
 use super::temperature::temper;
 use crate::error::{Error, Result};
 use crate::nn::convnet::ConvNetConfig;
 use crate::nn::{
-    Actions, Activation, AdamConfig, DistBatch, EpisodeBatch, HeadConfig, MlpPolicy,
-    MlpPolicyConfig, Objective, Policy,
+    Activation, DistBatch, EpisodeBatch, HeadConfig, MlpPolicy, MlpPolicyConfig, Policy,
 };
 
 fn is_one(t: &f64) -> bool {
@@ -250,13 +248,7 @@ impl SymbolClassifier {
             return self.conv_posteriors(cfg, x);
         }
         let policy: MlpPolicy = self.network.build()?;
-        let need = Policy::<f32>::num_params(&policy);
-        if let Some(bad) = self.members().find(|p| p.len() != need) {
-            return Err(Error::invalid(format!(
-                "recognizer has {} parameters, its network needs {need}",
-                bad.len()
-            )));
-        }
+        self.check_members(Policy::<f32>::num_params(&policy))?;
         let z = self.standardise(x);
         let batch = EpisodeBatch {
             obs: z.insert_axis(Axis(0)),
@@ -271,20 +263,30 @@ impl SymbolClassifier {
                 DistBatch::Gaussian { .. } => unreachable!("a categorical head"),
             }
         }
-        let mut mean = mean / self.num_members() as f32;
+        Ok(self.mean_of(mean))
+    }
+
+    /// Error unless every member has the `need` parameters of its network.
+    fn check_members(&self, need: usize) -> Result<()> {
+        if let Some(bad) = self.members().find(|p| p.len() != need) {
+            return Err(Error::invalid(format!(
+                "recognizer has {} parameters, its network needs {need}",
+                bad.len()
+            )));
+        }
+        Ok(())
+    }
+
+    /// The members' summed posteriors `sum`, averaged and tempered.
+    fn mean_of(&self, sum: Array2<f32>) -> Array2<f32> {
+        let mut mean = sum / self.num_members() as f32;
         temper(&mut mean, self.temperature);
-        Ok(mean)
+        mean
     }
 
     fn conv_posteriors(&self, cfg: &ConvNetConfig, x: ArrayView2<f32>) -> Result<Array2<f32>> {
         let net = cfg.build()?;
-        if let Some(bad) = self.members().find(|p| p.len() != net.num_params()) {
-            return Err(Error::invalid(format!(
-                "recognizer has {} parameters, its network needs {}",
-                bad.len(),
-                net.num_params()
-            )));
-        }
+        self.check_members(net.num_params())?;
         let d = self.mean.len();
         let z = self.standardise(x.slice(s![.., ..d]));
         let px = x.slice(s![.., d..]);
@@ -303,9 +305,7 @@ impl SymbolClassifier {
                 m += &p;
             }
         }
-        let mut mean = mean / self.num_members() as f32;
-        temper(&mut mean, self.temperature);
-        Ok(mean)
+        Ok(self.mean_of(mean))
     }
 
     /// The same classifier with its posteriors tempered by `t` (see [`temper`]).
@@ -333,69 +333,6 @@ impl SymbolClassifier {
     }
 }
 
-/// One network fitted to standardised rows `z` from `seed`: Adam on minibatch cross-entropy.
-fn train(
-    policy: &MlpPolicy,
-    z: ArrayView2<f32>,
-    y: &[usize],
-    cfg: &RecognizerConfig,
-    seed: u64,
-) -> Result<Vec<f32>> {
-    let (n, d) = z.dim();
-    let mut params = Policy::<f32>::init_params(policy, seed);
-    let adam_cfg = AdamConfig {
-        lr: cfg.lr,
-        clip_norm: Some(10.0),
-        ..AdamConfig::default()
-    };
-    let mut adam = adam_cfg.build(params.len())?;
-    let mut rng = StdRng::seed_from_u64(seed ^ 0x5ec0_91e5);
-    let mut order: Vec<usize> = (0..n).collect();
-    let decay = (cfg.lr * cfg.weight_decay) as f32;
-    for epoch in 0..cfg.epochs {
-        for i in (1..n).rev() {
-            order.swap(i, rng.random_range(0..=i));
-        }
-        for chunk in order.chunks(cfg.batch) {
-            let b = chunk.len();
-            let mut obs = Array3::zeros((1, b, d));
-            let mut labels = Array2::zeros((1, b));
-            for (k, &i) in chunk.iter().enumerate() {
-                obs.slice_mut(s![0, k, ..]).assign(&z.row(i));
-                labels[[0, k]] = y[i];
-            }
-            let batch = EpisodeBatch {
-                obs,
-                lengths: vec![1; b],
-                legal: None,
-                context: None,
-            };
-            let adv = Array2::from_elem((1, b), -1.0 / b as f32);
-            let g = policy.gradients(
-                &params,
-                &batch,
-                &Objective::LogProbAdvantage {
-                    actions: &Actions::Discrete(labels),
-                    advantages: &adv,
-                },
-                None,
-            )?;
-            if !g.loss.is_finite() || g.grad.iter().any(|v| !v.is_finite()) {
-                return Err(Error::invalid(format!(
-                    "recognizer: non-finite loss or gradient in epoch {epoch}"
-                )));
-            }
-            adam.step(&mut params, &g.grad)?;
-            if decay > 0.0 {
-                for p in params.iter_mut() {
-                    *p -= decay * *p;
-                }
-            }
-        }
-    }
-    Ok(params)
-}
-
 /// Fraction of `x`'s rows classified as `y`.
 pub fn accuracy(clf: &SymbolClassifier, x: ArrayView2<f32>, y: &[usize]) -> Result<f64> {
     Ok(fraction_right(&clf.predict(x)?, y))
@@ -412,6 +349,8 @@ mod tests {
     use super::*;
     use crate::algebra::recognize::config::Temperature;
     use crate::algebra::recognize::inputs;
+    use rand::rngs::StdRng;
+    use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
 
     /// Three classes of noisy prototypes in a 12-wide "HoG", with box sizes.

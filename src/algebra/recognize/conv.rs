@@ -3,12 +3,13 @@
 //! rate, the two halves of each minibatch on two threads).
 
 use image::GrayImage;
-use ndarray::{s, Array2, ArrayView2};
+use ndarray::{Array2, ArrayView2};
 use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 
 use super::augment::distort;
 use super::config::{ConvSettings, RecognizerConfig};
+use super::mlp_fit::shuffle;
 use crate::algebra::dataset::{Dataset, Expression};
 use crate::error::{Error, Result};
 use crate::nn::convnet::{ConvNet, ConvNetConfig};
@@ -84,9 +85,7 @@ pub fn train(
     let steps = cfg.epochs * n.div_ceil(cfg.batch);
     let mut step = 0usize;
     for epoch in 0..cfg.epochs {
-        for i in (1..n).rev() {
-            order.swap(i, rng.random_range(0..=i));
-        }
+        shuffle(&mut order, &mut rng);
         for chunk in order.chunks(cfg.batch) {
             let b = chunk.len();
             let mut px = Array2::zeros((b, size * size));
@@ -103,27 +102,14 @@ pub fn train(
                 sd.row_mut(k).assign(&side.row(i));
                 labels.push(y[i]);
             }
-            let w = 1.0 / b as f32;
-            let half = b.div_ceil(2);
-            let part = |r: std::ops::Range<usize>| {
-                net.loss_and_gradient(
-                    &params,
-                    px.slice(s![r.clone(), ..]),
-                    sd.slice(s![r.clone(), ..]),
-                    &labels[r],
-                    w,
-                )
-            };
-            let (la, grad, lc) = if b < 2 {
-                let (l, g) = part(0..b)?;
-                (l, g, 0.0)
-            } else {
-                let (a, c) = rayon::join(|| part(0..half), || part(half..b));
-                let ((la, mut grad), (lc, gc)) = (a?, c?);
-                grad.iter_mut().zip(&gc).for_each(|(g, v)| *g += v);
-                (la, grad, lc)
-            };
-            if !(la + lc).is_finite() || grad.iter().any(|v| !v.is_finite()) {
+            let (loss, grad) = net.loss_and_gradient_halves(
+                &params,
+                px.view(),
+                sd.view(),
+                &labels,
+                1.0 / b as f32,
+            )?;
+            if !loss.is_finite() || grad.iter().any(|v| !v.is_finite()) {
                 return Err(Error::invalid(format!(
                     "recognizer: non-finite loss or gradient in epoch {epoch}"
                 )));
@@ -145,6 +131,8 @@ pub fn train(
 mod tests {
     use super::*;
     use crate::algebra::recognize::{accuracy, Columns, SymbolClassifier};
+    use ndarray::s;
+    use rand::RngExt;
     use rand_distr::{Distribution, Normal};
 
     /// Rows of three raster classes (a vertical, a horizontal and a diagonal stroke, shifted

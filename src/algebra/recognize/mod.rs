@@ -14,7 +14,8 @@
 //! # Modules
 //! - [`config`]: the hyperparameters ([`RecognizerConfig`], [`Temperature`]) and their checks.
 //! - [`inputs`](mod@inputs): the classifier's input rows from a dataset's symbols.
-//! - [`classifier`]: the network, its training and its posteriors ([`SymbolClassifier`]).
+//! - [`classifier`]: the network and its posteriors ([`SymbolClassifier`]); [`mlp_fit`]:
+//!   the MLP's training.
 //! - [`conv`]: the convolutional network's rasters and fit ([`ConvSettings`]); [`augment`]:
 //!   the seeded distortions of its training rasters.
 //! - [`temperature`]: tempering posteriors and fitting the temperature.
@@ -28,6 +29,7 @@ pub mod config;
 pub mod conv;
 pub mod extra_data;
 pub mod inputs;
+pub mod mlp_fit;
 pub mod temperature;
 
 pub use classifier::{accuracy, fraction_right, SymbolClassifier};

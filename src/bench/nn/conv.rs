@@ -1,7 +1,7 @@
 //! The convolutional recognizer's network at its training minibatch: forward, and forward +
 //! backward of the cross-entropy gradient, two threads splitting the minibatch as its fit does.
 
-use ndarray::{s, Array2};
+use ndarray::Array2;
 use rand::rngs::StdRng;
 use rand::RngExt;
 use serde::Serialize;
@@ -32,19 +32,8 @@ pub(super) fn conv_passes(cfg: &BenchConfig, rng: &mut StdRng) -> Result<ConvTim
     let forward = time_ms(cfg.repeats, || {
         net.probabilities(&flat, px.view(), side.view())
     })?;
-    let half = b.div_ceil(2);
-    let part = |r: std::ops::Range<usize>| {
-        net.loss_and_gradient(
-            &flat,
-            px.slice(s![r.clone(), ..]),
-            side.slice(s![r.clone(), ..]),
-            &labels[r],
-            1.0 / b as f32,
-        )
-    };
     let forward_backward = time_ms(cfg.repeats, || {
-        let (a, c) = rayon::join(|| part(0..half), || part(half..b));
-        Ok((a?, c?))
+        net.loss_and_gradient_halves(&flat, px.view(), side.view(), &labels, 1.0 / b as f32)
     })?;
     Ok(ConvTiming {
         params: net.num_params(),
