@@ -1,8 +1,10 @@
 //! `aggrevated bench`: speed measurements. `bench envs` times the control environments,
 //! `bench nn` the neural core (passes, score vectors, natural-gradient solves), `bench algebra`
-//! rendering, HoG and loading, `bench baselines` the symbol-recognition baselines.
+//! rendering, HoG and loading, `bench baselines` the symbol-recognition baselines, `bench reference` our side of the
+//! comparison with PyTorch (`scripts/bench_reference.sh`).
 
 use crate::bench::nn::{self as nn_bench, BenchConfig};
+use crate::bench::reference::{self, ReferenceConfig};
 use crate::control::EnvId;
 use crate::{Error, Result};
 use clap::Subcommand;
@@ -54,6 +56,23 @@ pub enum BenchCommand {
         #[arg(long)]
         smoke: bool,
     },
+    /// Our side of `scripts/bench_reference.sh`: writes a fixed batch at the paper's sizes and
+    /// what our seq2seq and MLP[1000] policies compute on it into DIR (for the PyTorch
+    /// reference to check and time), then times our regular and natural iterations on it.
+    Reference {
+        /// Directory for the fixture (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Timed repetitions per figure (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Tiny sizes, for checking the benchmark and the reference's agreement.
+        #[arg(long)]
+        smoke: bool,
+    },
 }
 
 /// `dirs`, or the shipped synthetic set.
@@ -86,6 +105,48 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
                 );
             } else {
                 out!("{}", r.text());
+            }
+            Ok(())
+        }
+        BenchCommand::Reference {
+            out,
+            json,
+            repeats,
+            smoke,
+        } => {
+            let mut cfg = if smoke {
+                ReferenceConfig::smoke()
+            } else {
+                ReferenceConfig::default()
+            };
+            cfg.repeats = repeats;
+            let r = reference::run(&cfg, &out)?;
+            if json {
+                outln!(
+                    "{}",
+                    serde_json::to_string(&r).map_err(|e| Error::invalid(e.to_string()))?
+                );
+            } else {
+                outln!(
+                    "threads {}; seq2seq {} parameters, MLP {}; {} episodes, {} steps",
+                    r.threads,
+                    r.seq2seq_params,
+                    r.mlp_params,
+                    r.config.k,
+                    r.steps
+                );
+                for (name, t) in [("seq2seq", &r.seq2seq), ("mlp", &r.mlp)] {
+                    let [a, b, c] = t.regular_phases_ms;
+                    let [d, e, f] = t.natural_phases_ms;
+                    outln!(
+                        "{name:<8} regular {:>8.1} ms (roll-out {a:.1}, gradient {b:.1}, update {c:.1})",
+                        t.regular_ms
+                    );
+                    outln!(
+                        "{name:<8} natural {:>8.1} ms (roll-out {d:.1}, gradient + scores {e:.1}, solve {f:.1})",
+                        t.natural_ms
+                    );
+                }
             }
             Ok(())
         }
