@@ -8,10 +8,11 @@
 //! (`[r | z | n]`), so the input projection of all steps is one product. The recurrent policy
 //! on it is in [`super::recurrent_policy`].
 
-use ndarray::{linalg::general_mat_mul, s, Array2, Array3, ArrayView2, ArrayView3, Axis};
+use ndarray::{s, Array2, Array3, ArrayView2, ArrayView3, Axis};
 use rand::rngs::StdRng;
 use rand::RngExt;
 
+use super::gemm::gemm;
 use super::layers::Linear;
 use super::params::{at_valid_steps, GradOp, Layout};
 use super::real::{sigmoid, tanh, Real};
@@ -192,7 +193,7 @@ impl Gru {
                 }
             }
             // dh_{t-1} = dh ⊙ z + dh_side U^T for rows that stepped; held rows keep dh.
-            general_mat_mul(
+            gemm(
                 one,
                 &dh_side.index_axis(Axis(0), t).select(Axis(0), &rows),
                 &u.t(),

@@ -1,10 +1,11 @@
 //! Linear layers and elementwise activations, forward and backward, on time-major batches.
 
-use ndarray::{linalg::general_mat_mul, Array2, Array3, ArrayView2, ArrayView3};
+use ndarray::{Array2, Array3, ArrayView2, ArrayView3};
 use rand::rngs::StdRng;
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
+use super::gemm::gemm;
 use super::params::{Block, GradOp, Layout};
 use super::real::{self, Real};
 
@@ -80,7 +81,7 @@ impl Linear {
     pub fn forward<F: Real>(&self, flat: &[F], x: ArrayView2<F>) -> Array2<F> {
         let mut y =
             Array2::from_shape_fn((x.nrows(), self.outputs()), |(_, j)| self.b.slice(flat)[j]);
-        general_mat_mul(F::one(), &x, &self.w.view(flat), F::one(), &mut y);
+        gemm(F::one(), &x, &self.w.view(flat), F::one(), &mut y);
         y
     }
 
@@ -98,7 +99,7 @@ impl Linear {
         let (t, b, n) = dy.dim();
         let dy2 = dy.into_shape_with_order((t * b, n)).expect("contiguous");
         let mut dx = Array2::zeros((t * b, self.inputs()));
-        general_mat_mul(F::one(), &dy2, &self.w.view(flat).t(), F::zero(), &mut dx);
+        gemm(F::one(), &dy2, &self.w.view(flat).t(), F::zero(), &mut dx);
         dx.into_shape_with_order((t, b, self.inputs()))
             .expect("contiguous")
     }

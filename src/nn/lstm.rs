@@ -3,12 +3,11 @@
 //! [`super::recurrent_policy`]; the seq2seq policy uses two (three with pointers) in
 //! [`super::seq2seq`].
 
-use ndarray::{
-    linalg::general_mat_mul, s, Array2, Array3, ArrayView2, ArrayView3, ArrayViewMut1, Axis,
-};
+use ndarray::{s, Array2, Array3, ArrayView2, ArrayView3, ArrayViewMut1, Axis};
 use rand::rngs::StdRng;
 use rand::RngExt;
 
+use super::gemm::gemm;
 use super::params::{at_valid_steps, Block, GradOp, Layout};
 use super::real::{sigmoid, tanh, Real};
 
@@ -93,7 +92,7 @@ impl Lstm {
         let x2 = x.into_shape_with_order((t * b, n)).expect("contiguous");
         let bias = self.b.slice(flat);
         let mut z = Array2::from_shape_fn((t * b, 4 * self.hidden), |(_, j)| bias[j]);
-        general_mat_mul(F::one(), &x2, &self.wx.view(flat), F::one(), &mut z);
+        gemm(F::one(), &x2, &self.wx.view(flat), F::one(), &mut z);
         z.into_shape_with_order((t, b, 4 * self.hidden))
             .expect("contiguous")
     }
@@ -140,7 +139,7 @@ impl Lstm {
         if rows.len() == b {
             let mut z = zx.to_owned();
             let mut tc = Array2::zeros(h.raw_dim());
-            general_mat_mul(F::one(), &h.view(), &self.wh.view(flat), F::one(), &mut z);
+            gemm(F::one(), &h.view(), &self.wh.view(flat), F::one(), &mut z);
             for (((zr, hr), cr), tr) in z
                 .outer_iter_mut()
                 .zip(h.outer_iter_mut())
@@ -153,7 +152,7 @@ impl Lstm {
         }
         // Only the active rows, gathered: the same arithmetic per row.
         let mut zc = zx.select(Axis(0), &rows);
-        general_mat_mul(
+        gemm(
             F::one(),
             &h.select(Axis(0), &rows),
             &self.wh.view(flat),
@@ -287,7 +286,7 @@ impl Lstm {
             }
             // dh_{t-1} = dz_t Wh^T for rows that stepped (gathered); held rows keep dh.
             let mut dh_prev = Array2::zeros((rows.len(), hd));
-            general_mat_mul(
+            gemm(
                 one,
                 &dz.index_axis(Axis(0), t).select(Axis(0), &rows),
                 &wh.t(),

@@ -122,7 +122,9 @@ impl<F: Real> Policy<F> for MlpPolicy {
     fn forward(&self, params: &[F], batch: &EpisodeBatch<F>) -> Result<Trace<F>> {
         self.layout.check(params.len(), "parameter vector")?;
         batch.check(self.config.obs_dim, None, &self.head)?;
-        let (out, cache) = self.mlp.forward(params, batch.obs.view());
+        let (out, cache) = self
+            .mlp
+            .forward_valid(params, batch.obs.view(), &batch.lengths);
         let dist = self
             .head
             .dist(params, out, batch.legal.as_ref(), &batch.lengths)?;

@@ -28,6 +28,7 @@ pub mod attention;
 mod common;
 pub mod conv;
 pub mod convnet;
+pub mod gemm;
 pub mod gradcheck;
 pub mod gru;
 pub mod heads;

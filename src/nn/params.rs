@@ -8,6 +8,7 @@ use ndarray::{
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::gemm::gemm;
 use super::real::Real;
 use crate::{Error, Result};
 
@@ -206,9 +207,9 @@ impl<F: Real> GradOp<'_, F> {
                     Some(rows) => {
                         let xs = flat2(x).select(Axis(0), &rows);
                         let ds = flat2(dy).select(Axis(0), &rows);
-                        general_mat_mul(F::one(), &xs.t(), &ds, beta, &mut w);
+                        gemm(F::one(), &xs.t(), &ds, beta, &mut w);
                     }
-                    None => general_mat_mul(F::one(), &flat2(x).t(), &flat2(dy), beta, &mut w),
+                    None => gemm(F::one(), &flat2(x).t(), &flat2(dy), beta, &mut w),
                 }
             }
             GradOp::Bias { dy, lengths, .. } => {

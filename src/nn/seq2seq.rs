@@ -16,7 +16,7 @@
 //! the pointer encoder's caches are in `pointer.rs`, below the
 //! [`Policy`] trait whose traces hold them.
 
-use ndarray::{linalg::general_mat_mul, s, Array2, Array3, ArrayView2, ArrayView3, Axis};
+use ndarray::{s, Array2, Array3, ArrayView2, ArrayView3, Axis};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 
@@ -26,6 +26,7 @@ use super::attention::Attention;
 use super::common::{
     check_positive, check_step_obs, head_ops, masked_d_out, reduce, step_dist, OUT_GAIN,
 };
+use super::gemm::gemm;
 use super::heads::{DistBatch, Head};
 use super::layers::Linear;
 use super::lstm::{Lstm, LstmCache};
@@ -451,7 +452,7 @@ impl Seq2SeqPolicy {
         let wx = self.decoder.wx.view(params);
         let wp = wx.slice(s![..np * w, ..]);
         let mut dx = Array2::zeros((t_max * b, np * w));
-        general_mat_mul(F::one(), &dz2, &wp.t(), F::zero(), &mut dx);
+        gemm(F::one(), &dz2, &wp.t(), F::zero(), &mut dx);
         let mut dm = Array3::zeros(p.reverse.memory.raw_dim());
         for t in 0..t_max {
             for r in 0..b {
