@@ -12,9 +12,10 @@ whole rows) and the same natural direction, then times the same two iterations:
 - natural: the same roll-out and gradient, the K score vectors grad log rho(tau_i), the
   Woodbury solve of (c^2 S^T S + lambda I) x = g and the KL-bounded step.
 
-Per-episode score vectors are the slow part of an autograd framework. Three ways are timed and
-the fastest counts: a forward and backward per episode ("loop"), K backward passes through one
-batched graph ("retain"), and torch.func's vmap of grad over a hand-written LSTM ("vmap").
+Per-episode score vectors are the slow part of an autograd framework. Two ways are timed and
+the faster counts: a forward and backward per episode ("loop") and torch.func's vmap of grad
+over a hand-written LSTM ("vmap"); a third, K backward passes through one batched graph
+("retain"), computes the agreement check's scores.
 
 Prints one JSON object. Usage: torch_reference.py FIXTURE_DIR --threads N [--repeats R]
 """
@@ -344,7 +345,10 @@ def timings(model, fx, ours, repeats, seed):
             for p in model.parameters():
                 p -= lr * p.grad
 
-    methods = {"loop": lambda: scores_loop(model, fx), "retain": lambda: scores_retain(model, fx)}
+    # K backwards through one graph ("retain", used by the agreement check) measured slowest of
+    # the three at the full size (6.7 s against 1.7 s per natural seq2seq iteration on 2
+    # threads), so it is not timed.
+    methods = {"loop": lambda: scores_loop(model, fx)}
     try:
         methods["vmap"] = scores_vmap_fn(model, fx)
     except Exception as e:  # noqa: BLE001 (reported, not fatal)
