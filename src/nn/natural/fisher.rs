@@ -93,9 +93,7 @@ impl<'a, F: Real> Fisher<'a, F> {
             .map(|c| {
                 let r = c * CHUNK..((c + 1) * CHUNK).min(d);
                 let blk = s.slice(s![.., r.clone()]);
-                let mut gm = Array2::<F>::zeros((k, k));
-                general_mat_mul(F::one(), &blk, &blk.t(), F::zero(), &mut gm);
-                (gm, blk.dot(&g.slice(s![r])))
+                (gram_of(blk), blk.dot(&g.slice(s![r])))
             })
             .collect();
         let mut gm = Array2::<F>::zeros((k, k));
@@ -118,12 +116,7 @@ impl<'a, F: Real> Fisher<'a, F> {
         let chunks = d.div_ceil(CHUNK);
         let parts: Vec<Array2<F>> = (0..chunks)
             .into_par_iter()
-            .map(|c| {
-                let blk = s.slice(s![.., c * CHUNK..((c + 1) * CHUNK).min(d)]);
-                let mut g = Array2::<F>::zeros((k, k));
-                general_mat_mul(F::one(), &blk, &blk.t(), F::zero(), &mut g);
-                g
-            })
+            .map(|c| gram_of(s.slice(s![.., c * CHUNK..((c + 1) * CHUNK).min(d)])))
             .collect();
         let mut g = Array2::<F>::zeros((k, k));
         for p in &parts {
@@ -132,6 +125,47 @@ impl<'a, F: Real> Fisher<'a, F> {
         g *= self.scale * self.scale;
         g
     }
+}
+
+/// `b b^T` from three products of its row halves (top-left, bottom-left, bottom-right) and
+/// the mirror of the bottom-left: 3/4 of one product's work. `fma(a, b, c) = fma(b, a, c)`, so
+/// one whole product is exactly symmetric and the mirror is bit-identical to it.
+pub(super) fn gram_of<F: Real>(b: ArrayView2<F>) -> Array2<F> {
+    let k = b.nrows();
+    let mut g = Array2::<F>::zeros((k, k));
+    let h = k / 2;
+    if h < 8 {
+        general_mat_mul(F::one(), &b, &b.t(), F::zero(), &mut g);
+        return g;
+    }
+    let (top, bottom) = (b.slice(s![..h, ..]), b.slice(s![h.., ..]));
+    general_mat_mul(
+        F::one(),
+        &top,
+        &top.t(),
+        F::zero(),
+        &mut g.slice_mut(s![..h, ..h]),
+    );
+    general_mat_mul(
+        F::one(),
+        &bottom,
+        &top.t(),
+        F::zero(),
+        &mut g.slice_mut(s![h.., ..h]),
+    );
+    general_mat_mul(
+        F::one(),
+        &bottom,
+        &bottom.t(),
+        F::zero(),
+        &mut g.slice_mut(s![h.., h..]),
+    );
+    for i in 0..h {
+        for j in h..k {
+            g[[i, j]] = g[[j, i]];
+        }
+    }
+    g
 }
 
 /// Error unless `g` fits the scores and is finite, and `lambda` is finite and >= 0.
@@ -152,4 +186,28 @@ pub(super) fn check_g<F: Real>(fisher: &Fisher<F>, g: &[F], lambda: F) -> Result
         )));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::rngs::StdRng;
+    use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn the_gram_from_row_halves_is_bit_identical_to_one_product() {
+        let mut rng = StdRng::seed_from_u64(5);
+        for &(k, d) in &[(50, 4096), (17, 300), (16, 33), (7, 100), (1, 5)] {
+            let b = Array2::from_shape_fn((k, d), |_| rng.random_range(-1.0..1.0f32));
+            let mut want = Array2::zeros((k, k));
+            general_mat_mul(1.0, &b, &b.t(), 0.0, &mut want);
+            let got = gram_of(b.view());
+            assert!(
+                want.iter()
+                    .zip(&got)
+                    .all(|(x, y)| x.to_bits() == y.to_bits()),
+                "K = {k}, d = {d}"
+            );
+        }
+    }
 }
