@@ -14,6 +14,7 @@ fn smoke_benchmark_reports_every_figure() {
         "seq2seq_cg_ms",
         "seq2seq_woodbury_ms",
         "peak_gflops_measured",
+        "peak_gflops_measured_threads",
     ] {
         let x = v[key].as_f64().unwrap_or_else(|| panic!("{key} missing"));
         assert!(x.is_finite() && x > 0.0, "{key} = {x}");

@@ -63,7 +63,8 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         solves::scores_and_solves(cfg, (&s2s, &ps), (&mlp, &pm), &mut rng)?;
     let it = iteration::iterations(cfg, &s2s)?;
     let recognizer_conv = conv::conv_passes(cfg, &mut rng)?;
-    let (peak_gflops_measured, peak_gflops_theoretical, peak_note) = peak::peak(cfg.repeats)?;
+    let (peak_gflops_measured, peak_gflops_measured_threads, peak_gflops_theoretical, peak_note) =
+        peak::peak(cfg.repeats)?;
     Ok(BenchReport {
         config: cfg.clone(),
         threads: rayon::current_num_threads(),
@@ -92,6 +93,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         gflops: gflops_k,
         recognizer_conv,
         peak_gflops_measured,
+        peak_gflops_measured_threads,
         peak_gflops_theoretical,
         peak_note,
     })

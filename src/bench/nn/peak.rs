@@ -5,8 +5,9 @@ use ndarray::{linalg::general_mat_mul, Array2};
 use super::harness::time_ms;
 use crate::Result;
 
-/// Measured and theoretical f32 peak of one core.
-pub(super) fn peak(repeats: usize) -> Result<(f64, Option<f64>, String)> {
+/// Measured f32 peak of one core, the same product split over the current threads, and the
+/// theoretical peak of one core.
+pub(super) fn peak(repeats: usize) -> Result<(f64, f64, Option<f64>, String)> {
     let n = 1024;
     let a = Array2::<f32>::from_elem((n, n), 0.5);
     let b = Array2::<f32>::from_elem((n, n), 0.25);
@@ -16,6 +17,11 @@ pub(super) fn peak(repeats: usize) -> Result<(f64, Option<f64>, String)> {
         Ok(c[[0, 0]])
     })?;
     let measured = 2.0 * (n as f64).powi(3) / (ms * 1e6);
+    let ms_threads = time_ms(repeats.max(3), || {
+        crate::nn::gemm::gemm(1.0, &a, &b, 0.0, &mut c);
+        Ok(c[[0, 0]])
+    })?;
+    let measured_threads = 2.0 * (n as f64).powi(3) / (ms_threads * 1e6);
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let mhz = info
         .lines()
@@ -32,10 +38,10 @@ pub(super) fn peak(repeats: usize) -> Result<(f64, Option<f64>, String)> {
     };
     let theoretical = mhz.map(|m| m / 1e3 * lanes * 2.0 * 2.0);
     let note = format!(
-        "measured: one thread, 1024^3 sgemm through ndarray/matrixmultiply; theoretical: one core at the \
+        "measured: one thread (and split over the threads by nn::gemm), 1024^3 sgemm through ndarray/matrixmultiply; theoretical: one core at the \
          /proc/cpuinfo clock ({} MHz) x {lanes} f32 lanes x 2 (FMA) x 2 FMA units (assumed); the machine has {} logical CPUs",
         mhz.map_or("?".to_string(), |m| format!("{m:.0}")),
         std::thread::available_parallelism().map_or(1, |n| n.get())
     );
-    Ok((measured, theoretical, note))
+    Ok((measured, measured_threads, theoretical, note))
 }

@@ -65,6 +65,9 @@ pub struct BenchReport {
     pub recognizer_conv: super::ConvTiming,
     /// Measured single-thread sgemm rate on 1024^3 (same kernel): the practical peak of one core.
     pub peak_gflops_measured: f64,
+    /// The same product through `nn::gemm` (split over the threads) at `threads`: the peak that
+    /// the passes above, measured at that thread count, compare with.
+    pub peak_gflops_measured_threads: f64,
     /// cores x GHz x f32 FLOP/cycle (2 FMA units x SIMD lanes x 2), from /proc/cpuinfo.
     pub peak_gflops_theoretical: Option<f64>,
     pub peak_note: String,
@@ -130,8 +133,11 @@ impl BenchReport {
             c.params, c.batch, c.forward_ms, c.forward_backward_ms, c.gflops
         );
         s += &format!(
-            "LSTM products: {:.1} GFLOP/s; peak of one core: {:.1} GFLOP/s measured, {} theoretical\n({})\n",
+            "LSTM products: {:.1} GFLOP/s ({:.0}% of {:.1} measured on {} threads); peak of one core: {:.1} GFLOP/s measured, {} theoretical\n({})\n",
             self.gflops,
+            100.0 * self.gflops / self.peak_gflops_measured_threads,
+            self.peak_gflops_measured_threads,
+            self.threads,
             self.peak_gflops_measured,
             self.peak_gflops_theoretical.map_or("?".into(), |v| format!("{v:.0}")),
             self.peak_note
