@@ -210,3 +210,59 @@ fn dropping_finished_episodes_leaves_each_episode_as_if_alone() {
         }
     }
 }
+
+/// Lockstep batches of any size, grouped by length (`rollout_batched`), give every episode what
+/// it gets alone: rows that finish early leave the others' probabilities bit for bit, and each
+/// episode keeps its own random stream whatever batch it lands in.
+#[test]
+fn lockstep_batches_of_any_size_leave_each_episode_as_if_alone() {
+    use aggrevated::imitation::policy::{NnActor, PolicyKind};
+    use aggrevated::imitation::rollout::rollout_batched;
+    // Lengths from 1 to 14: in one batch, the short ones finish long before the others.
+    let long: Vec<usize> = (0..14).collect();
+    let trees: Vec<&[usize]> = vec![&[0], &long, &TREES[0], &TREES[1], &TREES[2], &TREES[3]];
+    let features = FeatureSet::paper_seq2seq().with_pointers();
+    let t = parsing_task(features, 3, &trees);
+    let many: Vec<usize> = (0..15).map(|i| (i * 5) % t.len()).collect();
+    let length = |i: usize| t.instances()[i].len();
+    for kind in [
+        PolicyKind::Seq2Seq {
+            hidden: 8,
+            attention: false,
+        },
+        PolicyKind::Bilstm {
+            hidden: 8,
+            attention: true,
+        },
+        PolicyKind::Mlp { hidden: vec![16] },
+    ] {
+        let policy = kind.architecture(&t).unwrap().build::<f32>().unwrap();
+        let params = policy.init_params(5);
+        let actor = NnActor {
+            policy: policy.as_ref(),
+            params: &params,
+        };
+        for roll_in in [
+            RollIn::Greedy,
+            RollIn::Mixture { alpha: 0.3 },
+            RollIn::Uniform,
+        ] {
+            let rec = Record::default();
+            // Each episode alone (a batch of one per thread): the reference.
+            let alone = rollout(&t, Some(&actor), &many, roll_in, rec, 9, many.len()).unwrap();
+            for batch in [1, 2, 4, 64] {
+                let batched =
+                    rollout_batched(&t, Some(&actor), &many, roll_in, rec, 9, batch, length)
+                        .unwrap();
+                assert_eq!(batched.len(), many.len());
+                for (k, (a, b)) in batched.iter().zip(&alone).enumerate() {
+                    let what = format!("{} {roll_in:?} batch {batch} episode {k}", kind.name());
+                    assert_eq!(a.instance, b.instance, "{what}");
+                    assert_eq!(a.reset_seed, b.reset_seed, "{what}");
+                    assert_eq!(a.actions, b.actions, "{what}");
+                    assert_eq!(a.probs, b.probs, "{what}: bit-identical probabilities");
+                }
+            }
+        }
+    }
+}

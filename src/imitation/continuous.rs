@@ -22,13 +22,13 @@ struct Rows {
     costs: Vec<f64>,
 }
 
-/// One step-synchronous batch of a continuous task; `first` is the index of its first episode
-/// in the whole call.
+/// One step-synchronous batch of a continuous task; `episodes[k]` is the index of its episode
+/// `k` in the whole call (what keys its generator).
 pub(crate) fn rollout_batch<T: Task, P: Actor>(
     task: &T,
     actor: Option<&P>,
     instances: &[usize],
-    first: usize,
+    episodes: &[usize],
     roll_in: RollIn,
     record: Record,
     seed: u64,
@@ -43,7 +43,7 @@ pub(crate) fn rollout_batch<T: Task, P: Actor>(
         ));
     }
     let (d, od, b) = (low.len(), task.obs_dim(), instances.len());
-    let mut rngs: Vec<StdRng> = (0..b).map(|k| episode_rng(seed, first + k)).collect();
+    let mut rngs: Vec<StdRng> = episodes.iter().map(|&e| episode_rng(seed, e)).collect();
     let resets: Vec<u64> = rngs.iter_mut().map(|r| r.random()).collect();
     let mut states: Vec<T::State> = instances
         .iter()

@@ -32,6 +32,73 @@ pub fn rollout<T: Task, P: Actor>(
     seed: u64,
     threads: usize,
 ) -> Result<Vec<Trajectory>> {
+    check_roll_in(actor.is_some(), roll_in)?;
+    in_chunks(instances, threads, "a rollout thread", |first, part| {
+        let episodes: Vec<usize> = (first..first + part.len()).collect();
+        one_batch(task, actor, part, &episodes, roll_in, record, seed)
+    })
+}
+
+/// [`rollout`] in step-synchronous batches of `batch` episodes of similar `length` (an
+/// instance's expected number of steps), the batches spread over Rayon's threads (the caller's
+/// pool), longest first: batches wide enough for the policy's matrix products, whose rows end
+/// together rather than leaving a few long episodes to step alone, and enough of them to keep
+/// every thread busy. The result is [`rollout`]'s, in the order of `instances`: each episode
+/// draws from its generator by its place in `instances`, and the rows of a batch never mix.
+#[allow(clippy::too_many_arguments)]
+pub fn rollout_batched<T: Task, P: Actor>(
+    task: &T,
+    actor: Option<&P>,
+    instances: &[usize],
+    roll_in: RollIn,
+    record: Record,
+    seed: u64,
+    batch: usize,
+    length: impl Fn(usize) -> usize + Sync,
+) -> Result<Vec<Trajectory>> {
+    use rayon::prelude::*;
+    check_roll_in(actor.is_some(), roll_in)?;
+    if batch == 0 {
+        return Err(Error::invalid(
+            "a rollout batch must hold at least one episode",
+        ));
+    }
+    // Places in `instances`, longest first (a stable sort: ties keep their order).
+    let mut order: Vec<usize> = (0..instances.len()).collect();
+    order.sort_by_key(|&p| std::cmp::Reverse(length(instances[p])));
+    let parts: Vec<Vec<Trajectory>> = order
+        .par_chunks(batch)
+        .map(|places| {
+            let part: Vec<usize> = places.iter().map(|&p| instances[p]).collect();
+            one_batch(task, actor, &part, places, roll_in, record, seed)
+        })
+        .collect::<Result<_>>()?;
+    let mut out: Vec<Option<Trajectory>> = (0..instances.len()).map(|_| None).collect();
+    for (&p, t) in order.iter().zip(parts.into_iter().flatten()) {
+        out[p] = Some(t);
+    }
+    Ok(out.into_iter().map(|t| t.expect("every place")).collect())
+}
+
+/// One step-synchronous batch by the engine of the task's action space.
+fn one_batch<T: Task, P: Actor>(
+    task: &T,
+    actor: Option<&P>,
+    part: &[usize],
+    episodes: &[usize],
+    roll_in: RollIn,
+    record: Record,
+    seed: u64,
+) -> Result<Vec<Trajectory>> {
+    if task.action_space().is_continuous() {
+        continuous::rollout_batch(task, actor, part, episodes, roll_in, record, seed)
+    } else {
+        rollout_batch(task, actor, part, episodes, roll_in, record, seed)
+    }
+}
+
+/// Errors for a mixture weight outside [0, 1] and a roll-in that needs an absent actor.
+fn check_roll_in(has_actor: bool, roll_in: RollIn) -> Result<()> {
     if let RollIn::Mixture { alpha } = roll_in {
         if !(0.0..=1.0).contains(&alpha) {
             return Err(Error::invalid(format!(
@@ -44,17 +111,10 @@ pub fn rollout<T: Task, P: Actor>(
         RollIn::Greedy => true,
         RollIn::Mixture { alpha } => alpha < 1.0,
     };
-    if needs_actor && actor.is_none() {
+    if needs_actor && !has_actor {
         return Err(Error::invalid("this roll-in needs a learner policy"));
     }
-    let continuous = task.action_space().is_continuous();
-    in_chunks(instances, threads, "a rollout thread", |first, part| {
-        if continuous {
-            continuous::rollout_batch(task, actor, part, first, roll_in, record, seed)
-        } else {
-            rollout_batch(task, actor, part, first, roll_in, record, seed)
-        }
-    })
+    Ok(())
 }
 
 /// The rows of one episode as it is recorded.
@@ -191,19 +251,20 @@ pub fn replay<T: Task>(
     Ok(rec.finish(task, &state))
 }
 
-/// One step-synchronous batch; `first` is the index of its first episode in the whole call.
+/// One step-synchronous batch; `episodes[k]` is the index of its episode `k` in the whole call
+/// (what keys its generator).
 fn rollout_batch<T: Task, P: Actor>(
     task: &T,
     actor: Option<&P>,
     instances: &[usize],
-    first: usize,
+    episodes: &[usize],
     roll_in: RollIn,
     record: Record,
     seed: u64,
 ) -> Result<Vec<Trajectory>> {
     let b = instances.len();
     let (na, od) = (task.num_actions(), task.obs_dim());
-    let mut rngs: Vec<StdRng> = (0..b).map(|k| episode_rng(seed, first + k)).collect();
+    let mut rngs: Vec<StdRng> = episodes.iter().map(|&e| episode_rng(seed, e)).collect();
     let resets: Vec<u64> = rngs.iter_mut().map(|r| r.random()).collect();
     let mut states: Vec<T::State> = instances
         .iter()
@@ -277,7 +338,7 @@ fn rollout_batch<T: Task, P: Actor>(
                         sample(pk.expect("an actor"), lg, u).ok_or_else(|| {
                             Error::invalid(format!(
                                 "the policy gives no probability to any legal action (episode {})",
-                                first + k
+                                episodes[k]
                             ))
                         })?
                     }
