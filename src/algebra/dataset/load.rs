@@ -118,9 +118,26 @@ impl Dataset {
             .map(|(i, c)| (c.as_str(), i))
             .collect();
 
+        // The four files are read and checksummed side by side (most of the loading time of a
+        // large dataset); their errors still come in this order.
+        let ((ex_bytes, f_bytes), (sym_bytes, ink_values)) = rayon::join(
+            || {
+                rayon::join(
+                    || sums.read(dir, "expressions.csv"),
+                    || sums.read(dir, "features.bin"),
+                )
+            },
+            || {
+                rayon::join(
+                    || sums.read(dir, "symbols.csv"),
+                    || read_ink(dir, &meta, &sums),
+                )
+            },
+        );
+
         // Expressions.
         let ex_path = dir.join("expressions.csv");
-        let ex_bytes = sums.read(dir, "expressions.csv")?;
+        let ex_bytes = ex_bytes?;
         let mut r = csv::Reader::from_reader(ex_bytes.as_slice());
         let mut heads_of: Vec<(Vec<usize>, Vec<String>, usize)> = Vec::new();
         let mut expressions: Vec<Expression> = Vec::new();
@@ -156,7 +173,7 @@ impl Dataset {
 
         // Features.
         let f_path = dir.join("features.bin");
-        let bytes = sums.read(dir, "features.bin")?;
+        let bytes = f_bytes?;
         let Some([rows, hd, gd]) = header::<3>(&bytes, FEATURE_MAGIC) else {
             return Err(Error::parse(
                 f_path.display(),
@@ -205,12 +222,12 @@ impl Dataset {
             )));
         }
 
-        let ink_values = read_ink(dir, &meta, &sums)?;
+        let ink_values = ink_values?;
         let ink_dim = meta.ink_dim;
 
         // Symbols.
         let sym_path = dir.join("symbols.csv");
-        let sym_bytes = sums.read(dir, "symbols.csv")?;
+        let sym_bytes = sym_bytes?;
         let mut r = csv::Reader::from_reader(sym_bytes.as_slice());
         let mut row = 0usize;
         let perr = |line: usize, m: String| Error::parse(sym_path.display(), line, m);
