@@ -1,15 +1,18 @@
 //! Parsers deciding together, and the scores of parses.
 
 use super::model::ParsingModel;
+use super::tasks::posteriors_of;
 use crate::algebra::dataset::{Dataset, Split};
+use crate::algebra::recognize::classifier::most_probable;
 use crate::error::{Error, Result};
 use crate::imitation::ensemble::{EnsembleActor, StackedTask};
 use crate::imitation::policy::NnActor;
-use crate::imitation::rollout::{rollout, Record};
+use crate::imitation::rollout::{rollout, rollout_batched, Record, RollIn, Trajectory};
 use crate::imitation::task::prelude::*;
 use crate::parsing::eval::{Scores, Tally};
 use crate::parsing::tree::DepTree;
 use crate::parsing::{ParseInstance, ParsingTask};
+use ndarray::Array2;
 
 /// Several parsers deciding together ([`crate::imitation::ensemble`]): the mean of their log-probabilities
 /// picks each transition. Each member reads the data as it was trained to (its own features,
@@ -90,6 +93,74 @@ impl ParsingEnsemble {
             .map(Some)
     }
 
+    /// Each member's recognizer's posteriors of every symbol of `instances`, one array per
+    /// instance (`None` for a member without a recognizer), the network run over all symbols
+    /// at once ([`posteriors_of`]): the values the per-instance [`Self::task_for`] computes.
+    pub fn posteriors(&self, instances: &[ParseInstance]) -> Result<Vec<Option<Vec<Array2<f32>>>>> {
+        self.members
+            .iter()
+            .map(|m| {
+                m.training
+                    .recognizer
+                    .as_ref()
+                    .map(|clf| posteriors_of(instances, clf))
+                    .transpose()
+            })
+            .collect()
+    }
+
+    /// [`Self::recognized`] from the members' [`Self::posteriors`]: the most probable class
+    /// by the first member's recognizer that reads one, as its `predict` picks it.
+    pub fn recognized_from(
+        &self,
+        posteriors: &[Option<Vec<Array2<f32>>>],
+    ) -> Option<Vec<Vec<String>>> {
+        let (m, post) = self
+            .members
+            .iter()
+            .zip(posteriors)
+            .find_map(|(m, p)| Some((m, p.as_ref()?)))?;
+        let clf = m.training.recognizer.as_ref()?;
+        Some(
+            post.iter()
+                .map(|p| {
+                    most_probable(p.view())
+                        .into_iter()
+                        .map(|c| clf.classes[c].clone())
+                        .collect()
+                })
+                .collect(),
+        )
+    }
+
+    /// [`Self::task_for`] with each member's posteriors given ([`Self::posteriors`]).
+    pub fn task_from(
+        &self,
+        instances: Vec<ParseInstance>,
+        posteriors: Vec<Option<Vec<Array2<f32>>>>,
+    ) -> Result<StackedTask<ParsingTask>> {
+        if posteriors.len() != self.members.len() {
+            return Err(Error::invalid(format!(
+                "posteriors of {} members for an ensemble of {}",
+                posteriors.len(),
+                self.members.len()
+            )));
+        }
+        let last = self.members.len() - 1;
+        let mut instances = Some(instances);
+        let mut tasks = Vec::with_capacity(self.members.len());
+        for (k, (m, p)) in self.members.iter().zip(posteriors).enumerate() {
+            // The last member takes the instances themselves, the others copies.
+            let own = if k == last {
+                instances.take().expect("taken once")
+            } else {
+                instances.clone().expect("not taken yet")
+            };
+            tasks.push(m.task_from(own, p)?);
+        }
+        StackedTask::new(tasks)
+    }
+
     /// The members' tasks over sentences given as instances, stacked.
     pub fn task_for(&self, instances: Vec<ParseInstance>) -> Result<StackedTask<ParsingTask>> {
         StackedTask::new(
@@ -102,11 +173,65 @@ impl ParsingEnsemble {
 
     /// Parses of every sentence of `task`, in order: greedy with `beam` 1 (uniform for the
     /// random baseline), else by a beam search of that width ([`crate::imitation::beam`]).
+    /// Greedy decoding steps one batch per thread (of `threads`).
     pub fn parse(
         &self,
         task: &StackedTask<ParsingTask>,
         threads: usize,
         beam: usize,
+    ) -> Result<Vec<DepTree>> {
+        self.decode(task, threads, beam, |actor, all, roll_in, seed| {
+            rollout(
+                task,
+                Some(actor),
+                all,
+                roll_in,
+                Record::default(),
+                seed,
+                threads,
+            )
+        })
+    }
+
+    /// [`Self::parse`], greedy decoding in lockstep batches of `batch` sentences spread over
+    /// Rayon's threads (the caller's pool; `threads` is the beam search's): the same parses,
+    /// batch 1 decoding each sentence alone. A beam search decodes each sentence alone.
+    pub fn parse_batched(
+        &self,
+        task: &StackedTask<ParsingTask>,
+        threads: usize,
+        beam: usize,
+        batch: usize,
+    ) -> Result<Vec<DepTree>> {
+        self.decode(task, threads, beam, |actor, all, roll_in, seed| {
+            let lengths = |i: usize| task.members()[0].instances()[i].len();
+            let record = Record::default();
+            rollout_batched(
+                task,
+                Some(actor),
+                all,
+                roll_in,
+                record,
+                seed,
+                batch,
+                lengths,
+            )
+        })
+    }
+
+    /// The parses of a beam search, or of the greedy roll-out `greedy(actor, instances,
+    /// roll-in, seed)` runs.
+    fn decode(
+        &self,
+        task: &StackedTask<ParsingTask>,
+        threads: usize,
+        beam: usize,
+        greedy: impl FnOnce(
+            &EnsembleActor<'_, NnActor<'_>>,
+            &[usize],
+            RollIn,
+            u64,
+        ) -> Result<Vec<Trajectory>>,
     ) -> Result<Vec<DepTree>> {
         let actors: Vec<NnActor> = self
             .members
@@ -147,18 +272,10 @@ impl ParsingEnsemble {
             let seed = random.map_or(0, |m| {
                 crate::imitation::train::eval_seed(m.training.config.train.seed)
             });
-            rollout(
-                task,
-                Some(&actor),
-                &all,
-                roll_in,
-                Record::default(),
-                seed,
-                threads,
-            )?
-            .into_iter()
-            .map(|t| (t.instance, t.reset_seed, t.actions))
-            .collect()
+            greedy(&actor, &all, roll_in, seed)?
+                .into_iter()
+                .map(|t| (t.instance, t.reset_seed, t.actions))
+                .collect()
         };
         let first = &task.members()[0];
         actions

@@ -1,12 +1,13 @@
 //! Parsing experiments on handwritten algebra end to end: a prepared dataset to the three
 //! parsing tasks ([`tasks`]), with a symbol recognizer's posteriors as the appearance
 //! ([`recognition`]); a run trained from its config ([`training`]) into a self-describing model
-//! file ([`model`]), models back to parses, alone or together ([`ensemble`]); where the heads
-//! of parses go wrong ([`heads`]).
+//! file ([`model`]), models back to parses, alone or together ([`ensemble`]), of new data end
+//! to end ([`parse`]); where the heads of parses go wrong ([`heads`]).
 
 pub mod ensemble;
 pub mod heads;
 pub mod model;
+pub mod parse;
 pub mod recognition;
 pub mod tasks;
 pub mod training;

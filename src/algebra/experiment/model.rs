@@ -1,7 +1,7 @@
 //! Parsing model files: the best policy of a run with what it was trained on and how, and the
 //! model loaded back into a task for new data.
 
-use super::tasks::{recognized, split_task_with, system};
+use super::tasks::{recognized, split_task_with, system, with_posteriors};
 use super::training::{CheckedParserConfig, ParserConfig};
 use super::{Appearance, Recognition};
 use crate::algebra::convert::ROOT;
@@ -13,6 +13,7 @@ use crate::imitation::train::TrainOutcome;
 use crate::nn::{Model, Policy};
 use crate::parsing::tree::DepTree;
 use crate::parsing::{FeatureSet, ParseInstance, ParsingTask};
+use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
 /// The task name in parsing model files.
@@ -156,6 +157,24 @@ impl ParsingModel {
 
     /// A task over sentences given as instances (e.g. [`ParseInstance::to_parse`]).
     pub fn task_for(&self, instances: Vec<ParseInstance>) -> Result<ParsingTask> {
+        self.task_from(instances, None)
+    }
+
+    /// [`Self::task_for`], with the posteriors of the model's recognizer for each instance
+    /// when given (computed over many instances at once), else computed per instance.
+    pub fn task_from(
+        &self,
+        instances: Vec<ParseInstance>,
+        posteriors: Option<Vec<Array2<f32>>>,
+    ) -> Result<ParsingTask> {
+        if posteriors
+            .as_ref()
+            .is_some_and(|p| p.len() != instances.len())
+        {
+            return Err(Error::invalid(
+                "posteriors given for another number of instances",
+            ));
+        }
         if let Some(i) = instances
             .iter()
             .find(|i| i.appearance.ncols() != self.training.appearance_dim)
@@ -174,6 +193,11 @@ impl ParsingModel {
                 (Appearance::Gold, _) => return Err(Error::invalid(
                     "a gold-class diagnostic model cannot parse: it needs the gold symbol classes",
                 )),
+                (a, Some(_)) if posteriors.is_some() => instances
+                    .into_iter()
+                    .zip(posteriors.expect("given"))
+                    .map(|(inst, p)| with_posteriors(inst, p.view(), a))
+                    .collect::<Result<_>>()?,
                 (a, Some(clf)) => instances
                     .into_iter()
                     .map(|inst| recognized(inst, clf, a))

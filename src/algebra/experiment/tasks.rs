@@ -68,8 +68,56 @@ pub(crate) fn recognized(
     with_posteriors(inst, post.view(), appearance)
 }
 
+/// The posteriors `clf` gives every symbol of `instances`, one array per instance. Inputs are
+/// built per instance (a recognizer may read a symbol's neighbours); the network runs over
+/// all their symbols at once, in chunks spread over Rayon's threads, where one instance's few
+/// rows would leave its matrix products mostly overhead. Rows never mix, so each instance's
+/// values are those [`recognized`] computes for it alone.
+pub(crate) fn posteriors_of(
+    instances: &[ParseInstance],
+    clf: &SymbolClassifier,
+) -> Result<Vec<Array2<f32>>> {
+    use rayon::prelude::*;
+    const CHUNK: usize = 1024;
+    let inputs: Vec<Array2<f32>> = instances
+        .par_iter()
+        .map(|inst| {
+            clf.inputs_for(
+                inst.appearance.view(),
+                inst.geometry.view(),
+                inst.ink.view(),
+                inst.raster.view(),
+            )
+        })
+        .collect::<Result<_>>()?;
+    let Some(width) = inputs.first().map(|x| x.ncols()) else {
+        return Ok(Vec::new());
+    };
+    let views: Vec<ArrayView2<f32>> = inputs.iter().map(|x| x.view()).collect();
+    let x = ndarray::concatenate(Axis(0), &views)
+        .map_err(|e| Error::invalid(format!("recognizer inputs of width {width}: {e}")))?;
+    drop(inputs);
+    let starts: Vec<usize> = (0..x.nrows()).step_by(CHUNK).collect();
+    let parts: Vec<Array2<f32>> = starts
+        .par_iter()
+        .map(|&at| clf.posteriors(x.slice(ndarray::s![at..(at + CHUNK).min(x.nrows()), ..])))
+        .collect::<Result<_>>()?;
+    let views: Vec<ArrayView2<f32>> = parts.iter().map(|p| p.view()).collect();
+    let all = ndarray::concatenate(Axis(0), &views)
+        .map_err(|e| Error::invalid(format!("recognizer posteriors: {e}")))?;
+    let mut at = 0;
+    Ok(instances
+        .iter()
+        .map(|inst| {
+            let n = inst.len();
+            at += n;
+            all.slice(ndarray::s![at - n..at, ..]).to_owned()
+        })
+        .collect())
+}
+
 /// Replaces or extends an instance's appearance (HoG) with class posteriors.
-fn with_posteriors(
+pub(crate) fn with_posteriors(
     mut inst: ParseInstance,
     posteriors: ArrayView2<f32>,
     appearance: Appearance,

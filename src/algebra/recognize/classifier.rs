@@ -320,17 +320,22 @@ impl SymbolClassifier {
 
     /// The most probable class of each row.
     pub fn predict(&self, x: ArrayView2<f32>) -> Result<Vec<usize>> {
-        let p = self.posteriors(x)?;
-        Ok(p.rows()
-            .into_iter()
-            .map(|r| {
-                r.iter()
-                    .enumerate()
-                    .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
-                    .0
-            })
-            .collect())
+        Ok(most_probable(self.posteriors(x)?.view()))
     }
+}
+
+/// The column of the highest value of each row (the first of equal ones).
+pub fn most_probable(posteriors: ArrayView2<f32>) -> Vec<usize> {
+    posteriors
+        .rows()
+        .into_iter()
+        .map(|r| {
+            r.iter()
+                .enumerate()
+                .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
+                .0
+        })
+        .collect()
 }
 
 /// Fraction of `x`'s rows classified as `y`.
