@@ -1,7 +1,8 @@
 //! The speed benchmarks behind `aggrevated bench`, all in one place: the neural core ([`nn`]),
 //! the control environments ([`envs`]), the algebra features and the recognition baselines
-//! ([`algebra`]). The commands only parse flags and print.
+//! ([`algebra`]), parsing end to end ([`parse`]). The commands only parse flags and print.
 
 pub mod algebra;
 pub mod envs;
 pub mod nn;
+pub mod parse;

@@ -54,6 +54,24 @@ pub enum BenchCommand {
         #[arg(long)]
         smoke: bool,
     },
+    /// Parsing end to end (loading, recognition, decoding, CoNLL-U to memory) of every
+    /// expression of a dataset: lockstep batches against each expression alone, checked equal.
+    Parse {
+        /// A trained parser; repeat it for an ensemble.
+        #[arg(long, required = true)]
+        model: Vec<PathBuf>,
+        /// A prepared dataset directory (or `synthetic`).
+        #[arg(long, default_value = "synthetic")]
+        data: String,
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        #[arg(long, default_value_t = crate::cli::parse::DEFAULT_BATCH as usize)]
+        batch: usize,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// `dirs`, or the shipped synthetic set.
@@ -84,6 +102,30 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
                     "{}",
                     serde_json::to_string(&r).map_err(|e| Error::invalid(e.to_string()))?
                 );
+            } else {
+                out!("{}", r.text());
+            }
+            Ok(())
+        }
+        BenchCommand::Parse {
+            model,
+            data,
+            repeats,
+            batch,
+            threads,
+            json,
+        } => {
+            let cfg = crate::bench::parse::ParseBenchConfig {
+                models: model,
+                data,
+                repeats,
+                batch,
+                threads,
+            };
+            let r = crate::bench::parse::run(&cfg)?;
+            if json {
+                let j = serde_json::to_string(&r).map_err(|e| Error::invalid(e.to_string()))?;
+                outln!("{j}");
             } else {
                 out!("{}", r.text());
             }
