@@ -1,7 +1,8 @@
 //! `aggrevated bench`: speed measurements. `bench envs` times the control environments,
 //! `bench nn` the neural core (passes, score vectors, natural-gradient solves), `bench algebra`
-//! rendering, HoG and loading, `bench baselines` the symbol-recognition baselines, `bench reference` our side of the
-//! comparison with PyTorch (`scripts/bench_reference.sh`).
+//! rendering, HoG and loading, `bench baselines` the symbol-recognition baselines, `bench
+//! reference` our side of the comparison with PyTorch (`scripts/bench_reference.sh`), `bench
+//! parse` parsing a dataset end to end.
 
 use crate::bench::nn::{self as nn_bench, BenchConfig};
 use crate::bench::reference::{self, ReferenceConfig};
