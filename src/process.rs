@@ -32,3 +32,46 @@ pub fn end_quietly_on_closed_pipe() {
         }
     }
 }
+
+/// The memory the kernel says can be allocated without swapping (`MemAvailable` in
+/// /proc/meminfo), in bytes; None where that is not known.
+pub fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    kb.checked_mul(1024)
+}
+
+/// Error unless `needed` bytes fit in `available` (unknown: no check), naming `what`.
+pub fn check_fits(what: &str, needed: u128, available: Option<u64>) -> crate::Result<()> {
+    match available {
+        Some(a) if needed > u128::from(a) => {
+            let gib = |b: u128| b as f64 / (1u128 << 30) as f64;
+            Err(crate::Error::invalid(format!(
+                "{what} needs about {:.1} GiB, and this machine has {:.1} GiB available",
+                gib(needed),
+                gib(u128::from(a))
+            )))
+        }
+        _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_need_beyond_the_available_memory_is_an_error_naming_both() {
+        assert!(check_fits("x", 10, Some(10)).is_ok());
+        assert!(check_fits("x", 1 << 40, None).is_ok());
+        let e = check_fits("training", 3 << 30, Some(1 << 30))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("training needs about 3.0 GiB") && e.contains("1.0 GiB available"),
+            "{e}"
+        );
+        assert!(available_memory().is_none_or(|b| b > 0));
+    }
+}

@@ -689,3 +689,31 @@ fn a_convolutional_recognizer_trains_evaluates_and_parses() {
     assert!(!err.contains("panicked"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_recognizer_too_large_for_the_memory_is_refused_before_it_is_allocated() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-conv-huge-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("m.bin");
+    // Each width passes its own limit; together, at this minibatch, they need about 170 GiB.
+    let o = bin()
+        .args(["train", "--data", "synthetic", "--appearance", "posterior"])
+        .args(["--iterations", "1", "--out"])
+        .arg(&model)
+        .args([
+            "--set",
+            "recognizer.conv.channels=[4096, 4096, 4096, 4096, 4096]",
+        ])
+        .args(["--set", "recognizer.batch=1024"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("recognizer.conv.channels") && err.contains("GiB available"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!model.exists(), "nothing written");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -103,6 +103,17 @@ fn datasets(dirs: &[PathBuf]) -> Vec<&Path> {
     }
 }
 
+/// Prints a report as one JSON object, or as its text.
+fn emit<R: serde::Serialize>(json: bool, r: &R, text: impl FnOnce() -> String) -> Result<()> {
+    if json {
+        let j = serde_json::to_string(r).map_err(|e| Error::invalid(e.to_string()))?;
+        outln!("{j}");
+    } else {
+        out!("{}", text());
+    }
+    Ok(())
+}
+
 pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Nn {
@@ -117,15 +128,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             };
             cfg.repeats = repeats;
             let r = nn_bench::run(&cfg)?;
-            if json {
-                outln!(
-                    "{}",
-                    serde_json::to_string(&r).map_err(|e| Error::invalid(e.to_string()))?
-                );
-            } else {
-                out!("{}", r.text());
-            }
-            Ok(())
+            emit(json, &r, || r.text())
         }
         BenchCommand::Reference {
             out,
@@ -140,34 +143,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             };
             cfg.repeats = repeats;
             let r = reference::run(&cfg, &out)?;
-            if json {
-                outln!(
-                    "{}",
-                    serde_json::to_string(&r).map_err(|e| Error::invalid(e.to_string()))?
-                );
-            } else {
-                outln!(
-                    "threads {}; seq2seq {} parameters, MLP {}; {} episodes, {} steps",
-                    r.threads,
-                    r.seq2seq_params,
-                    r.mlp_params,
-                    r.config.k,
-                    r.steps
-                );
-                for (name, t) in [("seq2seq", &r.seq2seq), ("mlp", &r.mlp)] {
-                    let [a, b, c] = t.regular_phases_ms;
-                    let [d, e, f] = t.natural_phases_ms;
-                    outln!(
-                        "{name:<8} regular {:>8.1} ms (roll-out {a:.1}, gradient {b:.1}, update {c:.1})",
-                        t.regular_ms
-                    );
-                    outln!(
-                        "{name:<8} natural {:>8.1} ms (roll-out {d:.1}, gradient + scores {e:.1}, solve {f:.1})",
-                        t.natural_ms
-                    );
-                }
-            }
-            Ok(())
+            emit(json, &r, || r.text())
         }
         BenchCommand::Parse {
             model,
@@ -185,13 +161,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
                 threads,
             };
             let r = crate::bench::parse::run(&cfg)?;
-            if json {
-                let j = serde_json::to_string(&r).map_err(|e| Error::invalid(e.to_string()))?;
-                outln!("{j}");
-            } else {
-                out!("{}", r.text());
-            }
-            Ok(())
+            emit(json, &r, || r.text())
         }
         BenchCommand::Algebra { dirs, repeats } => {
             for line in crate::bench::algebra::timing(&datasets(&dirs), repeats)? {

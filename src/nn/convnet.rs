@@ -92,6 +92,37 @@ impl ConvNetConfig {
     }
 }
 
+impl ConvNetConfig {
+    /// Bytes that training at minibatch `batch` holds at its peak, estimated before anything is
+    /// allocated: parameters, gradient and Adam's two moments (4 copies), and per example each
+    /// block's input, im2col patches, output and pooled output, twice (forward and gradient).
+    /// In u128, so that absurd sizes compare instead of overflowing.
+    pub fn training_bytes(&self, batch: usize) -> u128 {
+        let (k2, mut side, mut c_in) = (
+            (self.kernel * self.kernel) as u128,
+            self.size as u128,
+            1u128,
+        );
+        let (mut params, mut per_example) = (0u128, 0u128);
+        for &c in &self.channels {
+            let c = c as u128;
+            params += k2 * c_in * c + c;
+            let px = side * side;
+            per_example += px * c_in + px * k2 * c_in + px * c + (px / 4) * c;
+            side /= 2;
+            c_in = c;
+        }
+        let mut dims = vec![side * side * c_in + self.side as u128];
+        dims.extend(self.hidden.iter().map(|&h| h as u128));
+        dims.push(self.classes as u128);
+        for w in dims.windows(2) {
+            params += w[0] * w[1] + w[1];
+            per_example += w[0] + w[1];
+        }
+        4 * (4 * params + 2 * per_example * batch as u128)
+    }
+}
+
 /// The built network over one flat parameter vector.
 #[derive(Debug, Clone)]
 pub struct ConvNet {
@@ -359,5 +390,39 @@ mod tests {
         ] {
             assert!(bad.build().is_err(), "{bad:?}");
         }
+    }
+}
+
+#[cfg(test)]
+mod memory_tests {
+    use super::ConvNetConfig;
+
+    fn net(size: usize, channels: Vec<usize>) -> ConvNetConfig {
+        ConvNetConfig {
+            size,
+            channels,
+            kernel: 3,
+            side: 502,
+            hidden: vec![512],
+            classes: 101,
+        }
+    }
+
+    #[test]
+    fn the_training_estimate_counts_parameters_four_times_and_activations_twice() {
+        let tiny = ConvNetConfig {
+            size: 4,
+            channels: vec![2],
+            kernel: 3,
+            side: 1,
+            hidden: vec![3],
+            classes: 2,
+        };
+        // 58 parameters; per example 200 values in the block and 17 in the dense layers.
+        assert_eq!(tiny.training_bytes(1), 4 * (4 * 58 + 2 * 217));
+        assert_eq!(tiny.training_bytes(3), 4 * (4 * 58 + 2 * 217 * 3));
+        // The shipped preset is small; five blocks of 4096 channels are beyond any machine here.
+        assert!(net(32, vec![16, 32, 64]).training_bytes(64) < 1 << 30);
+        assert!(net(32, vec![4096; 5]).training_bytes(1024) > 64 << 30);
     }
 }

@@ -135,6 +135,15 @@ impl SymbolClassifier {
                 .map(|c| conv::network(cfg, c, raster, d, n_classes)),
         };
         let net = clf.conv.as_ref().map(|c| c.build()).transpose()?;
+        if let Some(c) = &clf.conv {
+            // Before the parameters and the minibatch buffers are allocated.
+            let what = format!(
+                "recognizer.conv.channels = {:?} with recognizer.batch = {}: training",
+                c.channels, cfg.batch
+            );
+            let needed = c.training_bytes(cfg.batch);
+            crate::process::check_fits(&what, needed, crate::process::available_memory())?;
+        }
         let z = clf.standardise(x);
         for m in 0..cfg.members {
             // Member 0 keeps the seed, so one member is the classifier of before.

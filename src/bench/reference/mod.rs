@@ -161,3 +161,26 @@ pub fn run(cfg: &ReferenceConfig, dir: &Path) -> Result<ReferenceReport> {
         mlp: mlp_times,
     })
 }
+
+impl ReferenceReport {
+    /// A human-readable summary: each iteration's median and its phases.
+    pub fn text(&self) -> String {
+        let mut s = format!(
+            "threads {}; seq2seq {} parameters, MLP {}; {} episodes, {} steps\n",
+            self.threads, self.seq2seq_params, self.mlp_params, self.config.k, self.steps
+        );
+        for (name, t) in [("seq2seq", &self.seq2seq), ("mlp", &self.mlp)] {
+            let [a, b, c] = t.regular_phases_ms;
+            let [d, e, f] = t.natural_phases_ms;
+            s += &format!(
+                "{name:<8} regular {:>8.1} ms (roll-out {a:.1}, gradient {b:.1}, update {c:.1})\n",
+                t.regular_ms
+            );
+            s += &format!(
+                "{name:<8} natural {:>8.1} ms (roll-out {d:.1}, gradient + scores {e:.1}, solve {f:.1})\n",
+                t.natural_ms
+            );
+        }
+        s
+    }
+}
