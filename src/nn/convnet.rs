@@ -90,9 +90,7 @@ impl ConvNetConfig {
             layout,
         })
     }
-}
 
-impl ConvNetConfig {
     /// Bytes that training at minibatch `batch` holds at its peak, estimated before anything is
     /// allocated: parameters, gradient and Adam's two moments (4 copies), and per example each
     /// block's input, im2col patches, output and pooled output, twice (forward and gradient).

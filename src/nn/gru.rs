@@ -131,7 +131,7 @@ impl Gru {
     pub fn forward<F: Real>(&self, flat: &[F], x: ArrayView3<F>, lengths: &[usize]) -> GruCache<F> {
         let (t_max, b, _) = x.dim();
         let hd = self.hidden;
-        let zx = at_valid_steps(x, lengths, 3 * hd, |v| self.input.forward3(flat, v));
+        let zx = at_valid_steps(x, lengths, |v| self.input.forward3(flat, v));
         let mut gates = Array3::zeros((t_max, b, 3 * hd));
         let mut hns = Array3::zeros((t_max, b, hd));
         let mut hs = Array3::zeros((t_max + 1, b, hd));

@@ -106,7 +106,7 @@ impl Lstm {
         x: ArrayView3<F>,
         lengths: &[usize],
     ) -> Array3<F> {
-        at_valid_steps(x, lengths, 4 * self.hidden, |v| self.project(flat, v))
+        at_valid_steps(x, lengths, |v| self.project(flat, v))
     }
 
     /// One rollout step of every row on its observation `(B, in)`: updates `h`, `c` in place.

@@ -1,11 +1,11 @@
 //! Multi-layer perceptron: hidden layers with one activation, then a linear output layer; and
 //! the cache its backward pass reads. The reactive policy on it is in [`super::mlp_policy`].
 
-use ndarray::{Array2, Array3, ArrayView3, Axis};
+use ndarray::{Array3, ArrayView3};
 use rand::rngs::StdRng;
 
 use super::layers::{Activation, Linear};
-use super::params::{sparse_rows, GradOp, Layout};
+use super::params::{gather_rows, scatter_rows, sparse_rows, GradOp, Layout};
 use super::real::Real;
 
 /// `in -> hidden[0] -> ... -> out`, activation after every hidden layer, none after the last.
@@ -87,21 +87,12 @@ impl Mlp {
         x: ArrayView3<F>,
         lengths: &[usize],
     ) -> (Array3<F>, MlpCache<F>) {
-        let (t, b, n) = x.dim();
+        let (t, b, _) = x.dim();
         let Some(rows) = sparse_rows(lengths, t, b) else {
             return self.forward(flat, x);
         };
-        let x2 = x.into_shape_with_order((t * b, n)).expect("contiguous");
-        let valid = x2.select(Axis(0), &rows).insert_axis(Axis(1));
-        let (out, cache) = self.forward(flat, valid.view());
-        let scatter = |a: Array3<F>| {
-            let w = a.dim().2;
-            let mut z = Array2::zeros((t * b, w));
-            for (&r, ar) in rows.iter().zip(a.outer_iter()) {
-                z.row_mut(r).assign(&ar.index_axis(Axis(0), 0));
-            }
-            z.into_shape_with_order((t, b, w)).expect("contiguous")
-        };
+        let (out, cache) = self.forward(flat, gather_rows(x, &rows).view());
+        let scatter = |a| scatter_rows(a, &rows, t, b);
         let hidden = cache.hidden.into_iter().map(scatter).collect();
         (scatter(out), MlpCache { hidden })
     }

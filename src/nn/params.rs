@@ -157,21 +157,31 @@ pub(crate) fn sparse_rows(lengths: &[usize], t: usize, b: usize) -> Option<Vec<u
 pub(crate) fn at_valid_steps<F: Real>(
     x: ArrayView3<F>,
     lengths: &[usize],
-    width: usize,
     f: impl Fn(ArrayView3<F>) -> Array3<F>,
 ) -> Array3<F> {
-    let (t, b, n) = x.dim();
+    let (t, b, _) = x.dim();
     let Some(rows) = sparse_rows(lengths, t, b) else {
         return f(x);
     };
+    scatter_rows(f(gather_rows(x, &rows).view()), &rows, t, b)
+}
+
+/// The rows `rows` (flat indices `t * B + b`, as [`sparse_rows`] gives) of a time-major batch,
+/// as a `(rows, 1, n)` batch of one-step sequences.
+pub(crate) fn gather_rows<F: Real>(x: ArrayView3<F>, rows: &[usize]) -> Array3<F> {
+    let (t, b, n) = x.dim();
     let x2 = x.into_shape_with_order((t * b, n)).expect("contiguous");
-    let valid = x2.select(Axis(0), &rows).insert_axis(Axis(1));
-    let zc = f(valid.view());
-    let mut z = Array2::zeros((t * b, width));
-    for (&r, zr) in rows.iter().zip(zc.outer_iter()) {
-        z.row_mut(r).assign(&zr.index_axis(Axis(0), 0));
+    x2.select(Axis(0), rows).insert_axis(Axis(1))
+}
+
+/// Inverse of [`gather_rows`]: `a` `(rows, 1, w)` placed at `rows` of a zero `(t, b, w)` batch.
+pub(crate) fn scatter_rows<F: Real>(a: Array3<F>, rows: &[usize], t: usize, b: usize) -> Array3<F> {
+    let w = a.dim().2;
+    let mut z = Array2::zeros((t * b, w));
+    for (&r, ar) in rows.iter().zip(a.outer_iter()) {
+        z.row_mut(r).assign(&ar.index_axis(Axis(0), 0));
     }
-    z.into_shape_with_order((t, b, width)).expect("contiguous")
+    z.into_shape_with_order((t, b, w)).expect("contiguous")
 }
 
 fn flat2<'a, F>(a: &ArrayView3<'a, F>) -> ArrayView2<'a, F> {
