@@ -302,8 +302,8 @@ def agreement(name, model, fx, ours):
     for k, p in model.named_parameters():
         grads[k] = s[:, off : off + p.numel()].reshape(fx.k, *p.shape)
         off += p.numel()
-    rows = torch.stack([model.flat_grad(ours["blocks"], n, {k: v[r] for k, v in grads.items()}) for r in ours["rows"]])
     flat = torch.stack([model.flat_grad(ours["blocks"], n, {k: v[r] for k, v in grads.items()}) for r in range(fx.k)])
+    rows = flat[ours["rows"]]
     x, eta = woodbury_step(flat, grad, fx.h["fisher_scale"], fx.cfg["lambda"], fx.cfg["max_kl"])
     checks = {
         "loss": abs(loss - ours["loss"]) / max(abs(ours["loss"]), 1e-30),

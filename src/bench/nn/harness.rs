@@ -12,7 +12,7 @@ use crate::nn::Episode;
 use crate::Result;
 
 /// The median of `v` (the upper one of an even count).
-pub(super) fn median(mut v: Vec<f64>) -> f64 {
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).expect("finite timings"));
     v[v.len() / 2]
 }
@@ -65,6 +65,6 @@ pub(super) fn legal_mask(rng: &mut StdRng, t: usize, a: usize) -> Array2<bool> {
 }
 
 /// Random advantages in `[0, 2)`, `(t, b, a)`.
-pub(super) fn advantages(rng: &mut StdRng, t: usize, b: usize, a: usize) -> Array3<f32> {
+pub(crate) fn advantages(rng: &mut StdRng, t: usize, b: usize, a: usize) -> Array3<f32> {
     Array3::from_shape_fn((t, b, a), |_| rng.random_range(0.0..2.0f32))
 }

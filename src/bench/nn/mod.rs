@@ -11,7 +11,7 @@
 
 mod config;
 mod conv;
-mod harness;
+pub(crate) mod harness;
 mod iteration;
 mod passes;
 mod peak;

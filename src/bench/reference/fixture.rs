@@ -10,6 +10,7 @@ use rand::RngExt;
 use serde_json::{json, Value};
 
 use super::ReferenceConfig;
+use crate::bench::nn::harness::advantages;
 use crate::io::write_atomic;
 use crate::nn::{
     Action, Actions, Episode, EpisodeBatch, Fisher, MlpPolicy, NaturalConfig, NaturalGradient,
@@ -49,7 +50,7 @@ impl Batch {
             .collect();
         let batch = EpisodeBatch::new(&episodes)?;
         let (t_max, k) = (batch.steps(), batch.episodes());
-        let advantages = Array3::from_shape_fn((t_max, k, a), |_| rng.random_range(0.0..2.0f32));
+        let advantages = advantages(rng, t_max, k, a);
         let params: Vec<f32> = s2s.init_params(cfg.seed);
         let trace = s2s.forward(&params, &batch)?;
         let acts: Vec<Vec<Action<f32>>> = (0..k)

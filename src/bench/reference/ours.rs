@@ -8,6 +8,7 @@ use serde::Serialize;
 
 use super::fixture::{fisher_scale, natural, Batch};
 use super::ReferenceConfig;
+use crate::bench::nn::harness::median;
 use crate::nn::{Fisher, Objective, Policy};
 use crate::Result;
 
@@ -20,11 +21,6 @@ pub struct IterationTimes {
     pub regular_phases_ms: [f64; 3],
     /// Roll-out, gradient and the K score vectors, solve and update.
     pub natural_phases_ms: [f64; 3],
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.partial_cmp(b).expect("finite timings"));
-    v[v.len() / 2]
 }
 
 /// The roll-out: K rows stepped together for the batch's longest episode, one sampled action
