@@ -9,6 +9,8 @@
 //! - [`algebra`]: handwritten algebra: ink, label graphs, conversion to dependency trees,
 //!   rendering, HoG, the synthetic writer, prepared datasets, the symbol recognizer, and parser
 //!   experiments on algebra datasets.
+//! - [`treebank`]: parsing real text: Universal Dependencies treebanks, words as learned
+//!   embeddings, the parser trained and run on CoNLL-U and tokenised text.
 //! - [`control`]: control environments, the DQN expert and the control task.
 //! - [`parsing`]: dependency trees, CoNLL-U, attachment scores, arc-eager with its oracles, and
 //!   the parsing task.
@@ -33,5 +35,6 @@ pub mod parsing;
 pub mod process;
 pub mod report;
 pub mod theory;
+pub mod treebank;
 
 pub use error::{Error, Result};

@@ -42,6 +42,7 @@ pub mod parse;
 pub mod report;
 pub mod theory;
 pub mod train;
+pub mod train_treebank;
 
 #[derive(Parser, Debug)]
 #[command(

@@ -16,7 +16,9 @@ pub struct Args {
     #[arg(long, required = true)]
     pub model: Vec<PathBuf>,
     /// Prepared dataset directories (or `synthetic`), or `.inkml` files with a symbol
-    /// segmentation.
+    /// segmentation; for a treebank parser (`train --data <UD treebank>`), `.conllu` files
+    /// (their HEAD and DEPREL replaced) or text files of one tokenised sentence a line
+    /// (tokens separated by spaces).
     #[arg(required = true)]
     pub inputs: Vec<String>,
     /// Only this split of prepared datasets (default: every expression).
@@ -49,6 +51,12 @@ pub fn run(args: Args) -> Result<()> {
     };
     // Refused before the parsing rather than after it.
     crate::io::check_replaceable(&args.out)?;
+    if let [path] = args.model.as_slice() {
+        let model = crate::nn::Model::load(path)?;
+        if model.header.task == crate::treebank::TREEBANK_TASK {
+            return parse_text(&args, model, path);
+        }
+    }
     let sentences = crate::imitation::train::with_threads(args.threads, || {
         let model = ParsingEnsemble::load(&args.model)?;
         let fz = Featurizer::default();
@@ -67,6 +75,40 @@ pub fn run(args: Args) -> Result<()> {
     conllu::write_file(&args.out, &sentences)?;
     outln!(
         "parsed {} expressions into {}",
+        sentences.len(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// `parse` with a treebank parser: CoNLL-U files and tokenised text into one CoNLL-U file.
+fn parse_text(args: &Args, model: crate::nn::Model, path: &Path) -> Result<()> {
+    use crate::treebank::model::{sentences_of_text, TreebankModel};
+    if args.split.is_some() || args.beam > 1 {
+        return Err(Error::invalid(
+            "a treebank parser decodes greedily over whole files: --split and --beam apply to \
+             algebra parsers",
+        ));
+    }
+    let model = TreebankModel::from_model(model, &path.display().to_string())?;
+    let sentences = crate::imitation::train::with_threads(args.threads, || {
+        let mut out = Vec::new();
+        for input in &args.inputs {
+            let p = Path::new(input);
+            let read = if input.ends_with(".conllu") {
+                conllu::read_file(p)?
+            } else {
+                let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
+                sentences_of_text(&text)
+            };
+            out.extend(model.parse(&read, input, args.batch as usize)?);
+        }
+        Ok(out)
+    })?;
+    conllu::write_file(&args.out, &sentences)?;
+    let words: usize = sentences.iter().map(|s| s.len()).sum();
+    outln!(
+        "parsed {} sentences ({words} words) into {}",
         sentences.len(),
         args.out.display()
     );

@@ -129,7 +129,7 @@ fn at_least_one(s: &str) -> std::result::Result<usize, String> {
 }
 
 /// The config file (or none) with the `--set` overrides applied.
-fn config_file(args: &RunArgs) -> Result<ConfigFile> {
+pub(super) fn config_file(args: &RunArgs) -> Result<ConfigFile> {
     let mut file = match &args.config {
         Some(p) => ConfigFile::read(p)?,
         None => ConfigFile::empty(),
@@ -160,7 +160,7 @@ fn control_config(args: &RunArgs) -> Result<(TrainConfig, ConfigSource)> {
 }
 
 /// The flags over the config, each recorded in `source` as the place of the key it sets.
-fn apply_flags(args: &RunArgs, c: &mut TrainConfig, source: &mut ConfigSource) -> Result<()> {
+pub(super) fn apply_flags(args: &RunArgs, c: &mut TrainConfig, source: &mut ConfigSource) -> Result<()> {
     if let Some(p) = args.policy {
         c.policy = match (p, &c.policy) {
             (PolicyArg::Seq2seq, PolicyKind::Seq2Seq { .. })
@@ -195,7 +195,7 @@ fn apply_flags(args: &RunArgs, c: &mut TrainConfig, source: &mut ConfigSource) -
 }
 
 /// The model path (`--out` or the default under `models/`), its folder created.
-fn model_path(args: &Args, cfg: &CheckedConfig, prefix: &str) -> Result<PathBuf> {
+pub(super) fn model_path(args: &Args, cfg: &CheckedConfig, prefix: &str) -> Result<PathBuf> {
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
             "models/{prefix}{}-{}.model",
@@ -220,7 +220,7 @@ fn model_path(args: &Args, cfg: &CheckedConfig, prefix: &str) -> Result<PathBuf>
 
 /// What a run shows and logs as it goes: the progress bar with the validation score, the CSV
 /// log beside the model, the first log error (reported once the run ends).
-struct Progress<'a> {
+pub(super) struct Progress<'a> {
     bar: indicatif::ProgressBar,
     log: LogWriter,
     error: Option<Error>,
@@ -230,7 +230,7 @@ struct Progress<'a> {
 }
 
 impl<'a> Progress<'a> {
-    fn new(args: &Args, cfg: &CheckedConfig, out: &Path, metric: &'a str, digits: usize) -> Self {
+    pub(super) fn new(args: &Args, cfg: &CheckedConfig, out: &Path, metric: &'a str, digits: usize) -> Self {
         Progress {
             bar: progress_bar(args, cfg),
             log: LogWriter::new(&out.with_extension("csv")),
@@ -241,7 +241,7 @@ impl<'a> Progress<'a> {
         }
     }
 
-    fn record(&mut self, r: &IterationRecord) {
+    pub(super) fn record(&mut self, r: &IterationRecord) {
         let d = self.digits;
         if let Some(v) = r.validation {
             self.best = self.best.max(v);
@@ -262,7 +262,7 @@ impl<'a> Progress<'a> {
         }
     }
 
-    fn finish(self) -> Result<()> {
+    pub(super) fn finish(self) -> Result<()> {
         self.bar.finish_and_clear();
         self.error.map_or(Ok(()), Err)
     }
@@ -287,7 +287,7 @@ fn progress_bar(args: &Args, cfg: &CheckedConfig) -> indicatif::ProgressBar {
     }
 }
 
-fn train_options(
+pub(super) fn train_options(
     args: &Args,
     out: &std::path::Path,
     inputs: Option<serde_json::Value>,
@@ -327,6 +327,9 @@ pub fn run(args: Args) -> Result<()> {
         }
         let cfg = cfg.check_in(&source)?;
         return run_control(&args, &cfg, env, expert);
+    }
+    if crate::treebank::TreebankFiles::looks_like(Path::new(&args.run.data)) {
+        return super::train_treebank::run(&args);
     }
     let (parser, source) = config(&args.run)?;
     if args.print_config {

@@ -113,3 +113,43 @@ impl AppearanceResample {
         Ok(AppearanceResample { p, classes, pool })
     }
 }
+
+/// Word dropout (Kiperwasser & Goldberg 2016, after Iyyer et al. 2015): each episode reads
+/// each token's word id (the first appearance column) replaced by the unknown id 0 with
+/// probability `alpha / (alpha + count)`, `count` the word's training frequency, so that the
+/// unknown vector is trained on the contexts rare words occur in. Other columns (affixes,
+/// shape) stay, which is what lets the parser read a word it has not seen.
+#[derive(Clone, Debug)]
+pub struct WordDropout {
+    alpha: f32,
+    /// Training frequency per word id.
+    counts: Vec<u32>,
+}
+
+/// Keeps the dropout's draws apart from the jitter's and the resampling's.
+const DROPOUT_STREAM: u64 = 0xD70F_0A7D_1CE5_0002;
+
+impl WordDropout {
+    pub fn new(alpha: f32, counts: Vec<u32>) -> Result<Self> {
+        if !(alpha.is_finite() && alpha > 0.0) {
+            return Err(Error::invalid(format!(
+                "the word dropout alpha must be finite and > 0, got {alpha}"
+            )));
+        }
+        Ok(WordDropout { alpha, counts })
+    }
+
+    /// `appearance` with word ids dropped, from `seed`.
+    pub(crate) fn apply(&self, appearance: &Array2<f32>, seed: u64) -> Array2<f32> {
+        let mut rng = StdRng::seed_from_u64(seed ^ DROPOUT_STREAM);
+        let mut out = appearance.clone();
+        for mut row in out.rows_mut() {
+            let id = row[0] as usize;
+            let count = self.counts.get(id).copied().unwrap_or(0) as f32;
+            if id != 0 && rng.random::<f32>() < self.alpha / (self.alpha + count) {
+                row[0] = 0.0;
+            }
+        }
+        out
+    }
+}

@@ -35,6 +35,11 @@ pub struct FeatureSet {
     /// symbol on the baseline attaches to; an unlabelled parser has to infer it.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub labels: bool,
+    /// Beyond the paper: each item's slot holds its presence flag and geometry but not its
+    /// appearance. For tokens whose appearance rows are ids (a treebank's words): only the
+    /// encoder's embeddings can read them, at the item's position (needs `pointers`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub encoder_only: bool,
 }
 
 impl FeatureSet {
@@ -49,6 +54,7 @@ impl FeatureSet {
             pointers: false,
             previous_action: false,
             labels: false,
+            encoder_only: false,
         }
     }
 
@@ -63,6 +69,7 @@ impl FeatureSet {
             pointers: false,
             previous_action: false,
             labels: false,
+            encoder_only: false,
         }
     }
 

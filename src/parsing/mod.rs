@@ -15,7 +15,7 @@ pub mod task;
 pub mod tree;
 
 pub use arc_eager::{ArcEager, Config, Guide, Kind, Label, Legal, Transition};
-pub use augment::{AppearanceResample, GeometryJitter};
+pub use augment::{AppearanceResample, GeometryJitter, WordDropout};
 pub use config::ParsingConfig;
 pub use features::{FeatureOverrides, FeatureSet};
 pub use instance::{ParseInstance, GEOMETRY_DIM};

@@ -7,12 +7,12 @@
 //! With `FeatureSet::pointers`, each observation starts with the items' positions in the
 //! sentence, for a policy that reads its encoder there (`Task::pointers`).
 
-use super::augment::{AppearanceResample, GeometryJitter};
+use super::augment::{AppearanceResample, GeometryJitter, WordDropout};
 use super::features::{FeatureSet, TREE_SLOTS};
 use super::instance::{ParseInstance, GEOMETRY_DIM, HEIGHT, WIDTH, X_MIN, Y_CENTRE, Y_MIN};
 use crate::error::{Error, Result};
 use crate::imitation::task::{Episodes, Expert, Observation, Outcome, Score};
-use crate::parsing::tree::{DepTree, REATTACHED_LABEL};
+use crate::parsing::tree::{base_label, DepTree, Roots, REATTACHED_LABEL};
 use crate::parsing::{ArcEager, Config, DynamicOracle, Transition};
 use ndarray::{Array2, ArrayView2, ArrayViewMut1};
 use std::sync::Arc;
@@ -42,6 +42,8 @@ pub struct ParsingTask {
     jitter: Option<GeometryJitter>,
     /// Per-episode resampling of the symbols' appearance (training roll-ins only).
     resample: Option<Arc<AppearanceResample>>,
+    /// Per-episode word dropout (training roll-ins only).
+    dropout: Option<Arc<WordDropout>>,
 }
 
 /// An episode's own perturbed geometry and appearance (each `None`: the sentence's own) and
@@ -104,15 +106,21 @@ impl ParsingTask {
             let target = if inst.gold.is_projective() {
                 &inst.gold
             } else {
-                lifted = inst.gold.lift();
+                lifted = known_lifts(&system, inst.gold.lift());
                 &lifted
             };
             let oracle = DynamicOracle::new(&system, target)
                 .map_err(|e| Error::invalid(format!("{}: {e}", inst.id)))?;
             oracles.push(oracle);
         }
+        if features.encoder_only && !features.pointers {
+            return Err(Error::invalid(
+                "items without their appearance need pointers for the encoder to read them at",
+            ));
+        }
         let geo = if features.geometry { GEOMETRY_DIM } else { 0 };
-        let slot_dim = 1 + appearance_dim + geo;
+        let slot_appearance = if features.encoder_only { 0 } else { appearance_dim };
+        let slot_dim = 1 + slot_appearance + geo;
         let mut obs_dim = features.pointer_count() + features.slots() * slot_dim + features.arcs;
         if features.geometry {
             obs_dim += RELATIVE_DIM + STRUCTURAL_DIM;
@@ -153,6 +161,7 @@ impl ParsingTask {
             transitions,
             jitter: None,
             resample: None,
+            dropout: None,
         })
     }
 
@@ -183,10 +192,18 @@ impl ParsingTask {
         Ok(self)
     }
 
+    /// Every episode started from now on reads word ids dropped to the unknown id (see
+    /// [`WordDropout`]); for a training task, as the jitter.
+    pub fn with_word_dropout(mut self, dropout: WordDropout) -> Self {
+        self.dropout = Some(Arc::new(dropout));
+        self
+    }
+
     /// Episodes started from now on read the data as it is.
     pub fn unperturbed(mut self) -> Self {
         self.jitter = None;
         self.resample = None;
+        self.dropout = None;
         self
     }
 
@@ -205,8 +222,11 @@ impl ParsingTask {
     /// The tree of a finished episode, with one root: the arc-eager forest (every headless
     /// token on the root) made single-rooted by [`DepTree::single_rooted`], as UD requires
     /// of what `parse` writes. Training's costs stay those of the forest (the oracle's).
+    /// A labelled parse of lifted relations (`dep||head-label`) is lowered back first.
     pub fn tree(&self, s: &ParseState) -> Result<DepTree> {
-        Ok(self.system.tree(&s.config)?.single_rooted(REATTACHED_LABEL))
+        let tree = self.system.tree(&s.config)?;
+        let tree = if self.system.is_labelled() { tree.lower() } else { tree };
+        Ok(tree.single_rooted(REATTACHED_LABEL))
     }
 
     pub fn transition(&self, action: usize) -> Transition {
@@ -241,12 +261,33 @@ impl ParsingTask {
         let Some(t) = token else { return };
         let row = t as usize - 1;
         out[0] = 1.0;
-        let a = self.appearance_dim;
-        ArrayViewMut1::from(&mut out[1..1 + a]).assign(&appearance.row(row));
+        let a = if self.features.encoder_only { 0 } else { self.appearance_dim };
+        ArrayViewMut1::from(&mut out[1..1 + a]).assign(&appearance.slice(ndarray::s![row, ..a]));
         if self.features.geometry {
             ArrayViewMut1::from(&mut out[1 + a..1 + a + GEOMETRY_DIM]).assign(&geometry.row(row));
         }
     }
+}
+
+/// `lifted` with each lifted relation (`dep||head`) the labelled `system` does not list read
+/// as its own relation `dep`: the arc is still lifted for the oracle, and the parser, which
+/// cannot mark it, leaves it lifted at output (as an unlabelled parser does).
+fn known_lifts(system: &ArcEager, lifted: DepTree) -> DepTree {
+    let Some(labels) = lifted.labels().filter(|_| system.is_labelled()) else {
+        return lifted;
+    };
+    if labels.iter().all(|l| system.label_id(l).is_some()) {
+        return lifted;
+    }
+    let labels = labels
+        .iter()
+        .map(|l| match system.label_id(l) {
+            Some(_) => l.clone(),
+            None => base_label(l).to_string(),
+        })
+        .collect();
+    DepTree::with_roots(lifted.heads().to_vec(), Some(labels), Roots::Multiple)
+        .expect("the heads of a tree")
 }
 
 /// The encoder input of a sentence: appearance, and geometry when the features read it.
@@ -291,12 +332,19 @@ impl Episodes for ParsingTask {
 
     fn reset(&self, i: usize, seed: u64) -> ParseState {
         let inst = &self.instances[i];
-        let perturbed = (self.jitter.is_some() || self.resample.is_some()).then(|| {
+        let perturbed = (self.jitter.is_some()
+            || self.resample.is_some()
+            || self.dropout.is_some())
+        .then(|| {
             let geometry = self.jitter.map(|j| j.apply(&inst.geometry, seed));
-            let appearance = self
+            let resampled = self
                 .resample
                 .as_ref()
                 .map(|r| r.apply(&self.instances, i, seed));
+            let appearance = match &self.dropout {
+                Some(d) => Some(d.apply(resampled.as_ref().unwrap_or(&inst.appearance), seed)),
+                None => resampled,
+            };
             let context = context_of(
                 appearance.as_ref().unwrap_or(&inst.appearance),
                 geometry.as_ref().unwrap_or(&inst.geometry),
