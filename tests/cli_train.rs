@@ -310,6 +310,20 @@ fn a_labelled_parser_writes_its_relations() {
     // Relations, not `_`: LAS is scored against the gold ones (and cannot pass UAS).
     let las = p["las"].as_f64().unwrap();
     assert!(las > 0.0 && las <= test_uas, "{p}");
+    // The algebra relations have no subtypes and none is a UD content relation: whole
+    // relations give the same LAS, and CLAS has no word to count.
+    assert_eq!(
+        (&p["relations"], &p["content_tokens"]),
+        (&"universal".into(), &0.into())
+    );
+    let whole = ok(&bin()
+        .args(["eval", "--json", "--whole-relations", "--gold"])
+        .arg(dir.join("gold.conllu"))
+        .arg("--pred")
+        .arg(dir.join("pred.conllu"))
+        .output()
+        .unwrap());
+    assert_eq!(whole["las"], p["las"]);
     let pred = std::fs::read_to_string(dir.join("pred.conllu")).unwrap();
     let relations: std::collections::BTreeSet<&str> = pred
         .lines()

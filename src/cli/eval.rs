@@ -6,7 +6,7 @@ use crate::algebra::experiment::instances;
 use crate::algebra::experiment::{expression_heads, score_parses, HeadCount, ParsingEnsemble};
 use crate::error::{Error, Result};
 use crate::parsing::conllu;
-use crate::parsing::eval::{evaluate, Punct};
+use crate::parsing::eval::{evaluate, Punct, Relations};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -35,6 +35,10 @@ pub struct Args {
     /// Whether punctuation (gold UPOS PUNCT) counts.
     #[arg(long, value_enum, default_value_t = Punct::Include)]
     pub punct: Punct,
+    /// Compare whole relations, subtypes included (`nsubj:pass` is not `nsubj`), instead of
+    /// their universal part as the CoNLL 2018 scorer does.
+    #[arg(long)]
+    pub whole_relations: bool,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -53,22 +57,34 @@ pub fn run(args: Args) -> Result<()> {
     let pred_name = pred_path.display().to_string();
     let gold = conllu::read_file(gold_path)?;
     let pred = conllu::read_file(pred_path)?;
-    let s = evaluate(&gold, &pred, args.punct, &gold_name, &pred_name)?;
+    let relations = if args.whole_relations {
+        Relations::Whole
+    } else {
+        Relations::Universal
+    };
+    let s = evaluate(&gold, &pred, args.punct, relations, &gold_name, &pred_name)?;
     if args.json {
         let mut v = serde_json::to_value(&s).expect("scores serialize");
         v["punct"] = serde_json::to_value(args.punct).expect("serializes");
+        v["relations"] = serde_json::to_value(relations).expect("serializes");
         outln!("{v}");
     } else {
         outln!(
-            "{pred_name} against {gold_name}: {} sentences, {} tokens scored",
+            "{pred_name} against {gold_name}: {} sentences, {} tokens scored, {} content words",
             s.sentences,
-            s.tokens
+            s.tokens,
+            s.content_tokens
         );
         outln!("  punctuation: {}", args.punct.describe());
+        outln!("  relations: {}", relations.describe());
+        outln!("  UAS {:.4}   LAS {:.4}", s.uas, s.las);
         outln!(
-            "  UAS {:.4}   LAS {:.4} (labels compared whole)",
-            s.uas,
-            s.las
+            "  CLAS {:.4} (precision {:.4}, recall {:.4})   MLAS {:.4}   BLEX {:.4}",
+            s.clas,
+            s.clas_precision,
+            s.clas_recall,
+            s.mlas,
+            s.blex
         );
         outln!(
             "  exact match {:.4} (all heads)   labelled exact match {:.4}",

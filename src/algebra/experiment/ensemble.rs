@@ -9,7 +9,7 @@ use crate::imitation::ensemble::{EnsembleActor, StackedTask};
 use crate::imitation::policy::NnActor;
 use crate::imitation::rollout::{rollout, rollout_batched, Record, RollIn, Trajectory};
 use crate::imitation::task::prelude::*;
-use crate::parsing::eval::{Scores, Tally};
+use crate::parsing::eval::{Outcome, Scores, Tally};
 use crate::parsing::tree::DepTree;
 use crate::parsing::{ParseInstance, ParsingTask};
 use ndarray::Array2;
@@ -291,11 +291,13 @@ impl ParsingEnsemble {
     }
 }
 
-/// UAS, exact match over parses against their gold trees.
+/// UAS, exact match over parses against their gold trees. Heads only: the algebra relations
+/// (`arg`, `Sup`, `ROOT`, ...) have no subtypes, so neither LAS definition would change a
+/// score, and none is a UD content relation, so CLAS, MLAS and BLEX have nothing to count.
 pub fn score_parses(task: &ParsingTask, parses: &[DepTree]) -> Scores {
     let mut tally = Tally::default();
     for (inst, p) in task.instances().iter().zip(parses) {
-        tally.add((1..=inst.len()).map(|d| (p.head(d) == inst.gold.head(d), true)));
+        tally.add((1..=inst.len()).map(|d| Outcome::head_only(p.head(d) == inst.gold.head(d))));
     }
     tally.scores()
 }
