@@ -6,7 +6,7 @@
 //! 1. [`real`], [`params`]: the float type and the flat vector's named [`Block`]s and the
 //!    [`Reduce`] modes of gradients.
 //! 2. Building blocks, each with the cache its backward pass reads: [`layers`] (Linear,
-//!    ReLU/tanh), [`mlp`] (MLP), [`lstm`] (LSTM with BPTT), [`gru`] (GRU with BPTT), [`attention`] (the decoder's
+//!    ReLU/tanh), [`embedding`] (id lookup tables), [`mlp`] (MLP), [`lstm`] (LSTM with BPTT), [`gru`] (GRU with BPTT), [`attention`] (the decoder's
 //!    attention over the encoder), the pointer encoder's memory (`pointer.rs`); and
 //!    [`heads`]: masked categorical and diagonal Gaussian distributions and the AggreVaTeD
 //!    objectives (Eq. 7, Eq. 8/9).
@@ -28,6 +28,7 @@ pub mod attention;
 mod common;
 pub mod conv;
 pub mod convnet;
+pub mod embedding;
 pub mod gemm;
 pub mod gradcheck;
 pub mod gru;
@@ -48,6 +49,7 @@ pub mod recurrent_policy;
 pub mod seq2seq;
 
 pub use architecture::{Architecture, MlpPolicyConfig, RecurrentPolicyConfig, Seq2SeqConfig};
+pub use embedding::{Embedding, EmbeddingConfig, TableConfig};
 pub use gru::Gru;
 pub use heads::{Action, Actions, DistBatch, Head, HeadConfig, HeadGrad};
 pub use layers::{Activation, Linear};

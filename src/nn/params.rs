@@ -135,6 +135,14 @@ pub(crate) enum GradOp<'a, F> {
         dy: ArrayView3<'a, F>,
         lengths: &'a [usize],
     },
+    /// `block[ids[t, b]] += dy[t, b]` over the valid steps: an embedding table's gradient;
+    /// `ids` is `(T, B)` (each `< rows`), `dy` is `(T, B, cols)`.
+    Rows {
+        block: &'a Block,
+        ids: ArrayView2<'a, usize>,
+        dy: ArrayView3<'a, F>,
+        lengths: &'a [usize],
+    },
 }
 
 /// The flat indices `t * b + r` of the valid steps (`t < lengths[r]`) of a time-major
@@ -193,7 +201,9 @@ fn flat2<'a, F>(a: &ArrayView3<'a, F>) -> ArrayView2<'a, F> {
 impl<F: Real> GradOp<'_, F> {
     fn block(&self) -> &Block {
         match self {
-            GradOp::Weight { block, .. } | GradOp::Bias { block, .. } => block,
+            GradOp::Weight { block, .. }
+            | GradOp::Bias { block, .. }
+            | GradOp::Rows { block, .. } => block,
         }
     }
 
@@ -236,6 +246,20 @@ impl<F: Real> GradOp<'_, F> {
                     }
                 }
             }
+            GradOp::Rows {
+                block,
+                ids,
+                dy,
+                lengths,
+            } => {
+                // The whole table zeroed: only the rows read are added to.
+                if overwrite {
+                    out.iter_mut().for_each(|o| *o = F::zero());
+                }
+                for e in 0..lengths.len() {
+                    add_rows(block, ids, dy, lengths, e, out);
+                }
+            }
         }
     }
 
@@ -266,20 +290,51 @@ impl<F: Real> GradOp<'_, F> {
                     }
                 }
             }
+            GradOp::Rows {
+                block,
+                ids,
+                dy,
+                lengths,
+            } => {
+                if overwrite {
+                    out.iter_mut().for_each(|o| *o = F::zero());
+                }
+                add_rows(block, ids, dy, lengths, e, out);
+            }
+        }
+    }
+}
+
+/// `out[ids[t, e]] += dy[t, e]` (rows of `block`'s width) over episode `e`'s valid steps, in
+/// step order, so that a summed or per-episode result does not depend on the thread count.
+fn add_rows<F: Real>(
+    block: &Block,
+    ids: &ArrayView2<usize>,
+    dy: &ArrayView3<F>,
+    lengths: &[usize],
+    e: usize,
+    out: &mut [F],
+) {
+    let w = block.cols;
+    for t in 0..lengths[e] {
+        let r = ids[[t, e]];
+        for (o, v) in out[r * w..(r + 1) * w]
+            .iter_mut()
+            .zip(dy.slice(s![t, e, ..]).iter())
+        {
+            *o += *v;
         }
     }
 }
 
 /// For each op, whether it is the first on its block (it then overwrites instead of adding,
 /// which saves reading the output); and the blocks no op touches (they are zeroed).
-fn plan<'b, F>(layout: &'b Layout, ops: &[GradOp<'_, F>]) -> (Vec<bool>, Vec<&'b Block>) {
+fn plan<'b, F: Real>(layout: &'b Layout, ops: &[GradOp<'_, F>]) -> (Vec<bool>, Vec<&'b Block>) {
     let mut seen: Vec<usize> = Vec::new();
     let first = ops
         .iter()
         .map(|op| {
-            let off = match op {
-                GradOp::Weight { block, .. } | GradOp::Bias { block, .. } => block.offset,
-            };
+            let off = op.block().offset;
             if seen.contains(&off) {
                 false
             } else {
