@@ -853,6 +853,7 @@ fn input_dropout_masks_features_not_pointers() {
         head: HeadConfig::Categorical { actions: 4 },
         pointers,
         attention: false,
+        embedding: None,
     }
     .build()
     .unwrap();

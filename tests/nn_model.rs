@@ -18,6 +18,7 @@ fn model() -> Model {
         head: HeadConfig::Categorical { actions: 4 },
         pointers: 0,
         attention: false,
+        embedding: None,
     }
     .build()
     .unwrap();

@@ -224,6 +224,7 @@ fn pointers_read_both_encoders_at_their_positions() {
         head: categorical(2),
         pointers: 2,
         attention: false,
+        embedding: None,
     }
     .build()
     .is_err());
@@ -338,6 +339,7 @@ fn bad_input_is_an_error_not_a_panic() {
             head: HeadConfig::Categorical { actions: 2 },
             pointers: 0,
             attention: false,
+            embedding: None,
         }
         .build()
         .err(),
@@ -348,6 +350,7 @@ fn bad_input_is_an_error_not_a_panic() {
             head: HeadConfig::Categorical { actions: 0 },
             pointers: 0,
             attention: false,
+            embedding: None,
         }
         .build()
         .err(),

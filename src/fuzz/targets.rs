@@ -148,6 +148,7 @@ impl Seeds {
             head: HeadConfig::Categorical { actions: 2 },
             pointers: 1,
             attention: true,
+            embedding: None,
         }
         .build()?;
         let policies: [(&dyn Policy<f32>, &'static str); 2] =

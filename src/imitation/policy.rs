@@ -192,6 +192,7 @@ impl PolicyKind {
                     head,
                     pointers,
                     attention: *attention,
+                    embedding: None,
                 })
             }
             PolicyKind::Mlp { hidden } => Architecture::Mlp(MlpPolicyConfig {

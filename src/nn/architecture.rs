@@ -9,6 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::embedding::EmbeddingConfig;
 use super::heads::HeadConfig;
 use super::layers::Activation;
 
@@ -45,7 +46,8 @@ pub struct RecurrentPolicyConfig {
 /// The paper's parsing policy, an encoder and a decoder LSTM (see [`super::seq2seq`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Seq2SeqConfig {
-    /// Width of one input-sequence element (e.g. one HoG vector per symbol).
+    /// Width of one input-sequence element as the task gives it (e.g. one HoG vector per
+    /// symbol; with `embedding`, its ids and then its dense values).
     pub context_dim: usize,
     /// Width of the per-step observation.
     pub obs_dim: usize,
@@ -59,6 +61,11 @@ pub struct Seq2SeqConfig {
     /// Attention of the decoder over the encoder states (see [`super::seq2seq`]).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub attention: bool,
+    /// Tables for the first `tables.len()` values of each input-sequence element, which are
+    /// ids (see [`super::embedding`]); left out of written configs when absent, so that model
+    /// files from before it read and write unchanged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub embedding: Option<EmbeddingConfig>,
 }
 
 fn is_zero(v: &usize) -> bool {

@@ -17,7 +17,8 @@
 //!
 //! // The paper's parsing policy, tiny: 2 episodes with 3- and 2-symbol inputs.
 //! let pol = Seq2SeqConfig { context_dim: 4, obs_dim: 3, hidden: 8,
-//!     head: HeadConfig::Categorical { actions: 4 }, pointers: 0, attention: false }.build()?;
+//!     head: HeadConfig::Categorical { actions: 4 }, pointers: 0, attention: false,
+//!     embedding: None }.build()?;
 //! let params: Vec<f32> = pol.init_params(42);
 //! let episodes: Vec<Episode<f32>> = [3usize, 2].iter().map(|&n| Episode {
 //!     context: Some(Array2::from_elem((n, 4), 0.5)),      // one vector per input symbol
@@ -68,6 +69,7 @@ use ndarray::{s, Array2, Array3, ArrayView2};
 
 use super::architecture::Architecture;
 use super::attention::Attended;
+use super::embedding::Embedded;
 use super::gru::GruCache;
 use super::heads::{Actions, DistBatch, Head, HeadGrad};
 use super::lstm::LstmCache;
@@ -277,6 +279,8 @@ pub(crate) enum Cache<F> {
         dec: LstmCache<F>,
         pointed: Option<Box<Pointed<F>>>,
         attended: Option<Box<Attended<F>>>,
+        /// The looked-up encoder input and its ids, with an embedding.
+        embedded: Option<Box<Embedded<F>>>,
     },
 }
 

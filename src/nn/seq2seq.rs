@@ -12,6 +12,9 @@
 //! states at every step (the forward encoder's, or both with pointers; see
 //! [`super::attention`]), and the output layer reads the decoder state and that context.
 //!
+//! With `embedding`, the first values of each input element are ids, looked up in learned
+//! tables before the encoder(s) read the element (see [`super::embedding`]).
+//!
 //! The config, [`Seq2SeqConfig`], is defined in [`super::architecture`] and re-exported here;
 //! the pointer encoder's caches are in `pointer.rs`, below the
 //! [`Policy`] trait whose traces hold them.
@@ -26,10 +29,11 @@ use super::attention::Attention;
 use super::common::{
     check_positive, check_step_obs, head_ops, masked_d_out, reduce, step_dist, OUT_GAIN,
 };
+use super::embedding::{Embedded, Embedding};
 use super::gemm::gemm;
 use super::heads::{DistBatch, Head};
 use super::layers::Linear;
-use super::lstm::{Lstm, LstmCache};
+use super::lstm::{Lstm, LstmCache, LstmDeltas};
 use super::params::Layout;
 use super::pointer::{attended_memory, memory, reverse_within, Pointed, Reverse};
 use super::policy::{
@@ -51,10 +55,11 @@ impl Seq2SeqConfig {
                 self.pointers, self.obs_dim
             )));
         }
+        let enc_in = self.encoder_input_width()?;
         let mut layout = Layout::new();
-        let encoder = Lstm::new(&mut layout, "enc", self.context_dim, self.hidden);
-        let reverse = (self.pointers > 0)
-            .then(|| Lstm::new(&mut layout, "enc_rev", self.context_dim, self.hidden));
+        let encoder = Lstm::new(&mut layout, "enc", enc_in, self.hidden);
+        let reverse =
+            (self.pointers > 0).then(|| Lstm::new(&mut layout, "enc_rev", enc_in, self.hidden));
         let dec_in = self.obs_dim - self.pointers + self.pointers * 2 * self.hidden;
         let decoder = Lstm::new(&mut layout, "dec", dec_in, self.hidden);
         // The memory attended over: both encoders' states with pointers, else the forward's.
@@ -65,6 +70,12 @@ impl Seq2SeqConfig {
         let attention = self
             .attention
             .then(|| Attention::new(&mut layout, "att", self.hidden, width));
+        // The tables last: a policy without them keeps the layout (and model files) of before.
+        let embedding = self
+            .embedding
+            .as_ref()
+            .map(|e| Embedding::new(&mut layout, e))
+            .transpose()?;
         Ok(Seq2SeqPolicy {
             config: self.clone(),
             layout,
@@ -74,7 +85,27 @@ impl Seq2SeqConfig {
             out,
             head,
             attention,
+            embedding,
         })
+    }
+
+    /// The encoders' input width: `context_dim`, or with an embedding its looked-up vectors
+    /// in place of the id columns.
+    fn encoder_input_width(&self) -> Result<usize> {
+        let Some(e) = &self.embedding else {
+            return Ok(self.context_dim);
+        };
+        e.validate()?;
+        let k = e.tables.len();
+        if k > self.context_dim {
+            return Err(Error::invalid(format!(
+                "seq2seq embedding has {k} tables, more than the context's {} values",
+                self.context_dim
+            )));
+        }
+        e.embedded_width()
+            .checked_add(self.context_dim - k)
+            .ok_or_else(|| Error::invalid("seq2seq embedding is too wide"))
     }
 }
 
@@ -90,6 +121,8 @@ pub struct Seq2SeqPolicy {
     pub out: Linear,
     head: Head,
     pub attention: Option<Attention>,
+    /// The id tables in front of the encoder(s), when the config has them.
+    pub embedding: Option<Embedding>,
 }
 
 impl Seq2SeqPolicy {
@@ -98,18 +131,25 @@ impl Seq2SeqPolicy {
         &self.layout
     }
 
-    /// Runs the encoder(s) over the input sequences.
-    fn encode<F: Real>(&self, params: &[F], ctx: &Context<F>) -> Encoding<F> {
-        let forward = self
-            .encoder
-            .forward(params, ctx.seq.view(), &ctx.lengths, None);
+    /// Runs the encoder(s) over the input sequences (looked up first, with an embedding).
+    fn encode<F: Real>(&self, params: &[F], ctx: &Context<F>) -> Result<Encoding<F>> {
+        let embedded = match &self.embedding {
+            Some(e) => Some(e.embed(params, ctx.seq.view(), &ctx.lengths)?),
+            None => None,
+        };
+        let x = embedded.as_ref().map_or(ctx.seq.view(), |e| e.input.view());
+        let forward = self.encoder.forward(params, x, &ctx.lengths, None);
         let reverse = self.reverse.as_ref().map(|r| {
-            let seq = reverse_within(ctx.seq.view(), &ctx.lengths);
+            let seq = reverse_within(x, &ctx.lengths);
             let cache = r.forward(params, seq.view(), &ctx.lengths, None);
             let memory = memory(forward.outputs(), cache.outputs(), &ctx.lengths);
             Reverse { seq, cache, memory }
         });
-        Encoding { forward, reverse }
+        Ok(Encoding {
+            forward,
+            reverse,
+            embedded,
+        })
     }
 
     /// The decoder's input: the memory at each pointed position, then the observation's other
@@ -160,6 +200,7 @@ impl Seq2SeqPolicy {
 struct Encoding<F> {
     forward: LstmCache<F>,
     reverse: Option<Reverse<F>>,
+    embedded: Option<Embedded<F>>,
 }
 
 impl<F: Real> Policy<F> for Seq2SeqPolicy {
@@ -188,6 +229,10 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         if let Some(r) = &self.reverse {
             r.init(&mut p, &mut rng);
         }
+        // Last, so that a policy without tables draws the parameters of before.
+        if let Some(e) = &self.embedding {
+            e.init(&mut p, &mut rng);
+        }
         // The attention query starts at zero: uniform weights, the memory's mean as context.
         p
     }
@@ -213,7 +258,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
                 "context lengths must be in 1..={te}"
             )));
         }
-        let enc = self.encode(params, ctx);
+        let enc = self.encode(params, ctx)?;
         let (h, c) = enc.forward.final_state();
         let memory = match enc.reverse {
             Some(r) => Some(r.memory),
@@ -292,7 +337,8 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
         let Encoding {
             forward: enc,
             reverse,
-        } = self.encode(params, ctx);
+            embedded,
+        } = self.encode(params, ctx)?;
         let pointed = match reverse {
             None => None,
             Some(reverse) => {
@@ -330,6 +376,7 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
                 dec,
                 pointed,
                 attended,
+                embedded: embedded.map(Box::new),
             },
         })
     }
@@ -348,10 +395,16 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
             dec,
             pointed,
             attended,
+            embedded,
         } = &trace.cache
         else {
             return Err(Error::invalid("trace is not from a seq2seq policy"));
         };
+        if embedded.is_some() != self.embedding.is_some() {
+            return Err(Error::invalid(
+                "trace is from a seq2seq policy with other embedding tables",
+            ));
+        }
         let ctx = batch
             .context
             .as_ref()
@@ -407,6 +460,11 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
                     None,
                 )
             });
+            // With an embedding, the gradient of the encoder input's looked-up columns.
+            let demb = self
+                .embedding
+                .as_ref()
+                .map(|e| self.embedded_grad(params, e, &denc, drev.as_ref(), &ctx.lengths));
             let mut ops = Vec::new();
             let out_in = attended.as_ref().map_or(dec.outputs(), |a| a.joined.view());
             self.out.grad_ops(out_in, d_out.view(), lengths, &mut ops);
@@ -418,8 +476,9 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
                 .as_ref()
                 .map_or(batch.obs.view(), |p| p.input.view());
             self.decoder.grad_ops(dec_x, dec, &ddec, lengths, &mut ops);
+            let enc_x = embedded.as_ref().map_or(ctx.seq.view(), |e| e.input.view());
             self.encoder
-                .grad_ops(ctx.seq.view(), enc, &denc, &ctx.lengths, &mut ops);
+                .grad_ops(enc_x, enc, &denc, &ctx.lengths, &mut ops);
             if let (Some((p, r)), Some(d)) = (pointer, &drev) {
                 r.grad_ops(
                     p.reverse.seq.view(),
@@ -428,6 +487,9 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
                     &ctx.lengths,
                     &mut ops,
                 );
+            }
+            if let (Some(e), Some(emb), Some(d)) = (&self.embedding, embedded, &demb) {
+                e.grad_ops(emb, d.view(), &ctx.lengths, &mut ops);
             }
             head_ops(&self.head, ch.grad, lengths, &mut ops)?;
             reduce(&self.layout, lengths.len(), ch.reduce, &ops, outs, i);
@@ -438,6 +500,41 @@ impl<F: Real> Policy<F> for Seq2SeqPolicy {
 }
 
 impl Seq2SeqPolicy {
+    /// d loss / d (the looked-up columns of the encoder input) `(Te, B, E)`: `dz Wx[..E]^T`
+    /// of the forward encoder, plus the backward encoder's, un-reversed within the lengths.
+    fn embedded_grad<F: Real>(
+        &self,
+        params: &[F],
+        emb: &Embedding,
+        denc: &LstmDeltas<F>,
+        drev: Option<&LstmDeltas<F>>,
+        lengths: &[usize],
+    ) -> Array3<F> {
+        let e = emb.embedded_width();
+        let input_grad = |lstm: &Lstm, dz: &Array3<F>| {
+            let (t_max, b, g) = dz.dim();
+            let dz2 = dz
+                .view()
+                .into_shape_with_order((t_max * b, g))
+                .expect("contiguous");
+            let wx = lstm.wx.view(params);
+            let mut dx = Array2::zeros((t_max * b, e));
+            gemm(
+                F::one(),
+                &dz2,
+                &wx.slice(s![..e, ..]).t(),
+                F::zero(),
+                &mut dx,
+            );
+            dx.into_shape_with_order((t_max, b, e)).expect("contiguous")
+        };
+        let mut dx = input_grad(&self.encoder, &denc.dz);
+        if let (Some(r), Some(d)) = (&self.reverse, drev) {
+            dx += &reverse_within(input_grad(r, &d.dz).view(), lengths);
+        }
+        dx
+    }
+
     /// d loss / d memory `(Te, B, 2H)` from the decoder's gate gradients `dz` `(T, B, 4H)`:
     /// only the pointed columns of the decoder input, `dz Wx[..P*2H]^T`, scattered to their
     /// positions.

@@ -157,6 +157,7 @@ pub fn attention_seq2seq(
         head,
         pointers,
         attention,
+        embedding: None,
     }
     .build()
     .unwrap()

@@ -41,6 +41,7 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport> {
         },
         pointers: 0,
         attention: false,
+        embedding: None,
     }
     .build()?;
     let mlp = MlpPolicyConfig {

@@ -113,6 +113,7 @@ impl ReferenceConfig {
             },
             pointers: 0,
             attention: false,
+            embedding: None,
         }
     }
 
