@@ -337,16 +337,17 @@ pub fn per_step(trajectories: &[&Trajectory], values: &[Vec<f32>]) -> Array2<f32
 
 /// Inverted dropout of rate `p` on `batch`'s input features, in place: each value of the
 /// observations (past the leading pointer positions of a seq2seq policy, which index the
-/// encoder and are not features) and of the encoder's input sequence is zeroed with
-/// probability `p`, the rest scaled by `1 / (1 - p)`. Seeded; `p = 0` leaves it as it is.
+/// encoder and are not features) and of the encoder's input sequence (past its leading
+/// embedding ids, likewise) is zeroed with probability `p`, the rest scaled by `1 / (1 - p)`.
+/// Seeded; `p = 0` leaves it as it is.
 pub fn input_dropout(policy: &dyn Policy<f32>, batch: &mut EpisodeBatch<f32>, p: f64, seed: u64) {
     use rand::{RngExt, SeedableRng};
     if p <= 0.0 {
         return;
     }
-    let pointers = match policy.architecture() {
-        Architecture::Seq2Seq(c) => c.pointers,
-        _ => 0,
+    let (pointers, ids) = match policy.architecture() {
+        Architecture::Seq2Seq(c) => (c.pointers, c.embedding.map_or(0, |e| e.tables.len())),
+        _ => (0, 0),
     };
     let keep = 1.0 / (1.0 - p) as f32;
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
@@ -359,6 +360,11 @@ pub fn input_dropout(policy: &dyn Policy<f32>, batch: &mut EpisodeBatch<f32>, p:
         .iter_mut()
         .for_each(&mut drop);
     if let Some(c) = batch.context.as_mut() {
-        c.seq.iter_mut().for_each(&mut drop);
+        // A context narrower than the ids is the forward pass's error to report, not a panic.
+        let ids = ids.min(c.seq.dim().2);
+        c.seq
+            .slice_mut(ndarray::s![.., .., ids..])
+            .iter_mut()
+            .for_each(&mut drop);
     }
 }
