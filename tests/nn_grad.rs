@@ -180,6 +180,27 @@ fn attention_seq2seq_eq7_eq8_and_scores() {
 }
 
 #[test]
+fn embedding_seq2seq_eq7_eq8_and_scores() {
+    // Two id columns (tables of 5 x 2 and 3 x 3) before two dense values: the tables' row
+    // gradients from the forward encoder's input gradient, and with pointers also from the
+    // backward encoder's (un-reversed), summed (Eq. 7, Eq. 8/9) and per episode (scores);
+    // with and without attention, at the initial parameters and at perturbed ones.
+    let tables = [(5, 2), (3, 3)];
+    for (seed, pointers, attention) in
+        [(50, 0, false), (52, 0, true), (54, 2, false), (56, 2, true)]
+    {
+        let pol = embedding_seq2seq(4, 4, 3, pointers, attention, categorical(4), &tables);
+        let mut eps = pointer_episodes(seed, 4, &[4, 6, 2], (4, &[3, 1, 4]), Some(4), pointers);
+        with_ids(seed, &mut eps, &[5, 3]);
+        let batch = EpisodeBatch::new(&eps).unwrap();
+        expected_adv_check(&pol, &batch, 4, seed);
+        log_prob_adv_check(&pol, &batch, seed + 1);
+        expected_adv_check_at(&pol, &batch, 4, seed, perturbed(&pol, seed));
+        log_prob_adv_check_at(&pol, &batch, seed + 1, perturbed(&pol, seed + 1));
+    }
+}
+
+#[test]
 fn masked_softmax_gives_illegal_actions_zero_probability_and_gradient() {
     let logits: Array3<f64> =
         Array3::from_shape_vec((1, 2, 4), vec![0.3, -1.0, 2.0, 0.5, 1.0, 1.0, 1.0, 1.0]).unwrap();

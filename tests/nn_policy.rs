@@ -67,6 +67,13 @@ fn stepping_matches_batched_forward() {
         EpisodeBatch::new(&episodes(1, 2, &[4, 6, 2], Some((3, &[3, 1, 4])), Some(4))).unwrap();
     let attending = attention_seq2seq(3, 2, 5, 0, true, categorical(4));
     assert_stepping_matches_forward(&attending, &batch, 7);
+    // With embedding tables: `start` looks the ids up as `forward` does, for both encoders.
+    for (np, att) in [(0, false), (0, true), (2, false), (2, true)] {
+        let mut eps = pointer_episodes(2, 4, &[4, 6, 2], (4, &[3, 1, 4]), Some(4), np);
+        with_ids(3, &mut eps, &[5, 3]);
+        let pol = embedding_seq2seq(4, 4, 5, np, att, categorical(4), &[(5, 2), (3, 3)]);
+        assert_stepping_matches_forward(&pol, &EpisodeBatch::new(&eps).unwrap(), 8);
+    }
 
     for lp in [lstm(2, 3, gaussian(2, 0.0)), gru(2, 3, gaussian(2, 0.0))] {
         // Mixed lengths: rows that ended keep their state and must not disturb the others.

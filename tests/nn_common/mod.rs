@@ -189,3 +189,54 @@ pub fn pointer_episodes(
     }
     eps
 }
+
+/// An embedding of tables `t0, t1, ..` of `(rows, dim)` each.
+pub fn embedding_config(tables: &[(usize, usize)]) -> EmbeddingConfig {
+    EmbeddingConfig {
+        tables: tables
+            .iter()
+            .enumerate()
+            .map(|(i, &(rows, dim))| TableConfig {
+                name: format!("t{i}"),
+                rows,
+                dim,
+            })
+            .collect(),
+    }
+}
+
+/// [`attention_seq2seq`] whose first `tables.len()` context values are ids into `tables`.
+pub fn embedding_seq2seq(
+    context_dim: usize,
+    obs_dim: usize,
+    hidden: usize,
+    pointers: usize,
+    attention: bool,
+    head: HeadConfig,
+    tables: &[(usize, usize)],
+) -> Seq2SeqPolicy {
+    Seq2SeqConfig {
+        context_dim,
+        obs_dim,
+        hidden,
+        head,
+        pointers,
+        attention,
+        embedding: Some(embedding_config(tables)),
+    }
+    .build()
+    .unwrap()
+}
+
+/// Sets the first `rows.len()` context values of every element to random ids in
+/// `0..rows[j]` (each table sees repeated ids, so that row gradients accumulate).
+pub fn with_ids<F: Real>(seed: u64, eps: &mut [Episode<F>], rows: &[usize]) {
+    let mut rng = StdRng::seed_from_u64(seed);
+    for e in eps.iter_mut() {
+        for mut el in e.context.as_mut().expect("context").rows_mut() {
+            for (j, &n) in rows.iter().enumerate() {
+                el[j] = F::c(rng.random_range(0..n) as f64);
+            }
+        }
+    }
+}
