@@ -145,8 +145,11 @@ fn conllu(rng: &mut StdRng, n: usize, split: &str) -> String {
 fn toy_treebank(dir: &Path) {
     let mut rng = StdRng::seed_from_u64(7);
     for (split, n) in [("train", 240), ("dev", 40), ("test", 40)] {
-        std::fs::write(dir.join(format!("xx_toy-ud-{split}.conllu")), conllu(&mut rng, n, split))
-            .unwrap();
+        std::fs::write(
+            dir.join(format!("xx_toy-ud-{split}.conllu")),
+            conllu(&mut rng, n, split),
+        )
+        .unwrap();
     }
 }
 
@@ -158,13 +161,15 @@ fn train_toy(dir: &Path, model: &Path, extra: &[&str]) -> Output {
         "--out",
         model.to_str().unwrap(),
         "--iterations",
-        "60",
+        "300",
         "--set",
         "policy.hidden=32",
         "--set",
         "algo.episodes=16",
         "--set",
-        "eval_every=20",
+        "algo.adam.lr=0.005",
+        "--set",
+        "eval_every=25",
         "--set",
         "words.word_dim=16",
         "--json",
@@ -189,7 +194,10 @@ fn a_toy_treebank_trains_parses_and_scores_as_eval_scores() {
     assert_eq!(v["treebank"], "xx_toy");
     assert_eq!(v["policy"], "bilstm");
     // The toy grammar is learnable: well above chance, and labelled nearly as well.
-    let (uas, las) = (v["uas"]["test"].as_f64().unwrap(), v["las"]["test"].as_f64().unwrap());
+    let (uas, las) = (
+        v["uas"]["test"].as_f64().unwrap(),
+        v["las"]["test"].as_f64().unwrap(),
+    );
     assert!(uas > 0.9, "test UAS {uas}");
     assert!(las > 0.85, "test LAS {las}");
 
@@ -225,8 +233,11 @@ fn a_toy_treebank_trains_parses_and_scores_as_eval_scores() {
 
     // Tokenised text: one sentence a line, one root each (eval validates that).
     let text = dir.join("new.txt");
-    std::fs::write(&text, "la kelon dovet le fumon .\n\nle brik mapon kaletu la galon su la tiron .\n")
-        .unwrap();
+    std::fs::write(
+        &text,
+        "la kelon dovet le fumon .\n\nle brik mapon kaletu la galon su la tiron .\n",
+    )
+    .unwrap();
     let out = dir.join("new.conllu");
     let o = run(&[
         "parse",
@@ -237,12 +248,39 @@ fn a_toy_treebank_trains_parses_and_scores_as_eval_scores() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = run(&["eval", "--gold", out.to_str().unwrap(), "--pred", out.to_str().unwrap()]);
+    let o = run(&[
+        "eval",
+        "--gold",
+        out.to_str().unwrap(),
+        "--pred",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let parsed = std::fs::read_to_string(&out).unwrap();
     assert_eq!(parsed.matches("# text = ").count(), 2);
-    let roots = parsed.lines().filter(|l| l.split('\t').nth(6) == Some("0")).count();
+    let roots = parsed
+        .lines()
+        .filter(|l| l.split('\t').nth(6) == Some("0"))
+        .count();
     assert_eq!(roots, 2, "{parsed}");
+
+    // The throughput benchmark parses the test file both ways, to the same bytes.
+    let o = run(&[
+        "bench",
+        "parse",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        dir.to_str().unwrap(),
+        "--repeats",
+        "1",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(b["identical"], true);
+    assert_eq!(b["sentences"], 40);
+    assert!(b["words_per_second"].as_f64().unwrap() > 0.0);
 }
 
 #[test]
@@ -258,7 +296,11 @@ fn treebank_errors_name_the_place() {
     toy_treebank(&dir);
     let o = train_toy(&dir, &dir.join("m.model"), &["--policy", "mlp"]);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("needs the bilstm policy"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("needs the bilstm policy"),
+        "{}",
+        stderr(&o)
+    );
 
     let o = train_toy(&dir, &dir.join("m.model"), &["--set", "words.word_dim=0"]);
     assert!(!o.status.success());
@@ -272,7 +314,10 @@ fn the_preset_prints_and_reads_back() {
     let o = run(&["train", "--data", dir.to_str().unwrap(), "--print-config"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8(o.stdout).unwrap();
-    assert!(text.contains("[words]") && text.contains("kind = \"bilstm\""), "{text}");
+    assert!(
+        text.contains("[words]") && text.contains("kind = \"bilstm\""),
+        "{text}"
+    );
     let file = dir.join("ud.toml");
     std::fs::write(&file, &text).unwrap();
     let o = run(&[

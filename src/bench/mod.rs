@@ -8,3 +8,4 @@ pub mod envs;
 pub mod nn;
 pub mod parse;
 pub mod reference;
+pub mod treebank;

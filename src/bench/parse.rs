@@ -97,7 +97,7 @@ fn one_run(cfg: &ParseBenchConfig, decoding: Decoding) -> Result<(Phases, String
 }
 
 /// User and system CPU seconds of this process so far.
-fn cpu_seconds() -> Option<f64> {
+pub(crate) fn cpu_seconds() -> Option<f64> {
     #[cfg(unix)]
     {
         // SAFETY: getrusage writes the struct it is given and reads nothing else.
@@ -111,7 +111,7 @@ fn cpu_seconds() -> Option<f64> {
 }
 
 /// The first sentence id where two CoNLL-U texts differ.
-fn first_difference(a: &str, b: &str) -> String {
+pub(crate) fn first_difference(a: &str, b: &str) -> String {
     a.split("\n\n")
         .zip(b.split("\n\n"))
         .find(|(x, y)| x != y)

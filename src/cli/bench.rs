@@ -80,7 +80,8 @@ pub enum BenchCommand {
         /// A trained parser; repeat it for an ensemble.
         #[arg(long, required = true)]
         model: Vec<PathBuf>,
-        /// A prepared dataset directory (or `synthetic`).
+        /// A prepared dataset directory (or `synthetic`); for a treebank parser, a CoNLL-U
+        /// file or a treebank directory (its test file).
         #[arg(long, default_value = "synthetic")]
         data: String,
         #[arg(long, default_value_t = 3)]
@@ -153,6 +154,19 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             threads,
             json,
         } => {
+            if let [m] = model.as_slice() {
+                if crate::nn::Model::load(m)?.header.task == crate::treebank::TREEBANK_TASK {
+                    let cfg = crate::bench::treebank::TreebankBenchConfig {
+                        model: m.clone(),
+                        data: data.into(),
+                        repeats,
+                        batch,
+                        threads,
+                    };
+                    let r = crate::bench::treebank::run(&cfg)?;
+                    return emit(json, &r, || r.text());
+                }
+            }
             let cfg = crate::bench::parse::ParseBenchConfig {
                 models: model,
                 data,

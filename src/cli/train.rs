@@ -160,7 +160,11 @@ fn control_config(args: &RunArgs) -> Result<(TrainConfig, ConfigSource)> {
 }
 
 /// The flags over the config, each recorded in `source` as the place of the key it sets.
-pub(super) fn apply_flags(args: &RunArgs, c: &mut TrainConfig, source: &mut ConfigSource) -> Result<()> {
+pub(super) fn apply_flags(
+    args: &RunArgs,
+    c: &mut TrainConfig,
+    source: &mut ConfigSource,
+) -> Result<()> {
     if let Some(p) = args.policy {
         c.policy = match (p, &c.policy) {
             (PolicyArg::Seq2seq, PolicyKind::Seq2Seq { .. })
@@ -230,7 +234,13 @@ pub(super) struct Progress<'a> {
 }
 
 impl<'a> Progress<'a> {
-    pub(super) fn new(args: &Args, cfg: &CheckedConfig, out: &Path, metric: &'a str, digits: usize) -> Self {
+    pub(super) fn new(
+        args: &Args,
+        cfg: &CheckedConfig,
+        out: &Path,
+        metric: &'a str,
+        digits: usize,
+    ) -> Self {
         Progress {
             bar: progress_bar(args, cfg),
             log: LogWriter::new(&out.with_extension("csv")),

@@ -56,6 +56,7 @@ pub fn run(args: &Args) -> Result<()> {
             "best_iteration": o.best_iteration,
             "uas": {"train": tr.uas, "validation": va.uas, "test": te.uas},
             "las": {"train": tr.las, "validation": va.las, "test": te.las},
+            "clas": {"train": tr.clas, "validation": va.clas, "test": te.clas},
             "seconds": o.seconds,
             "config": cfg.unchecked().to_json()?,
         });

@@ -119,7 +119,11 @@ impl ParsingTask {
             ));
         }
         let geo = if features.geometry { GEOMETRY_DIM } else { 0 };
-        let slot_appearance = if features.encoder_only { 0 } else { appearance_dim };
+        let slot_appearance = if features.encoder_only {
+            0
+        } else {
+            appearance_dim
+        };
         let slot_dim = 1 + slot_appearance + geo;
         let mut obs_dim = features.pointer_count() + features.slots() * slot_dim + features.arcs;
         if features.geometry {
@@ -225,7 +229,11 @@ impl ParsingTask {
     /// A labelled parse of lifted relations (`dep||head-label`) is lowered back first.
     pub fn tree(&self, s: &ParseState) -> Result<DepTree> {
         let tree = self.system.tree(&s.config)?;
-        let tree = if self.system.is_labelled() { tree.lower() } else { tree };
+        let tree = if self.system.is_labelled() {
+            tree.lower()
+        } else {
+            tree
+        };
         Ok(tree.single_rooted(REATTACHED_LABEL))
     }
 
@@ -261,7 +269,11 @@ impl ParsingTask {
         let Some(t) = token else { return };
         let row = t as usize - 1;
         out[0] = 1.0;
-        let a = if self.features.encoder_only { 0 } else { self.appearance_dim };
+        let a = if self.features.encoder_only {
+            0
+        } else {
+            self.appearance_dim
+        };
         ArrayViewMut1::from(&mut out[1..1 + a]).assign(&appearance.slice(ndarray::s![row, ..a]));
         if self.features.geometry {
             ArrayViewMut1::from(&mut out[1 + a..1 + a + GEOMETRY_DIM]).assign(&geometry.row(row));

@@ -24,8 +24,10 @@ pub struct Vocabulary {
 impl Vocabulary {
     /// The items counted at least `min_count` times, most frequent first (ties in sort order).
     fn from_counts(counts: HashMap<String, u32>, min_count: u32) -> Vocabulary {
-        let mut kept: Vec<(String, u32)> =
-            counts.into_iter().filter(|(_, c)| *c >= min_count).collect();
+        let mut kept: Vec<(String, u32)> = counts
+            .into_iter()
+            .filter(|(_, c)| *c >= min_count)
+            .collect();
         kept.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
         let (items, counts) = kept.into_iter().unzip();
         let mut v = Vocabulary {

@@ -51,7 +51,11 @@ pub struct TreebankModel {
 
 impl TreebankModel {
     /// The model of a run: its policy, parameters and what it was trained with.
-    pub fn new(policy: &dyn Policy<f32>, params: Vec<f32>, training: TreebankTraining) -> Result<Self> {
+    pub fn new(
+        policy: &dyn Policy<f32>,
+        params: Vec<f32>,
+        training: TreebankTraining,
+    ) -> Result<Self> {
         let json = serde_json::to_value(&training).map_err(|e| Error::invalid(e.to_string()))?;
         let system = ArcEager::labelled(training.relations.clone(), &training.root_relation);
         let actions = action_names(&system);
@@ -71,8 +75,8 @@ impl TreebankModel {
                 model.header.task
             )));
         }
-        let mut training: TreebankTraining =
-            serde_json::from_value(model.header.training.clone()).map_err(|e| {
+        let mut training: TreebankTraining = serde_json::from_value(model.header.training.clone())
+            .map_err(|e| {
                 Error::invalid(format!("{name}: training: not a treebank parser's ({e})"))
             })?;
         training.lexicon.reindex();
@@ -108,7 +112,12 @@ impl TreebankModel {
     /// sentences without words, multiword-token lines, empty nodes and comments pass through.
     /// Greedy, in lockstep batches of `batch` sentences spread over the caller's threads (the
     /// same parses whatever `batch`).
-    pub fn parse(&self, sentences: &[Sentence], source: &str, batch: usize) -> Result<Vec<Sentence>> {
+    pub fn parse(
+        &self,
+        sentences: &[Sentence],
+        source: &str,
+        batch: usize,
+    ) -> Result<Vec<Sentence>> {
         let lex = &self.training.lexicon;
         let instances = to_parse(sentences, lex, &self.system, source)?;
         if instances.is_empty() {
@@ -135,7 +144,9 @@ impl TreebankModel {
         let mut out = sentences.to_vec();
         let mut parsed = trajectories.iter();
         for s in out.iter_mut().filter(|s| !s.is_empty()) {
-            let t = parsed.next().expect("one trajectory per sentence with words");
+            let t = parsed
+                .next()
+                .expect("one trajectory per sentence with words");
             let mut state = task.reset(t.instance, t.reset_seed);
             for &a in &t.actions {
                 task.step(&mut state, a)?;
@@ -162,7 +173,10 @@ pub fn sentences_of_text(text: &str) -> Vec<Sentence> {
         .map(|(i, l)| Sentence {
             comments: vec![
                 format!("# sent_id = {}", i + 1),
-                format!("# text = {}", l.split_whitespace().collect::<Vec<_>>().join(" ")),
+                format!(
+                    "# text = {}",
+                    l.split_whitespace().collect::<Vec<_>>().join(" ")
+                ),
             ],
             rows: l
                 .split_whitespace()

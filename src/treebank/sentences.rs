@@ -40,14 +40,20 @@ pub fn ids(s: &Sentence, lex: &Lexicon, source: &str) -> Result<Array2<f32>> {
 
 /// The sentences of a file with words (a sentence of none is left out of training and scores
 /// and written back unchanged by `parse`), as instances with their gold trees.
-pub fn instances(sentences: &[Sentence], lex: &Lexicon, source: &str) -> Result<Vec<ParseInstance>> {
+pub fn instances(
+    sentences: &[Sentence],
+    lex: &Lexicon,
+    source: &str,
+) -> Result<Vec<ParseInstance>> {
     sentences
         .iter()
         .enumerate()
         .filter(|(_, s)| !s.is_empty())
         .map(|(i, s)| {
             let gold = s.tree(source, Roots::Multiple)?;
-            let id = s.sent_id().map_or_else(|| format!("{source}#{}", i + 1), str::to_string);
+            let id = s
+                .sent_id()
+                .map_or_else(|| format!("{source}#{}", i + 1), str::to_string);
             ParseInstance::new(id, ids(s, lex, source)?, None, gold)
         })
         .collect()
@@ -71,7 +77,9 @@ pub fn to_parse(
             let n = s.len();
             let chain = DepTree::new((0..n).collect(), Some(vec![root.clone(); n]))
                 .map_err(|e| Error::invalid(format!("{source}: {e}")))?;
-            let id = s.sent_id().map_or_else(|| format!("{source}#{}", i + 1), str::to_string);
+            let id = s
+                .sent_id()
+                .map_or_else(|| format!("{source}#{}", i + 1), str::to_string);
             ParseInstance::new(id, ids(s, lex, source)?, None, chain)
         })
         .collect()
@@ -123,8 +131,9 @@ pub fn with_known_relations(
                     }
                 })
                 .collect();
-            inst.gold = DepTree::with_roots(inst.gold.heads().to_vec(), Some(known), Roots::Multiple)
-                .map_err(|e| Error::invalid(format!("{}: {e}", inst.id)))?;
+            inst.gold =
+                DepTree::with_roots(inst.gold.heads().to_vec(), Some(known), Roots::Multiple)
+                    .map_err(|e| Error::invalid(format!("{}: {e}", inst.id)))?;
             Ok(inst)
         })
         .collect()

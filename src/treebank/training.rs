@@ -9,11 +9,13 @@ use super::model::{TreebankModel, TreebankTraining, Triple};
 use super::sentences::{feature_set, instances, system, with_known_relations};
 use crate::error::{Error, Result};
 use crate::imitation::policy::PolicyKind;
-use crate::imitation::train::{train, with_threads, IterationRecord, Splits, TrainOptions, TrainOutcome};
+use crate::imitation::train::{
+    train, with_threads, IterationRecord, Splits, TrainOptions, TrainOutcome,
+};
 use crate::imitation::Algo;
 use crate::nn::Architecture;
 use crate::parsing::conllu::Sentence;
-use crate::parsing::eval::{evaluate, Punct, Scores};
+use crate::parsing::eval::{evaluate, Punct, Relations, Scores};
 use crate::parsing::{ParsingTask, WordDropout};
 
 /// Sentences decoded in one lockstep batch when the run scores its files.
@@ -62,7 +64,9 @@ pub fn train_treebank(
         let scored = ParsingTask::new(system.clone(), train_inst, set)?;
         let mut arch = c.policy.architecture(&scored)?;
         let Architecture::Seq2Seq(sc) = &mut arch else {
-            return Err(Error::invalid("the bilstm policy's architecture is a seq2seq's"));
+            return Err(Error::invalid(
+                "the bilstm policy's architecture is a seq2seq's",
+            ));
         };
         sc.embedding = Some(lex.embedding(&cfg.words));
         let policy = arch.build::<f32>()?;
@@ -99,10 +103,21 @@ pub fn train_treebank(
             uas: Triple::default(),
             las: Triple::default(),
         };
-        let model = TreebankModel::new(policy.as_ref(), outcome.best_params.clone(), training.clone())?;
+        let model = TreebankModel::new(
+            policy.as_ref(),
+            outcome.best_params.clone(),
+            training.clone(),
+        )?;
         let score = |gold: &[Sentence], p: &std::path::Path| -> Result<Scores> {
             let pred = model.parse(gold, &name(p), PARSE_BATCH)?;
-            evaluate(gold, &pred, Punct::Include, &name(p), "the parse")
+            evaluate(
+                gold,
+                &pred,
+                Punct::Include,
+                Relations::Universal,
+                &name(p),
+                "the parse",
+            )
         };
         let (tr, va, te) = (
             score(&tb.train, &tb.files.train)?,
