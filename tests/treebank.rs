@@ -331,3 +331,25 @@ fn the_preset_prints_and_reads_back() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(String::from_utf8(o.stdout).unwrap(), text);
 }
+
+/// Every treebank preset reads and validates; `configs/ud/default.toml` is the built-in default.
+#[test]
+fn the_treebank_presets_read_and_validate() {
+    use aggrevated::imitation::ConfigFile;
+    use aggrevated::treebank::TreebankConfig;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/ud");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let file = ConfigFile::read(&path).unwrap();
+        let source = file.source().clone();
+        let c = TreebankConfig::from_file(file, None).unwrap_or_else(|e| panic!("{e}"));
+        c.check_in(&source)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        n += 1;
+    }
+    assert!(n >= 2);
+    let builtin = TreebankConfig::from_file(TreebankConfig::preset_file().unwrap(), None).unwrap();
+    let file = ConfigFile::read(&dir.join("default.toml")).unwrap();
+    assert_eq!(TreebankConfig::from_file(file, None).unwrap(), builtin);
+}

@@ -6,7 +6,7 @@ use crate::error::Result;
 use crate::treebank::{train_treebank, Treebank, TreebankConfig};
 use std::path::Path;
 
-/// The config: the preset `configs/ud.toml` (or `--config`), `--set`, then the flags.
+/// The config: the preset `configs/ud/default.toml` (or `--config`), `--set`, then the flags.
 fn treebank_config(args: &Args) -> Result<(TreebankConfig, crate::imitation::ConfigSource)> {
     let file = match &args.run.config {
         Some(_) => config_file(&args.run)?,

@@ -1,6 +1,6 @@
 //! A treebank run's config: the training keys at the top, `[parsing]` (the feature changes),
 //! and `[words]` (the lexicon and the embedding widths). Its defaults for a treebank are the
-//! preset `configs/ud.toml`, built in.
+//! preset `configs/ud/default.toml`, built in.
 
 use crate::error::{Error, Result};
 use crate::imitation::{Algo, CheckedConfig, ConfigFile, ConfigSource, KeyError, TrainConfig};
@@ -8,8 +8,8 @@ use crate::parsing::ParsingConfig;
 use serde::{Deserialize, Serialize};
 
 /// The preset a treebank run starts from when no `--config` is given.
-pub const PRESET: &str = include_str!("../../configs/ud.toml");
-pub const PRESET_NAME: &str = "configs/ud.toml";
+pub const PRESET: &str = include_str!("../../configs/ud/default.toml");
+pub const PRESET_NAME: &str = "configs/ud/default.toml";
 
 /// Config `[words]`: which ids each word gets and how wide their embeddings are.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
