@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 mod algo;
 mod file;
+pub mod layout;
 mod place;
 pub use algo::{
     AggrevatedSettings, AlgoConfig, ContinuousSettings, DaggerSettings, NaturalSettings,

@@ -120,20 +120,11 @@ impl TreebankConfig {
 
     /// The config as a file lays it out: training keys, `parsing`, `words`.
     pub fn to_json(&self) -> Result<serde_json::Value> {
-        let json = |e: serde_json::Error| Error::invalid(format!("config: {e}"));
-        let mut v = serde_json::to_value(&self.train).map_err(json)?;
-        let map = v
-            .as_object_mut()
-            .ok_or_else(|| Error::invalid("config: not an object"))?;
-        map.insert(
-            "parsing".into(),
-            serde_json::to_value(&self.parsing).map_err(json)?,
-        );
-        map.insert(
-            "words".into(),
-            serde_json::to_value(&self.words).map_err(json)?,
-        );
-        Ok(v)
+        crate::imitation::config::layout::to_json(&self.train, &self.sections())
+    }
+
+    fn sections(&self) -> [crate::imitation::config::layout::Section<'_>; 2] {
+        [("parsing", &self.parsing), ("words", &self.words)]
     }
 
     /// Reads [`Self::to_json`]'s layout back.
@@ -153,17 +144,7 @@ impl TreebankConfig {
 
     /// The config as a TOML file that reads back as itself (`train --print-config`).
     pub fn to_toml(&self) -> Result<String> {
-        let err = |e: &dyn std::fmt::Display| Error::invalid(format!("config: {e}"));
-        let mut t = toml::Table::try_from(&self.train).map_err(|e| err(&e))?;
-        t.insert(
-            "parsing".into(),
-            toml::Value::try_from(&self.parsing).map_err(|e| err(&e))?,
-        );
-        t.insert(
-            "words".into(),
-            toml::Value::try_from(&self.words).map_err(|e| err(&e))?,
-        );
-        toml::to_string(&t).map_err(|e| err(&e))
+        crate::imitation::config::layout::to_toml(&self.train, &self.sections())
     }
 }
 
