@@ -128,11 +128,11 @@ fn at_least_one(s: &str) -> std::result::Result<usize, String> {
     }
 }
 
-/// The config file (or none) with the `--set` overrides applied.
-pub(super) fn config_file(args: &RunArgs) -> Result<ConfigFile> {
+/// The config file (or `default` without `--config`) with the `--set` overrides applied.
+pub(super) fn config_file(args: &RunArgs, default: ConfigFile) -> Result<ConfigFile> {
     let mut file = match &args.config {
         Some(p) => ConfigFile::read(p)?,
-        None => ConfigFile::empty(),
+        None => default,
     };
     for s in &args.set {
         file.set(s)?;
@@ -143,7 +143,7 @@ pub(super) fn config_file(args: &RunArgs) -> Result<ConfigFile> {
 /// A parsing run's config: defaults, then the file and `--set`, then the flags; with where
 /// each key was given, to place its validation errors ([`ParserConfig::check_in`]).
 pub fn config(args: &RunArgs) -> Result<(ParserConfig, ConfigSource)> {
-    let file = config_file(args)?;
+    let file = config_file(args, ConfigFile::empty())?;
     let mut source = file.source().clone();
     let mut c = ParserConfig::from_file(file, args.algo)?;
     apply_flags(args, &mut c.train, &mut source)?;
@@ -152,7 +152,7 @@ pub fn config(args: &RunArgs) -> Result<(ParserConfig, ConfigSource)> {
 
 /// A control run's config: as [`config`], without the parsing sections.
 fn control_config(args: &RunArgs) -> Result<(TrainConfig, ConfigSource)> {
-    let file = config_file(args)?;
+    let file = config_file(args, ConfigFile::empty())?;
     let mut source = file.source().clone();
     let mut c = file.train_config(args.algo)?;
     apply_flags(args, &mut c, &mut source)?;

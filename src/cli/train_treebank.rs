@@ -8,16 +8,7 @@ use std::path::Path;
 
 /// The config: the preset `configs/ud/default.toml` (or `--config`), `--set`, then the flags.
 fn treebank_config(args: &Args) -> Result<(TreebankConfig, crate::imitation::ConfigSource)> {
-    let file = match &args.run.config {
-        Some(_) => config_file(&args.run)?,
-        None => {
-            let mut f = TreebankConfig::preset_file()?;
-            for s in &args.run.set {
-                f.set(s)?;
-            }
-            f
-        }
-    };
+    let file = config_file(&args.run, TreebankConfig::preset_file()?)?;
     let mut source = file.source().clone();
     let mut c = TreebankConfig::from_file(file, args.run.algo)?;
     apply_flags(&args.run, &mut c.train, &mut source)?;

@@ -53,6 +53,14 @@ const UNIVERSAL_FEATURES: [&str; 21] = [
     "Polarity", "Person", "Polite",
 ];
 
+/// One score on each of an experiment's three splits, as model files record it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct SplitScores {
+    pub train: f64,
+    pub validation: f64,
+    pub test: f64,
+}
+
 /// Which tokens count.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]

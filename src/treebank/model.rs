@@ -9,20 +9,13 @@ use crate::imitation::rollout::{rollout_batched, Record, RollIn};
 use crate::imitation::task::prelude::*;
 use crate::nn::{Model, Policy};
 use crate::parsing::conllu::{Row, Sentence, Token};
+use crate::parsing::eval::SplitScores;
 use crate::parsing::{ArcEager, FeatureSet, ParsingTask};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The task name in treebank model files.
 pub const TREEBANK_TASK: &str = "arc-eager-ud";
-
-/// A score on each of the three files.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Triple {
-    pub train: f64,
-    pub validation: f64,
-    pub test: f64,
-}
 
 /// What a treebank model file records beside the architecture.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -37,8 +30,8 @@ pub struct TreebankTraining {
     /// The run's whole config ([`super::TreebankConfig::to_json`]'s layout).
     pub config: serde_json::Value,
     pub best_iteration: usize,
-    pub uas: Triple,
-    pub las: Triple,
+    pub uas: SplitScores,
+    pub las: SplitScores,
 }
 
 /// A treebank parser loaded back.
@@ -98,6 +91,16 @@ impl TreebankModel {
             training,
             system,
         })
+    }
+
+    /// The model with its scores on the three files recorded, in its training record and in
+    /// the file's header.
+    pub fn with_scores(mut self, uas: SplitScores, las: SplitScores) -> Result<Self> {
+        self.training.uas = uas;
+        self.training.las = las;
+        self.model.header.training =
+            serde_json::to_value(&self.training).map_err(|e| Error::invalid(e.to_string()))?;
+        Ok(self)
     }
 
     pub fn save(&self, path: &Path) -> Result<()> {

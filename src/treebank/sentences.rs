@@ -4,6 +4,7 @@
 use super::lexicon::Lexicon;
 use crate::error::{Error, Result};
 use crate::parsing::conllu::Sentence;
+use crate::parsing::eval::universal;
 use crate::parsing::tree::{base_label, DepTree, Roots};
 use crate::parsing::{ArcEager, FeatureSet, ParseInstance};
 use ndarray::Array2;
@@ -121,7 +122,7 @@ pub fn with_known_relations(
             let known = labels
                 .iter()
                 .map(|l| {
-                    let base = base_label(l).split(':').next().unwrap_or(l);
+                    let base = universal(base_label(l));
                     if system.label_id(l).is_some() {
                         l.clone()
                     } else if system.label_id(base).is_some() {

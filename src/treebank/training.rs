@@ -5,7 +5,7 @@
 use super::config::CheckedTreebankConfig;
 use super::files::Treebank;
 use super::lexicon::Lexicon;
-use super::model::{TreebankModel, TreebankTraining, Triple};
+use super::model::{TreebankModel, TreebankTraining};
 use super::sentences::{feature_set, instances, system, with_known_relations};
 use crate::error::{Error, Result};
 use crate::imitation::policy::PolicyKind;
@@ -15,7 +15,7 @@ use crate::imitation::train::{
 use crate::imitation::Algo;
 use crate::nn::Architecture;
 use crate::parsing::conllu::Sentence;
-use crate::parsing::eval::{evaluate, Punct, Relations, Scores};
+use crate::parsing::eval::{evaluate, Punct, Relations, Scores, SplitScores};
 use crate::parsing::{ParsingTask, WordDropout};
 
 /// Sentences decoded in one lockstep batch when the run scores its files.
@@ -92,7 +92,7 @@ pub fn train_treebank(
             options,
             on_record,
         )?;
-        let mut training = TreebankTraining {
+        let training = TreebankTraining {
             treebank: tb.files.name.clone(),
             features: set,
             lexicon: lex,
@@ -100,14 +100,10 @@ pub fn train_treebank(
             root_relation: system.label_name(system.root_label()).to_string(),
             config: cfg.unchecked().to_json()?,
             best_iteration: outcome.best_iteration,
-            uas: Triple::default(),
-            las: Triple::default(),
+            uas: SplitScores::default(),
+            las: SplitScores::default(),
         };
-        let model = TreebankModel::new(
-            policy.as_ref(),
-            outcome.best_params.clone(),
-            training.clone(),
-        )?;
+        let model = TreebankModel::new(policy.as_ref(), outcome.best_params.clone(), training)?;
         let score = |gold: &[Sentence], p: &std::path::Path| -> Result<Scores> {
             let pred = model.parse(gold, &name(p), PARSE_BATCH)?;
             evaluate(
@@ -124,17 +120,12 @@ pub fn train_treebank(
             score(&tb.dev, &tb.files.dev)?,
             score(&tb.test, &tb.files.test)?,
         );
-        training.uas = Triple {
-            train: tr.uas,
-            validation: va.uas,
-            test: te.uas,
+        let split = |f: fn(&Scores) -> f64| SplitScores {
+            train: f(&tr),
+            validation: f(&va),
+            test: f(&te),
         };
-        training.las = Triple {
-            train: tr.las,
-            validation: va.las,
-            test: te.las,
-        };
-        let model = TreebankModel::new(policy.as_ref(), outcome.best_params.clone(), training)?;
+        let model = model.with_scores(split(|s| s.uas), split(|s| s.las))?;
         Ok(TreebankRun {
             outcome,
             model,

@@ -14,7 +14,7 @@ pub mod training;
 
 pub use ensemble::{score_parses, ParsingEnsemble};
 pub use heads::{expression_heads, ExpressionHeads, HeadBreakdown, HeadCount, RecognitionHeads};
-pub use model::{parsing_model, ParsingModel, ParsingTraining, UasTriple, PARSING_TASK};
+pub use model::{parsing_model, ParsingModel, ParsingTraining, PARSING_TASK};
 pub use recognition::Recognition;
 pub use tasks::{
     instance, instances, parsing_splits, split_task, system, with_rasters, ParsingSplits,

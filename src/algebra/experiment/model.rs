@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::imitation::task::prelude::*;
 use crate::imitation::train::TrainOutcome;
 use crate::nn::{Model, Policy};
+use crate::parsing::eval::SplitScores;
 use crate::parsing::tree::DepTree;
 use crate::parsing::{FeatureSet, ParseInstance, ParsingTask};
 use ndarray::Array2;
@@ -37,16 +38,9 @@ pub struct ParsingTraining {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub classes: Vec<String>,
     pub best_iteration: usize,
-    pub uas: UasTriple,
+    pub uas: SplitScores,
     // No wall-clock seconds (model files before session 24 have them; serde passes over
     // them): the same run writes the same bytes, its times go to `M.timings.csv`.
-}
-
-#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
-pub struct UasTriple {
-    pub train: f64,
-    pub validation: f64,
-    pub test: f64,
 }
 
 /// The names of a system's actions, as model files list them.
@@ -78,7 +72,7 @@ pub fn parsing_model(
         config: cfg.unchecked(),
         classes: ds.meta.classes.clone(),
         best_iteration: outcome.best_iteration,
-        uas: UasTriple {
+        uas: SplitScores {
             train: outcome.train,
             validation: outcome.validation,
             test: outcome.test,
