@@ -731,3 +731,39 @@ fn a_recognizer_too_large_for_the_memory_is_refused_before_it_is_allocated() {
     assert!(!model.exists(), "nothing written");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_policy_whose_score_matrix_exceeds_the_memory_is_refused_before_it_is_allocated() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-policy-huge-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("m.bin");
+    // Hidden and episodes each pass their own limit; the natural gradient's 1000 x 141M score
+    // matrix would be about 530 GiB.
+    let started = std::time::Instant::now();
+    let o = bin()
+        .args(["train", "--data", "synthetic", "--appearance", "gold"])
+        .args(["--algo", "aggrevated-natural", "--episodes", "1000"])
+        .args([
+            "--set",
+            "policy.kind=seq2seq",
+            "--set",
+            "policy.hidden=4096",
+        ])
+        .args(["--iterations", "1", "--out"])
+        .arg(&model)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("episodes = 1000")
+            && err.contains("policy.hidden")
+            && err.contains("GiB available"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!model.exists(), "nothing written");
+    // Refused from the sizes alone: initialising 141M parameters would take seconds.
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -497,6 +497,7 @@ pub fn train_control<E: Env + Clone + Sync>(
     let [train_task, validation, test] =
         control_splits(env, expert, ControlSplitSizes::default(), horizon)?;
     let policy = cfg.policy.architecture(&train_task)?.build::<f32>()?;
+    crate::imitation::memory::check_training_memory(cfg, policy.num_params())?;
     let init = policy.init_params(cfg.seed);
     let outcome = train(
         cfg,

@@ -12,6 +12,7 @@ pub mod ensemble;
 pub mod learner;
 pub mod learners;
 pub mod log;
+pub mod memory;
 pub mod monte_carlo;
 pub mod parallel;
 pub mod policy;

@@ -168,6 +168,7 @@ pub fn train<T: Task>(
             policy.num_params()
         )));
     }
+    super::memory::check_training_memory(cfg, init.len())?;
     let start = Instant::now();
     let eval_seed = eval_seed(cfg.seed);
     let mut params = init;

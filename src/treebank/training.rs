@@ -70,6 +70,7 @@ pub fn train_treebank(
         };
         sc.embedding = Some(lex.embedding(&cfg.words));
         let policy = arch.build::<f32>()?;
+        crate::imitation::memory::check_training_memory(c, policy.num_params())?;
         let init = policy.init_params(c.seed);
         let perturbed = match cfg.words.dropout_alpha {
             a if a > 0.0 => Some(
