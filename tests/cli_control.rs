@@ -41,6 +41,19 @@ fn control_expert_then_train_env_runs_the_learners_on_cartpole() {
     assert_eq!(e["steps"], 3000);
     assert!(e["best_step"].as_u64().unwrap().is_multiple_of(1000), "{e}");
     assert!(expert.exists());
+    // The same config and seed write the same bytes (no wall-clock time in the file).
+    let again = dir.join("cartpole-dqn-again.json");
+    ok(&bin()
+        .args([
+            "control", "expert", "--env", "cartpole", "--steps", "3000", "--json",
+        ])
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&again)
+        .output()
+        .unwrap());
+    assert!(std::fs::read(&expert).unwrap() == std::fs::read(&again).unwrap());
 
     let model = dir.join("agg.model");
     let r = ok(&bin()

@@ -2,7 +2,7 @@
 //! runs, the expert file and its refusals, the config checks and `control expert --env Hopper`.
 
 use aggrevated::control::gaussian_expert::GaussianExpert;
-use aggrevated::control::trpo::{train_trpo, TrpoConfig};
+use aggrevated::control::trpo::{train_trpo, Evaluation, TrpoConfig};
 use aggrevated::control::{Action, Env, Hopper};
 use std::path::PathBuf;
 use std::process::Command;
@@ -103,7 +103,17 @@ fn the_expert_acts_with_its_mean_and_its_file_round_trips() {
     e.save(&path).unwrap();
     let back = GaussianExpert::load(&path).unwrap();
     assert_eq!(back.params, e.params);
-    assert_eq!((&back.best, &back.history), (&e.best, &e.history));
+    // Everything but the wall-clock seconds, which are not stored.
+    let timeless = |v: &Evaluation| Evaluation {
+        seconds: 0.0,
+        ..v.clone()
+    };
+    assert_eq!(timeless(&back.best), timeless(&e.best));
+    assert!(back.history.iter().all(|v| v.seconds == 0.0));
+    assert_eq!(
+        back.history.iter().map(timeless).collect::<Vec<_>>(),
+        e.history.iter().map(timeless).collect::<Vec<_>>()
+    );
     assert_eq!((&back.config, back.seed), (&e.config, 5));
     assert_eq!(back.act(&obs), a);
     std::fs::remove_dir_all(&dir).unwrap();
@@ -323,6 +333,18 @@ fn control_expert_trains_trpo_on_hopper() {
     let e = GaussianExpert::load(&out).unwrap();
     assert_eq!(e.history.len(), 2, "iterations 0 and 2 (eval_every 10)");
     assert_eq!(v["best_return"].as_f64(), Some(e.best.mean_return));
+    // The same config and seed write the same bytes (no wall-clock time in the file).
+    let again = dir.join("h-again.json");
+    let o = bin()
+        .args(["control", "expert", "--env", "hopper", "--iterations", "2"])
+        .args(["--seed", "2", "--json", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&again)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::read(&out).unwrap() == std::fs::read(&again).unwrap());
 
     // `control rollout --expert` rolls out its mean action, here cut at 50 steps.
     let o = bin()

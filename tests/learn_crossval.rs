@@ -2,8 +2,8 @@
 //! end to end (pooling, the saved fold models, continuing), and the comparison of rows.
 
 use aggrevated::algebra::crossval::{
-    cross_validate, fold_path, recognizer_cache, CrossValidation, FoldPlan, FoldResult,
-    TestedExpression,
+    cross_validate, fold_path, fold_seconds, recognizer_cache, CrossValidation, FoldPlan,
+    FoldResult, TestedExpression,
 };
 use aggrevated::algebra::dataset::{writer_folds, Dataset, Split};
 use aggrevated::algebra::experiment::{Appearance, CheckedParserConfig, Features, ParserConfig};
@@ -154,6 +154,8 @@ fn a_short_cross_validation_pools_every_expression_and_continues() {
     let model = fold_path(&dir, 0, "model");
     let stamp = std::fs::metadata(&model).unwrap().modified().unwrap();
     let log = std::fs::read_to_string(fold_path(&dir, 1, "csv")).unwrap();
+    let written = std::fs::read(dir.join("cv.json")).unwrap();
+    let fold_1 = std::fs::read(fold_path(&dir, 1, "json")).unwrap();
     std::fs::remove_file(fold_path(&dir, 1, "json")).unwrap();
     std::fs::remove_file(fold_path(&dir, 2, "json")).unwrap();
     std::fs::remove_file(fold_path(&dir, 2, "ckpt")).unwrap();
@@ -171,6 +173,10 @@ fn a_short_cross_validation_pools_every_expression_and_continues() {
         );
     }
     assert_eq!(again.uas, cv.uas);
+    // Byte for byte: times are only in the folds' timings sidecars.
+    assert!(std::fs::read(dir.join("cv.json")).unwrap() == written);
+    assert!(std::fs::read(fold_path(&dir, 1, "json")).unwrap() == fold_1);
+    assert!(fold_seconds(&dir, 1).unwrap().is_some_and(|s| s > 0.0));
     assert_eq!(
         std::fs::metadata(&model).unwrap().modified().unwrap(),
         stamp
@@ -208,7 +214,6 @@ fn fixture(seed: u64, counts: [(usize, usize); 2], fold_seed: u64) -> CrossValid
             best_iteration: 0,
             validation: 0.5,
             test: c as f64 / s as f64,
-            seconds: 0.0,
             expressions: vec![TestedExpression {
                 id: format!("e{f}"),
                 fold: f,

@@ -79,7 +79,6 @@ pub struct FoldResult {
     pub best_iteration: usize,
     pub validation: f64,
     pub test: f64,
-    pub seconds: f64,
     /// The fold's test expressions, in dataset order.
     pub expressions: Vec<TestedExpression>,
 }
@@ -125,6 +124,14 @@ impl CrossValidation {
 /// The files of fold `f` under `dir`.
 pub fn fold_path(dir: &Path, f: usize, ext: &str) -> PathBuf {
     dir.join(format!("fold-{f}.{ext}"))
+}
+
+/// Wall-clock seconds of fold `f`'s training (summed over resumed parts), from its timings
+/// sidecar: times stay out of `fold-f.json` and `cv.json`, so that the same settings and
+/// seeds write the same bytes.
+pub fn fold_seconds(dir: &Path, f: usize) -> Result<Option<f64>> {
+    let rows = crate::imitation::timings::read_timings(&fold_path(dir, f, "timings.csv"))?;
+    Ok(rows.and_then(|r| r.last().map(|t| t.elapsed)))
 }
 
 /// What a fold's result depends on: the settings, the dataset's description, and every
@@ -262,7 +269,6 @@ fn run_fold(
         best_iteration: outcome.best_iteration,
         validation: outcome.validation,
         test: outcome.test,
-        seconds: outcome.seconds,
         expressions: heads
             .into_iter()
             .map(|h| TestedExpression {

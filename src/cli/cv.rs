@@ -2,7 +2,9 @@
 //! cross-validations on the same folds (`cv compare`).
 
 use super::train::{config, RunArgs};
-use crate::algebra::crossval::{cross_validate, fold_path, CrossValidation, FoldPlan};
+use crate::algebra::crossval::{
+    cross_validate, fold_path, fold_seconds, CrossValidation, FoldPlan,
+};
 use crate::algebra::dataset::Dataset;
 use crate::error::{Error, Result};
 use crate::report::crossval::{compare_default, CvRow};
@@ -85,14 +87,17 @@ fn run_cv(args: RunCvArgs) -> Result<()> {
         |f| {
             if !quiet {
                 eprintln!(
-                    "fold {}: {} expressions by {} writers: test UAS {:.4} (validation {:.4}, iteration {}, {:.0} s) -> {}",
+                    "fold {}: {} expressions by {} writers: test UAS {:.4} (validation {:.4}, iteration {}, {}) -> {}",
                     f.fold,
                     f.test_expressions,
                     f.test_writers,
                     f.test,
                     f.validation,
                     f.best_iteration,
-                    f.seconds,
+                    match fold_seconds(&args.out, f.fold) {
+                        Ok(Some(s)) => format!("{s:.0} s"),
+                        _ => "time unknown".to_string(),
+                    },
                     fold_path(&args.out, f.fold, "model").display()
                 );
             }

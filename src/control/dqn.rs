@@ -157,6 +157,9 @@ pub struct DqnExpert {
     pub best: DqnEvaluation,
     /// Every evaluation, in order.
     pub history: Vec<DqnEvaluation>,
+    /// Wall time of the training; not stored, so that the same config and seed write the same
+    /// bytes (`control expert --json` prints it).
+    #[serde(skip)]
     pub seconds: f64,
     #[serde(with = "crate::io::f32_base64")]
     pub params: Vec<f32>,

@@ -84,7 +84,9 @@ pub struct GaussianExpert {
     pub best: Evaluation,
     /// Every evaluation, in order.
     pub history: Vec<Evaluation>,
-    /// Wall time of the training.
+    /// Wall time of the training; not stored, so that the same config and seed write the same
+    /// bytes (`control expert --json` prints it).
+    #[serde(skip)]
     pub seconds: f64,
     /// The observation normalisation in front of the network.
     pub obs_norm: ObsNorm,

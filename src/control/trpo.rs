@@ -178,7 +178,8 @@ pub struct Evaluation {
     pub rejected_steps: usize,
     /// Mean standard deviation of the policy's action noise.
     pub action_std: f64,
-    /// Seconds since training started.
+    /// Seconds since training started (shown while training; not stored with the expert).
+    #[serde(skip)]
     pub seconds: f64,
 }
 
