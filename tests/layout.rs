@@ -588,8 +588,8 @@ fn the_resolver_finds_the_defining_file() {
         Some("imitation/learner.rs")
     );
     assert_eq!(
-        resolve("imitation/learners/sl.rs", "use super::dagger::X;").as_deref(),
-        Some("imitation/learners/dagger.rs")
+        resolve("imitation/learners/sl.rs", "use super::aggregation::X;").as_deref(),
+        Some("imitation/learners/aggregation.rs")
     );
     // No learner.rs in learners/: the path stops at the module that would hold it.
     assert_eq!(

@@ -119,6 +119,11 @@ fn config(algo: Algo, policy: PolicyKind, iterations: usize) -> TrainConfig {
             s.steps = 5;
             s.adam.lr = lr;
         }
+        AlgoConfig::Aggrevate(s) => {
+            s.alpha = alpha;
+            s.steps = 5;
+            s.adam.lr = lr;
+        }
     }
     if algo != Algo::Random {
         c.algo.set_episodes(20).unwrap();
@@ -152,6 +157,7 @@ fn set_entropy(c: &mut TrainConfig, tau: f64) {
     match &mut c.algo {
         AlgoConfig::Aggrevated(s) => s.entropy = tau,
         AlgoConfig::AggrevatedNatural(s) => s.entropy = tau,
+        AlgoConfig::Aggrevate(s) => s.entropy = tau,
         _ => {}
     }
 }
@@ -163,6 +169,7 @@ fn set_input_dropout(c: &mut TrainConfig, p: f64) {
         AlgoConfig::Sl(s) => s.input_dropout = p,
         AlgoConfig::SlRl(s) => s.input_dropout = p,
         AlgoConfig::Dagger(s) => s.input_dropout = p,
+        AlgoConfig::Aggrevate(s) => s.input_dropout = p,
         other => panic!("no input dropout: {other:?}"),
     }
 }
@@ -224,13 +231,21 @@ fn imitation_learners_learn_to_parse() {
         Algo::AggrevatedNatural,
         Algo::Sl,
         Algo::Dagger,
+        Algo::Aggrevate,
     ] {
         let runs: Vec<_> = (1..=5)
             .map(|seed| {
                 let mut cfg = config(algo, mlp.clone(), 80);
                 cfg.seed = seed;
-                // See `plain_eq7_with_adam_stalls`: the regular gradient needs the entropy bonus.
-                set_entropy(&mut cfg, if algo == Algo::Aggrevated { 0.2 } else { 0.0 });
+                // See `plain_eq7_with_adam_stalls`: Eq. 7 with Adam (and AggreVaTe on its loss) needs the entropy bonus.
+                set_entropy(
+                    &mut cfg,
+                    if matches!(algo, Algo::Aggrevated | Algo::Aggrevate) {
+                        0.2
+                    } else {
+                        0.0
+                    },
+                );
                 run(cfg)
             })
             .collect();
@@ -439,6 +454,8 @@ fn algo_sections_hold_only_their_own_keys() {
         ("sl-rl", "sl_iterations = 5"),
         ("rl", "lr_final = 0.5"),
         ("dagger", "steps = 3"),
+        ("aggrevate", "entropy = 0.1"),
+        ("aggrevate", "steps = 3"),
     ] {
         let c = read(&format!(
             "iterations = 10\n[algo]\nname = \"{algo}\"\n{key}\n"
@@ -457,6 +474,7 @@ fn algo_sections_hold_only_their_own_keys() {
         ("aggrevated", "natural = { lambda = 2.0 }"),
         ("aggrevated-natural", "adam = { lr = 0.1 }"),
         ("dagger", "entropy = 0.1"),
+        ("aggrevate", "sl_iterations = 5"),
         ("sl-rl", "steps = 2"),
         ("random", "episodes = 8"),
         ("aggrevated", "queue = 3"),
@@ -528,6 +546,7 @@ fn resume_gives_the_uninterrupted_run() {
         Algo::Aggrevated,
         Algo::AggrevatedNatural,
         Algo::Dagger,
+        Algo::Aggrevate,
         Algo::SlRl,
     ] {
         let full_cfg = config(algo, PolicyKind::Mlp { hidden: vec![8] }, 6);
@@ -935,7 +954,7 @@ fn input_dropout_changes_the_updates_reproducibly() {
     let json = serde_json::to_string(&set).unwrap();
     let mut back: TrainConfig = serde_json::from_str(&json).unwrap();
     assert_eq!((aggrevated(&mut back).input_dropout, back), (0.3, set));
-    for algo in [Algo::Aggrevated, Algo::Sl, Algo::Dagger] {
+    for algo in [Algo::Aggrevated, Algo::Sl, Algo::Dagger, Algo::Aggrevate] {
         let base = |p| {
             let mut c = config(algo, PolicyKind::Mlp { hidden: vec![16] }, 3);
             set_input_dropout(&mut c, p);

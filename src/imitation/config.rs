@@ -11,6 +11,7 @@ use crate::nn::{AdamConfig, NaturalGradient};
 use serde::{Deserialize, Serialize};
 
 mod algo;
+mod algo_check;
 mod file;
 pub mod layout;
 mod place;
@@ -39,12 +40,15 @@ pub enum Algo {
     Tnpg,
     /// DAgger: aggregate learner-visited states labelled by the expert, retrain.
     Dagger,
+    /// AggreVaTe (Ross & Bagnell 2014): aggregate learner-visited states labelled with the
+    /// expert's cost-to-go of every action, retrain on the cost-sensitive aggregate.
+    Aggrevate,
     /// Uniformly random legal actions.
     Random,
 }
 
 impl Algo {
-    pub const ALL: [Algo; 8] = [
+    pub const ALL: [Algo; 9] = [
         Algo::Aggrevated,
         Algo::AggrevatedNatural,
         Algo::Sl,
@@ -52,6 +56,7 @@ impl Algo {
         Algo::Rl,
         Algo::Tnpg,
         Algo::Dagger,
+        Algo::Aggrevate,
         Algo::Random,
     ];
 
@@ -64,6 +69,7 @@ impl Algo {
             Algo::Rl => "rl",
             Algo::Tnpg => "tnpg",
             Algo::Dagger => "dagger",
+            Algo::Aggrevate => "aggrevate",
             Algo::Random => "random",
         }
     }
@@ -243,7 +249,7 @@ impl TrainConfig {
             _ => {}
         }
         // The algorithm's name stays in the message: a key of `[algo]` depends on it.
-        let natural = algo::check(&self.algo, self.iterations).map_err(|e| {
+        let natural = algo_check::check(&self.algo, self.iterations).map_err(|e| {
             let msg = format!("algo ({}): {}", self.algo().name(), e.message());
             e.with_message(msg)
         })?;

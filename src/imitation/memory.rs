@@ -22,9 +22,11 @@ pub fn training_bytes(cfg: &TrainConfig, d: usize) -> u128 {
         AlgoConfig::Aggrevated(_) => (2, 0),
         AlgoConfig::AggrevatedNatural(s) => (1, s.episodes),
         AlgoConfig::Tnpg(s) => (0, s.episodes),
-        AlgoConfig::Sl(_) | AlgoConfig::SlRl(_) | AlgoConfig::Rl(_) | AlgoConfig::Dagger(_) => {
-            (1, 0)
-        }
+        AlgoConfig::Sl(_)
+        | AlgoConfig::SlRl(_)
+        | AlgoConfig::Rl(_)
+        | AlgoConfig::Dagger(_)
+        | AlgoConfig::Aggrevate(_) => (1, 0),
         AlgoConfig::Random(_) => (0, 0),
     };
     vector(d) * (run + 2 * adams + scored) as u128

@@ -37,8 +37,9 @@ pub fn algo_rank(algo: Algo) -> usize {
         Algo::Rl => 3,
         Algo::Tnpg => 4,
         Algo::Dagger => 5,
-        Algo::Sl => 6,
-        Algo::Random => 7,
+        Algo::Aggrevate => 6,
+        Algo::Sl => 7,
+        Algo::Random => 8,
     }
 }
 
@@ -60,6 +61,7 @@ pub fn algo_label(algo: Algo) -> &'static str {
         Algo::Rl => "RL",
         Algo::Tnpg => "TNPG",
         Algo::Dagger => "DAgger",
+        Algo::Aggrevate => "AggreVaTe",
         Algo::Sl => "SL",
         Algo::Random => "random",
     }

@@ -1,10 +1,9 @@
 //! Each algorithm's own settings: the config's `[algo]` section, tagged by `name`, with their
-//! defaults and their validation.
+//! defaults (validated by `algo_check`).
 
-use super::place::KeyError;
 use super::{Algo, AlphaSchedule};
 use crate::error::{Error, Result};
-use crate::nn::{AdamConfig, Damping, NaturalConfig, NaturalGradient, Solver};
+use crate::nn::{AdamConfig, Damping, NaturalConfig, Solver};
 use serde::{Deserialize, Serialize};
 
 fn aggrevated_adam() -> AdamConfig {
@@ -86,38 +85,6 @@ impl Default for ContinuousSettings {
 
 fn is_default_continuous(c: &ContinuousSettings) -> bool {
     *c == ContinuousSettings::default()
-}
-
-/// A failed check of `[algo]`: the key under it, dotted, and the message.
-type Checked<T = ()> = std::result::Result<T, KeyError>;
-
-fn bad<T>(key: &str, msg: String) -> Checked<T> {
-    Err(KeyError::new(format!("algo.{key}"), msg))
-}
-
-fn check_continuous(c: &ContinuousSettings, iterations: usize) -> Checked {
-    if c.switches == 0 {
-        return bad(
-            "continuous.switches",
-            "continuous.switches must be at least 1".into(),
-        );
-    }
-    if !(c.ridge.is_finite() && c.ridge > 0.0) {
-        let m = format!("continuous.ridge must be positive, got {}", c.ridge);
-        return bad("continuous.ridge", m);
-    }
-    if c.clone_steps == 0 {
-        let m = "continuous.clone_steps must be at least 1".into();
-        return bad("continuous.clone_steps", m);
-    }
-    if c.clone_iterations >= iterations {
-        let m = format!(
-            "continuous.clone_iterations ({}) must be below iterations ({iterations})",
-            c.clone_iterations
-        );
-        return Err(KeyError::new("algo.continuous.clone_iterations", m).or_at("iterations"));
-    }
-    Ok(())
 }
 
 /// Regular AggreVaTeD (Eq. 7 with Adam).
@@ -325,7 +292,7 @@ impl Default for TnpgSettings {
     }
 }
 
-/// DAgger: the roll-in's states labelled by the expert, aggregated, retrained on.
+/// DAgger: the roll-in's states labelled by the expert's action, aggregated, retrained on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DaggerSettings {
@@ -355,6 +322,58 @@ impl Default for DaggerSettings {
     }
 }
 
+/// AggreVaTe: the roll-in's states labelled with the expert's cost-to-go of every action,
+/// aggregated, retrained on by the cost-sensitive loss. DAgger's keys, and an entropy bonus.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AggrevateSettings {
+    pub episodes: usize,
+    /// Expert weight (beta) in the roll-in.
+    pub alpha: AlphaSchedule,
+    /// Gradient steps on the aggregated data per iteration.
+    pub steps: usize,
+    pub adam: AdamConfig,
+    pub lr_final: f64,
+    pub weight_decay: f64,
+    #[serde(skip_serializing_if = "is_zero")]
+    pub input_dropout: f64,
+    /// The entropy bonus tau, as AggreVaTeD's: the expected-cost loss saturates on a wrong
+    /// action without it, as Eq. 7 does.
+    pub entropy: f64,
+}
+
+impl Default for AggrevateSettings {
+    fn default() -> Self {
+        let d = DaggerSettings::default();
+        AggrevateSettings {
+            episodes: d.episodes,
+            alpha: d.alpha,
+            steps: d.steps,
+            adam: d.adam,
+            lr_final: d.lr_final,
+            weight_decay: d.weight_decay,
+            input_dropout: d.input_dropout,
+            entropy: AggrevatedSettings::default().entropy,
+        }
+    }
+}
+
+impl AggrevateSettings {
+    /// The aggregation's settings, which AggreVaTe shares with DAgger, and its entropy bonus.
+    pub fn parts(&self) -> (DaggerSettings, f64) {
+        let shared = DaggerSettings {
+            episodes: self.episodes,
+            alpha: self.alpha,
+            steps: self.steps,
+            adam: self.adam.clone(),
+            lr_final: self.lr_final,
+            weight_decay: self.weight_decay,
+            input_dropout: self.input_dropout,
+        };
+        (shared, self.entropy)
+    }
+}
+
 /// The uniformly random baseline reads no setting.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -371,6 +390,7 @@ pub enum AlgoConfig {
     Rl(RlSettings),
     Tnpg(TnpgSettings),
     Dagger(DaggerSettings),
+    Aggrevate(AggrevateSettings),
     Random(RandomSettings),
 }
 
@@ -385,6 +405,7 @@ impl AlgoConfig {
             Algo::Rl => AlgoConfig::Rl(Default::default()),
             Algo::Tnpg => AlgoConfig::Tnpg(Default::default()),
             Algo::Dagger => AlgoConfig::Dagger(Default::default()),
+            Algo::Aggrevate => AlgoConfig::Aggrevate(Default::default()),
             Algo::Random => AlgoConfig::Random(RandomSettings {}),
         }
     }
@@ -398,6 +419,7 @@ impl AlgoConfig {
             AlgoConfig::Rl(_) => Algo::Rl,
             AlgoConfig::Tnpg(_) => Algo::Tnpg,
             AlgoConfig::Dagger(_) => Algo::Dagger,
+            AlgoConfig::Aggrevate(_) => Algo::Aggrevate,
             AlgoConfig::Random(_) => Algo::Random,
         }
     }
@@ -412,6 +434,7 @@ impl AlgoConfig {
             AlgoConfig::Rl(s) => Some(s.episodes),
             AlgoConfig::Tnpg(s) => Some(s.episodes),
             AlgoConfig::Dagger(s) => Some(s.episodes),
+            AlgoConfig::Aggrevate(s) => Some(s.episodes),
             AlgoConfig::Random(_) => None,
         }
     }
@@ -426,6 +449,7 @@ impl AlgoConfig {
             AlgoConfig::Rl(s) => s.episodes = k,
             AlgoConfig::Tnpg(s) => s.episodes = k,
             AlgoConfig::Dagger(s) => s.episodes = k,
+            AlgoConfig::Aggrevate(s) => s.episodes = k,
             AlgoConfig::Random(_) => {
                 return Err(Error::invalid(
                     "the random baseline reads no episodes (K): it learns nothing",
@@ -434,163 +458,4 @@ impl AlgoConfig {
         }
         Ok(())
     }
-}
-
-fn check_episodes(k: usize) -> Checked {
-    if k == 0 {
-        return bad("episodes", "episodes (K) must be at least 1".into());
-    }
-    super::check_size(
-        "episodes",
-        k,
-        super::MAX_EPISODES,
-        "an iteration holds every episode's trajectory",
-    )
-    .or_else(|m| bad("episodes", m))
-}
-
-fn check_alpha(a: &AlphaSchedule) -> Checked {
-    for (key, v) in [("initial", a.initial), ("decay", a.decay)] {
-        if !(0.0..=1.0).contains(&v) {
-            let m = format!(
-                "alpha initial {} and decay {} must be in [0, 1]",
-                a.initial, a.decay
-            );
-            return bad(&format!("alpha.{key}"), m);
-        }
-    }
-    Ok(())
-}
-
-fn check_entropy(tau: f64) -> Checked {
-    if !(tau.is_finite() && tau >= 0.0) {
-        return bad(
-            "entropy",
-            format!("entropy must be finite and >= 0, got {tau}"),
-        );
-    }
-    Ok(())
-}
-
-fn check_steps(steps: usize) -> Checked {
-    if steps == 0 {
-        return bad("steps", "steps must be at least 1".into());
-    }
-    Ok(())
-}
-
-/// Adam settings with the schedule and input dropout that go with them.
-fn check_adam(
-    adams: &[(&str, &AdamConfig)],
-    lr_final: f64,
-    weight_decay: f64,
-    input_dropout: f64,
-) -> Checked {
-    for (name, adam) in adams {
-        if let Some((key, m)) = adam.invalid_field() {
-            return bad(&format!("{name}.{key}"), format!("{name}: {m}"));
-        }
-    }
-    if !(0.0..1.0).contains(&input_dropout) {
-        let m = format!("input_dropout must be in [0, 1), got {input_dropout}");
-        return bad("input_dropout", m);
-    }
-    if !(lr_final > 0.0 && lr_final <= 1.0) {
-        return bad(
-            "lr_final",
-            format!("lr_final must be in (0, 1], got {lr_final}"),
-        );
-    }
-    if !(weight_decay.is_finite() && weight_decay >= 0.0) {
-        let m = format!("weight_decay must be finite and >= 0, got {weight_decay}");
-        return bad("weight_decay", m);
-    }
-    let lr = adams.iter().map(|(_, a)| a.lr).fold(0.0, f64::max);
-    if weight_decay * lr >= 1.0 {
-        let m = format!("weight_decay {weight_decay} times the learning rate must stay below 1");
-        return bad("weight_decay", m);
-    }
-    Ok(())
-}
-
-/// The natural gradient's solver, or the error of the first invalid key of `[algo.natural]`.
-fn build_natural(n: &NaturalConfig) -> Checked<NaturalGradient> {
-    if let Some((key, m)) = n.invalid_field() {
-        return bad(&format!("natural.{key}"), format!("natural: {m}"));
-    }
-    n.build()
-        .or_else(|e| bad("natural", format!("natural: {e}")))
-}
-
-/// Checks `algo`'s settings for a run of `iterations`; builds the natural gradient's solver.
-pub(super) fn check(algo: &AlgoConfig, iterations: usize) -> Checked<Option<NaturalGradient>> {
-    match algo {
-        AlgoConfig::Aggrevated(s) => {
-            check_episodes(s.episodes)?;
-            check_alpha(&s.alpha)?;
-            check_entropy(s.entropy)?;
-            check_steps(s.steps)?;
-            check_continuous(&s.continuous, iterations)?;
-            check_adam(
-                &[("adam", &s.adam)],
-                s.lr_final,
-                s.weight_decay,
-                s.input_dropout,
-            )?;
-        }
-        AlgoConfig::AggrevatedNatural(s) => {
-            check_episodes(s.episodes)?;
-            check_alpha(&s.alpha)?;
-            check_entropy(s.entropy)?;
-            check_steps(s.steps)?;
-            check_continuous(&s.continuous, iterations)?;
-            return build_natural(&s.natural).map(Some);
-        }
-        AlgoConfig::Sl(s) => {
-            check_episodes(s.episodes)?;
-            check_adam(
-                &[("adam", &s.adam)],
-                s.lr_final,
-                s.weight_decay,
-                s.input_dropout,
-            )?;
-        }
-        AlgoConfig::SlRl(s) => {
-            check_episodes(s.episodes)?;
-            check_adam(
-                &[("adam", &s.adam), ("rl_adam", &s.rl_adam)],
-                s.lr_final,
-                s.weight_decay,
-                s.input_dropout,
-            )?;
-            if s.sl_iterations >= iterations {
-                let m = format!(
-                    "sl_iterations ({}) must be below iterations ({iterations})",
-                    s.sl_iterations
-                );
-                return Err(KeyError::new("algo.sl_iterations", m).or_at("iterations"));
-            }
-        }
-        AlgoConfig::Rl(s) => {
-            check_episodes(s.episodes)?;
-            check_adam(&[("adam", &s.adam)], s.lr_final, s.weight_decay, 0.0)?;
-        }
-        AlgoConfig::Tnpg(s) => {
-            check_episodes(s.episodes)?;
-            return build_natural(&s.natural).map(Some);
-        }
-        AlgoConfig::Dagger(s) => {
-            check_episodes(s.episodes)?;
-            check_alpha(&s.alpha)?;
-            check_steps(s.steps)?;
-            check_adam(
-                &[("adam", &s.adam)],
-                s.lr_final,
-                s.weight_decay,
-                s.input_dropout,
-            )?;
-        }
-        AlgoConfig::Random(_) => {}
-    }
-    Ok(None)
 }

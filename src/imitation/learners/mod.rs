@@ -1,8 +1,8 @@
 //! The learners, one file each: AggreVaTeD (regular and natural), behaviour cloning (SL),
-//! SL then REINFORCE, REINFORCE, TNPG and DAgger; [`build`] makes the one a config names.
+//! SL then REINFORCE, REINFORCE, TNPG, DAgger and AggreVaTe; [`build`] makes the one a config names.
 
+pub mod aggregation;
 pub mod aggrevated;
-pub mod dagger;
 pub(crate) mod natural_step;
 pub mod reinforce;
 pub mod returns;
@@ -15,6 +15,7 @@ use super::config::AlgoConfig;
 use super::learner::Learner;
 use super::task::Task;
 use crate::error::Result;
+use aggregation::{Aggregation, Label};
 
 /// The learner of `algo` for a policy of `d` parameters; `None` for the random baseline,
 /// which never trains.
@@ -26,7 +27,14 @@ pub fn build<T: Task>(algo: &AlgoConfig, d: usize) -> Result<Option<Box<dyn Lear
         AlgoConfig::SlRl(s) => Some(Box::new(sl_rl::SlThenRl::new(s, d)?)),
         AlgoConfig::Rl(s) => Some(Box::new(reinforce::Reinforce::new(s, d)?)),
         AlgoConfig::Tnpg(s) => Some(Box::new(tnpg::Tnpg::new(s)?)),
-        AlgoConfig::Dagger(s) => Some(Box::new(dagger::Dagger::new(s, d)?)),
+        AlgoConfig::Dagger(s) => Some(Box::new(Aggregation::new(s, d, Label::ExpertAction)?)),
+        AlgoConfig::Aggrevate(s) => {
+            let (shared, entropy) = s.parts();
+            let label = Label::CostToGo {
+                entropy: entropy as f32,
+            };
+            Some(Box::new(Aggregation::new(&shared, d, label)?))
+        }
         AlgoConfig::Random(_) => None,
     })
 }

@@ -24,6 +24,7 @@ pub fn style(algo: Algo) -> (RGBColor, Stroke) {
         Algo::Tnpg => (RGBColor(148, 103, 189), Stroke::Dotted),
         Algo::SlRl => (RGBColor(140, 86, 75), Stroke::Dotted),
         Algo::Dagger => (RGBColor(255, 127, 14), Stroke::Solid),
+        Algo::Aggrevate => (RGBColor(188, 189, 34), Stroke::Solid),
         Algo::Sl => (RGBColor(23, 190, 207), Stroke::Solid),
         Algo::Random => (RGBColor(127, 127, 127), Stroke::Dotted),
     }
