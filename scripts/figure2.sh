@@ -4,7 +4,7 @@
 # episodes, beside the expert's, over the paper's trials; then `aggrevated report figure2`.
 #
 #   scripts/figure2.sh [--quick] [--out DIR] [--envs "CartPole-v1 Acrobot-v1 ..."]
-#                      [--iterations N] [--seeds "1 2 3"]
+#                      [--iterations N] [--seeds "1 2 3"] [--algos "aggrevated dagger ..."]
 #
 # - Experts: models/experts/<env>-dqn.json for the discrete tasks (trained by `control expert`
 #   when missing), models/experts/<robot>-trpo.json for Hopper and Walker (required: the script
@@ -19,7 +19,10 @@
 # - --quick: 2 seeds, K = 10, 8 iterations on the discrete tasks, and on Hopper and Walker 2
 #   iterations (one of behaviour cloning) at H = 25; output in results/figure2-quick. Checks the
 #   pipeline, not the numbers.
-# - --iterations N and --seeds "..." override the iterations and seeds of every environment.
+# - --iterations N and --seeds "..." override the iterations and seeds of every environment;
+#   --algos "..." the learners (default the figure's four; any of `train --algo`'s names, e.g.
+#   the policy-improvement family "aggrevated dagger aggrevate sl", each with its own defaults
+#   beside the preset's top-level keys and [policy]).
 #
 # Output (default DIR results/figure2): DIR/<env>/<algo>/seed<N>/ with run.csv (the log),
 # run.json (the `train --json` line), config.toml (the config the run read), run.model and
@@ -34,6 +37,7 @@ out=""
 envs="CartPole-v1 Acrobot-v1 Acrobot-POMDP Hopper Walker"
 iterations=""
 seeds=""
+algos="aggrevated aggrevated-natural rl tnpg"
 while [ $# -gt 0 ]; do
     case "$1" in
         --quick) quick=1 ;;
@@ -41,6 +45,7 @@ while [ $# -gt 0 ]; do
         --envs) envs="${2:?--envs needs names}"; shift ;;
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
         --seeds) seeds="${2:?--seeds needs numbers}"; shift ;;
+        --algos) algos="${2:?--algos needs names}"; shift ;;
         -h|--help) awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"; exit 0 ;;
         *) echo "figure2.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
@@ -58,7 +63,6 @@ done
 
 cargo build --release --quiet
 bin="${CARGO_TARGET_DIR:-target}/release/aggrevated"
-algos="aggrevated aggrevated-natural rl tnpg"
 k=50
 [ "$quick" = 1 ] && k=10
 
