@@ -6,6 +6,7 @@ use crate::algebra::experiment::{
 };
 use crate::control::dqn::DqnExpert;
 use crate::control::gaussian_expert::GaussianExpert;
+use crate::control::learned_expert::LearnedExpert;
 use crate::control::task::{train_control, ContinuousExpert, ControlExpert};
 use crate::control::{Acrobot, AcrobotPomdp, CartPole, CartPolePomdp, EnvId, Hopper, Walker};
 use crate::error::{Error, Result};
@@ -109,8 +110,9 @@ pub struct Args {
     /// `--features`, `--appearance` and `--recognizer-cache` do not apply.
     #[arg(long, requires = "expert")]
     pub env: Option<String>,
-    /// The expert file for `--env`: a DQN (`control expert` on a discrete environment) or a
-    /// TRPO Gaussian policy (Hopper, Walker).
+    /// The expert file for `--env`: a DQN (`control expert` on a discrete environment), a
+    /// model a `train --env` run wrote (its greedy policy, Q by roll-outs: policy improvement
+    /// without an optimal expert), or a TRPO Gaussian policy (Hopper, Walker).
     #[arg(long, requires = "env")]
     pub expert: Option<PathBuf>,
     /// The imitation horizon H for `--env`: episodes end after H steps if the environment has
@@ -402,8 +404,9 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// The expert of `file` for environment `id`: a DQN for the discrete ones, a Gaussian policy
-/// for Hopper and Walker.
+/// The expert of `file` for environment `id`: a DQN or a trained learner's model file (its
+/// greedy policy, Q by roll-outs) for the discrete ones, a Gaussian policy for Hopper and
+/// Walker.
 fn load_expert(file: &Path, id: EnvId) -> Result<ControlExpert> {
     let (trained_on, expert): (EnvId, ControlExpert) = match id {
         EnvId::Hopper | EnvId::Walker => {
@@ -413,8 +416,17 @@ fn load_expert(file: &Path, id: EnvId) -> Result<ControlExpert> {
             (on, e.into())
         }
         _ => {
-            let e = DqnExpert::load(file)?;
-            (e.env_id()?, Arc::new(e).into())
+            let bytes = std::fs::read(file).map_err(|e| Error::io(file, e))?;
+            if crate::nn::model::is_model_file(&bytes) {
+                let e = LearnedExpert::load(file)?;
+                let on = e.env.parse::<EnvId>().map_err(|err| {
+                    Error::invalid(format!("{}: header: task: {err}", file.display()))
+                })?;
+                (on, Arc::new(e).into())
+            } else {
+                let e = DqnExpert::load(file)?;
+                (e.env_id()?, Arc::new(e).into())
+            }
         }
     };
     if !crate::control::expert_serves(trained_on.name(), id.name()) {

@@ -15,7 +15,9 @@
 pub mod acrobot;
 pub mod cartpole;
 pub mod dqn;
+pub mod expert;
 pub mod gaussian_expert;
+pub mod learned_expert;
 mod planar;
 pub mod task;
 pub mod trpo;

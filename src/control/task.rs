@@ -12,7 +12,8 @@
 //! Q* for its discrete control experiments (the advantages the learners read are differences
 //! across actions, where the cost so far cancels).
 
-use crate::control::dqn::DqnExpert;
+pub use crate::control::expert::{ContinuousExpert, ControlExpert};
+use crate::control::learned_expert::cost_to_go;
 use crate::control::{Action, ActionSpace, Env};
 use crate::imitation::policy::NnActor;
 use crate::imitation::rollout::{rollout, score, Record, RollIn, Trajectory};
@@ -24,59 +25,11 @@ use crate::imitation::{CheckedConfig, PolicyKind};
 use crate::nn::Model;
 use crate::{Error, Result};
 use ndarray::ArrayView2;
-use std::sync::Arc;
 
 /// Seeds of each split's start states, apart from each other and from DQN's episodes.
 pub const TRAIN_SEEDS: u64 = 0x7a11_0000_0000;
 pub const VALIDATION_SEEDS: u64 = 0x7a12_0000_0000;
 pub const TEST_SEEDS: u64 = 0x7a13_0000_0000;
-
-/// A continuous environment's expert: a deterministic policy over the expert observation.
-pub trait ContinuousExpert: Send + Sync {
-    /// The environment it was trained on (`EnvId::name`).
-    fn env_name(&self) -> &str;
-    fn obs_dim(&self) -> usize;
-    fn action_dim(&self) -> usize;
-    /// Its action for an expert observation.
-    fn act(&self, obs: &[f64]) -> Vec<f64>;
-}
-
-/// The expert of a control task.
-#[derive(Clone)]
-pub enum ControlExpert {
-    /// A discrete environment's: Q-values and their greedy action.
-    Dqn(Arc<DqnExpert>),
-    /// A continuous environment's: an action vector.
-    Continuous(Arc<dyn ContinuousExpert>),
-}
-
-impl From<Arc<DqnExpert>> for ControlExpert {
-    fn from(e: Arc<DqnExpert>) -> Self {
-        ControlExpert::Dqn(e)
-    }
-}
-
-impl From<Arc<dyn ContinuousExpert>> for ControlExpert {
-    fn from(e: Arc<dyn ContinuousExpert>) -> Self {
-        ControlExpert::Continuous(e)
-    }
-}
-
-impl ControlExpert {
-    fn env_name(&self) -> &str {
-        match self {
-            ControlExpert::Dqn(e) => &e.env,
-            ControlExpert::Continuous(e) => e.env_name(),
-        }
-    }
-
-    fn obs_dim(&self) -> usize {
-        match self {
-            ControlExpert::Dqn(e) => e.obs_dim,
-            ControlExpert::Continuous(e) => e.obs_dim(),
-        }
-    }
-}
 
 /// The paper's imitation horizon H for an environment (its Sec. 6.1): 500 on CartPole (and
 /// its partially observed variant, Appendix K), 200
@@ -113,6 +66,11 @@ impl<E: Env> ControlState<E> {
     pub fn env(&self) -> &E {
         &self.env
     }
+
+    /// The episode's summed cost so far.
+    pub fn cost(&self) -> f64 {
+        self.cost
+    }
 }
 
 impl<E: Env + Clone + Sync> ControlTask<E> {
@@ -137,12 +95,19 @@ impl<E: Env + Clone + Sync> ControlTask<E> {
             (ActionSpace::Discrete { n }, ControlExpert::Dqn(e)) if e.actions == n => {
                 TaskActions::Discrete(n)
             }
-            (ActionSpace::Discrete { n }, ControlExpert::Dqn(e)) => {
+            (ActionSpace::Discrete { n }, ControlExpert::Learned(e)) if e.actions() == n => {
+                TaskActions::Discrete(n)
+            }
+            (ActionSpace::Discrete { n }, ControlExpert::Dqn(_) | ControlExpert::Learned(_)) => {
+                let has = match &expert {
+                    ControlExpert::Dqn(e) => e.actions,
+                    ControlExpert::Learned(e) => e.actions(),
+                    ControlExpert::Continuous(_) => unreachable!("matched as discrete"),
+                };
                 return Err(Error::invalid(format!(
-                    "the expert has {} actions, {} has {n}",
-                    e.actions,
+                    "the expert has {has} actions, {} has {n}",
                     env.name()
-                )))
+                )));
             }
             (ActionSpace::Continuous { low, high }, ControlExpert::Continuous(e))
                 if e.action_dim() == low.len() =>
@@ -308,17 +273,30 @@ impl<E: Env + Clone + Sync> Expert for ControlTask<E> {
     fn expert_action(&self, s: &Self::State) -> usize {
         match &self.expert {
             ControlExpert::Dqn(e) => e.act(&s.env.expert_observation()),
+            // Validated at load against the environment's observation, so it cannot fail;
+            // were it to, an out-of-range action makes the step an error.
+            ControlExpert::Learned(e) => e.act(&s.env.expert_observation()).unwrap_or(usize::MAX),
             ControlExpert::Continuous(_) => 0,
         }
     }
 
-    /// The DQN's Q-values as costs; a continuous task's `out` is empty.
+    /// The DQN's Q-values as costs, or a learned expert's measured cost-to-go; a continuous
+    /// task's `out` is empty.
     fn expert_q(&self, s: &Self::State, out: &mut [f32]) {
-        if let ControlExpert::Dqn(e) = &self.expert {
-            let q = e.q(&s.env.expert_observation());
-            for (o, v) in out.iter_mut().zip(q) {
-                *o = s.cost as f32 - v;
+        match &self.expert {
+            ControlExpert::Dqn(e) => {
+                let q = e.q(&s.env.expert_observation());
+                for (o, v) in out.iter_mut().zip(q) {
+                    *o = s.cost as f32 - v;
+                }
             }
+            ControlExpert::Learned(e) => {
+                for (a, o) in out.iter_mut().enumerate() {
+                    // NaN where the roll-out fails, which the learners' finiteness checks stop.
+                    *o = cost_to_go(self, e, s, a).map_or(f32::NAN, |c| c as f32);
+                }
+            }
+            ControlExpert::Continuous(_) => {}
         }
     }
 

@@ -110,6 +110,17 @@ struct StoredJson<'a> {
     sha256: &'a Checksums,
 }
 
+/// Whether `bytes` are a model file's (either form), by its magic line or its JSON `format`:
+/// how a file named where another kind of file may go (`train --expert`) is told apart.
+pub fn is_model_file(bytes: &[u8]) -> bool {
+    #[derive(Deserialize)]
+    struct Format {
+        format: String,
+    }
+    bytes.starts_with(MAGIC)
+        || serde_json::from_slice::<Format>(bytes).is_ok_and(|f| f.format == MODEL_FORMAT)
+}
+
 impl Model {
     /// Packs a policy's parameters with its architecture, task, action table and training
     /// config.
