@@ -10,19 +10,19 @@ use aggrevated::imitation::learner::{Ctx, Learner};
 use aggrevated::imitation::learners::aggregation::{Aggregation, Label};
 use aggrevated::imitation::policy::episode_batch;
 use aggrevated::imitation::rollout::{replay, Record};
-use aggrevated::imitation::{Algo, AlphaSchedule, PolicyKind, TrainConfig};
-use aggrevated::nn::DistBatch;
-use aggrevated::parsing::FeatureSet;
+use aggrevated::imitation::{Algo, AlphaSchedule, CheckedConfig, PolicyKind, TrainConfig};
+use aggrevated::nn::{DistBatch, Policy};
+use aggrevated::parsing::{FeatureSet, ParsingTask};
 use learn_common::{parsing_task, TREES};
 
-#[test]
-fn aggrevate_aggregates_each_roll_in_and_fits_the_expected_expert_cost() {
+/// The four-tree task, a checked config of `algo` for `iterations`, and its MLP[8] policy.
+fn setup(algo: Algo, iterations: usize) -> (ParsingTask, CheckedConfig, Box<dyn Policy<f32>>) {
     let task = parsing_task(FeatureSet::paper_mlp(), 4, &TREES);
     let cfg = TrainConfig {
         policy: PolicyKind::Mlp { hidden: vec![8] },
-        iterations: 3,
+        iterations,
         threads: 1,
-        ..TrainConfig::for_algo(Algo::Aggrevate)
+        ..TrainConfig::for_algo(algo)
     }
     .check()
     .unwrap();
@@ -32,6 +32,12 @@ fn aggrevate_aggregates_each_roll_in_and_fits_the_expected_expert_cost() {
         .unwrap()
         .build::<f32>()
         .unwrap();
+    (task, cfg, policy)
+}
+
+#[test]
+fn aggrevate_aggregates_each_roll_in_and_fits_the_expected_expert_cost() {
+    let (task, cfg, policy) = setup(Algo::Aggrevate, 3);
     let mut params = policy.init_params(1);
     let k = TREES.len();
     let settings = DaggerSettings {
@@ -94,7 +100,7 @@ fn aggrevate_aggregates_each_roll_in_and_fits_the_expected_expert_cost() {
         assert_eq!(stats.alpha, 0.5, "the first roll-in's expert weight");
     }
     // The aggregate is what a checkpoint keeps, and what a restored learner continues from.
-    let state = Learner::<aggrevated::parsing::ParsingTask>::state(&learner).unwrap();
+    let state = Learner::<ParsingTask>::state(&learner).unwrap();
     let mut restored = Aggregation::new(&settings, params.len(), label).unwrap();
     restored.restore(state, &task).unwrap();
     assert_eq!(restored.aggregate(), learner.aggregate());
@@ -102,21 +108,7 @@ fn aggrevate_aggregates_each_roll_in_and_fits_the_expected_expert_cost() {
 
 #[test]
 fn dagger_fits_the_expert_actions_of_the_same_aggregate() {
-    let task = parsing_task(FeatureSet::paper_mlp(), 4, &TREES);
-    let cfg = TrainConfig {
-        policy: PolicyKind::Mlp { hidden: vec![8] },
-        iterations: 1,
-        threads: 1,
-        ..TrainConfig::for_algo(Algo::Dagger)
-    }
-    .check()
-    .unwrap();
-    let policy = cfg
-        .policy
-        .architecture(&task)
-        .unwrap()
-        .build::<f32>()
-        .unwrap();
+    let (task, cfg, policy) = setup(Algo::Dagger, 1);
     let init = policy.init_params(1);
     let settings = DaggerSettings {
         episodes: TREES.len(),
