@@ -536,11 +536,42 @@ fn the_command_line_resolves_presets_overrides_and_refusals() {
     assert_eq!(c["algo"]["lr_final"].as_float(), Some(0.1));
     assert_eq!(c["parsing"]["geometry_jitter"].as_float(), Some(0.3));
     assert_eq!(c["recognizer"]["extra_data"].as_str(), Some("../pool"));
+    // A `[policy]` given only by `--set` takes `--policy`'s kind, or the default's.
+    let policy_of = |args: &[&str]| {
+        let o = run(args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let c: toml::Table = toml::from_str(&String::from_utf8(o.stdout).unwrap()).unwrap();
+        c["policy"].clone()
+    };
+    let p = policy_of(&[
+        "--policy",
+        "mlp",
+        "--set",
+        "policy.hidden=[8]",
+        "--print-config",
+    ]);
+    assert_eq!(p["kind"].as_str(), Some("mlp"));
+    assert_eq!(p["hidden"].as_array().map(|a| a.len()), Some(1));
+    let p = policy_of(&["--set", "policy.hidden=128", "--print-config"]);
+    assert_eq!(
+        (p["kind"].as_str(), p["hidden"].as_integer()),
+        (Some("seq2seq"), Some(128))
+    );
     let refused = |args: &[&str], want: &str| {
         let o = run(args);
         let e = String::from_utf8_lossy(&o.stderr).to_string();
         assert!(!o.status.success() && e.contains(want), "{args:?}: {e}");
     };
+    refused(
+        &[
+            "--policy",
+            "mlp",
+            "--set",
+            "policy.hidden=0",
+            "--print-config",
+        ],
+        "--set policy: invalid type: integer `0`, expected a sequence",
+    );
     // The preset sets AggreVaTeD's own settings: another algorithm would silently drop them.
     refused(
         &["--config", preset, "--algo", "dagger", "--print-config"],

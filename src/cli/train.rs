@@ -139,6 +139,15 @@ pub(super) fn config_file(args: &RunArgs, default: ConfigFile) -> Result<ConfigF
     for s in &args.set {
         file.set(s)?;
     }
+    // A `[policy]` given only by `--set policy.KEY=...` takes `--policy`'s kind (else the
+    // default's), as the flag would have picked it.
+    match args.policy {
+        Some(p) => {
+            let name = p.to_possible_value().expect("no skipped variants");
+            file.default_kind("policy", name.get_name());
+        }
+        None => file.default_kind("policy", TrainConfig::default().policy.name()),
+    }
     Ok(file)
 }
 

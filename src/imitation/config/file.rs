@@ -93,6 +93,17 @@ impl ConfigFile {
         Ok(())
     }
 
+    /// Gives section `section` (one of [`WHOLE`]) the `kind` it lacks: `--set
+    /// policy.hidden=[32]` then reads as `--policy mlp`'s kind instead of failing for want of
+    /// one. A section that names its kind keeps it; errors in the section stay placed where
+    /// its keys were given.
+    pub fn default_kind(&mut self, section: &str, kind: &str) {
+        if let Some(toml::Value::Table(t)) = self.table.get_mut(section) {
+            t.entry("kind")
+                .or_insert_with(|| toml::Value::String(kind.into()));
+        }
+    }
+
     /// Where the keys were given: validation errors of the config read are placed by it.
     pub fn source(&self) -> &ConfigSource {
         &self.source
