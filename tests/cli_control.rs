@@ -137,3 +137,38 @@ fn control_expert_then_train_env_runs_the_learners_on_cartpole() {
     assert!(err.contains("--expert"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Sizes that aborted allocating (a 28 GB network, a 1.6 TB replay buffer) are refused first,
+/// naming the key and the limit.
+#[test]
+fn a_dqn_config_too_large_is_refused_before_it_is_allocated() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-dqn-huge-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (text, want) in [
+        (
+            "hidden = [1000000000]\n",
+            "dqn config: hidden = 1000000000 is above the limit 4096",
+        ),
+        (
+            "buffer = 100000000000\n",
+            "dqn config: buffer = 100000000000 (the replay buffer) needs about",
+        ),
+    ] {
+        let cfg = dir.join("dqn.toml");
+        std::fs::write(&cfg, text).unwrap();
+        let o = bin()
+            .args([
+                "control", "expert", "--env", "cartpole", "--steps", "100", "--config",
+            ])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(dir.join("e.json"))
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{text}: {e}");
+        assert!(e.contains(want), "{text}: {e}");
+        assert!(!dir.join("e.json").exists());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

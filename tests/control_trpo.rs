@@ -215,6 +215,14 @@ fn bad_trpo_configs_are_refused_with_the_key() {
             },
             "hidden",
         ),
+        // Aborted allocating its weights before the width limit.
+        (
+            TrpoConfig {
+                hidden: vec![1_000_000_000],
+                ..d()
+            },
+            "hidden = 1000000000 is above the limit 4096",
+        ),
         (TrpoConfig { gamma: 0.0, ..d() }, "gamma"),
         (TrpoConfig { gamma: 1.5, ..d() }, "gamma"),
         (

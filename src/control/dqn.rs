@@ -93,6 +93,16 @@ impl DqnConfig {
         if self.hidden.contains(&0) {
             return bad("hidden layers must have at least one unit".into());
         }
+        for &w in &self.hidden {
+            // `hidden = [1000000000]` aborted allocating its weights.
+            crate::imitation::config::check_size(
+                "hidden",
+                w,
+                crate::imitation::config::MAX_WIDTH,
+                crate::imitation::config::WIDTH_WHY,
+            )
+            .or_else(bad)?;
+        }
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
             return bad(format!("gamma must be in (0, 1], got {}", self.gamma));
         }
@@ -373,6 +383,14 @@ pub fn train_dqn<E: Env>(
     }
     .build(params.len())?;
     let mut rng = rng_from_seed(config.seed ^ 0xd9e0_5eed);
+    // The buffer is allocated up front (`buffer = 100000000000` aborted allocating 1.6 TB):
+    // both observations in f32, the action, reward and terminal flag of each transition.
+    let per = 8 * dim as u128 + (std::mem::size_of::<usize>() + 4 + 1) as u128;
+    crate::process::check_fits(
+        &format!("dqn config: buffer = {} (the replay buffer)", config.buffer),
+        config.buffer as u128 * per,
+        crate::process::available_memory(),
+    )?;
     let mut replay = Replay::new(config.buffer, dim);
     let mut history = Vec::new();
     let mut best: Option<(DqnEvaluation, Vec<f32>)> = None;
