@@ -93,16 +93,8 @@ impl DqnConfig {
         if self.hidden.contains(&0) {
             return bad("hidden layers must have at least one unit".into());
         }
-        for &w in &self.hidden {
-            // `hidden = [1000000000]` aborted allocating its weights.
-            crate::imitation::config::check_size(
-                "hidden",
-                w,
-                crate::imitation::config::MAX_WIDTH,
-                crate::imitation::config::WIDTH_WHY,
-            )
-            .or_else(bad)?;
-        }
+        // `hidden = [1000000000]` aborted allocating its weights.
+        crate::imitation::config::check_widths("hidden", &self.hidden).or_else(bad)?;
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
             return bad(format!("gamma must be in (0, 1], got {}", self.gamma));
         }

@@ -118,16 +118,8 @@ impl TrpoConfig {
                 self.hidden
             ));
         }
-        for &w in &self.hidden {
-            // `hidden = [1000000000]` aborted allocating its weights.
-            crate::imitation::config::check_size(
-                "hidden",
-                w,
-                crate::imitation::config::MAX_WIDTH,
-                crate::imitation::config::WIDTH_WHY,
-            )
-            .or_else(bad)?;
-        }
+        // `hidden = [1000000000]` aborted allocating its weights.
+        crate::imitation::config::check_widths("hidden", &self.hidden).or_else(bad)?;
         if self.steps_per_iteration < self.lanes {
             return bad(format!(
                 "steps_per_iteration ({}) must be at least lanes ({})",

@@ -240,11 +240,7 @@ impl TrainConfig {
                 check_size("policy.hidden", *h, MAX_WIDTH, WIDTH_WHY).map_err(hidden)?;
             }
             crate::imitation::PolicyKind::Mlp { hidden: h } => {
-                for &w in h {
-                    check_size("policy.hidden", w, MAX_WIDTH, WIDTH_WHY).map_err(hidden)?;
-                }
-                check_size("policy.hidden (layers)", h.len(), 64, "a layer each")
-                    .map_err(hidden)?;
+                check_widths("policy.hidden", h).map_err(hidden)?;
             }
             _ => {}
         }
@@ -284,6 +280,15 @@ pub fn check_size(
         ));
     }
     Ok(())
+}
+
+/// The layer widths of a network's `key` (`hidden = [...]`): each within [`MAX_WIDTH`], and
+/// at most 64 layers.
+pub fn check_widths(key: &str, widths: &[usize]) -> std::result::Result<(), String> {
+    for &w in widths {
+        check_size(key, w, MAX_WIDTH, WIDTH_WHY)?;
+    }
+    check_size(&format!("{key} (layers)"), widths.len(), 64, "a layer each")
 }
 
 /// A validated [`TrainConfig`]; only [`TrainConfig::check`] makes one.

@@ -167,12 +167,8 @@ impl RecognizerConfig {
         if self.hidden.contains(&0) {
             return fail("hidden", "hidden layer widths must be positive".into());
         }
-        use crate::imitation::config::{check_size, MAX_WIDTH, WIDTH_WHY};
-        for &h in &self.hidden {
-            check_size("hidden", h, MAX_WIDTH, WIDTH_WHY).map_err(bad("hidden"))?;
-        }
-        check_size("hidden (layers)", self.hidden.len(), 64, "a layer each")
-            .map_err(bad("hidden"))?;
+        use crate::imitation::config::{check_size, check_widths, MAX_WIDTH, WIDTH_WHY};
+        check_widths("hidden", &self.hidden).map_err(bad("hidden"))?;
         check_size("members", self.members, 1000, "a network each").map_err(bad("members"))?;
         check_size("folds", self.folds, 1000, "a network each").map_err(bad("folds"))?;
         check_size("batch", self.batch, 1 << 20, "a batch is held in memory")
