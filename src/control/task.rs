@@ -474,7 +474,10 @@ pub fn train_control<E: Env + Clone + Sync>(
     let horizon = horizon.or_else(|| paper_horizon(env.name()));
     let [train_task, validation, test] =
         control_splits(env, expert, ControlSplitSizes::default(), horizon)?;
-    let policy = cfg.policy.architecture(&train_task)?.build::<f32>()?;
+    let policy = cfg
+        .algo
+        .trained_architecture(cfg.policy.architecture(&train_task)?, cfg.iterations)
+        .build::<f32>()?;
     crate::imitation::memory::check_training_memory(cfg, policy.num_params())?;
     let init = policy.init_params(cfg.seed);
     let outcome = train(

@@ -16,8 +16,9 @@ mod file;
 pub mod layout;
 mod place;
 pub use algo::{
-    AggrevatedSettings, AlgoConfig, ContinuousSettings, DaggerSettings, NaturalSettings,
-    RandomSettings, RlBaseline, RlSettings, SlRlSettings, SlSettings, SwitchBaseline, TnpgSettings,
+    AdvantageSource, AggrevatedSettings, AlgoConfig, ContinuousSettings, CpiSettings,
+    DaggerSettings, NaturalSettings, RandomSettings, RlBaseline, RlSettings, SlRlSettings,
+    SlSettings, SwitchBaseline, TnpgSettings,
 };
 pub use file::ConfigFile;
 pub use place::{ConfigSource, KeyError};
@@ -43,12 +44,15 @@ pub enum Algo {
     /// AggreVaTe (Ross & Bagnell 2014): aggregate learner-visited states labelled with the
     /// expert's cost-to-go of every action, retrain on the cost-sensitive aggregate.
     Aggrevate,
+    /// Conservative policy iteration (Kakade & Langford 2002): a mixture of the iterations'
+    /// classifiers, each fitted to the current advantages, mixed in with step 1 / (n + 1).
+    Cpi,
     /// Uniformly random legal actions.
     Random,
 }
 
 impl Algo {
-    pub const ALL: [Algo; 9] = [
+    pub const ALL: [Algo; 10] = [
         Algo::Aggrevated,
         Algo::AggrevatedNatural,
         Algo::Sl,
@@ -57,6 +61,7 @@ impl Algo {
         Algo::Tnpg,
         Algo::Dagger,
         Algo::Aggrevate,
+        Algo::Cpi,
         Algo::Random,
     ];
 
@@ -70,6 +75,7 @@ impl Algo {
             Algo::Tnpg => "tnpg",
             Algo::Dagger => "dagger",
             Algo::Aggrevate => "aggrevate",
+            Algo::Cpi => "cpi",
             Algo::Random => "random",
         }
     }

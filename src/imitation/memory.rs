@@ -26,7 +26,8 @@ pub fn training_bytes(cfg: &TrainConfig, d: usize) -> u128 {
         | AlgoConfig::SlRl(_)
         | AlgoConfig::Rl(_)
         | AlgoConfig::Dagger(_)
-        | AlgoConfig::Aggrevate(_) => (1, 0),
+        | AlgoConfig::Aggrevate(_)
+        | AlgoConfig::Cpi(_) => (1, 0),
         AlgoConfig::Random(_) => (0, 0),
     };
     vector(d) * (run + 2 * adams + scored) as u128

@@ -16,6 +16,7 @@ pub mod memory;
 pub mod monte_carlo;
 pub mod parallel;
 pub mod policy;
+pub mod policy_q;
 pub mod rollout;
 pub mod task;
 pub mod timings;

@@ -21,6 +21,16 @@ pub enum Architecture {
     Lstm(RecurrentPolicyConfig),
     Gru(RecurrentPolicyConfig),
     Seq2Seq(Seq2SeqConfig),
+    /// A weighted mixture of copies of one base policy (conservative policy iteration's; see
+    /// [`super::mixture`]).
+    Mixture(MixtureConfig),
+}
+
+/// `slots` copies of `base` mixed by weights stored with the parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MixtureConfig {
+    pub base: Box<Architecture>,
+    pub slots: usize,
 }
 
 /// Reactive policy: observation -> MLP -> action distribution.

@@ -36,6 +36,7 @@ pub mod heads;
 pub mod json_path;
 pub mod layers;
 pub mod lstm;
+pub mod mixture;
 pub mod mlp;
 pub mod mlp_policy;
 pub mod model;
@@ -48,7 +49,9 @@ pub mod real;
 pub mod recurrent_policy;
 pub mod seq2seq;
 
-pub use architecture::{Architecture, MlpPolicyConfig, RecurrentPolicyConfig, Seq2SeqConfig};
+pub use architecture::{
+    Architecture, MixtureConfig, MlpPolicyConfig, RecurrentPolicyConfig, Seq2SeqConfig,
+};
 pub use embedding::{Embedding, EmbeddingConfig, TableConfig};
 pub use gru::Gru;
 pub use heads::{Action, Actions, DistBatch, Head, HeadConfig, HeadGrad};

@@ -42,6 +42,7 @@ impl Architecture {
             Architecture::Lstm(c) => Box::new(c.build(Cell::Lstm)?),
             Architecture::Gru(c) => Box::new(c.build(Cell::Gru)?),
             Architecture::Seq2Seq(c) => Box::new(c.build()?),
+            Architecture::Mixture(c) => Box::new(c.build::<F>()?),
         })
     }
 }

@@ -282,6 +282,8 @@ pub(crate) enum Cache<F> {
         /// The looked-up encoder input and its ids, with an embedding.
         embedded: Option<Box<Embedded<F>>>,
     },
+    /// A mixture's: it has no backward pass, so nothing is kept.
+    Mixture,
 }
 
 /// One gradient to compute in a backward pass: the objective's gradient w.r.t. the head, and

@@ -38,8 +38,9 @@ pub fn algo_rank(algo: Algo) -> usize {
         Algo::Tnpg => 4,
         Algo::Dagger => 5,
         Algo::Aggrevate => 6,
-        Algo::Sl => 7,
-        Algo::Random => 8,
+        Algo::Cpi => 7,
+        Algo::Sl => 8,
+        Algo::Random => 9,
     }
 }
 
@@ -62,6 +63,7 @@ pub fn algo_label(algo: Algo) -> &'static str {
         Algo::Tnpg => "TNPG",
         Algo::Dagger => "DAgger",
         Algo::Aggrevate => "AggreVaTe",
+        Algo::Cpi => "CPI",
         Algo::Sl => "SL",
         Algo::Random => "random",
     }

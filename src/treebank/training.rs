@@ -69,7 +69,10 @@ pub fn train_treebank(
             ));
         };
         sc.embedding = Some(lex.embedding(&cfg.words));
-        let policy = arch.build::<f32>()?;
+        let policy = c
+            .algo
+            .trained_architecture(arch, c.iterations)
+            .build::<f32>()?;
         crate::imitation::memory::check_training_memory(c, policy.num_params())?;
         let init = policy.init_params(c.seed);
         let perturbed = match cfg.words.dropout_alpha {

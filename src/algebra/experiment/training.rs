@@ -172,7 +172,10 @@ pub fn train_parser(
             None
         };
         let splits = parsing_splits(ds, set, appearance, recognition.as_ref())?;
-        let policy = c.policy.architecture(&splits.train)?.build::<f32>()?;
+        let policy = c
+            .algo
+            .trained_architecture(c.policy.architecture(&splits.train)?, c.iterations)
+            .build::<f32>()?;
         crate::imitation::memory::check_training_memory(c, policy.num_params())?;
         let init = policy.init_params(c.seed);
         // Training episodes read the geometry jittered and the appearance resampled; the

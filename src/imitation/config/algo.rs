@@ -3,7 +3,7 @@
 
 use super::{Algo, AlphaSchedule};
 use crate::error::{Error, Result};
-use crate::nn::{AdamConfig, Damping, NaturalConfig, Solver};
+use crate::nn::{AdamConfig, Architecture, Damping, MixtureConfig, NaturalConfig, Solver};
 use serde::{Deserialize, Serialize};
 
 fn aggrevated_adam() -> AdamConfig {
@@ -374,6 +374,55 @@ impl AggrevateSettings {
     }
 }
 
+/// Where conservative policy iteration's advantages come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AdvantageSource {
+    /// The current mixture's own, measured by rolling it out from the visited state after each
+    /// action (Kakade & Langford 2002); needs a reactive base policy.
+    Current,
+    /// The expert's Q* at every visited state (exact for parsing).
+    Expert,
+}
+
+/// Conservative policy iteration: the policy is a mixture of the iterations' classifiers;
+/// each iteration fits a new one to the current advantages on the mixture's own roll-ins and
+/// moves the mixture toward it, pi <- (1 - eta) pi + eta pi' (a Frank-Wolfe step).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CpiSettings {
+    pub episodes: usize,
+    pub advantage: AdvantageSource,
+    /// States per roll-in trajectory at which the current policy's advantages are measured
+    /// (the expert's are read at every state).
+    pub states: usize,
+    /// Roll-outs of the current policy per state and action, averaged.
+    pub rollouts: usize,
+    /// The mixture step: 0 for eta_n = 1 / (n + 1), which weighs every classifier equally;
+    /// else this fixed eta in (0, 1].
+    pub eta: f64,
+    /// Adam steps fitting each new classifier (warm-started from the previous one).
+    pub steps: usize,
+    pub adam: AdamConfig,
+    /// The entropy bonus of the fit, as AggreVaTe's.
+    pub entropy: f64,
+}
+
+impl Default for CpiSettings {
+    fn default() -> Self {
+        CpiSettings {
+            episodes: 50,
+            advantage: AdvantageSource::Current,
+            states: 5,
+            rollouts: 1,
+            eta: 0.0,
+            steps: DaggerSettings::default().steps,
+            adam: aggrevated_adam(),
+            entropy: AggrevatedSettings::default().entropy,
+        }
+    }
+}
+
 /// The uniformly random baseline reads no setting.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -391,6 +440,7 @@ pub enum AlgoConfig {
     Tnpg(TnpgSettings),
     Dagger(DaggerSettings),
     Aggrevate(AggrevateSettings),
+    Cpi(CpiSettings),
     Random(RandomSettings),
 }
 
@@ -406,6 +456,7 @@ impl AlgoConfig {
             Algo::Tnpg => AlgoConfig::Tnpg(Default::default()),
             Algo::Dagger => AlgoConfig::Dagger(Default::default()),
             Algo::Aggrevate => AlgoConfig::Aggrevate(Default::default()),
+            Algo::Cpi => AlgoConfig::Cpi(Default::default()),
             Algo::Random => AlgoConfig::Random(RandomSettings {}),
         }
     }
@@ -420,6 +471,7 @@ impl AlgoConfig {
             AlgoConfig::Tnpg(_) => Algo::Tnpg,
             AlgoConfig::Dagger(_) => Algo::Dagger,
             AlgoConfig::Aggrevate(_) => Algo::Aggrevate,
+            AlgoConfig::Cpi(_) => Algo::Cpi,
             AlgoConfig::Random(_) => Algo::Random,
         }
     }
@@ -435,6 +487,7 @@ impl AlgoConfig {
             AlgoConfig::Tnpg(s) => Some(s.episodes),
             AlgoConfig::Dagger(s) => Some(s.episodes),
             AlgoConfig::Aggrevate(s) => Some(s.episodes),
+            AlgoConfig::Cpi(s) => Some(s.episodes),
             AlgoConfig::Random(_) => None,
         }
     }
@@ -450,6 +503,7 @@ impl AlgoConfig {
             AlgoConfig::Tnpg(s) => s.episodes = k,
             AlgoConfig::Dagger(s) => s.episodes = k,
             AlgoConfig::Aggrevate(s) => s.episodes = k,
+            AlgoConfig::Cpi(s) => s.episodes = k,
             AlgoConfig::Random(_) => {
                 return Err(Error::invalid(
                     "the random baseline reads no episodes (K): it learns nothing",
@@ -457,5 +511,18 @@ impl AlgoConfig {
             }
         }
         Ok(())
+    }
+
+    /// The architecture this algorithm trains on a base policy `base`: for CPI a mixture of
+    /// `iterations + 1` copies of it (the initial policy and one classifier per iteration),
+    /// else `base` itself.
+    pub fn trained_architecture(&self, base: Architecture, iterations: usize) -> Architecture {
+        match self {
+            AlgoConfig::Cpi(_) => Architecture::Mixture(MixtureConfig {
+                base: Box::new(base),
+                slots: iterations + 1,
+            }),
+            _ => base,
+        }
     }
 }

@@ -195,6 +195,37 @@ pub(super) fn check(algo: &AlgoConfig, iterations: usize) -> Checked<Option<Natu
                 s.input_dropout,
             )?;
         }
+        AlgoConfig::Cpi(s) => {
+            check_episodes(s.episodes)?;
+            check_steps(s.steps)?;
+            check_entropy(s.entropy)?;
+            check_adam(&[("adam", &s.adam)], 1.0, 0.0, 0.0)?;
+            if s.states == 0 || s.rollouts == 0 {
+                let key = if s.states == 0 { "states" } else { "rollouts" };
+                return bad(key, format!("{key} must be at least 1"));
+            }
+            super::check_size(
+                "states",
+                s.states,
+                super::MAX_EPISODES,
+                "roll-outs per state",
+            )
+            .or_else(|m| bad("states", m))?;
+            super::check_size(
+                "rollouts",
+                s.rollouts,
+                1000,
+                "roll-outs per state and action",
+            )
+            .or_else(|m| bad("rollouts", m))?;
+            if !(s.eta.is_finite() && (0.0..=1.0).contains(&s.eta)) {
+                let m = format!(
+                    "eta must be 0 (the step 1 / (n + 1)) or in (0, 1], got {}",
+                    s.eta
+                );
+                return bad("eta", m);
+            }
+        }
         AlgoConfig::Random(_) => {}
     }
     Ok(None)

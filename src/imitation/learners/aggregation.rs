@@ -74,8 +74,8 @@ impl Aggregation {
     }
 }
 
-/// One Adam step on AggreVaTe's cost-sensitive loss over `batch`: sum over its states of
-/// sum_a pi(a|s) (A*(s, a) + tau log pi(a|s)), averaged per trajectory.
+/// One Adam step on AggreVaTe's cost-sensitive loss over `batch`, whose states are labelled
+/// by the expert's recorded Q*.
 fn cost_sensitive_step(
     adam: &mut Adam,
     policy: &dyn Policy<f32>,
@@ -85,15 +85,32 @@ fn cost_sensitive_step(
     (scale, entropy): (StepScale, f32),
     dropout: (f64, u64),
 ) -> Result<UpdateStats> {
+    let adv = advantages(batch, actions, 0.0)?;
+    expected_advantage_step(adam, policy, params, batch, adv, (scale, entropy), dropout)
+}
+
+/// One Adam step on sum over the states of `batch` of sum_a pi(a|s) (A(s, a) + tau log
+/// pi(a|s)) for the advantages `adv` `(T, B, A)`, averaged per trajectory: the cost-sensitive
+/// fit of AggreVaTe and of CPI's classifiers.
+pub(crate) fn expected_advantage_step(
+    adam: &mut Adam,
+    policy: &dyn Policy<f32>,
+    params: &mut [f32],
+    batch: &[&Trajectory],
+    mut adv: ndarray::Array3<f32>,
+    (scale, entropy): (StepScale, f32),
+    dropout: (f64, u64),
+) -> Result<UpdateStats> {
     let k = batch.len() as f32;
     let mut eb = episode_batch(batch, policy.context_dim().is_some())?;
     input_dropout(policy, &mut eb, dropout.0, dropout.1);
-    let mut adv = advantages(batch, actions, 0.0)?;
     if entropy > 0.0 {
         // The bonus is of the policy being fitted, not of the one that rolled the data in.
         let trace = policy.forward(params, &eb)?;
         let DistBatch::Categorical { log_probs, .. } = &trace.dist else {
-            return Err(Error::invalid("aggrevate needs a categorical policy"));
+            return Err(Error::invalid(
+                "a cost-sensitive fit needs a categorical policy",
+            ));
         };
         for (b, t) in batch.iter().enumerate() {
             for ((s, a), &legal) in t.legal.indexed_iter() {

@@ -26,6 +26,7 @@ pub fn style(algo: Algo) -> (RGBColor, Stroke) {
         Algo::Dagger => (RGBColor(255, 127, 14), Stroke::Solid),
         Algo::Aggrevate => (RGBColor(188, 189, 34), Stroke::Solid),
         Algo::Sl => (RGBColor(23, 190, 207), Stroke::Solid),
+        Algo::Cpi => (RGBColor(227, 119, 194), Stroke::Solid),
         Algo::Random => (RGBColor(127, 127, 127), Stroke::Dotted),
     }
 }
