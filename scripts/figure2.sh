@@ -5,6 +5,7 @@
 #
 #   scripts/figure2.sh [--quick] [--out DIR] [--envs "CartPole-v1 Acrobot-v1 ..."]
 #                      [--iterations N] [--seeds "1 2 3"] [--algos "aggrevated dagger ..."]
+#                      [--set KEY=VALUE ...]
 #
 # - Experts: models/experts/<env>-dqn.json for the discrete tasks (trained by `control expert`
 #   when missing), models/experts/<robot>-trpo.json for Hopper and Walker (required: the script
@@ -21,8 +22,9 @@
 #   pipeline, not the numbers.
 # - --iterations N and --seeds "..." override the iterations and seeds of every environment;
 #   --algos "..." the learners (default the figure's four; any of `train --algo`'s names, e.g.
-#   the policy-improvement family "aggrevated dagger aggrevate sl", each with its own defaults
-#   beside the preset's top-level keys and [policy]).
+#   the policy-improvement family "aggrevated dagger aggrevate sl cpi", each with its own
+#   defaults beside the preset's top-level keys and [policy]); --set KEY=VALUE (repeatable)
+#   passes `train --set` to every run, e.g. --set 'algo.advantage="expert"' with --algos cpi.
 #
 # Output (default DIR results/figure2): DIR/<env>/<algo>/seed<N>/ with run.csv (the log),
 # run.json (the `train --json` line), config.toml (the config the run read), run.model and
@@ -38,6 +40,7 @@ envs="CartPole-v1 Acrobot-v1 Acrobot-POMDP Hopper Walker"
 iterations=""
 seeds=""
 algos="aggrevated aggrevated-natural rl tnpg"
+sets=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --quick) quick=1 ;;
@@ -46,6 +49,7 @@ while [ $# -gt 0 ]; do
         --iterations) iterations="${2:?--iterations needs a number}"; shift ;;
         --seeds) seeds="${2:?--seeds needs numbers}"; shift ;;
         --algos) algos="${2:?--algos needs names}"; shift ;;
+        --set) sets+=(--set "${2:?--set needs KEY=VALUE}"); shift ;;
         -h|--help) awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"; exit 0 ;;
         *) echo "figure2.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
@@ -177,6 +181,7 @@ for env in "${selected[@]}"; do
         fi
     fi
     [ -z "$its" ] || args+=(--iterations "$its")
+    args+=(${sets[@]+"${sets[@]}"})
     rm -rf "${out:?}/$env"
     mkdir -p "$out/$env"
     echo "== $env: expert $expert, K = $k, seeds $env_seeds${its:+, $its iterations}"

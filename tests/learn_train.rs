@@ -128,6 +128,10 @@ fn config(algo: Algo, policy: PolicyKind, iterations: usize) -> TrainConfig {
             s.steps = 5;
             s.adam.lr = lr;
         }
+        AlgoConfig::Boosting(s) => {
+            s.steps = 5;
+            s.adam.lr = lr;
+        }
     }
     if algo != Algo::Random {
         c.algo.set_episodes(20).unwrap();

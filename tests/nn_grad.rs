@@ -464,3 +464,40 @@ fn conv_net_cross_entropy() {
         "a gradient that is all zeros checks nothing"
     );
 }
+
+/// Policy boosting's fit: least squares of the centred logits, through a masked softmax.
+#[test]
+fn centered_regression_of_the_logits() {
+    let pol = mlp(4, &[5], Activation::Tanh, categorical(4));
+    let batch = EpisodeBatch::new(&episodes(3, 4, &[3, 1, 2], None, Some(4))).unwrap();
+    let p = perturbed(&pol, 13);
+    let y = advantages3(14, &batch, 4);
+    let g = pol
+        .gradients(&p, &batch, &Objective::CenteredRegression(&y), None)
+        .unwrap();
+    let mut loss = |q: &[f64]| {
+        let t = pol.forward(q, &batch).unwrap();
+        t.dist.centered_squared_error(&y, &t.lengths).unwrap().0
+    };
+    assert!(loss(&p) > 0.0);
+    let err = check_all(&mut loss, &p, &g.grad, 1e-5);
+    assert!(
+        err < TOL,
+        "centred regression gradient relative error {err}"
+    );
+    // Targets equal to the logits plus a constant per state are fitted exactly.
+    let t = pol.forward(&p, &batch).unwrap();
+    let DistBatch::Categorical { log_probs, .. } = &t.dist else {
+        panic!("categorical")
+    };
+    let shifted = Array3::from_shape_fn(log_probs.dim(), |(s, e, a)| {
+        let v = log_probs[[s, e, a]];
+        if v.is_finite() {
+            v + (s * 3 + e) as f64
+        } else {
+            0.0
+        }
+    });
+    let (l, d) = t.dist.centered_squared_error(&shifted, &t.lengths).unwrap();
+    assert!(l < 1e-20 && d.d_out.iter().all(|v| v.abs() < 1e-10), "{l}");
+}

@@ -16,9 +16,9 @@ mod file;
 pub mod layout;
 mod place;
 pub use algo::{
-    AdvantageSource, AggrevatedSettings, AlgoConfig, ContinuousSettings, CpiSettings,
-    DaggerSettings, NaturalSettings, RandomSettings, RlBaseline, RlSettings, SlRlSettings,
-    SlSettings, SwitchBaseline, TnpgSettings,
+    AdvantageSource, AggrevatedSettings, AlgoConfig, BoostingSettings, ContinuousSettings,
+    CpiSettings, DaggerSettings, NaturalSettings, RandomSettings, RlBaseline, RlSettings,
+    SlRlSettings, SlSettings, SwitchBaseline, TnpgSettings,
 };
 pub use file::ConfigFile;
 pub use place::{ConfigSource, KeyError};
@@ -47,12 +47,15 @@ pub enum Algo {
     /// Conservative policy iteration (Kakade & Langford 2002): a mixture of the iterations'
     /// classifiers, each fitted to the current advantages, mixed in with step 1 / (n + 1).
     Cpi,
+    /// Policy boosting: the softmax of the initial logits minus eta times the sum of the
+    /// iterations' regressors of the expert's advantages.
+    Boosting,
     /// Uniformly random legal actions.
     Random,
 }
 
 impl Algo {
-    pub const ALL: [Algo; 10] = [
+    pub const ALL: [Algo; 11] = [
         Algo::Aggrevated,
         Algo::AggrevatedNatural,
         Algo::Sl,
@@ -62,6 +65,7 @@ impl Algo {
         Algo::Dagger,
         Algo::Aggrevate,
         Algo::Cpi,
+        Algo::Boosting,
         Algo::Random,
     ];
 
@@ -76,6 +80,7 @@ impl Algo {
             Algo::Dagger => "dagger",
             Algo::Aggrevate => "aggrevate",
             Algo::Cpi => "cpi",
+            Algo::Boosting => "boosting",
             Algo::Random => "random",
         }
     }

@@ -27,7 +27,8 @@ pub fn training_bytes(cfg: &TrainConfig, d: usize) -> u128 {
         | AlgoConfig::Rl(_)
         | AlgoConfig::Dagger(_)
         | AlgoConfig::Aggrevate(_)
-        | AlgoConfig::Cpi(_) => (1, 0),
+        | AlgoConfig::Cpi(_)
+        | AlgoConfig::Boosting(_) => (1, 0),
         AlgoConfig::Random(_) => (0, 0),
     };
     vector(d) * (run + 2 * adams + scored) as u128

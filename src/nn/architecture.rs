@@ -31,6 +31,20 @@ pub enum Architecture {
 pub struct MixtureConfig {
     pub base: Box<Architecture>,
     pub slots: usize,
+    #[serde(default)]
+    pub combine: Combine,
+}
+
+/// How a mixture combines its slots' distributions.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Combine {
+    /// `pi = sum_i w_i pi_i`, the weights a probability vector (conservative policy iteration).
+    #[default]
+    Probabilities,
+    /// `pi ∝ exp(sum_i w_i log pi_i)`: the softmax of the weighted sum of the slots' logits,
+    /// weights finite and >= 0 (policy boosting's `exp(-sum_i eta A_i)`).
+    Logits,
 }
 
 /// Reactive policy: observation -> MLP -> action distribution.

@@ -1,7 +1,11 @@
-//! A policy that is a weighted mixture of copies of one base policy:
-//! pi(a|s) = sum_i w_i pi_i(a|s), the form of conservative policy iteration's policies (Kakade &
-//! Langford 2002), where each iteration moves the mixture toward a new classifier,
-//! pi <- (1 - eta) pi + eta pi'.
+//! A policy that is a weighted mixture of copies of one base policy, combined one of two ways
+//! ([`Combine`]):
+//! - probabilities, pi(a|s) = sum_i w_i pi_i(a|s): conservative policy iteration's policies
+//!   (Kakade & Langford 2002), where each iteration moves the mixture toward a new classifier,
+//!   pi <- (1 - eta) pi + eta pi';
+//! - logits, pi(a|s) ∝ exp(sum_i w_i log pi_i(a|s)), the softmax of the weighted sum of the
+//!   slots' logits (log-probabilities differ from logits by a constant per state, which the
+//!   softmax ignores): policy boosting's pi ∝ exp(-sum_i eta A_i), each slot a regressor.
 //!
 //! The flat parameter vector is the `slots` weights (block `mixture.weights`), then each slot's
 //! copy of the base policy's parameters (blocks `slot{i}.{name}`). The weights are parameters in
@@ -15,7 +19,7 @@
 
 use ndarray::{concatenate, Array2, Array3, ArrayView2, Axis};
 
-use super::architecture::{Architecture, MixtureConfig};
+use super::architecture::{Architecture, Combine, MixtureConfig};
 use super::heads::{DistBatch, Head, HeadConfig};
 use super::params::Layout;
 use super::policy::{Cache, Channel, Context, EpisodeBatch, GradOut, Policy, StepState, Trace};
@@ -108,8 +112,8 @@ impl<F: Real> MixturePolicy<F> {
         self.base.as_ref()
     }
 
-    /// The slots of positive weight and their weights; an error for weights that are not a
-    /// probability vector.
+    /// The slots of positive weight and their weights; an error for a negative or non-finite
+    /// weight, or for probability weights that do not sum to 1.
     fn active(&self, params: &[F]) -> Result<Vec<(usize, F)>> {
         self.layout.check(params.len(), "parameter vector")?;
         let w = self.config.weights(params);
@@ -120,7 +124,7 @@ impl<F: Real> MixturePolicy<F> {
             )));
         }
         let total: f64 = w.iter().map(|v| v.f64()).sum();
-        if (total - 1.0).abs() > 1e-3 {
+        if self.config.combine == Combine::Probabilities && (total - 1.0).abs() > 1e-3 {
             return Err(Error::invalid(format!(
                 "the mixture's weights sum to {total}, not 1"
             )));
@@ -137,27 +141,72 @@ impl<F: Real> MixturePolicy<F> {
     }
 }
 
-/// sum_i w_i probs_i with the log-probabilities of the sum (`-inf` where it is 0: illegal).
-fn mix<F: Real>(parts: &[(F, DistBatch<F>)]) -> Result<DistBatch<F>> {
+/// The slots' distributions combined by `combine` (see [`Combine`]); illegal actions and padded
+/// steps keep probability 0 and log-probability `-inf`.
+fn mix<F: Real>(combine: Combine, parts: &[(F, DistBatch<F>)]) -> Result<DistBatch<F>> {
     let mut total: Option<Array3<F>> = None;
     for (w, d) in parts {
-        let DistBatch::Categorical { probs, .. } = d else {
+        let DistBatch::Categorical { probs, log_probs } = d else {
             return Err(Error::invalid("a mixture's slots must be categorical"));
         };
+        // Log-probabilities are -inf where illegal: those entries stay -inf in the sum.
+        let x = match combine {
+            Combine::Probabilities => probs,
+            Combine::Logits => log_probs,
+        };
         match total.as_mut() {
-            None => total = Some(probs.mapv(|p| p * *w)),
-            Some(t) => t.zip_mut_with(probs, |t, &p| *t += p * *w),
+            None => total = Some(x.mapv(|v| if v.is_finite() { v * *w } else { v })),
+            Some(t) => t.zip_mut_with(x, |t, &v| if v.is_finite() { *t += v * *w } else { *t = v }),
         }
     }
-    let probs = total.ok_or_else(|| Error::invalid("a mixture with no slot of positive weight"))?;
-    let log_probs = probs.mapv(|p| {
-        if p > F::zero() {
-            p.ln()
-        } else {
-            F::neg_infinity()
+    let total = total.ok_or_else(|| Error::invalid("a mixture with no slot of positive weight"))?;
+    match combine {
+        Combine::Probabilities => {
+            let log_probs = total.mapv(|p| {
+                if p > F::zero() {
+                    p.ln()
+                } else {
+                    F::neg_infinity()
+                }
+            });
+            Ok(DistBatch::Categorical {
+                probs: total,
+                log_probs,
+            })
         }
-    });
-    Ok(DistBatch::Categorical { probs, log_probs })
+        Combine::Logits => {
+            let mut log_probs = total;
+            let mut probs = Array3::zeros(log_probs.dim());
+            let (t_max, b, a) = log_probs.dim();
+            for t in 0..t_max {
+                for e in 0..b {
+                    let max = (0..a)
+                        .map(|k| log_probs[[t, e, k]])
+                        .filter(|v| v.is_finite())
+                        .fold(F::neg_infinity(), F::max);
+                    if !max.is_finite() {
+                        continue;
+                    }
+                    let z: F = (0..a)
+                        .map(|k| log_probs[[t, e, k]])
+                        .filter(|v| v.is_finite())
+                        .map(|v| (v - max).exp())
+                        .fold(F::zero(), |s, v| s + v);
+                    let lse = max + z.ln();
+                    for k in 0..a {
+                        let v = log_probs[[t, e, k]];
+                        if v.is_finite() {
+                            log_probs[[t, e, k]] = v - lse;
+                            probs[[t, e, k]] = (v - lse).exp();
+                        } else {
+                            log_probs[[t, e, k]] = F::neg_infinity();
+                        }
+                    }
+                }
+            }
+            Ok(DistBatch::Categorical { probs, log_probs })
+        }
+    }
 }
 
 /// Splits `a` into `n` equal blocks along `axis`.
@@ -282,7 +331,7 @@ impl<F: Real> Policy<F> for MixturePolicy<F> {
             parts.push((w, self.base.step(self.slot(params, i), st, obs, legal)?));
         }
         *state = join(states);
-        mix(&parts)
+        mix(self.config.combine, &parts)
     }
 
     fn forward(&self, params: &[F], batch: &EpisodeBatch<F>) -> Result<Trace<F>> {
@@ -291,7 +340,7 @@ impl<F: Real> Policy<F> for MixturePolicy<F> {
             parts.push((w, self.base.forward(self.slot(params, i), batch)?.dist));
         }
         Ok(Trace {
-            dist: mix(&parts)?,
+            dist: mix(self.config.combine, &parts)?,
             lengths: batch.lengths.clone(),
             cache: Cache::Mixture,
         })
@@ -306,8 +355,8 @@ impl<F: Real> Policy<F> for MixturePolicy<F> {
         _outs: &mut Vec<GradOut<F>>,
     ) -> Result<()> {
         Err(Error::invalid(
-            "a mixture policy is trained one slot at a time through its base policy (cpi), \
-             not by a gradient of the mixture",
+            "a mixture policy is trained one slot at a time through its base policy (cpi, \
+             boosting), not by a gradient of the mixture",
         ))
     }
 }

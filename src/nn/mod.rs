@@ -50,7 +50,7 @@ pub mod recurrent_policy;
 pub mod seq2seq;
 
 pub use architecture::{
-    Architecture, MixtureConfig, MlpPolicyConfig, RecurrentPolicyConfig, Seq2SeqConfig,
+    Architecture, Combine, MixtureConfig, MlpPolicyConfig, RecurrentPolicyConfig, Seq2SeqConfig,
 };
 pub use embedding::{Embedding, EmbeddingConfig, TableConfig};
 pub use gru::Gru;

@@ -340,6 +340,9 @@ pub enum Objective<'a, F> {
         actions: &'a Actions<F>,
         advantages: &'a Array2<F>,
     },
+    /// Least squares of the logits on targets `(T, B, A)`, both centred per state (a
+    /// regressor up to a constant per state; policy boosting's fit).
+    CenteredRegression(&'a Array3<F>),
 }
 
 impl<F: Real> Objective<'_, F> {
@@ -351,6 +354,7 @@ impl<F: Real> Objective<'_, F> {
                 actions,
                 advantages,
             } => dist.log_prob_advantage(actions, advantages, lengths),
+            Objective::CenteredRegression(y) => dist.centered_squared_error(y, lengths),
         }
     }
 }

@@ -39,8 +39,9 @@ pub fn algo_rank(algo: Algo) -> usize {
         Algo::Dagger => 5,
         Algo::Aggrevate => 6,
         Algo::Cpi => 7,
-        Algo::Sl => 8,
-        Algo::Random => 9,
+        Algo::Boosting => 8,
+        Algo::Sl => 9,
+        Algo::Random => 10,
     }
 }
 
@@ -64,6 +65,7 @@ pub fn algo_label(algo: Algo) -> &'static str {
         Algo::Dagger => "DAgger",
         Algo::Aggrevate => "AggreVaTe",
         Algo::Cpi => "CPI",
+        Algo::Boosting => "boosting",
         Algo::Sl => "SL",
         Algo::Random => "random",
     }

@@ -3,7 +3,7 @@
 
 use super::{Algo, AlphaSchedule};
 use crate::error::{Error, Result};
-use crate::nn::{AdamConfig, Architecture, Damping, MixtureConfig, NaturalConfig, Solver};
+use crate::nn::{AdamConfig, Architecture, Combine, Damping, MixtureConfig, NaturalConfig, Solver};
 use serde::{Deserialize, Serialize};
 
 fn aggrevated_adam() -> AdamConfig {
@@ -423,6 +423,31 @@ impl Default for CpiSettings {
     }
 }
 
+/// Policy boosting: the policy is the softmax of the initial policy's logits plus eta times
+/// the sum of regressors of -A*, one fitted per iteration on the expert's advantages at the
+/// states the current policy visits: pi ∝ exp(-eta sum_i A_i).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BoostingSettings {
+    pub episodes: usize,
+    /// Each regressor's weight in the logits.
+    pub eta: f64,
+    /// Adam steps fitting each regressor (from the previous one).
+    pub steps: usize,
+    pub adam: AdamConfig,
+}
+
+impl Default for BoostingSettings {
+    fn default() -> Self {
+        BoostingSettings {
+            episodes: 50,
+            eta: 1.0,
+            steps: DaggerSettings::default().steps,
+            adam: aggrevated_adam(),
+        }
+    }
+}
+
 /// The uniformly random baseline reads no setting.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -441,6 +466,7 @@ pub enum AlgoConfig {
     Dagger(DaggerSettings),
     Aggrevate(AggrevateSettings),
     Cpi(CpiSettings),
+    Boosting(BoostingSettings),
     Random(RandomSettings),
 }
 
@@ -457,6 +483,7 @@ impl AlgoConfig {
             Algo::Dagger => AlgoConfig::Dagger(Default::default()),
             Algo::Aggrevate => AlgoConfig::Aggrevate(Default::default()),
             Algo::Cpi => AlgoConfig::Cpi(Default::default()),
+            Algo::Boosting => AlgoConfig::Boosting(Default::default()),
             Algo::Random => AlgoConfig::Random(RandomSettings {}),
         }
     }
@@ -472,6 +499,7 @@ impl AlgoConfig {
             AlgoConfig::Dagger(_) => Algo::Dagger,
             AlgoConfig::Aggrevate(_) => Algo::Aggrevate,
             AlgoConfig::Cpi(_) => Algo::Cpi,
+            AlgoConfig::Boosting(_) => Algo::Boosting,
             AlgoConfig::Random(_) => Algo::Random,
         }
     }
@@ -488,6 +516,7 @@ impl AlgoConfig {
             AlgoConfig::Dagger(s) => Some(s.episodes),
             AlgoConfig::Aggrevate(s) => Some(s.episodes),
             AlgoConfig::Cpi(s) => Some(s.episodes),
+            AlgoConfig::Boosting(s) => Some(s.episodes),
             AlgoConfig::Random(_) => None,
         }
     }
@@ -504,6 +533,7 @@ impl AlgoConfig {
             AlgoConfig::Dagger(s) => s.episodes = k,
             AlgoConfig::Aggrevate(s) => s.episodes = k,
             AlgoConfig::Cpi(s) => s.episodes = k,
+            AlgoConfig::Boosting(s) => s.episodes = k,
             AlgoConfig::Random(_) => {
                 return Err(Error::invalid(
                     "the random baseline reads no episodes (K): it learns nothing",
@@ -513,14 +543,20 @@ impl AlgoConfig {
         Ok(())
     }
 
-    /// The architecture this algorithm trains on a base policy `base`: for CPI a mixture of
-    /// `iterations + 1` copies of it (the initial policy and one classifier per iteration),
-    /// else `base` itself.
+    /// The architecture this algorithm trains on a base policy `base`: for CPI and boosting a
+    /// mixture of `iterations + 1` copies of it (the initial policy and one classifier or
+    /// regressor per iteration), else `base` itself.
     pub fn trained_architecture(&self, base: Architecture, iterations: usize) -> Architecture {
         match self {
             AlgoConfig::Cpi(_) => Architecture::Mixture(MixtureConfig {
                 base: Box::new(base),
                 slots: iterations + 1,
+                combine: Combine::Probabilities,
+            }),
+            AlgoConfig::Boosting(_) => Architecture::Mixture(MixtureConfig {
+                base: Box::new(base),
+                slots: iterations + 1,
+                combine: Combine::Logits,
             }),
             _ => base,
         }

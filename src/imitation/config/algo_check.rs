@@ -226,6 +226,14 @@ pub(super) fn check(algo: &AlgoConfig, iterations: usize) -> Checked<Option<Natu
                 return bad("eta", m);
             }
         }
+        AlgoConfig::Boosting(s) => {
+            check_episodes(s.episodes)?;
+            check_steps(s.steps)?;
+            check_adam(&[("adam", &s.adam)], 1.0, 0.0, 0.0)?;
+            if !(s.eta.is_finite() && s.eta > 0.0) {
+                return bad("eta", format!("eta must be finite and > 0, got {}", s.eta));
+            }
+        }
         AlgoConfig::Random(_) => {}
     }
     Ok(None)

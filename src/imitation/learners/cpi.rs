@@ -46,11 +46,7 @@ impl Cpi {
     /// Keeps the mixture's config and base policy of `policy`; an error for any other policy.
     fn ensure_base(&mut self, policy: &dyn Policy<f32>) -> Result<()> {
         if self.base.is_none() {
-            let Architecture::Mixture(mc) = policy.architecture() else {
-                return Err(Error::invalid(
-                    "cpi trains a mixture policy (train builds one for --algo cpi)",
-                ));
-            };
+            let (mc, base) = mixture_base(policy, "cpi")?;
             if self.settings.advantage == AdvantageSource::Current
                 && !matches!(*mc.base, Architecture::Mlp(_))
             {
@@ -60,11 +56,25 @@ impl Cpi {
                      linear policy, or advantage = \"expert\"",
                 ));
             }
-            let base = mc.base.build::<f32>()?;
             self.base = Some((mc, base));
         }
         Ok(())
     }
+}
+
+/// The mixture's config and its base policy, for the learner `who`; an error for a policy that
+/// is not a mixture.
+pub(crate) fn mixture_base(
+    policy: &dyn Policy<f32>,
+    who: &str,
+) -> Result<(MixtureConfig, Box<dyn Policy<f32>>)> {
+    let Architecture::Mixture(mc) = policy.architecture() else {
+        return Err(Error::invalid(format!(
+            "{who} trains a mixture policy (train builds one for --algo {who})"
+        )));
+    };
+    let base = mc.base.build::<f32>()?;
+    Ok((mc, base))
 }
 
 /// The mixture step of iteration `n`.

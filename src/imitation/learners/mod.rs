@@ -1,8 +1,9 @@
 //! The learners, one file each: AggreVaTeD (regular and natural), behaviour cloning (SL),
-//! SL then REINFORCE, REINFORCE, TNPG, DAgger, AggreVaTe and CPI; [`build`] makes the one a config names.
+//! SL then REINFORCE, REINFORCE, TNPG, DAgger, AggreVaTe, CPI and policy boosting; [`build`] makes the one a config names.
 
 pub mod aggregation;
 pub mod aggrevated;
+pub mod boosting;
 pub mod cpi;
 pub(crate) mod natural_step;
 pub mod reinforce;
@@ -37,6 +38,7 @@ pub fn build<T: Task>(algo: &AlgoConfig, d: usize) -> Result<Option<Box<dyn Lear
             Some(Box::new(Aggregation::new(&shared, d, label)?))
         }
         AlgoConfig::Cpi(s) => Some(Box::new(cpi::Cpi::new(s)?)),
+        AlgoConfig::Boosting(s) => Some(Box::new(boosting::Boosting::new(s)?)),
         AlgoConfig::Random(_) => None,
     })
 }

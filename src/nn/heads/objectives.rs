@@ -115,6 +115,63 @@ impl<F: Real> DistBatch<F> {
         ))
     }
 
+    /// Least squares of the head's logits on `targets` `(T, B, A)`, both centred over each
+    /// state's legal actions: `L = 1/2 sum_t sum_a (z_a - mean z - (y_a - mean y))^2`. A
+    /// softmax is unchanged by a constant per state, so this fits the logits as a regressor of
+    /// `y` up to that constant (policy boosting's fit of -A). The centred logits are the
+    /// log-probabilities centred, and since the residuals sum to 0 over the legal actions the
+    /// gradient w.r.t. each legal logit is its residual.
+    pub fn centered_squared_error(
+        &self,
+        targets: &Array3<F>,
+        lengths: &[usize],
+    ) -> Result<(F, HeadGrad<F>)> {
+        let DistBatch::Categorical { log_probs, .. } = self else {
+            return Err(Error::invalid(
+                "a regression of the logits needs a categorical head",
+            ));
+        };
+        check_dims3(targets.dim(), log_probs.dim(), "targets")?;
+        let (t_max, b, a) = log_probs.dim();
+        let mut d = Array3::zeros((t_max, b, a));
+        let mut total = F::zero();
+        for (e, &len) in lengths.iter().enumerate() {
+            for t in 0..len {
+                let legal: Vec<usize> = (0..a)
+                    .filter(|&k| log_probs[[t, e, k]].is_finite())
+                    .collect();
+                if legal.is_empty() {
+                    continue;
+                }
+                let n = F::c(legal.len() as f64);
+                let mut mean_z = F::zero();
+                let mut mean_y = F::zero();
+                for &k in &legal {
+                    let y = targets[[t, e, k]];
+                    if !y.is_finite() {
+                        return Err(Error::invalid(format!(
+                            "episode {e} step {t}: target of legal action {k} is not finite"
+                        )));
+                    }
+                    mean_z += log_probs[[t, e, k]] / n;
+                    mean_y += y / n;
+                }
+                for &k in &legal {
+                    let r = log_probs[[t, e, k]] - mean_z - (targets[[t, e, k]] - mean_y);
+                    total += F::c(0.5) * r * r;
+                    d[[t, e, k]] = r;
+                }
+            }
+        }
+        Ok((
+            total,
+            HeadGrad {
+                d_out: d,
+                d_log_std: None,
+            },
+        ))
+    }
+
     /// Eq. 8/9 of the paper: `L = sum_t A_t log pi(a_t | history_t)` for sampled actions, and its
     /// gradient. `advantages` is `(T, B)`. With all advantages 1 this is `log rho(tau)`, whose
     /// per-episode gradients are the score vectors of the Fisher matrix.

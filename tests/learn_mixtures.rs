@@ -1,13 +1,16 @@
-//! Conservative policy iteration's defining properties: its policy is a mixture whose
-//! probabilities are the weighted sum of its slots' (slots of weight 0 never evaluated), the
-//! harmonic step leaves every classifier at weight 1 / (n + 1), each new classifier is fitted
-//! from the previous one, the current policy's Q is its own roll-out cost, and CPI trains on a
-//! control task through `train`.
+//! The mixture learners' defining properties. Conservative policy iteration: its policy is a
+//! mixture whose probabilities are the weighted sum of its slots' (slots of weight 0 never
+//! evaluated), the harmonic step leaves every classifier at weight 1 / (n + 1), each new
+//! classifier is fitted from the previous one, the current policy's Q is its own roll-out cost,
+//! and CPI trains on a control task through `train`. Policy boosting: its policy is the softmax
+//! of the weighted sum of its slots' logits, each iteration adds one regressor at weight eta,
+//! and a regressor fitted long enough reproduces -A* up to a constant per state.
 
 mod learn_common;
 
-use aggrevated::imitation::config::{AdvantageSource, CpiSettings};
+use aggrevated::imitation::config::{AdvantageSource, BoostingSettings, CpiSettings};
 use aggrevated::imitation::learner::{Ctx, Learner};
+use aggrevated::imitation::learners::boosting::Boosting;
 use aggrevated::imitation::learners::cpi::Cpi;
 use aggrevated::imitation::policy::NnActor;
 use aggrevated::imitation::policy_q::policy_cost_to_go;
@@ -15,8 +18,8 @@ use aggrevated::imitation::rollout::{argmax_legal, rollout, Record, RollIn};
 use aggrevated::imitation::task::prelude::*;
 use aggrevated::imitation::{Algo, CheckedConfig, PolicyKind, TrainConfig};
 use aggrevated::nn::{
-    Architecture, DistBatch, Episode, EpisodeBatch, HeadConfig, MixtureConfig, Model, Policy,
-    RecurrentPolicyConfig,
+    Architecture, Combine, DistBatch, Episode, EpisodeBatch, HeadConfig, MixtureConfig, Model,
+    Policy, RecurrentPolicyConfig,
 };
 use aggrevated::parsing::{FeatureSet, ParsingTask};
 use learn_common::{parsing_task, TREES};
@@ -34,9 +37,14 @@ type Boxed = Box<dyn Policy<f32>>;
 /// A mixture of `slots` copies of `base`, its base policy, and parameters with `weights`, each
 /// slot from its own seed.
 fn mixture(base: Architecture, weights: &[f32]) -> (Boxed, Boxed, Vec<f32>) {
+    mixture_by(Combine::Probabilities, base, weights)
+}
+
+fn mixture_by(combine: Combine, base: Architecture, weights: &[f32]) -> (Boxed, Boxed, Vec<f32>) {
     let mc = MixtureConfig {
         base: Box::new(base.clone()),
         slots: weights.len(),
+        combine,
     };
     let mix = Architecture::Mixture(mc.clone()).build::<f32>().unwrap();
     let base = base.build::<f32>().unwrap();
@@ -133,8 +141,10 @@ fn bad_mixtures_are_refused_with_the_reason() {
         base: Box::new(Architecture::Mixture(MixtureConfig {
             base: Box::new(base),
             slots: 2,
+            combine: Combine::Probabilities,
         })),
         slots: 2,
+        combine: Combine::Logits,
     });
     let e = nested.build::<f32>().err().unwrap().to_string();
     assert!(e.contains("cannot itself be a mixture"), "{e}");
@@ -148,6 +158,7 @@ fn bad_mixtures_are_refused_with_the_reason() {
             },
         })),
         slots: 2,
+        combine: Combine::Probabilities,
     });
     let e = gaussian.build::<f32>().err().unwrap().to_string();
     assert!(e.contains("categorical"), "{e}");
@@ -402,5 +413,195 @@ fn cpi_trains_on_cartpole_through_train_and_saves_its_mixture() {
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("advantage = \"expert\""), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_logit_mixture_is_the_softmax_of_its_slots_weighted_logits() {
+    let task = parsing_task(FeatureSet::paper_mlp(), 4, &TREES);
+    let base = PolicyKind::Mlp { hidden: vec![6] }
+        .architecture(&task)
+        .unwrap();
+    let na = task.num_actions();
+    // Weights need not sum to 1; a weight of 0 leaves its slot out.
+    let weights = [1.0f32, 0.7, 0.0, 2.0];
+    let (mix, single, params) = mixture_by(Combine::Logits, base, &weights);
+    let d = single.num_params();
+    let b = batch(single.obs_dim(), na);
+    let Architecture::Mixture(mc) = mix.architecture() else {
+        panic!("a mixture")
+    };
+    let got = probs(&mix.forward(&params, &b).unwrap().dist);
+    let slots: Vec<Array3<f32>> = (0..weights.len())
+        .map(
+            |i| match single.forward(mc.slot(&params, d, i), &b).unwrap().dist {
+                DistBatch::Categorical { log_probs, .. } => log_probs,
+                DistBatch::Gaussian { .. } => panic!("categorical"),
+            },
+        )
+        .collect();
+    for (e, &len) in b.lengths.iter().enumerate() {
+        for s in 0..len {
+            let legal: Vec<usize> = (0..na)
+                .filter(|&a| slots[0][[s, e, a]].is_finite())
+                .collect();
+            let logit = |a: usize| -> f64 {
+                (0..weights.len())
+                    .filter(|&i| weights[i] > 0.0)
+                    .map(|i| weights[i] as f64 * slots[i][[s, e, a]] as f64)
+                    .sum()
+            };
+            let z: f64 = legal.iter().map(|&a| logit(a).exp()).sum();
+            for a in 0..na {
+                let want = if legal.contains(&a) {
+                    logit(a).exp() / z
+                } else {
+                    0.0
+                };
+                let err = (got[[s, e, a]] as f64 - want).abs();
+                assert!(
+                    err < 1e-5,
+                    "step {s} episode {e} action {a}: {} against {want}",
+                    got[[s, e, a]]
+                );
+            }
+        }
+    }
+    // Negative weights are refused; weights that do not sum to 1 are not.
+    let (mix, single, params) = mixture_by(Combine::Logits, mc.base.as_ref().clone(), &[1.0, -0.1]);
+    let b = batch(single.obs_dim(), na);
+    let e = mix.forward(&params, &b).err().unwrap().to_string();
+    assert!(e.contains("weight 1 is -0.1"), "{e}");
+}
+
+#[test]
+fn boosting_adds_a_regressor_of_the_expert_advantages_at_weight_eta() {
+    let task = parsing_task(FeatureSet::paper_mlp(), 4, &TREES);
+    let cfg = TrainConfig {
+        policy: PolicyKind::Mlp { hidden: vec![16] },
+        iterations: 3,
+        threads: 1,
+        ..TrainConfig::for_algo(Algo::Boosting)
+    }
+    .check()
+    .unwrap();
+    let arch = cfg
+        .algo
+        .trained_architecture(cfg.policy.architecture(&task).unwrap(), 3);
+    let policy = arch.build::<f32>().unwrap();
+    let Architecture::Mixture(mc) = policy.architecture() else {
+        panic!("boosting trains a mixture")
+    };
+    assert_eq!((mc.slots, mc.combine), (4, Combine::Logits));
+    let base = mc.base.build::<f32>().unwrap();
+    let d = base.num_params();
+    let settings = BoostingSettings {
+        episodes: TREES.len(),
+        eta: 0.5,
+        steps: 400,
+        adam: aggrevated::nn::AdamConfig {
+            lr: 0.01,
+            ..BoostingSettings::default().adam
+        },
+    };
+    let mut params = policy.init_params(1);
+    let mut learner = Boosting::new(&settings).unwrap();
+    for iteration in 1..=2 {
+        let ctx = Ctx {
+            task: &task,
+            policy: policy.as_ref(),
+            cfg: &cfg,
+            iteration,
+            seed: 7 + iteration as u64,
+        };
+        let before = params.clone();
+        let stats = learner.iterate(&ctx, &mut params).unwrap();
+        assert!(stats.skipped.is_none(), "{stats:?}");
+        let w = mc.weights(&params);
+        for (i, &x) in w.iter().enumerate() {
+            let want = match i {
+                0 => 1.0,
+                i if i <= iteration => 0.5,
+                _ => 0.0,
+            };
+            assert_eq!(x, want, "iteration {iteration}: weight {i}");
+        }
+        assert_eq!(
+            mc.slot(&params, d, 0),
+            mc.slot(&before, d, 0),
+            "the initial policy stays"
+        );
+        if iteration > 1 {
+            continue;
+        }
+        // The regressor's centred logits reproduce the centred -A* on the states it was fitted
+        // on: the expert's roll-in states replayed from the learner's own trajectories.
+        let actor = NnActor {
+            policy: policy.as_ref(),
+            params: &before,
+        };
+        let rec = Record {
+            expert_q: true,
+            expert_action: false,
+        };
+        let instances = ctx.sample_instances(TREES.len(), 0);
+        let trajs = rollout(
+            &task,
+            Some(&actor),
+            &instances,
+            RollIn::Mixture { alpha: 0.0 },
+            rec,
+            ctx.seed,
+            1,
+        )
+        .unwrap();
+        let refs: Vec<_> = trajs.iter().collect();
+        let eb = aggrevated::imitation::policy::episode_batch(&refs, false).unwrap();
+        let adv =
+            aggrevated::imitation::policy::advantages(&refs, task.num_actions(), 0.0).unwrap();
+        let t = base.forward(mc.slot(&params, d, 1), &eb).unwrap();
+        let (fit, _) = t.dist.centered_squared_error(&(-&adv), &t.lengths).unwrap();
+        let t0 = base.forward(&base.init_params(ctx.seed), &eb).unwrap();
+        let (start, _) = t0
+            .dist
+            .centered_squared_error(&(-&adv), &t0.lengths)
+            .unwrap();
+        assert!(
+            fit < 0.05 * start,
+            "the fit fell from {start} to only {fit}"
+        );
+    }
+}
+
+#[test]
+fn boosting_trains_on_cartpole_through_train() {
+    let expert = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/experts/cartpole-v1-dqn.json"
+    );
+    let dir = std::env::temp_dir().join(format!("aggrevated-boosting-{}", std::process::id()));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+        .args(["train", "--env", "CartPole-v1", "--expert", expert])
+        .args([
+            "--algo",
+            "boosting",
+            "--policy",
+            "mlp",
+            "--set",
+            "policy.hidden=[8]",
+        ])
+        .args(["--iterations", "2", "--episodes", "4", "--json", "--out"])
+        .arg(dir.join("m.model"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["algo"], "boosting");
+    assert_eq!(v["config"]["algo"]["eta"], 1.0);
+    let model = Model::load(&dir.join("m.model")).unwrap();
+    let Architecture::Mixture(mc) = &model.header.architecture else {
+        panic!("{:?}", model.header.architecture)
+    };
+    assert_eq!((mc.slots, mc.combine), (3, Combine::Logits));
     let _ = std::fs::remove_dir_all(&dir);
 }
