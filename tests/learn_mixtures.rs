@@ -402,6 +402,17 @@ fn cpi_trains_on_cartpole_through_train_and_saves_its_mixture() {
         };
         assert!((x - want).abs() < 1e-6, "best {best}: weight {i} is {x}");
     }
+    // Its size follows the iterations, so a resume that changes them is refused, saying why.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+        .args(["train", "--env", "CartPole-v1", "--expert", expert])
+        .args(["--algo", "cpi", "--policy", "mlp", "--set", "policy.hidden=[8]"])
+        .args(["--iterations", "5", "--episodes", "4", "--resume", "--out"])
+        .arg(dir.join("m.model"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("a slot per iteration: 6 here"), "{e}");
     // A recurrent policy with the default (current) advantages is refused, naming the fix.
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_aggrevated"))
         .args(["train", "--env", "CartPole-v1", "--expert", expert])

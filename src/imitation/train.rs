@@ -207,9 +207,19 @@ pub fn train<T: Task>(
             || c.best_params.len() != params.len()
             || c.averaged.as_ref().map(|a| a.len()) != averaged.as_ref().map(|a| a.len())
         {
-            return Err(Error::invalid(
-                "the checkpoint's parameters do not fit this policy",
-            ));
+            // A mixture's size follows the iterations, the one setting a resume may change.
+            let why = match policy.architecture() {
+                crate::nn::Architecture::Mixture(m) => format!(
+                    " (a mixture policy has a slot per iteration: {} here; resume {} with the \
+                     iterations it started with)",
+                    m.slots,
+                    cfg.algo().name()
+                ),
+                _ => String::new(),
+            };
+            return Err(Error::invalid(format!(
+                "the checkpoint's parameters do not fit this policy{why}"
+            )));
         }
         params = c.params.clone();
         averaged = c.averaged.clone();
