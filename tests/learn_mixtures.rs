@@ -405,7 +405,14 @@ fn cpi_trains_on_cartpole_through_train_and_saves_its_mixture() {
     // Its size follows the iterations, so a resume that changes them is refused, saying why.
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_aggrevated"))
         .args(["train", "--env", "CartPole-v1", "--expert", expert])
-        .args(["--algo", "cpi", "--policy", "mlp", "--set", "policy.hidden=[8]"])
+        .args([
+            "--algo",
+            "cpi",
+            "--policy",
+            "mlp",
+            "--set",
+            "policy.hidden=[8]",
+        ])
         .args(["--iterations", "5", "--episodes", "4", "--resume", "--out"])
         .arg(dir.join("m.model"))
         .output()

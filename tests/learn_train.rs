@@ -132,6 +132,7 @@ fn config(algo: Algo, policy: PolicyKind, iterations: usize) -> TrainConfig {
             s.steps = 5;
             s.adam.lr = lr;
         }
+        AlgoConfig::Npg(_) => {}
     }
     if algo != Algo::Random {
         c.algo.set_episodes(20).unwrap();

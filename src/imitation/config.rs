@@ -17,8 +17,8 @@ pub mod layout;
 mod place;
 pub use algo::{
     AdvantageSource, AggrevatedSettings, AlgoConfig, BoostingSettings, ContinuousSettings,
-    CpiSettings, DaggerSettings, NaturalSettings, RandomSettings, RlBaseline, RlSettings,
-    SlRlSettings, SlSettings, SwitchBaseline, TnpgSettings,
+    CpiSettings, DaggerSettings, NaturalSettings, NpgSettings, RandomSettings, RlBaseline,
+    RlSettings, SlRlSettings, SlSettings, SwitchBaseline, TnpgSettings,
 };
 pub use file::ConfigFile;
 pub use place::{ConfigSource, KeyError};
@@ -50,12 +50,14 @@ pub enum Algo {
     /// Policy boosting: the softmax of the initial logits minus eta times the sum of the
     /// iterations' regressors of the expert's advantages.
     Boosting,
+    /// The natural policy gradient with compatible features (Kakade 2001).
+    Npg,
     /// Uniformly random legal actions.
     Random,
 }
 
 impl Algo {
-    pub const ALL: [Algo; 11] = [
+    pub const ALL: [Algo; 12] = [
         Algo::Aggrevated,
         Algo::AggrevatedNatural,
         Algo::Sl,
@@ -66,6 +68,7 @@ impl Algo {
         Algo::Aggrevate,
         Algo::Cpi,
         Algo::Boosting,
+        Algo::Npg,
         Algo::Random,
     ];
 
@@ -81,6 +84,7 @@ impl Algo {
             Algo::Aggrevate => "aggrevate",
             Algo::Cpi => "cpi",
             Algo::Boosting => "boosting",
+            Algo::Npg => "npg",
             Algo::Random => "random",
         }
     }

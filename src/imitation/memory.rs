@@ -29,6 +29,8 @@ pub fn training_bytes(cfg: &TrainConfig, d: usize) -> u128 {
         | AlgoConfig::Aggrevate(_)
         | AlgoConfig::Cpi(_)
         | AlgoConfig::Boosting(_) => (1, 0),
+        // The fit's score rows, one per sampled state and action (two actions counted).
+        AlgoConfig::Npg(s) => (0, s.episodes * s.states * 2),
         AlgoConfig::Random(_) => (0, 0),
     };
     vector(d) * (run + 2 * adams + scored) as u128

@@ -40,8 +40,9 @@ pub fn algo_rank(algo: Algo) -> usize {
         Algo::Aggrevate => 6,
         Algo::Cpi => 7,
         Algo::Boosting => 8,
-        Algo::Sl => 9,
-        Algo::Random => 10,
+        Algo::Npg => 9,
+        Algo::Sl => 10,
+        Algo::Random => 11,
     }
 }
 
@@ -66,6 +67,7 @@ pub fn algo_label(algo: Algo) -> &'static str {
         Algo::Aggrevate => "AggreVaTe",
         Algo::Cpi => "CPI",
         Algo::Boosting => "boosting",
+        Algo::Npg => "NPG (compatible)",
         Algo::Sl => "SL",
         Algo::Random => "random",
     }

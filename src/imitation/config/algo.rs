@@ -448,6 +448,38 @@ impl Default for BoostingSettings {
     }
 }
 
+/// The natural policy gradient with compatible features (Kakade 2001): the advantages at the
+/// roll-in's states are fitted by ridge regression on the policy's score vectors
+/// psi(s, a) = grad log pi(a|s), every legal action weighted by pi(a|s); the fit w is the
+/// natural gradient, and the policy takes the KL-bounded step against it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NpgSettings {
+    pub episodes: usize,
+    pub advantage: AdvantageSource,
+    /// States per roll-in trajectory at which the current policy's advantages are measured.
+    pub states: usize,
+    /// Roll-outs of the current policy per state and action, averaged.
+    pub rollouts: usize,
+    /// The ridge of the fit (docs/results.md has how 0.1 was chosen).
+    pub lambda: f64,
+    /// The step's KL bound, 1/2 eta^2 w^T F w = max_kl, F the weighted scores' second moment.
+    pub max_kl: f64,
+}
+
+impl Default for NpgSettings {
+    fn default() -> Self {
+        NpgSettings {
+            episodes: 50,
+            advantage: AdvantageSource::Current,
+            states: 5,
+            rollouts: 1,
+            lambda: 0.1,
+            max_kl: 0.01,
+        }
+    }
+}
+
 /// The uniformly random baseline reads no setting.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -467,6 +499,7 @@ pub enum AlgoConfig {
     Aggrevate(AggrevateSettings),
     Cpi(CpiSettings),
     Boosting(BoostingSettings),
+    Npg(NpgSettings),
     Random(RandomSettings),
 }
 
@@ -484,6 +517,7 @@ impl AlgoConfig {
             Algo::Aggrevate => AlgoConfig::Aggrevate(Default::default()),
             Algo::Cpi => AlgoConfig::Cpi(Default::default()),
             Algo::Boosting => AlgoConfig::Boosting(Default::default()),
+            Algo::Npg => AlgoConfig::Npg(Default::default()),
             Algo::Random => AlgoConfig::Random(RandomSettings {}),
         }
     }
@@ -500,6 +534,7 @@ impl AlgoConfig {
             AlgoConfig::Aggrevate(_) => Algo::Aggrevate,
             AlgoConfig::Cpi(_) => Algo::Cpi,
             AlgoConfig::Boosting(_) => Algo::Boosting,
+            AlgoConfig::Npg(_) => Algo::Npg,
             AlgoConfig::Random(_) => Algo::Random,
         }
     }
@@ -517,6 +552,7 @@ impl AlgoConfig {
             AlgoConfig::Aggrevate(s) => Some(s.episodes),
             AlgoConfig::Cpi(s) => Some(s.episodes),
             AlgoConfig::Boosting(s) => Some(s.episodes),
+            AlgoConfig::Npg(s) => Some(s.episodes),
             AlgoConfig::Random(_) => None,
         }
     }
@@ -534,6 +570,7 @@ impl AlgoConfig {
             AlgoConfig::Aggrevate(s) => s.episodes = k,
             AlgoConfig::Cpi(s) => s.episodes = k,
             AlgoConfig::Boosting(s) => s.episodes = k,
+            AlgoConfig::Npg(s) => s.episodes = k,
             AlgoConfig::Random(_) => {
                 return Err(Error::invalid(
                     "the random baseline reads no episodes (K): it learns nothing",

@@ -234,6 +234,32 @@ pub(super) fn check(algo: &AlgoConfig, iterations: usize) -> Checked<Option<Natu
                 return bad("eta", format!("eta must be finite and > 0, got {}", s.eta));
             }
         }
+        AlgoConfig::Npg(s) => {
+            check_episodes(s.episodes)?;
+            if s.states == 0 || s.rollouts == 0 {
+                let key = if s.states == 0 { "states" } else { "rollouts" };
+                return bad(key, format!("{key} must be at least 1"));
+            }
+            super::check_size(
+                "states",
+                s.states,
+                super::MAX_EPISODES,
+                "roll-outs per state",
+            )
+            .or_else(|m| bad("states", m))?;
+            super::check_size(
+                "rollouts",
+                s.rollouts,
+                1000,
+                "roll-outs per state and action",
+            )
+            .or_else(|m| bad("rollouts", m))?;
+            for (key, v) in [("lambda", s.lambda), ("max_kl", s.max_kl)] {
+                if !(v.is_finite() && v > 0.0) {
+                    return bad(key, format!("{key} must be finite and > 0, got {v}"));
+                }
+            }
+        }
         AlgoConfig::Random(_) => {}
     }
     Ok(None)

@@ -88,15 +88,16 @@ fn eta(settings: &CpiSettings, n: usize) -> f64 {
 
 /// The current policy's advantages at `states` distinct steps (uniformly drawn) of each
 /// trajectory, zero at the others: Q^pi(s, a) - min_a Q^pi(s, a) over the legal actions, Q^pi
-/// the mean of `rollouts` roll-outs of `actor` after taking `a`.
-fn current_advantages<T: Task>(
+/// the mean of `rollouts` roll-outs of `actor` after taking `a`; and which `(step, trajectory)`
+/// were sampled.
+pub(crate) fn current_advantages<T: Task>(
     task: &T,
     actor: &NnActor<'_>,
     trajectories: &[Trajectory],
     (states, rollouts): (usize, usize),
     seed: u64,
     threads: usize,
-) -> Result<Array3<f32>> {
+) -> Result<(Array3<f32>, ndarray::Array2<bool>)> {
     let t_max = trajectories.iter().map(|t| t.len()).max().unwrap_or(0);
     let na = task.num_actions();
     let mut adv = Array3::zeros((t_max, trajectories.len(), na));
@@ -141,7 +142,7 @@ fn current_advantages<T: Task>(
             }
         }
     }
-    Ok(adv)
+    Ok((adv, sampled))
 }
 
 impl<T: Task> Learner<T> for Cpi {
@@ -190,14 +191,17 @@ impl<T: Task> Learner<T> for Cpi {
                     let batch: Vec<&Trajectory> = trajectories.iter().collect();
                     advantages(&batch, ctx.task.num_actions(), 0.0)?
                 }
-                AdvantageSource::Current => current_advantages(
-                    ctx.task,
-                    &actor,
-                    &trajectories,
-                    (settings.states, settings.rollouts),
-                    ctx.seed,
-                    ctx.cfg.threads,
-                )?,
+                AdvantageSource::Current => {
+                    current_advantages(
+                        ctx.task,
+                        &actor,
+                        &trajectories,
+                        (settings.states, settings.rollouts),
+                        ctx.seed,
+                        ctx.cfg.threads,
+                    )?
+                    .0
+                }
             };
             (trajectories, adv)
         };

@@ -1,11 +1,12 @@
 //! The learners, one file each: AggreVaTeD (regular and natural), behaviour cloning (SL),
-//! SL then REINFORCE, REINFORCE, TNPG, DAgger, AggreVaTe, CPI and policy boosting; [`build`] makes the one a config names.
+//! SL then REINFORCE, REINFORCE, TNPG, DAgger, AggreVaTe, CPI, policy boosting and the compatible-feature natural gradient; [`build`] makes the one a config names.
 
 pub mod aggregation;
 pub mod aggrevated;
 pub mod boosting;
 pub mod cpi;
 pub(crate) mod natural_step;
+pub mod npg;
 pub mod reinforce;
 pub mod returns;
 pub mod sampled;
@@ -39,6 +40,7 @@ pub fn build<T: Task>(algo: &AlgoConfig, d: usize) -> Result<Option<Box<dyn Lear
         }
         AlgoConfig::Cpi(s) => Some(Box::new(cpi::Cpi::new(s)?)),
         AlgoConfig::Boosting(s) => Some(Box::new(boosting::Boosting::new(s)?)),
+        AlgoConfig::Npg(s) => Some(Box::new(npg::Npg::new(s)?)),
         AlgoConfig::Random(_) => None,
     })
 }

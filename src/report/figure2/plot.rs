@@ -28,6 +28,7 @@ pub fn style(algo: Algo) -> (RGBColor, Stroke) {
         Algo::Sl => (RGBColor(23, 190, 207), Stroke::Solid),
         Algo::Cpi => (RGBColor(227, 119, 194), Stroke::Solid),
         Algo::Boosting => (RGBColor(174, 199, 232), Stroke::Solid),
+        Algo::Npg => (RGBColor(199, 199, 199), Stroke::Dotted),
         Algo::Random => (RGBColor(127, 127, 127), Stroke::Dotted),
     }
 }
