@@ -12,9 +12,11 @@ use serde::{Deserialize, Serialize};
 
 mod algo;
 mod algo_check;
+mod defaults;
 mod file;
 pub mod layout;
 mod place;
+mod policy_improvement;
 pub use algo::{
     AdvantageSource, AggrevatedSettings, AlgoConfig, BoostingSettings, ContinuousSettings,
     CpiSettings, DaggerSettings, NaturalSettings, NpgSettings, RandomSettings, RlBaseline,

@@ -1,18 +1,12 @@
 //! Each algorithm's own settings: the config's `[algo]` section, tagged by `name`, with their
 //! defaults (validated by `algo_check`).
 
+use super::defaults::{aggrevated_adam, AGGREGATE_STEPS, ENTROPY};
+pub use super::policy_improvement::{AdvantageSource, BoostingSettings, CpiSettings, NpgSettings};
 use super::{Algo, AlphaSchedule};
 use crate::error::{Error, Result};
 use crate::nn::{AdamConfig, Architecture, Combine, Damping, MixtureConfig, NaturalConfig, Solver};
 use serde::{Deserialize, Serialize};
-
-fn aggrevated_adam() -> AdamConfig {
-    AdamConfig {
-        lr: 3e-3,
-        clip_norm: Some(10.0),
-        ..AdamConfig::default()
-    }
-}
 
 fn reinforce_adam() -> AdamConfig {
     AdamConfig {
@@ -120,7 +114,7 @@ impl Default for AggrevatedSettings {
         AggrevatedSettings {
             episodes: 50,
             alpha: default_alpha(),
-            entropy: 0.2,
+            entropy: ENTROPY,
             steps: 1,
             adam: aggrevated_adam(),
             lr_final: 1.0,
@@ -153,7 +147,7 @@ impl Default for NaturalSettings {
         NaturalSettings {
             episodes: 50,
             alpha: default_alpha(),
-            entropy: 0.2,
+            entropy: ENTROPY,
             steps: 1,
             natural: NaturalConfig {
                 lambda: 1.0,
@@ -313,7 +307,7 @@ impl Default for DaggerSettings {
         DaggerSettings {
             episodes: 50,
             alpha: default_alpha(),
-            steps: 20,
+            steps: AGGREGATE_STEPS,
             adam: aggrevated_adam(),
             lr_final: 1.0,
             weight_decay: 0.0,
@@ -371,112 +365,6 @@ impl AggrevateSettings {
             input_dropout: self.input_dropout,
         };
         (shared, self.entropy)
-    }
-}
-
-/// Where conservative policy iteration's advantages come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum AdvantageSource {
-    /// The current mixture's own, measured by rolling it out from the visited state after each
-    /// action (Kakade & Langford 2002); needs a reactive base policy.
-    Current,
-    /// The expert's Q* at every visited state (exact for parsing).
-    Expert,
-}
-
-/// Conservative policy iteration: the policy is a mixture of the iterations' classifiers;
-/// each iteration fits a new one to the current advantages on the mixture's own roll-ins and
-/// moves the mixture toward it, pi <- (1 - eta) pi + eta pi' (a Frank-Wolfe step).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CpiSettings {
-    pub episodes: usize,
-    pub advantage: AdvantageSource,
-    /// States per roll-in trajectory at which the current policy's advantages are measured
-    /// (the expert's are read at every state).
-    pub states: usize,
-    /// Roll-outs of the current policy per state and action, averaged.
-    pub rollouts: usize,
-    /// The mixture step: 0 for eta_n = 1 / (n + 1), which weighs every classifier equally;
-    /// else this fixed eta in (0, 1].
-    pub eta: f64,
-    /// Adam steps fitting each new classifier (warm-started from the previous one).
-    pub steps: usize,
-    pub adam: AdamConfig,
-    /// The entropy bonus of the fit, as AggreVaTe's.
-    pub entropy: f64,
-}
-
-impl Default for CpiSettings {
-    fn default() -> Self {
-        CpiSettings {
-            episodes: 50,
-            advantage: AdvantageSource::Current,
-            states: 5,
-            rollouts: 1,
-            eta: 0.0,
-            steps: DaggerSettings::default().steps,
-            adam: aggrevated_adam(),
-            entropy: AggrevatedSettings::default().entropy,
-        }
-    }
-}
-
-/// Policy boosting: the policy is the softmax of the initial policy's logits plus eta times
-/// the sum of regressors of -A*, one fitted per iteration on the expert's advantages at the
-/// states the current policy visits: pi ∝ exp(-eta sum_i A_i).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct BoostingSettings {
-    pub episodes: usize,
-    /// Each regressor's weight in the logits.
-    pub eta: f64,
-    /// Adam steps fitting each regressor (from the previous one).
-    pub steps: usize,
-    pub adam: AdamConfig,
-}
-
-impl Default for BoostingSettings {
-    fn default() -> Self {
-        BoostingSettings {
-            episodes: 50,
-            eta: 1.0,
-            steps: DaggerSettings::default().steps,
-            adam: aggrevated_adam(),
-        }
-    }
-}
-
-/// The natural policy gradient with compatible features (Kakade 2001): the advantages at the
-/// roll-in's states are fitted by ridge regression on the policy's score vectors
-/// psi(s, a) = grad log pi(a|s), every legal action weighted by pi(a|s); the fit w is the
-/// natural gradient, and the policy takes the KL-bounded step against it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct NpgSettings {
-    pub episodes: usize,
-    pub advantage: AdvantageSource,
-    /// States per roll-in trajectory at which the current policy's advantages are measured.
-    pub states: usize,
-    /// Roll-outs of the current policy per state and action, averaged.
-    pub rollouts: usize,
-    /// The ridge of the fit (docs/results.md has how 0.1 was chosen).
-    pub lambda: f64,
-    /// The step's KL bound, 1/2 eta^2 w^T F w = max_kl, F the weighted scores' second moment.
-    pub max_kl: f64,
-}
-
-impl Default for NpgSettings {
-    fn default() -> Self {
-        NpgSettings {
-            episodes: 50,
-            advantage: AdvantageSource::Current,
-            states: 5,
-            rollouts: 1,
-            lambda: 0.1,
-            max_kl: 0.01,
-        }
     }
 }
 
