@@ -229,7 +229,7 @@ fn run_names_split_at_the_policy() {
     );
     assert_eq!(run_name(&k), "aggrevated-bilstm-geometry+gold-s1");
     for bad in [
-        "boosting-seq2seq-geometry-s1",
+        "searn-seq2seq-geometry-s1",
         "aggrevated-seq2seq-geometry-1",
         "aggrevated-cnn-geometry-s1",
         "aggrevated-seq2seq-hog-s1",
