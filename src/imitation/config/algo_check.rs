@@ -80,6 +80,19 @@ fn check_steps(steps: usize) -> Checked {
     Ok(())
 }
 
+/// The current policy's advantages by roll-outs: `states` per trajectory, `rollouts` each.
+fn check_roll_outs(states: usize, rollouts: usize) -> Checked {
+    if states == 0 || rollouts == 0 {
+        let key = if states == 0 { "states" } else { "rollouts" };
+        return bad(key, format!("{key} must be at least 1"));
+    }
+    let per_state = "roll-outs per state";
+    super::check_size("states", states, super::MAX_EPISODES, per_state)
+        .or_else(|m| bad("states", m))?;
+    super::check_size("rollouts", rollouts, 1000, "roll-outs per state and action")
+        .or_else(|m| bad("rollouts", m))
+}
+
 /// Adam settings with the schedule and input dropout that go with them.
 fn check_adam(
     adams: &[(&str, &AdamConfig)],
@@ -200,24 +213,7 @@ pub(super) fn check(algo: &AlgoConfig, iterations: usize) -> Checked<Option<Natu
             check_steps(s.steps)?;
             check_entropy(s.entropy)?;
             check_adam(&[("adam", &s.adam)], 1.0, 0.0, 0.0)?;
-            if s.states == 0 || s.rollouts == 0 {
-                let key = if s.states == 0 { "states" } else { "rollouts" };
-                return bad(key, format!("{key} must be at least 1"));
-            }
-            super::check_size(
-                "states",
-                s.states,
-                super::MAX_EPISODES,
-                "roll-outs per state",
-            )
-            .or_else(|m| bad("states", m))?;
-            super::check_size(
-                "rollouts",
-                s.rollouts,
-                1000,
-                "roll-outs per state and action",
-            )
-            .or_else(|m| bad("rollouts", m))?;
+            check_roll_outs(s.states, s.rollouts)?;
             if !(s.eta.is_finite() && (0.0..=1.0).contains(&s.eta)) {
                 let m = format!(
                     "eta must be 0 (the step 1 / (n + 1)) or in (0, 1], got {}",
@@ -236,24 +232,7 @@ pub(super) fn check(algo: &AlgoConfig, iterations: usize) -> Checked<Option<Natu
         }
         AlgoConfig::Npg(s) => {
             check_episodes(s.episodes)?;
-            if s.states == 0 || s.rollouts == 0 {
-                let key = if s.states == 0 { "states" } else { "rollouts" };
-                return bad(key, format!("{key} must be at least 1"));
-            }
-            super::check_size(
-                "states",
-                s.states,
-                super::MAX_EPISODES,
-                "roll-outs per state",
-            )
-            .or_else(|m| bad("states", m))?;
-            super::check_size(
-                "rollouts",
-                s.rollouts,
-                1000,
-                "roll-outs per state and action",
-            )
-            .or_else(|m| bad("rollouts", m))?;
+            check_roll_outs(s.states, s.rollouts)?;
             for (key, v) in [("lambda", s.lambda), ("max_kl", s.max_kl)] {
                 if !(v.is_finite() && v > 0.0) {
                     return bad(key, format!("{key} must be finite and > 0, got {v}"));

@@ -6,12 +6,12 @@
 //! by least squares on the logits centred per state (a softmax ignores a constant per state),
 //! from the previous regressor (the first from fresh parameters).
 
-use super::cpi::mixture_base;
+use super::cpi::{mixture_base, own_roll_in};
 use crate::error::{Error, Result};
 use crate::imitation::config::{BoostingSettings, StepScale};
 use crate::imitation::learner::{decode, encode, guarded_step, Ctx, Learner, UpdateStats};
-use crate::imitation::policy::{advantages, episode_batch, NnActor};
-use crate::imitation::rollout::{rollout, Record, RollIn, Trajectory};
+use crate::imitation::policy::{advantages, episode_batch};
+use crate::imitation::rollout::Trajectory;
 use crate::imitation::task::Task;
 use crate::nn::{Adam, MixtureConfig, Objective, Policy};
 use ndarray::Array3;
@@ -86,26 +86,7 @@ impl<T: Task> Learner<T> for Boosting {
             )));
         }
         let d = base.num_params();
-        let instances = ctx.sample_instances(self.settings.episodes, 0);
-        let record = Record {
-            expert_q: true,
-            expert_action: false,
-        };
-        let actor = NnActor {
-            policy: ctx.policy,
-            params,
-        };
-        let trajectories = rollout(
-            ctx.task,
-            Some(&actor),
-            &instances,
-            RollIn::Mixture { alpha: 0.0 },
-            record,
-            ctx.seed,
-            ctx.cfg.threads,
-        )?;
-        let train_cost =
-            trajectories.iter().map(|t| t.outcome.cost).sum::<f64>() / trajectories.len() as f64;
+        let (trajectories, train_cost) = own_roll_in(ctx, params, self.settings.episodes, true)?;
         let batch: Vec<&Trajectory> = trajectories.iter().collect();
         let targets = -advantages(&batch, ctx.task.num_actions(), 0.0)?;
         let latest = (1..n).rev().find(|&i| mc.weights(params)[i] > 0.0);

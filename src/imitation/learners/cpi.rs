@@ -77,6 +77,38 @@ pub(crate) fn mixture_base(
     Ok((mc, base))
 }
 
+/// `episodes` episodes of the iteration's instances rolled in by the policy itself at
+/// `params`, with the expert's Q* recorded when `expert_q`, and their mean cost.
+pub(crate) fn own_roll_in<T: Task>(
+    ctx: &Ctx<'_, T>,
+    params: &[f32],
+    episodes: usize,
+    expert_q: bool,
+) -> Result<(Vec<Trajectory>, f64)> {
+    let actor = NnActor {
+        policy: ctx.policy,
+        params,
+    };
+    let record = Record {
+        expert_q,
+        expert_action: false,
+    };
+    let instances = ctx.sample_instances(episodes, 0);
+    let roll_in = RollIn::Mixture { alpha: 0.0 };
+    let threads = ctx.cfg.threads;
+    let t = rollout(
+        ctx.task,
+        Some(&actor),
+        &instances,
+        roll_in,
+        record,
+        ctx.seed,
+        threads,
+    )?;
+    let cost = t.iter().map(|t| t.outcome.cost).sum::<f64>() / t.len() as f64;
+    Ok((t, cost))
+}
+
 /// The mixture step of iteration `n`.
 fn eta(settings: &CpiSettings, n: usize) -> f64 {
     if settings.eta > 0.0 {
@@ -166,47 +198,24 @@ impl<T: Task> Learner<T> for Cpi {
             )));
         }
         let d = base.num_params();
-        let instances = ctx.sample_instances(settings.episodes, 0);
         let source = settings.advantage;
-        let record = Record {
-            expert_q: source == AdvantageSource::Expert,
-            expert_action: false,
+        let expert_q = source == AdvantageSource::Expert;
+        let (trajectories, train_cost) = own_roll_in(ctx, params, settings.episodes, expert_q)?;
+        let adv = match source {
+            AdvantageSource::Expert => {
+                let batch: Vec<&Trajectory> = trajectories.iter().collect();
+                advantages(&batch, ctx.task.num_actions(), 0.0)?
+            }
+            AdvantageSource::Current => {
+                let actor = NnActor {
+                    policy: ctx.policy,
+                    params,
+                };
+                let shape = (settings.states, settings.rollouts);
+                let threads = ctx.cfg.threads;
+                current_advantages(ctx.task, &actor, &trajectories, shape, ctx.seed, threads)?.0
+            }
         };
-        let (trajectories, adv) = {
-            let actor = NnActor {
-                policy: ctx.policy,
-                params,
-            };
-            let trajectories = rollout(
-                ctx.task,
-                Some(&actor),
-                &instances,
-                RollIn::Mixture { alpha: 0.0 },
-                record,
-                ctx.seed,
-                ctx.cfg.threads,
-            )?;
-            let adv = match source {
-                AdvantageSource::Expert => {
-                    let batch: Vec<&Trajectory> = trajectories.iter().collect();
-                    advantages(&batch, ctx.task.num_actions(), 0.0)?
-                }
-                AdvantageSource::Current => {
-                    current_advantages(
-                        ctx.task,
-                        &actor,
-                        &trajectories,
-                        (settings.states, settings.rollouts),
-                        ctx.seed,
-                        ctx.cfg.threads,
-                    )?
-                    .0
-                }
-            };
-            (trajectories, adv)
-        };
-        let train_cost =
-            trajectories.iter().map(|t| t.outcome.cost).sum::<f64>() / trajectories.len() as f64;
         // The new classifier starts from the latest one in the mixture.
         let latest = (0..n)
             .rev()

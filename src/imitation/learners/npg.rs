@@ -11,12 +11,12 @@
 //! expert's Q* at every state. Each (state, action) is scored as a one-step episode, so the
 //! policy must be reactive; the d x d normal equations bound its size.
 
-use super::cpi::current_advantages;
+use super::cpi::{current_advantages, own_roll_in};
 use crate::error::{Error, Result};
 use crate::imitation::config::{AdvantageSource, NpgSettings};
 use crate::imitation::learner::{Ctx, Learner, UpdateStats};
 use crate::imitation::policy::{advantages, NnActor};
-use crate::imitation::rollout::{rollout, Record, RollIn, Trajectory};
+use crate::imitation::rollout::Trajectory;
 use crate::imitation::task::Task;
 use crate::nn::natural::cholesky_solve;
 use crate::nn::{Action, Actions, Architecture, Episode, EpisodeBatch, Objective};
@@ -98,24 +98,12 @@ impl<T: Task> Learner<T> for Npg {
                  parameters (at most {MAX_PARAMS}: a linear policy or a small mlp)"
             )));
         }
-        let record = Record {
-            expert_q: s.advantage == AdvantageSource::Expert,
-            expert_action: false,
-        };
+        let expert_q = s.advantage == AdvantageSource::Expert;
+        let (trajectories, train_cost) = own_roll_in(ctx, params, s.episodes, expert_q)?;
         let actor = NnActor {
             policy: ctx.policy,
             params,
         };
-        let instances = ctx.sample_instances(s.episodes, 0);
-        let trajectories = rollout(
-            ctx.task,
-            Some(&actor),
-            &instances,
-            RollIn::Mixture { alpha: 0.0 },
-            record,
-            ctx.seed,
-            ctx.cfg.threads,
-        )?;
         let batch: Vec<&Trajectory> = trajectories.iter().collect();
         let na = ctx.task.num_actions();
         let (adv, sampled) = match s.advantage {
@@ -157,7 +145,6 @@ impl<T: Task> Learner<T> for Npg {
                 }
             }
         }
-        let train_cost = batch.iter().map(|t| t.outcome.cost).sum::<f64>() / batch.len() as f64;
         if episodes.is_empty() {
             return Err(Error::invalid(
                 "npg: no state with a legal action to fit at",
