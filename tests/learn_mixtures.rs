@@ -358,27 +358,40 @@ fn current_advantages_need_a_reactive_policy_and_discrete_actions() {
     learner.iterate(&ctx, &mut params).unwrap();
 }
 
-#[test]
-fn cpi_trains_on_cartpole_through_train_and_saves_its_mixture() {
+/// `train --env CartPole-v1` with the shipped DQN expert and `args`, writing `out`.
+fn train_cartpole(args: &[&str], out: &std::path::Path) -> std::process::Output {
     let expert = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/models/experts/cartpole-v1-dqn.json"
     );
-    let dir = std::env::temp_dir().join(format!("aggrevated-cpi-{}", std::process::id()));
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_aggrevated"))
+    std::process::Command::new(env!("CARGO_BIN_EXE_aggrevated"))
         .args(["train", "--env", "CartPole-v1", "--expert", expert])
-        .args([
-            "--algo",
-            "cpi",
-            "--policy",
-            "mlp",
-            "--set",
-            "policy.hidden=[8]",
-        ])
-        .args(["--iterations", "3", "--episodes", "4", "--json", "--out"])
-        .arg(dir.join("m.model"))
+        .args(args)
+        .arg("--out")
+        .arg(out)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+#[test]
+fn cpi_trains_on_cartpole_through_train_and_saves_its_mixture() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-cpi-{}", std::process::id()));
+    let mlp = [
+        "--algo",
+        "cpi",
+        "--policy",
+        "mlp",
+        "--set",
+        "policy.hidden=[8]",
+    ];
+    let o = train_cartpole(
+        &[
+            &mlp[..],
+            &["--iterations", "3", "--episodes", "4", "--json"],
+        ]
+        .concat(),
+        &dir.join("m.model"),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["algo"], "cpi");
@@ -403,31 +416,23 @@ fn cpi_trains_on_cartpole_through_train_and_saves_its_mixture() {
         assert!((x - want).abs() < 1e-6, "best {best}: weight {i} is {x}");
     }
     // Its size follows the iterations, so a resume that changes them is refused, saying why.
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_aggrevated"))
-        .args(["train", "--env", "CartPole-v1", "--expert", expert])
-        .args([
-            "--algo",
-            "cpi",
-            "--policy",
-            "mlp",
-            "--set",
-            "policy.hidden=[8]",
-        ])
-        .args(["--iterations", "5", "--episodes", "4", "--resume", "--out"])
-        .arg(dir.join("m.model"))
-        .output()
-        .unwrap();
+    let resume = ["--iterations", "5", "--episodes", "4", "--resume"];
+    let o = train_cartpole(&[&mlp[..], &resume].concat(), &dir.join("m.model"));
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("a slot per iteration: 6 here"), "{e}");
     // A recurrent policy with the default (current) advantages is refused, naming the fix.
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_aggrevated"))
-        .args(["train", "--env", "CartPole-v1", "--expert", expert])
-        .args(["--algo", "cpi", "--policy", "gru", "--iterations", "1"])
-        .args(["--episodes", "2", "--out"])
-        .arg(dir.join("g.model"))
-        .output()
-        .unwrap();
+    let gru = [
+        "--algo",
+        "cpi",
+        "--policy",
+        "gru",
+        "--iterations",
+        "1",
+        "--episodes",
+        "2",
+    ];
+    let o = train_cartpole(&gru, &dir.join("g.model"));
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("advantage = \"expert\""), "{e}");
@@ -593,25 +598,23 @@ fn boosting_adds_a_regressor_of_the_expert_advantages_at_weight_eta() {
 
 #[test]
 fn boosting_trains_on_cartpole_through_train() {
-    let expert = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/models/experts/cartpole-v1-dqn.json"
-    );
     let dir = std::env::temp_dir().join(format!("aggrevated-boosting-{}", std::process::id()));
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_aggrevated"))
-        .args(["train", "--env", "CartPole-v1", "--expert", expert])
-        .args([
-            "--algo",
-            "boosting",
-            "--policy",
-            "mlp",
-            "--set",
-            "policy.hidden=[8]",
-        ])
-        .args(["--iterations", "2", "--episodes", "4", "--json", "--out"])
-        .arg(dir.join("m.model"))
-        .output()
-        .unwrap();
+    let args = [
+        "--algo",
+        "boosting",
+        "--policy",
+        "mlp",
+        "--set",
+        "policy.hidden=[8]",
+    ];
+    let o = train_cartpole(
+        &[
+            &args[..],
+            &["--iterations", "2", "--episodes", "4", "--json"],
+        ]
+        .concat(),
+        &dir.join("m.model"),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["algo"], "boosting");

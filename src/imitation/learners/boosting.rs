@@ -9,7 +9,7 @@
 use super::cpi::{mixture_base, own_roll_in};
 use crate::error::{Error, Result};
 use crate::imitation::config::{BoostingSettings, StepScale};
-use crate::imitation::learner::{decode, encode, guarded_step, Ctx, Learner, UpdateStats};
+use crate::imitation::learner::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
 use crate::imitation::policy::{advantages, episode_batch};
 use crate::imitation::rollout::Trajectory;
 use crate::imitation::task::Task;
@@ -120,12 +120,5 @@ impl<T: Task> Learner<T> for Boosting {
         })
     }
 
-    fn state(&self) -> Result<serde_json::Value> {
-        encode(&self.adam)
-    }
-
-    fn restore(&mut self, state: serde_json::Value, _task: &T) -> Result<()> {
-        self.adam = decode(state, "optimizer")?;
-        Ok(())
-    }
+    optimizer_state!();
 }

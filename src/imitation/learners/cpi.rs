@@ -17,7 +17,7 @@
 use super::aggregation::expected_advantage_step;
 use crate::error::{Error, Result};
 use crate::imitation::config::{AdvantageSource, CpiSettings, StepScale};
-use crate::imitation::learner::{decode, encode, Ctx, Learner, UpdateStats};
+use crate::imitation::learner::{optimizer_state, Ctx, Learner, UpdateStats};
 use crate::imitation::parallel::episode_rng;
 use crate::imitation::policy::{advantages, NnActor};
 use crate::imitation::policy_q::policy_cost_to_go;
@@ -264,12 +264,5 @@ impl<T: Task> Learner<T> for Cpi {
         })
     }
 
-    fn state(&self) -> Result<serde_json::Value> {
-        encode(&self.adam)
-    }
-
-    fn restore(&mut self, state: serde_json::Value, _task: &T) -> Result<()> {
-        self.adam = decode(state, "optimizer")?;
-        Ok(())
-    }
+    optimizer_state!();
 }
