@@ -373,31 +373,35 @@ fn train_cartpole(args: &[&str], out: &std::path::Path) -> std::process::Output 
         .unwrap()
 }
 
-#[test]
-fn cpi_trains_on_cartpole_through_train_and_saves_its_mixture() {
-    let dir = std::env::temp_dir().join(format!("aggrevated-cpi-{}", std::process::id()));
-    let mlp = [
+/// `train --algo ALGO --policy mlp` (MLP[8]) on CartPole for `iterations` with K = 4 into
+/// `dir/m.model`; its `--json` line and its model file.
+fn train_mixture(
+    algo: &str,
+    iterations: &str,
+    dir: &std::path::Path,
+) -> (serde_json::Value, Model) {
+    let args = [
         "--algo",
-        "cpi",
+        algo,
         "--policy",
         "mlp",
         "--set",
         "policy.hidden=[8]",
     ];
-    let o = train_cartpole(
-        &[
-            &mlp[..],
-            &["--iterations", "3", "--episodes", "4", "--json"],
-        ]
-        .concat(),
-        &dir.join("m.model"),
-    );
+    let run = ["--iterations", iterations, "--episodes", "4", "--json"];
+    let o = train_cartpole(&[&args[..], &run].concat(), &dir.join("m.model"));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["algo"], "cpi");
+    assert_eq!(v["algo"], algo);
+    (v, Model::load(&dir.join("m.model")).unwrap())
+}
+
+#[test]
+fn cpi_trains_on_cartpole_through_train_and_saves_its_mixture() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-cpi-{}", std::process::id()));
+    let (v, model) = train_mixture("cpi", "3", &dir);
     assert_eq!(v["config"]["algo"]["advantage"], "current");
     let best = v["best_iteration"].as_u64().unwrap() as usize;
-    let model = Model::load(&dir.join("m.model")).unwrap();
     let Architecture::Mixture(mc) = &model.header.architecture else {
         panic!("{:?}", model.header.architecture)
     };
@@ -416,8 +420,16 @@ fn cpi_trains_on_cartpole_through_train_and_saves_its_mixture() {
         assert!((x - want).abs() < 1e-6, "best {best}: weight {i} is {x}");
     }
     // Its size follows the iterations, so a resume that changes them is refused, saying why.
-    let resume = ["--iterations", "5", "--episodes", "4", "--resume"];
-    let o = train_cartpole(&[&mlp[..], &resume].concat(), &dir.join("m.model"));
+    let resume = [
+        "--algo",
+        "cpi",
+        "--policy",
+        "mlp",
+        "--set",
+        "policy.hidden=[8]",
+    ];
+    let more = ["--iterations", "5", "--episodes", "4", "--resume"];
+    let o = train_cartpole(&[&resume[..], &more].concat(), &dir.join("m.model"));
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("a slot per iteration: 6 here"), "{e}");
@@ -599,27 +611,8 @@ fn boosting_adds_a_regressor_of_the_expert_advantages_at_weight_eta() {
 #[test]
 fn boosting_trains_on_cartpole_through_train() {
     let dir = std::env::temp_dir().join(format!("aggrevated-boosting-{}", std::process::id()));
-    let args = [
-        "--algo",
-        "boosting",
-        "--policy",
-        "mlp",
-        "--set",
-        "policy.hidden=[8]",
-    ];
-    let o = train_cartpole(
-        &[
-            &args[..],
-            &["--iterations", "2", "--episodes", "4", "--json"],
-        ]
-        .concat(),
-        &dir.join("m.model"),
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["algo"], "boosting");
+    let (v, model) = train_mixture("boosting", "2", &dir);
     assert_eq!(v["config"]["algo"]["eta"], 1.0);
-    let model = Model::load(&dir.join("m.model")).unwrap();
     let Architecture::Mixture(mc) = &model.header.architecture else {
         panic!("{:?}", model.header.architecture)
     };
