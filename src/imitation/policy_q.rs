@@ -8,10 +8,11 @@
 //! in the state. Callers check.
 
 use super::parallel::episode_rng;
-use super::rollout::{sample, Actor};
+use super::rollout::{sample, Actor, Trajectory};
 use super::task::Task;
 use crate::error::{Error, Result};
-use ndarray::Array2;
+use ndarray::{Array2, Array3};
+use rand::seq::index::sample as sample_distinct;
 use rand::RngExt;
 
 /// For each `(state, action)`: the action's cost plus the costs of the actor's samples from
@@ -114,4 +115,63 @@ fn lockstep<T: Task, P: Actor>(
         }
     }
     Ok(totals)
+}
+
+/// The current policy's advantages at `states` distinct steps (uniformly drawn) of each
+/// trajectory, zero at the others: Q^pi(s, a) - min_a Q^pi(s, a) over the legal actions, Q^pi
+/// the mean of `rollouts` roll-outs of `actor` after taking `a`; and which `(step, trajectory)`
+/// were sampled.
+pub fn current_advantages<T: Task, P: Actor>(
+    task: &T,
+    actor: &P,
+    trajectories: &[Trajectory],
+    (states, rollouts): (usize, usize),
+    seed: u64,
+    threads: usize,
+) -> Result<(Array3<f32>, Array2<bool>)> {
+    let t_max = trajectories.iter().map(|t| t.len()).max().unwrap_or(0);
+    let na = task.num_actions();
+    let mut adv = Array3::zeros((t_max, trajectories.len(), na));
+    let mut sampled = Array2::from_elem((t_max, trajectories.len()), false);
+    // (trajectory, step, action) of each branch, `rollouts` branches each.
+    let mut at = Vec::new();
+    let mut branches = Vec::new();
+    for (b, t) in trajectories.iter().enumerate() {
+        let mut rng = episode_rng(seed ^ 0x6370_6900, b);
+        let mut steps = sample_distinct(&mut rng, t.len(), states.min(t.len())).into_vec();
+        steps.sort_unstable();
+        let mut state = task.reset(t.instance, t.reset_seed);
+        let mut next = steps.iter().peekable();
+        for (s, &taken) in t.actions.iter().enumerate() {
+            if next.next_if(|&&x| x == s).is_some() {
+                sampled[[s, b]] = true;
+                for a in (0..na).filter(|&a| t.legal[[s, a]]) {
+                    for _ in 0..rollouts {
+                        at.push((b, s, a));
+                        branches.push((state.clone(), a));
+                    }
+                }
+            }
+            task.step(&mut state, taken)
+                .map_err(|e| Error::invalid(format!("replaying instance {}: {e}", t.instance)))?;
+        }
+    }
+    let q = policy_cost_to_go(task, actor, branches, seed, threads)?;
+    let mut sum = Array3::<f64>::zeros(adv.dim());
+    for (&(b, s, a), v) in at.iter().zip(&q) {
+        sum[[s, b, a]] += v / rollouts as f64;
+    }
+    for (b, t) in trajectories.iter().enumerate() {
+        for s in (0..t.len()).filter(|&s| sampled[[s, b]]) {
+            let legal: Vec<usize> = (0..na).filter(|&a| t.legal[[s, a]]).collect();
+            let min = legal
+                .iter()
+                .map(|&a| sum[[s, b, a]])
+                .fold(f64::INFINITY, f64::min);
+            for &a in &legal {
+                adv[[s, b, a]] = (sum[[s, b, a]] - min) as f32;
+            }
+        }
+    }
+    Ok((adv, sampled))
 }

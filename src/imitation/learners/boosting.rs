@@ -6,7 +6,7 @@
 //! by least squares on the logits centred per state (a softmax ignores a constant per state),
 //! from the previous regressor (the first from fresh parameters).
 
-use super::cpi::{mixture_base, own_roll_in};
+use super::slots::{check_slot, fit_slot, mixture_base, own_roll_in, slot_adam};
 use crate::error::{Error, Result};
 use crate::imitation::config::{BoostingSettings, StepScale};
 use crate::imitation::learner::{guarded_step, optimizer_state, Ctx, Learner, UpdateStats};
@@ -78,13 +78,7 @@ impl<T: Task> Learner<T> for Boosting {
         let (mc, base) = self.base.as_ref().expect("set above");
         let (mc, base) = (mc.clone(), base.as_ref());
         let n = ctx.iteration;
-        if n >= mc.slots {
-            return Err(Error::invalid(format!(
-                "iteration {n} of a mixture of {} slots (one per iteration and the initial \
-                 policy)",
-                mc.slots
-            )));
-        }
+        check_slot(&mc, n)?;
         let d = base.num_params();
         let (trajectories, train_cost) = own_roll_in(ctx, params, self.settings.episodes, true)?;
         let batch: Vec<&Trajectory> = trajectories.iter().collect();
@@ -94,20 +88,10 @@ impl<T: Task> Learner<T> for Boosting {
             Some(i) => mc.slot(params, d, i).to_vec(),
             None => base.init_params(ctx.seed),
         };
-        let adam = match self.adam.as_mut() {
-            Some(a) => a,
-            None => self.adam.insert(self.settings.adam.build(d)?),
-        };
-        let steps = self.settings.steps;
-        let mut last = UpdateStats::default();
-        let mut loss = 0.0;
-        for _ in 0..steps {
-            last = regression_step(adam, base, &mut slot, &batch, &targets)?;
-            if last.skipped.is_some() {
-                break;
-            }
-            loss += last.loss / steps as f64;
-        }
+        let adam = slot_adam(&mut self.adam, &self.settings.adam, d)?;
+        let (last, loss) = fit_slot(self.settings.steps, &mut slot, |_, slot| {
+            regression_step(adam, base, slot, &batch, &targets)
+        })?;
         if last.skipped.is_none() {
             mc.slot_mut(params, d, n).copy_from_slice(&slot);
             mc.weights_mut(params)[n] = self.settings.eta as f32;

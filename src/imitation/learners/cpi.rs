@@ -15,17 +15,15 @@
 //! the old ones; CPI keeps every classifier and only shifts weight.
 
 use super::aggregation::expected_advantage_step;
+use super::slots::{check_slot, fit_slot, mixture_base, own_roll_in, slot_adam};
 use crate::error::{Error, Result};
 use crate::imitation::config::{AdvantageSource, CpiSettings, StepScale};
 use crate::imitation::learner::{optimizer_state, Ctx, Learner, UpdateStats};
-use crate::imitation::parallel::episode_rng;
 use crate::imitation::policy::{advantages, NnActor};
-use crate::imitation::policy_q::policy_cost_to_go;
-use crate::imitation::rollout::{rollout, Record, RollIn, Trajectory};
+use crate::imitation::policy_q::current_advantages;
+use crate::imitation::rollout::Trajectory;
 use crate::imitation::task::Task;
 use crate::nn::{Adam, Architecture, MixtureConfig, Policy};
-use ndarray::Array3;
-use rand::seq::index::sample as sample_distinct;
 
 pub struct Cpi {
     settings: CpiSettings,
@@ -62,53 +60,6 @@ impl Cpi {
     }
 }
 
-/// The mixture's config and its base policy, for the learner `who`; an error for a policy that
-/// is not a mixture.
-pub(crate) fn mixture_base(
-    policy: &dyn Policy<f32>,
-    who: &str,
-) -> Result<(MixtureConfig, Box<dyn Policy<f32>>)> {
-    let Architecture::Mixture(mc) = policy.architecture() else {
-        return Err(Error::invalid(format!(
-            "{who} trains a mixture policy (train builds one for --algo {who})"
-        )));
-    };
-    let base = mc.base.build::<f32>()?;
-    Ok((mc, base))
-}
-
-/// `episodes` episodes of the iteration's instances rolled in by the policy itself at
-/// `params`, with the expert's Q* recorded when `expert_q`, and their mean cost.
-pub(crate) fn own_roll_in<T: Task>(
-    ctx: &Ctx<'_, T>,
-    params: &[f32],
-    episodes: usize,
-    expert_q: bool,
-) -> Result<(Vec<Trajectory>, f64)> {
-    let actor = NnActor {
-        policy: ctx.policy,
-        params,
-    };
-    let record = Record {
-        expert_q,
-        expert_action: false,
-    };
-    let instances = ctx.sample_instances(episodes, 0);
-    let roll_in = RollIn::Mixture { alpha: 0.0 };
-    let threads = ctx.cfg.threads;
-    let t = rollout(
-        ctx.task,
-        Some(&actor),
-        &instances,
-        roll_in,
-        record,
-        ctx.seed,
-        threads,
-    )?;
-    let cost = t.iter().map(|t| t.outcome.cost).sum::<f64>() / t.len() as f64;
-    Ok((t, cost))
-}
-
 /// The mixture step of iteration `n`.
 fn eta(settings: &CpiSettings, n: usize) -> f64 {
     if settings.eta > 0.0 {
@@ -116,65 +67,6 @@ fn eta(settings: &CpiSettings, n: usize) -> f64 {
     } else {
         1.0 / (n as f64 + 1.0)
     }
-}
-
-/// The current policy's advantages at `states` distinct steps (uniformly drawn) of each
-/// trajectory, zero at the others: Q^pi(s, a) - min_a Q^pi(s, a) over the legal actions, Q^pi
-/// the mean of `rollouts` roll-outs of `actor` after taking `a`; and which `(step, trajectory)`
-/// were sampled.
-pub(crate) fn current_advantages<T: Task>(
-    task: &T,
-    actor: &NnActor<'_>,
-    trajectories: &[Trajectory],
-    (states, rollouts): (usize, usize),
-    seed: u64,
-    threads: usize,
-) -> Result<(Array3<f32>, ndarray::Array2<bool>)> {
-    let t_max = trajectories.iter().map(|t| t.len()).max().unwrap_or(0);
-    let na = task.num_actions();
-    let mut adv = Array3::zeros((t_max, trajectories.len(), na));
-    let mut sampled = ndarray::Array2::from_elem((t_max, trajectories.len()), false);
-    // (trajectory, step, action) of each branch, `rollouts` branches each.
-    let mut at = Vec::new();
-    let mut branches = Vec::new();
-    for (b, t) in trajectories.iter().enumerate() {
-        let mut rng = episode_rng(seed ^ 0x6370_6900, b);
-        let mut steps = sample_distinct(&mut rng, t.len(), states.min(t.len())).into_vec();
-        steps.sort_unstable();
-        let mut state = task.reset(t.instance, t.reset_seed);
-        let mut next = steps.iter().peekable();
-        for (s, &taken) in t.actions.iter().enumerate() {
-            if next.next_if(|&&x| x == s).is_some() {
-                sampled[[s, b]] = true;
-                for a in (0..na).filter(|&a| t.legal[[s, a]]) {
-                    for _ in 0..rollouts {
-                        at.push((b, s, a));
-                        branches.push((state.clone(), a));
-                    }
-                }
-            }
-            task.step(&mut state, taken)
-                .map_err(|e| Error::invalid(format!("replaying instance {}: {e}", t.instance)))?;
-        }
-    }
-    let q = policy_cost_to_go(task, actor, branches, seed, threads)?;
-    let mut sum = Array3::<f64>::zeros(adv.dim());
-    for (&(b, s, a), v) in at.iter().zip(&q) {
-        sum[[s, b, a]] += v / rollouts as f64;
-    }
-    for (b, t) in trajectories.iter().enumerate() {
-        for s in (0..t.len()).filter(|&s| sampled[[s, b]]) {
-            let legal: Vec<usize> = (0..na).filter(|&a| t.legal[[s, a]]).collect();
-            let min = legal
-                .iter()
-                .map(|&a| sum[[s, b, a]])
-                .fold(f64::INFINITY, f64::min);
-            for &a in &legal {
-                adv[[s, b, a]] = (sum[[s, b, a]] - min) as f32;
-            }
-        }
-    }
-    Ok((adv, sampled))
 }
 
 impl<T: Task> Learner<T> for Cpi {
@@ -190,13 +82,7 @@ impl<T: Task> Learner<T> for Cpi {
         self.ensure_base(ctx.policy)?;
         let (mc, base) = self.base.as_ref().expect("ensured");
         let (mc, base) = (mc.clone(), base.as_ref());
-        if n >= mc.slots {
-            return Err(Error::invalid(format!(
-                "iteration {n} of a mixture of {} slots (one per iteration and the initial \
-                 policy)",
-                mc.slots
-            )));
-        }
+        check_slot(&mc, n)?;
         let d = base.num_params();
         let source = settings.advantage;
         let expert_q = source == AdvantageSource::Expert;
@@ -222,32 +108,23 @@ impl<T: Task> Learner<T> for Cpi {
             .find(|&i| mc.weights(params)[i] > 0.0)
             .ok_or_else(|| Error::invalid("the mixture has no slot of positive weight"))?;
         let mut slot = mc.slot(params, d, latest).to_vec();
-        let adam = match self.adam.as_mut() {
-            Some(a) => a,
-            None => self.adam.insert(settings.adam.build(d)?),
-        };
+        let adam = slot_adam(&mut self.adam, &settings.adam, d)?;
         let batch: Vec<&Trajectory> = trajectories.iter().collect();
         let scale = StepScale {
             lr: 1.0,
             decay: 0.0,
         };
-        let mut last = UpdateStats::default();
-        let mut loss = 0.0;
-        for s in 0..settings.steps {
-            last = expected_advantage_step(
+        let (last, loss) = fit_slot(settings.steps, &mut slot, |s, slot| {
+            expected_advantage_step(
                 adam,
                 base,
-                &mut slot,
+                slot,
                 &batch,
                 adv.clone(),
                 (scale, settings.entropy as f32),
                 (0.0, ctx.dropout_seed(s as u64)),
-            )?;
-            if last.skipped.is_some() {
-                break;
-            }
-            loss += last.loss / settings.steps as f64;
-        }
+            )
+        })?;
         if last.skipped.is_none() {
             mc.slot_mut(params, d, n).copy_from_slice(&slot);
             let eta = eta(&settings, n);

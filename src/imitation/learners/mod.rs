@@ -12,6 +12,7 @@ pub mod returns;
 pub mod sampled;
 pub mod sl;
 pub mod sl_rl;
+mod slots;
 pub mod tnpg;
 
 use super::config::AlgoConfig;

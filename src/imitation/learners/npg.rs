@@ -11,11 +11,12 @@
 //! expert's Q* at every state. Each (state, action) is scored as a one-step episode, so the
 //! policy must be reactive; the d x d normal equations bound its size.
 
-use super::cpi::{current_advantages, own_roll_in};
+use super::slots::own_roll_in;
 use crate::error::{Error, Result};
 use crate::imitation::config::{AdvantageSource, NpgSettings};
 use crate::imitation::learner::{Ctx, Learner, UpdateStats};
 use crate::imitation::policy::{advantages, NnActor};
+use crate::imitation::policy_q::current_advantages;
 use crate::imitation::rollout::Trajectory;
 use crate::imitation::task::Task;
 use crate::nn::natural::cholesky_solve;
