@@ -20,7 +20,7 @@
 use ndarray::{concatenate, Array2, Array3, ArrayView2, Axis};
 
 use super::architecture::{Architecture, Combine, MixtureConfig};
-use super::heads::{DistBatch, Head, HeadConfig};
+use super::heads::{categorical, DistBatch, Head, HeadConfig};
 use super::params::Layout;
 use super::policy::{Cache, Channel, Context, EpisodeBatch, GradOut, Policy, StepState, Trace};
 use super::real::Real;
@@ -141,9 +141,14 @@ impl<F: Real> MixturePolicy<F> {
     }
 }
 
-/// The slots' distributions combined by `combine` (see [`Combine`]); illegal actions and padded
-/// steps keep probability 0 and log-probability `-inf`.
-fn mix<F: Real>(combine: Combine, parts: &[(F, DistBatch<F>)]) -> Result<DistBatch<F>> {
+/// The slots' distributions combined by `combine` (see [`Combine`]) over episodes of
+/// `lengths` steps; illegal actions and padded steps keep probability 0 and log-probability
+/// `-inf`.
+fn mix<F: Real>(
+    combine: Combine,
+    parts: &[(F, DistBatch<F>)],
+    lengths: &[usize],
+) -> Result<DistBatch<F>> {
     let mut total: Option<Array3<F>> = None;
     for (w, d) in parts {
         let DistBatch::Categorical { probs, log_probs } = d else {
@@ -175,36 +180,11 @@ fn mix<F: Real>(combine: Combine, parts: &[(F, DistBatch<F>)]) -> Result<DistBat
             })
         }
         Combine::Logits => {
-            let mut log_probs = total;
-            let mut probs = Array3::zeros(log_probs.dim());
-            let (t_max, b, a) = log_probs.dim();
-            for t in 0..t_max {
-                for e in 0..b {
-                    let max = (0..a)
-                        .map(|k| log_probs[[t, e, k]])
-                        .filter(|v| v.is_finite())
-                        .fold(F::neg_infinity(), F::max);
-                    if !max.is_finite() {
-                        continue;
-                    }
-                    let z: F = (0..a)
-                        .map(|k| log_probs[[t, e, k]])
-                        .filter(|v| v.is_finite())
-                        .map(|v| (v - max).exp())
-                        .fold(F::zero(), |s, v| s + v);
-                    let lse = max + z.ln();
-                    for k in 0..a {
-                        let v = log_probs[[t, e, k]];
-                        if v.is_finite() {
-                            log_probs[[t, e, k]] = v - lse;
-                            probs[[t, e, k]] = (v - lse).exp();
-                        } else {
-                            log_probs[[t, e, k]] = F::neg_infinity();
-                        }
-                    }
-                }
-            }
-            Ok(DistBatch::Categorical { probs, log_probs })
+            // The weighted sum of log-probabilities is a logit per legal action (each differs
+            // from the slot's logits by a constant per state): the masked softmax of it.
+            let legal = total.mapv(|v| v.is_finite());
+            let logits = total.mapv(|v| if v.is_finite() { v } else { F::zero() });
+            categorical(logits, Some(&legal), lengths)
         }
     }
 }
@@ -331,7 +311,7 @@ impl<F: Real> Policy<F> for MixturePolicy<F> {
             parts.push((w, self.base.step(self.slot(params, i), st, obs, legal)?));
         }
         *state = join(states);
-        mix(self.config.combine, &parts)
+        mix(self.config.combine, &parts, &vec![1; state.batch])
     }
 
     fn forward(&self, params: &[F], batch: &EpisodeBatch<F>) -> Result<Trace<F>> {
@@ -340,7 +320,7 @@ impl<F: Real> Policy<F> for MixturePolicy<F> {
             parts.push((w, self.base.forward(self.slot(params, i), batch)?.dist));
         }
         Ok(Trace {
-            dist: mix(self.config.combine, &parts)?,
+            dist: mix(self.config.combine, &parts, &batch.lengths)?,
             lengths: batch.lengths.clone(),
             cache: Cache::Mixture,
         })
