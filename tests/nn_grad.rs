@@ -438,6 +438,7 @@ fn conv_net_cross_entropy() {
         side: 2,
         hidden: vec![6],
         classes: 4,
+        sequence: None,
     };
     let net = cfg.build().unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(3);
@@ -462,6 +463,55 @@ fn conv_net_cross_entropy() {
     assert!(
         g.iter().any(|v| v.abs() > 1e-3),
         "a gradient that is all zeros checks nothing"
+    );
+}
+
+/// The same with a 1-D convolutional encoder of a sequence among the side inputs: its
+/// kernels' gradients flow from the dense layers through its pooling and ReLUs.
+#[test]
+fn conv_net_with_a_sequence_encoder() {
+    use aggrevated::nn::convnet::{ConvNetConfig, SequenceConfig};
+    use ndarray::Array2;
+    use rand::{RngExt, SeedableRng};
+    let cfg = ConvNetConfig {
+        size: 4,
+        channels: vec![2],
+        kernel: 3,
+        side: 1 + 8 * 3,
+        hidden: vec![5],
+        classes: 3,
+        sequence: Some(SequenceConfig {
+            start: 1,
+            steps: 8,
+            dims: 3,
+            channels: vec![3, 4],
+            kernel: 3,
+        }),
+    };
+    let net = cfg.build().unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(4);
+    let flat: Vec<f64> = net
+        .init_params::<f64>(6)
+        .into_iter()
+        .map(|v| v + rng.random_range(-0.05..0.05))
+        .collect();
+    let px = Array2::from_shape_fn((3, 16), |_| rng.random_range(0.0..1.0));
+    let side = Array2::from_shape_fn((3, 25), |_| rng.random_range(-1.0..1.0));
+    let labels = [2, 0, 1];
+    let (_, g) = net
+        .loss_and_gradient(&flat, px.view(), side.view(), &labels, 1.0 / 3.0)
+        .unwrap();
+    let mut f = |p: &[f64]| {
+        net.loss_and_gradient(p, px.view(), side.view(), &labels, 1.0 / 3.0)
+            .unwrap()
+            .0
+    };
+    let err = check_all(&mut f, &flat, &g, 1e-5);
+    assert!(err < TOL, "max relative error {err}");
+    let seq = net.layout.block("seq.0.w").unwrap();
+    assert!(
+        seq.slice(&g).iter().any(|v| v.abs() > 1e-4),
+        "the first sequence block gets a gradient"
     );
 }
 

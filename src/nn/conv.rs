@@ -1,5 +1,7 @@
-//! 2-D convolution (stride 1, zero "same" padding) by im2col and one matrix product, and 2x2
-//! max pooling, forward and backward, on channels-last batches.
+//! 2-D convolution (stride 1, zero "same" padding) by im2col and one matrix product, and max
+//! pooling over non-overlapping windows, forward and backward, on channels-last batches. A
+//! sequence is an image one pixel high, so a `1 x k` kernel and a `1 x 2` window make the 1-D
+//! convolution and pooling of the pen-trajectory encoder.
 //!
 //! A batch of `N` images of `H x W` pixels and `C` channels is an `N x (H*W*C)` matrix, each
 //! row pixel-major with the channels innermost, so that im2col of the whole batch is one
@@ -35,18 +37,19 @@ impl Shape {
     }
 }
 
-/// `k x k` convolution from `input` to `outputs` channels, same height and width.
+/// `kr x kc` convolution from `input` to `outputs` channels, same height and width.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Conv2d {
-    /// `(k*k*C_in) x C_out`, rows ordered (dy, dx, c_in).
+    /// `(kr*kc*C_in) x C_out`, rows ordered (dy, dx, c_in).
     pub w: Block,
     pub b: Block,
     pub input: Shape,
-    pub kernel: usize,
+    /// Kernel rows and columns, each odd.
+    pub kernel: (usize, usize),
 }
 
 impl Conv2d {
-    /// Adds blocks `{name}.w` and `{name}.b`. `kernel` must be odd (the padding is `kernel/2`).
+    /// A square `kernel x kernel` convolution: see [`Conv2d::rect`].
     pub fn new(
         layout: &mut Layout,
         name: &str,
@@ -54,10 +57,25 @@ impl Conv2d {
         outputs: usize,
         kernel: usize,
     ) -> Self {
-        assert!(!kernel.is_multiple_of(2), "odd kernel");
+        Self::rect(layout, name, input, outputs, (kernel, kernel))
+    }
+
+    /// Adds blocks `{name}.w` and `{name}.b`. Both sides of `kernel` must be odd (the padding
+    /// is half of each).
+    pub fn rect(
+        layout: &mut Layout,
+        name: &str,
+        input: Shape,
+        outputs: usize,
+        kernel: (usize, usize),
+    ) -> Self {
+        assert!(
+            !kernel.0.is_multiple_of(2) && !kernel.1.is_multiple_of(2),
+            "odd kernel"
+        );
         let w = layout.add(
             format!("{name}.w"),
-            kernel * kernel * input.channels,
+            kernel.0 * kernel.1 * input.channels,
             outputs,
         );
         let b = layout.add(format!("{name}.b"), 1, outputs);
@@ -67,6 +85,10 @@ impl Conv2d {
             input,
             kernel,
         }
+    }
+
+    fn patch_width(&self) -> usize {
+        self.kernel.0 * self.kernel.1 * self.input.channels
     }
 
     pub fn output(&self) -> Shape {
@@ -95,18 +117,18 @@ impl Conv2d {
             width: w,
             channels: c,
         } = self.input;
-        let (k, pad) = (self.kernel, self.kernel / 2);
+        let (kr, kc) = self.kernel;
         for i in 0..h {
             for j in 0..w {
-                for di in 0..k {
-                    let ii = (i + di).wrapping_sub(pad);
+                for di in 0..kr {
+                    let ii = (i + di).wrapping_sub(kr / 2);
                     if ii >= h {
                         continue;
                     }
-                    for dj in 0..k {
-                        let jj = (j + dj).wrapping_sub(pad);
+                    for dj in 0..kc {
+                        let jj = (j + dj).wrapping_sub(kc / 2);
                         if jj < w {
-                            f(i * w + j, (ii * w + jj) * c, (di * k + dj) * c);
+                            f(i * w + j, (ii * w + jj) * c, (di * kc + dj) * c);
                         }
                     }
                 }
@@ -114,10 +136,11 @@ impl Conv2d {
         }
     }
 
-    /// The `(N*H*W) x (k*k*C)` patch matrix of `x` (`N x (H*W*C)`), zeros outside the image.
+    /// The `(N*H*W) x (kr*kc*C)` patch matrix of `x` (`N x (H*W*C)`), zeros outside the
+    /// image.
     pub fn im2col<F: Real>(&self, x: ArrayView2<F>) -> Array2<F> {
-        let (hw, c, k) = (self.input.pixels(), self.input.channels, self.kernel);
-        let mut cols = Array2::zeros((x.nrows() * hw, k * k * c));
+        let (hw, c) = (self.input.pixels(), self.input.channels);
+        let mut cols = Array2::zeros((x.nrows() * hw, self.patch_width()));
         let width = cols.ncols();
         let out = cols.as_slice_mut().expect("fresh array");
         for (e, img) in x.outer_iter().enumerate() {
@@ -196,17 +219,35 @@ impl Conv2d {
     }
 }
 
-/// 2x2 max pooling with stride 2 (an odd last row or column is dropped).
+/// Max pooling over non-overlapping `window` (rows, columns) squares, stride the window (a last
+/// partial row or column of windows is dropped).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct MaxPool2 {
+pub struct MaxPool {
     pub input: Shape,
+    pub window: (usize, usize),
 }
 
-impl MaxPool2 {
+impl MaxPool {
+    /// 2x2 pooling: each image block halves the raster.
+    pub fn square(input: Shape) -> Self {
+        MaxPool {
+            input,
+            window: (2, 2),
+        }
+    }
+
+    /// 1x2 pooling: halves a sequence (an image one pixel high).
+    pub fn along_width(input: Shape) -> Self {
+        MaxPool {
+            input,
+            window: (1, 2),
+        }
+    }
+
     pub fn output(&self) -> Shape {
         Shape {
-            height: self.input.height / 2,
-            width: self.input.width / 2,
+            height: self.input.height / self.window.0,
+            width: self.input.width / self.window.1,
             channels: self.input.channels,
         }
     }
@@ -218,6 +259,7 @@ impl MaxPool2 {
             channels: c,
             ..
         } = self.input;
+        let (wr, wc) = self.window;
         let o = self.output();
         let n = x.nrows();
         let mut y = Array2::zeros((n, o.len()));
@@ -229,11 +271,13 @@ impl MaxPool2 {
             for i in 0..o.height {
                 for j in 0..o.width {
                     for ch in 0..c {
-                        let at = |di: usize, dj: usize| ((2 * i + di) * w + 2 * j + dj) * c + ch;
+                        let at = |di: usize, dj: usize| ((wr * i + di) * w + wc * j + dj) * c + ch;
                         let mut best = at(0, 0);
-                        for (di, dj) in [(0, 1), (1, 0), (1, 1)] {
-                            if img[at(di, dj)] > img[best] {
-                                best = at(di, dj);
+                        for di in 0..wr {
+                            for dj in 0..wc {
+                                if img[at(di, dj)] > img[best] {
+                                    best = at(di, dj);
+                                }
                             }
                         }
                         let q = (i * o.width + j) * c + ch;
@@ -314,13 +358,11 @@ mod tests {
 
     #[test]
     fn pooling_takes_the_maximum_of_each_square() {
-        let pool = MaxPool2 {
-            input: Shape {
-                height: 2,
-                width: 4,
-                channels: 1,
-            },
-        };
+        let pool = MaxPool::square(Shape {
+            height: 2,
+            width: 4,
+            channels: 1,
+        });
         let x =
             Array2::from_shape_vec((1, 8), vec![1.0, 5.0, 2.0, 0.0, 3.0, 4.0, 7.0, 1.0]).unwrap();
         let (y, arg) = pool.forward::<f64>(x.view());
@@ -331,5 +373,50 @@ mod tests {
             dx.row(0).to_vec(),
             vec![0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
         );
+    }
+
+    /// A `1 x k` kernel over a one-pixel-high image is the 1-D convolution of a sequence, and
+    /// `1 x 2` pooling halves the sequence.
+    #[test]
+    fn a_one_row_kernel_convolves_a_sequence() {
+        let mut layout = Layout::new();
+        let input = Shape {
+            height: 1,
+            width: 6,
+            channels: 2,
+        };
+        let conv = Conv2d::rect(&mut layout, "s", input, 3, (1, 5));
+        assert_eq!(conv.w.rows, 10);
+        let mut rng = StdRng::seed_from_u64(2);
+        let flat: Vec<f64> = (0..layout.len())
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let x = Array2::from_shape_fn((2, input.len()), |_| rng.random_range(-1.0..1.0));
+        let (y, _) = conv.forward(&flat, x.view());
+        let w = conv.w.view(&flat);
+        for e in 0..2 {
+            for t in 0..6i64 {
+                for o in 0..3 {
+                    let mut s = conv.b.slice(&flat)[o];
+                    for d in 0..5i64 {
+                        let u = t + d - 2;
+                        if (0..6).contains(&u) {
+                            for c in 0..2 {
+                                s += x[[e, (u * 2 + c) as usize]] * w[[(d * 2 + c) as usize, o]];
+                            }
+                        }
+                    }
+                    let got = y[[e, (t * 3) as usize + o]];
+                    assert!((got - s).abs() < 1e-12, "{got} vs {s}");
+                }
+            }
+        }
+        let pool = MaxPool::along_width(conv.output());
+        assert_eq!(pool.output().width, 3);
+        let (p, _) = pool.forward(y.view());
+        for t in 0..3 {
+            let m = y[[0, 6 * t]].max(y[[0, 6 * t + 3]]);
+            assert_eq!(p[[0, 3 * t]], m);
+        }
     }
 }

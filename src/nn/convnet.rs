@@ -1,13 +1,14 @@
 //! An image classifier: convolution blocks (conv, ReLU, 2x2 max pool) over a square grey
-//! raster, their features joined with side inputs (box shape, pen features), then a ReLU MLP
-//! and a softmax over classes; trained by softmax cross-entropy.
+//! raster, optionally 1-D convolution blocks over a sequence held in the side inputs (the pen
+//! trajectory), their features joined with the side inputs (box shape, pen features), then a
+//! ReLU MLP and a softmax over classes; trained by softmax cross-entropy.
 
 use ndarray::{concatenate, s, Array2, ArrayView2, Axis};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
-use super::conv::{add_outer, Conv2d, MaxPool2, Shape};
+use super::conv::{add_outer, Conv2d, MaxPool, Shape};
 use super::layers::Linear;
 use super::params::Layout;
 use super::real::Real;
@@ -27,6 +28,28 @@ pub struct ConvNetConfig {
     /// Widths of the hidden dense layers.
     pub hidden: Vec<usize>,
     pub classes: usize,
+    /// A 1-D convolutional encoder of a sequence among the side inputs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sequence: Option<SequenceConfig>,
+}
+
+/// A sequence read from the side inputs, `steps` rows of `dims` values each (step-major), from
+/// side column `start`; each block is a 1-D convolution along the steps, ReLU and max pooling
+/// by 2. The side inputs still join the dense layers whole.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SequenceConfig {
+    pub start: usize,
+    pub steps: usize,
+    pub dims: usize,
+    pub channels: Vec<usize>,
+    /// Odd kernel length.
+    pub kernel: usize,
+}
+
+impl SequenceConfig {
+    fn len(&self) -> usize {
+        self.steps * self.dims
+    }
 }
 
 /// Largest width of any layer (channels, hidden units), and of the raster's side.
@@ -69,13 +92,46 @@ impl ConvNetConfig {
         let mut blocks = Vec::new();
         for (l, &c) in self.channels.iter().enumerate() {
             let conv = Conv2d::new(&mut layout, &format!("conv.{l}"), shape, c, self.kernel);
-            let pool = MaxPool2 {
-                input: conv.output(),
-            };
+            let pool = MaxPool::square(conv.output());
             shape = pool.output();
             blocks.push((conv, pool));
         }
-        let mut dims = vec![shape.len() + self.side];
+        let mut sequence = Vec::new();
+        let mut seq_len = 0;
+        if let Some(q) = &self.sequence {
+            if q.kernel.is_multiple_of(2) || q.kernel > 9 {
+                return bad(format!("sequence kernel {} (odd, at most 9)", q.kernel));
+            }
+            if q.dims == 0 || q.start + q.len() > self.side {
+                return bad(format!(
+                    "a sequence of {} x {} from side column {} of {}",
+                    q.steps, q.dims, q.start, self.side
+                ));
+            }
+            if q.steps >> q.channels.len() == 0 {
+                return bad(format!(
+                    "{} sequence blocks halve {} steps to nothing",
+                    q.channels.len(),
+                    q.steps
+                ));
+            }
+            if let Some(&w) = q.channels.iter().find(|&&w| w == 0 || w > MAX_WIDTH) {
+                return bad(format!("a sequence layer of width {w} (1 to {MAX_WIDTH})"));
+            }
+            let mut shape = Shape {
+                height: 1,
+                width: q.steps,
+                channels: q.dims,
+            };
+            for (l, &c) in q.channels.iter().enumerate() {
+                let conv = Conv2d::rect(&mut layout, &format!("seq.{l}"), shape, c, (1, q.kernel));
+                let pool = MaxPool::along_width(conv.output());
+                shape = pool.output();
+                sequence.push((conv, pool));
+            }
+            seq_len = shape.len();
+        }
+        let mut dims = vec![shape.len() + seq_len + self.side];
         dims.extend(&self.hidden);
         dims.push(self.classes);
         let dense = dims
@@ -86,6 +142,7 @@ impl ConvNetConfig {
         Ok(ConvNet {
             config: self.clone(),
             blocks,
+            sequence,
             dense,
             layout,
         })
@@ -110,7 +167,19 @@ impl ConvNetConfig {
             side /= 2;
             c_in = c;
         }
-        let mut dims = vec![side * side * c_in + self.side as u128];
+        let mut joined = side * side * c_in + self.side as u128;
+        if let Some(q) = &self.sequence {
+            let (k, mut steps, mut c_in) = (q.kernel as u128, q.steps as u128, q.dims as u128);
+            for &c in &q.channels {
+                let c = c as u128;
+                params += k * c_in * c + c;
+                per_example += steps * c_in + steps * k * c_in + steps * c + (steps / 2) * c;
+                steps /= 2;
+                c_in = c;
+            }
+            joined += steps * c_in;
+        }
+        let mut dims = vec![joined];
         dims.extend(self.hidden.iter().map(|&h| h as u128));
         dims.push(self.classes as u128);
         for w in dims.windows(2) {
@@ -125,18 +194,68 @@ impl ConvNetConfig {
 #[derive(Debug, Clone)]
 pub struct ConvNet {
     pub config: ConvNetConfig,
-    blocks: Vec<(Conv2d, MaxPool2)>,
+    blocks: Vec<(Conv2d, MaxPool)>,
+    sequence: Vec<(Conv2d, MaxPool)>,
     dense: Vec<Linear>,
     pub layout: Layout,
 }
 
-/// What backward reads: each block's patches, post-ReLU output and pool winners; each dense
-/// layer's input.
-struct Cache<F> {
+/// What backward reads of one stack of blocks: each block's patches, post-ReLU output and pool
+/// winners.
+#[derive(Default)]
+struct BlockCache<F> {
     cols: Vec<Array2<F>>,
     relu: Vec<Array2<F>>,
     arg: Vec<Vec<u32>>,
+}
+
+/// What backward reads: the raster's and the sequence's blocks, each dense layer's input.
+struct Cache<F> {
+    raster: BlockCache<F>,
+    sequence: BlockCache<F>,
     dense_in: Vec<Array2<F>>,
+}
+
+/// `x` through conv, ReLU and pool blocks, caching what backward reads.
+fn blocks_forward<F: Real>(
+    blocks: &[(Conv2d, MaxPool)],
+    flat: &[F],
+    mut x: Array2<F>,
+    cache: &mut BlockCache<F>,
+) -> Array2<F> {
+    for (conv, pool) in blocks {
+        let (mut y, cols) = conv.forward(flat, x.view());
+        y.mapv_inplace(|v| v.max(F::zero()));
+        let (p, arg) = pool.forward(y.view());
+        cache.cols.push(cols);
+        cache.relu.push(y);
+        cache.arg.push(arg);
+        x = p;
+    }
+    x
+}
+
+/// Adds the blocks' parameter gradients for output gradient `d` into `grad` (the first
+/// block's input gradient is never needed).
+fn blocks_backward<F: Real>(
+    blocks: &[(Conv2d, MaxPool)],
+    flat: &[F],
+    cache: &BlockCache<F>,
+    mut d: Array2<F>,
+    grad: &mut [F],
+) {
+    for (b, (conv, pool)) in blocks.iter().enumerate().rev() {
+        let mut dr = pool.backward(&cache.arg[b], d.view());
+        dr.zip_mut_with(&cache.relu[b], |g, &v| {
+            if v <= F::zero() {
+                *g = F::zero()
+            }
+        });
+        match conv.backward(flat, &cache.cols[b], dr.view(), grad, b > 0) {
+            Some(dx) => d = dx,
+            None => break,
+        }
+    }
 }
 
 impl ConvNet {
@@ -147,7 +266,7 @@ impl ConvNet {
     pub fn init_params<F: Real>(&self, seed: u64) -> Vec<F> {
         let mut rng = StdRng::seed_from_u64(seed);
         let mut flat = vec![F::zero(); self.num_params()];
-        for (conv, _) in &self.blocks {
+        for (conv, _) in self.blocks.iter().chain(&self.sequence) {
             conv.init(&mut flat, &mut rng);
         }
         let n = self.dense.len();
@@ -189,22 +308,23 @@ impl ConvNet {
         side: ArrayView2<F>,
     ) -> (Array2<F>, Cache<F>) {
         let mut cache = Cache {
-            cols: Vec::new(),
-            relu: Vec::new(),
-            arg: Vec::new(),
+            raster: BlockCache::default(),
+            sequence: BlockCache::default(),
             dense_in: Vec::new(),
         };
-        let mut x = pixels.as_standard_layout().into_owned();
-        for (conv, pool) in &self.blocks {
-            let (mut y, cols) = conv.forward(flat, x.view());
-            y.mapv_inplace(|v| v.max(F::zero()));
-            let (p, arg) = pool.forward(y.view());
-            cache.cols.push(cols);
-            cache.relu.push(y);
-            cache.arg.push(arg);
-            x = p;
-        }
-        let mut h = concatenate(Axis(1), &[x.view(), side]).expect("same rows");
+        let x = pixels.as_standard_layout().into_owned();
+        let x = blocks_forward(&self.blocks, flat, x, &mut cache.raster);
+        let mut h = match &self.config.sequence {
+            Some(q) => {
+                let seq = side
+                    .slice(s![.., q.start..q.start + q.len()])
+                    .as_standard_layout()
+                    .into_owned();
+                let e = blocks_forward(&self.sequence, flat, seq, &mut cache.sequence);
+                concatenate(Axis(1), &[x.view(), e.view(), side]).expect("same rows")
+            }
+            None => concatenate(Axis(1), &[x.view(), side]).expect("same rows"),
+        };
         let n = self.dense.len();
         for (l, d) in self.dense.iter().enumerate() {
             let mut y = d.forward(flat, h.view());
@@ -282,19 +402,13 @@ impl ConvNet {
             }
             dy = dx;
         }
-        let conv_out = dy.ncols() - self.config.side;
-        let mut d = dy.slice(s![.., ..conv_out]).to_owned();
-        for (b, (conv, pool)) in self.blocks.iter().enumerate().rev() {
-            let mut dr = pool.backward(&cache.arg[b], d.view());
-            dr.zip_mut_with(&cache.relu[b], |g, &v| {
-                if v <= F::zero() {
-                    *g = F::zero()
-                }
-            });
-            match conv.backward(flat, &cache.cols[b], dr.view(), &mut grad, b > 0) {
-                Some(dx) => d = dx,
-                None => break,
-            }
+        let seq_out = self.sequence.last().map_or(0, |(_, p)| p.output().len());
+        let conv_out = dy.ncols() - self.config.side - seq_out;
+        let d = dy.slice(s![.., ..conv_out]).to_owned();
+        blocks_backward(&self.blocks, flat, &cache.raster, d, &mut grad);
+        if seq_out > 0 {
+            let d = dy.slice(s![.., conv_out..conv_out + seq_out]).to_owned();
+            blocks_backward(&self.sequence, flat, &cache.sequence, d, &mut grad);
         }
         Ok((loss, grad))
     }
@@ -352,6 +466,7 @@ mod tests {
             side: 2,
             hidden: vec![5],
             classes: 3,
+            sequence: None,
         };
         let net = cfg.build().unwrap();
         let flat: Vec<f32> = net.init_params(1);
@@ -385,6 +500,16 @@ mod tests {
                 hidden: vec![0],
                 ..cfg.clone()
             },
+            ConvNetConfig {
+                sequence: Some(SequenceConfig {
+                    start: 1,
+                    steps: 1,
+                    dims: 2,
+                    channels: vec![2],
+                    kernel: 3,
+                }),
+                ..cfg.clone()
+            },
         ] {
             assert!(bad.build().is_err(), "{bad:?}");
         }
@@ -403,6 +528,7 @@ mod memory_tests {
             side: 502,
             hidden: vec![512],
             classes: 101,
+            sequence: None,
         }
     }
 
@@ -415,6 +541,7 @@ mod memory_tests {
             side: 1,
             hidden: vec![3],
             classes: 2,
+            sequence: None,
         };
         // 58 parameters; per example 200 values in the block and 17 in the dense layers.
         assert_eq!(tiny.training_bytes(1), 4 * (4 * 58 + 2 * 217));

@@ -132,7 +132,8 @@ impl SymbolClassifier {
             conv: cfg
                 .conv
                 .as_ref()
-                .map(|c| conv::network(cfg, c, raster, d, n_classes)),
+                .map(|c| conv::network(cfg, c, raster, d, ink_dim, n_classes))
+                .transpose()?,
         };
         let net = clf.conv.as_ref().map(|c| c.build()).transpose()?;
         if let Some(c) = &clf.conv {

@@ -63,6 +63,13 @@ pub struct ConvSettings {
     /// Strength of the seeded affine distortion of each training raster (0: none; 1: up to
     /// 0.15 rad rotation, 12% scale, 0.15 shear, 1.5 px shift).
     pub augment: f64,
+    /// Output channels of each block of a 1-D convolutional encoder of the resampled pen path
+    /// (conv along the path, ReLU, max pool by 2), joined with the raster's features; empty:
+    /// none. Needs `ink = true`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub pen: Vec<usize>,
+    /// Odd kernel length of the pen encoder, in path points.
+    pub pen_kernel: usize,
 }
 
 impl Default for ConvSettings {
@@ -71,6 +78,8 @@ impl Default for ConvSettings {
             channels: vec![16, 32, 64],
             kernel: 3,
             augment: 1.0,
+            pen: Vec::new(),
+            pen_kernel: 5,
         }
     }
 }
@@ -215,6 +224,24 @@ impl RecognizerConfig {
             if !(c.augment.is_finite() && (0.0..=4.0).contains(&c.augment)) {
                 let m = format!("augment must be in 0..=4, got {}", c.augment);
                 return fail("conv.augment", m);
+            }
+            let key = "conv.pen";
+            if c.pen.len() > 4 || c.pen.contains(&0) {
+                let m = format!("0 to 4 positive widths, got {:?}", c.pen);
+                return fail(key, m);
+            }
+            for &w in &c.pen {
+                check_size("pen", w, MAX_WIDTH, WIDTH_WHY).map_err(bad(key))?;
+            }
+            if !c.pen.is_empty() && !self.ink {
+                return fail(
+                    key,
+                    "the pen encoder reads the online features: set ink = true".into(),
+                );
+            }
+            if c.pen_kernel.is_multiple_of(2) || c.pen_kernel > 9 {
+                let m = format!("pen_kernel must be odd and at most 9, got {}", c.pen_kernel);
+                return fail("conv.pen_kernel", m);
             }
         }
         if self.folds < 2 {

@@ -11,8 +11,9 @@ use super::augment::distort;
 use super::config::{ConvSettings, RecognizerConfig};
 use super::mlp_fit::shuffle;
 use crate::algebra::dataset::{Dataset, Expression};
+use crate::algebra::ink::{INK_DIM, INK_POINTS, POINT_DIM};
 use crate::error::{Error, Result};
-use crate::nn::convnet::{ConvNet, ConvNetConfig};
+use crate::nn::convnet::{ConvNet, ConvNetConfig, SequenceConfig};
 use crate::nn::AdamConfig;
 
 /// A raster's pixels as the network reads them: ink 1, paper 0, row-major.
@@ -42,23 +43,41 @@ pub fn raster_rows<'a>(
     Array2::from_shape_vec((n, size * size), rows).map_err(|e| Error::invalid(e.to_string()))
 }
 
-/// The network a recognizer with `conv` builds for `side` side inputs over `size`-pixel
-/// rasters.
+/// The network a recognizer with `conv` builds for `side` side inputs, the last `ink_dim` of
+/// them the online features, over `size`-pixel rasters.
 pub fn network(
     cfg: &RecognizerConfig,
     conv: &ConvSettings,
     size: usize,
     side: usize,
+    ink_dim: usize,
     classes: usize,
-) -> ConvNetConfig {
-    ConvNetConfig {
+) -> Result<ConvNetConfig> {
+    let sequence = if conv.pen.is_empty() {
+        None
+    } else if ink_dim != INK_DIM || side < ink_dim {
+        return Err(Error::invalid(format!(
+            "recognizer.conv.pen reads the {INK_DIM} online features, the rows have {ink_dim}"
+        )));
+    } else {
+        // The online features open with the resampled path, point-major.
+        Some(SequenceConfig {
+            start: side - ink_dim,
+            steps: INK_POINTS,
+            dims: POINT_DIM,
+            channels: conv.pen.clone(),
+            kernel: conv.pen_kernel,
+        })
+    };
+    Ok(ConvNetConfig {
         size,
         channels: conv.channels.clone(),
         kernel: conv.kernel,
         side,
         hidden: cfg.hidden.clone(),
         classes,
-    }
+        sequence,
+    })
 }
 
 /// One network fitted from `seed` to standardised side rows `side` and rasters `pixels`.
@@ -175,6 +194,7 @@ mod tests {
                 channels: vec![4, 8],
                 kernel: 3,
                 augment: 0.5,
+                ..ConvSettings::default()
             }),
             ..RecognizerConfig::default()
         }
@@ -241,6 +261,20 @@ mod tests {
                 },
                 "recognizer.conv.augment",
             ),
+            (
+                ConvSettings {
+                    pen: vec![8, 0],
+                    ..ConvSettings::default()
+                },
+                "recognizer.conv.pen",
+            ),
+            (
+                ConvSettings {
+                    pen_kernel: 6,
+                    ..ConvSettings::default()
+                },
+                "recognizer.conv.pen_kernel",
+            ),
         ] {
             let cfg = RecognizerConfig {
                 conv: Some(conv),
@@ -249,5 +283,30 @@ mod tests {
             let err = cfg.validate().unwrap_err().to_string();
             assert!(err.contains(key), "{err}");
         }
+    }
+
+    #[test]
+    fn the_pen_encoder_needs_the_online_features() {
+        let pen = ConvSettings {
+            pen: vec![8],
+            ..ConvSettings::default()
+        };
+        let cfg = RecognizerConfig {
+            conv: Some(pen),
+            ..RecognizerConfig::default()
+        };
+        let err = cfg.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("recognizer.conv.pen") && err.contains("ink"),
+            "{err}"
+        );
+        let with_ink = RecognizerConfig { ink: true, ..cfg };
+        with_ink.validate().unwrap();
+        let c = with_ink.conv.as_ref().unwrap();
+        let net = network(&with_ink, c, 32, 10 + INK_DIM, INK_DIM, 5).unwrap();
+        let q = net.sequence.as_ref().unwrap();
+        assert_eq!((q.start, q.steps, q.dims), (10, INK_POINTS, POINT_DIM));
+        net.build().unwrap();
+        assert!(network(&with_ink, c, 32, 10, 0, 5).is_err());
     }
 }
