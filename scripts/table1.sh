@@ -5,7 +5,7 @@
 #   scripts/table1.sh [--quick] [--paper-settings] [--labels] [--bilstm]
 #                     [--data synthetic|crohme|DIR]... [--out DIR] [--iterations N]
 #                     [--mlp-iterations N] [--bilstm-iterations N] [--seeds "1 2 3"] [--jobs N]
-#                     [--extra-data DIR]
+#                     [--extra-data DIR] [--rows main] [--ink]
 #
 # --data (repeatable; default: crohme and synthetic): `synthetic` is the shipped set, `crohme`
 # imports crohme-equations from ../shared/data/crohme (skipped with a message when absent), and
@@ -24,6 +24,12 @@
 # crohme-equations, the settings that raised them under writer cross-validation (row
 # bilstm-ink-extra-j03-lr01-500: 0.898 against 0.870, seeds 1-2): geometry jitter 0.3, the
 # cosine rate to 0.1, twice the iterations (--bilstm-iterations) and the ink + pool recognizer.
+# --rows main: only the rows issue 30 asks for at CROHME scale (AggreVaTeD seq2seq and bilstm,
+# each with posteriors and gold classes, AggreVaTeD MLP, DAgger, SL, random): about half the runs.
+# --ink: every row's recognizer reads the online pen features (already so where a pool is lent).
+# crohme-all at scale: scripts/table1.sh --data results/data/crohme-all-cw --rows main --ink
+# (import it with `data import-crohme ../shared/data/crohme --benchmark crohme-all
+# --split-by collection-writer`).
 # --quick: 1 seed, a few iterations, recognizers fitted for 6 epochs, out results/quick (about
 # a minute on a built tree; checks the pipeline only).
 # --jobs: training runs at once (default: the number of cores), each with cores/jobs threads;
@@ -39,6 +45,8 @@ quick=0
 paper=0
 labels=0
 bilstm=0
+main_rows=0
+ink=0
 data=()
 out=""
 iterations=""
@@ -53,6 +61,8 @@ while [ $# -gt 0 ]; do
         --paper-settings) paper=1 ;;
         --labels) labels=1 ;;
         --bilstm) bilstm=1 ;;
+        --rows) [ "${2:-}" = main ] || { echo "table1.sh: --rows takes 'main'" >&2; exit 2; }; main_rows=1; shift ;;
+        --ink) ink=1 ;;
         --tuned) ;; # the default since session 21
         --data) data+=("${2:?--data needs a value}"); shift ;;
         --out) out="${2:?--out needs a folder}"; shift ;;
@@ -167,6 +177,15 @@ rows+=(
     "aggrevated seq2seq geometry+gold" "sl seq2seq paper" "sl-rl seq2seq geometry+posterior"
     "sl seq2seq geometry+posterior" "rl seq2seq geometry+posterior"
 )
+if [ $main_rows = 1 ]; then
+    # The same order rule as above: random first, the gold-class rows early, longest first.
+    rows=(
+        "random seq2seq geometry+posterior" "aggrevated seq2seq geometry+gold"
+        "aggrevated bilstm geometry+gold" "dagger seq2seq geometry+posterior"
+        "aggrevated bilstm geometry+posterior" "aggrevated mlp geometry+posterior"
+        "aggrevated seq2seq geometry+posterior" "sl seq2seq geometry+posterior"
+    )
+fi
 total=$(( ${#datasets[@]} * ${#rows[@]} * $(echo $seeds | wc -w) ))
 k=0
 running=0
@@ -192,6 +211,7 @@ train_one() {
     local sets=("${quick_set[@]}")
     [ "$algo" = sl-rl ] && sets+=(--set "algo.sl_iterations=$((n_ds * 4 / 5))")
     [ $labels = 1 ] && [ $paper = 1 ] && [ "$algo" != random ] && sets+=(--set parsing.features.labels=true)
+    [ $ink = 1 ] && sets+=(--set recognizer.ink=true)
     if [ -n "${pools[$name]:-}" ]; then
         if [ $paper = 0 ]; then
             # Every row of the dataset reads the lent recognizer: pen features, the pool's symbols.
