@@ -735,6 +735,63 @@ fn a_convolutional_recognizer_trains_evaluates_and_parses() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The recognizer's pen-path encoder and its second stage over the neighbours' posteriors go
+/// into the model file, and eval (each expression alone) and parse (all symbols at once, then
+/// each expression) read them alike.
+#[test]
+fn a_two_stage_recognizer_with_a_pen_encoder_trains_evaluates_and_parses() {
+    let dir = std::env::temp_dir().join(format!("aggrevated-pen-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("m.bin");
+    let train = ok(&bin()
+        .args(["train", "--data", "synthetic", "--appearance", "posterior"])
+        .args(["--iterations", "2", "--json", "--out"])
+        .arg(&model)
+        .args([
+            "--set",
+            "recognizer.epochs=4",
+            "--set",
+            "recognizer.folds=2",
+        ])
+        .args([
+            "--set",
+            "recognizer.hidden=[32]",
+            "--set",
+            "recognizer.ink=true",
+        ])
+        .args(["--set", "recognizer.conv.channels=[4]"])
+        .args(["--set", "recognizer.conv.pen=[4, 8]"])
+        .args(["--set", "recognizer.neighbours=true"])
+        .output()
+        .unwrap());
+    assert_eq!(train["config"]["recognizer"]["neighbours"], true);
+    assert_eq!(
+        train["config"]["recognizer"]["conv"]["pen"],
+        serde_json::json!([4, 8])
+    );
+    let eval = eval_ensemble(&[&model]);
+    let acc = eval["recognition"]["accuracy"].as_f64().unwrap();
+    assert!(acc > 0.5, "the two-stage recognizer's test accuracy {acc}");
+    let scored = parse_test_split_and_score(&dir, &model);
+    assert_eq!(
+        scored["uas"], eval["uas"],
+        "parse and eval read one recognizer"
+    );
+    // The pen encoder without the online features is refused by key.
+    let o = bin()
+        .args(["train", "--data", "synthetic", "--iterations", "1"])
+        .args(["--set", "recognizer.conv.pen=[4]"])
+        .arg("--out")
+        .arg(dir.join("no.bin"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("recognizer.conv.pen"), "{err}");
+    assert!(!dir.join("no.bin").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn a_recognizer_too_large_for_the_memory_is_refused_before_it_is_allocated() {
     let dir = std::env::temp_dir().join(format!("aggrevated-conv-huge-{}", std::process::id()));

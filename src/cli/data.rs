@@ -277,6 +277,9 @@ pub fn run(args: DataArgs) -> Result<()> {
                         r.test,
                         r.seconds
                     );
+                    if let Some((v, t)) = r.first_stage {
+                        outln!("  its first stage alone          validation {v:.3} / test {t:.3}");
+                    }
                     let top: Vec<String> = r
                         .confusions
                         .iter()
@@ -324,19 +327,48 @@ fn recognizer_accuracy(
     cfg: &RecognizerConfig,
     seed: u64,
 ) -> Result<dataset::RecognizerStats> {
+    use crate::algebra::experiment::Recognition;
+    use crate::algebra::recognize::classifier::most_probable;
     use crate::algebra::recognize::{
-        accuracy, columns_for, fraction_right, split_rows, ExtraData, SymbolClassifier,
+        columns_for, expression_rows, fraction_right, split_rows, ExtraData, SymbolClassifier,
     };
     let t0 = std::time::Instant::now();
     let cols = columns_for(ds, cfg)?;
-    let (mut x, mut y) = split_rows(ds, Split::Train, cols)?;
-    if let Some(extra) = ExtraData::open(ds, cfg)? {
-        let writers = ds.split(Split::Train).map(|e| e.writer.as_str()).collect();
-        (x, y) = extra.extend(x, y, &writers, cols)?;
-    }
-    let clf = SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), cols, cfg, seed)?;
-    let (x, y) = split_rows(ds, Split::Validation, cols)?;
-    let predicted = clf.predict(x.view())?;
+    let clf = if cfg.neighbours {
+        // The second stage is fitted on out-of-fold posteriors: the folds' fits come too.
+        Recognition::fit(ds, cfg, seed)?.classifier
+    } else {
+        let (mut x, mut y) = split_rows(ds, Split::Train, cols)?;
+        if let Some(extra) = ExtraData::open(ds, cfg)? {
+            let writers = ds.split(Split::Train).map(|e| e.writer.as_str()).collect();
+            (x, y) = extra.extend(x, y, &writers, cols)?;
+        }
+        SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), cols, cfg, seed)?
+    };
+    // Whole expressions, so that a second stage sees each symbol's neighbours.
+    let predict_with = |clf: &SymbolClassifier, split: Split| -> Result<(Vec<usize>, Vec<usize>)> {
+        let es: Vec<_> = ds.split(split).collect();
+        let (x, y) = expression_rows(ds, es.iter().copied(), |_| true, cols)?;
+        let lengths: Vec<usize> = es.iter().map(|e| e.symbols.len()).collect();
+        let predicted = clf
+            .posteriors_by_expression(x.view(), &lengths)?
+            .iter()
+            .flat_map(|p| most_probable(p.view()))
+            .collect();
+        Ok((predicted, y))
+    };
+    let predict = |split| predict_with(&clf, split);
+    let first_stage = if clf.reads_neighbours() {
+        let first = clf.first_stage();
+        let right = |split| -> Result<f64> {
+            let (p, y) = predict_with(&first, split)?;
+            Ok(fraction_right(&p, &y))
+        };
+        Some((right(Split::Validation)?, right(Split::Test)?))
+    } else {
+        None
+    };
+    let (predicted, y) = predict(Split::Validation)?;
     let validation = fraction_right(&predicted, &y);
     let mut confusions: std::collections::BTreeMap<(usize, usize), usize> = Default::default();
     for (p, t) in predicted.into_iter().zip(y) {
@@ -344,14 +376,15 @@ fn recognizer_accuracy(
             *confusions.entry((t, p)).or_default() += 1;
         }
     }
-    let (x, y) = split_rows(ds, Split::Test, cols)?;
+    let (predicted, y) = predict(Split::Test)?;
     let mut confusions: Vec<_> = confusions.into_iter().collect();
     confusions.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
     let c = &ds.meta.classes;
     Ok(dataset::RecognizerStats {
         validation,
-        test: accuracy(&clf, x.view(), &y)?,
+        test: fraction_right(&predicted, &y),
         seconds: t0.elapsed().as_secs_f64(),
+        first_stage,
         confusions: confusions
             .into_iter()
             .take(10)

@@ -35,6 +35,9 @@ pub struct RecognizerStats {
     pub seconds: f64,
     /// The most frequent (gold class, predicted class, count) errors on validation.
     pub confusions: Vec<(String, String, usize)>,
+    /// With a neighbour stage: the first stage's accuracy alone, (validation, test).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first_stage: Option<(f64, f64)>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

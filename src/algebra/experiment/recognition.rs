@@ -2,7 +2,9 @@
 //! parser trains on out-of-fold posteriors, with its cache file.
 
 use crate::algebra::dataset::{Dataset, Expression, Split};
-use crate::algebra::recognize::{self, ExtraData, RecognizerConfig, SymbolClassifier, Temperature};
+use crate::algebra::recognize::{
+    self, ExtraData, NeighbourStage, RecognizerConfig, SymbolClassifier, Temperature,
+};
 use crate::error::{Error, Result};
 use crate::imitation::learner::sample_indices;
 use ndarray::{Array2, Axis};
@@ -222,7 +224,23 @@ impl Recognition {
                 train_posteriors.insert(e.id.clone(), clf.posteriors(x.view())?);
             }
         }
-        let classifier = fitted.into_iter().next_back().expect("the full fit").0;
+        let mut classifier = fitted.into_iter().next_back().expect("the full fit").0;
+        if cfg.neighbours {
+            // Fitted on the first stage's out-of-fold posteriors; the parser's training
+            // posteriors then go through it as every other posterior does.
+            let (posteriors, labels): (Vec<_>, Vec<Vec<usize>>) = train
+                .iter()
+                .map(|e| {
+                    let p = train_posteriors[&e.id].view();
+                    (p, e.symbols.iter().map(|s| s.class_id).collect())
+                })
+                .unzip();
+            let stage = NeighbourStage::fit(&posteriors, &labels, cfg, seed)?;
+            for p in train_posteriors.values_mut() {
+                *p = stage.apply(p.view())?;
+            }
+            classifier = classifier.with_neighbours(stage);
+        }
         Ok(Recognition {
             classifier,
             train_posteriors,

@@ -100,20 +100,20 @@ pub(crate) fn posteriors_of(
     let starts: Vec<usize> = (0..x.nrows()).step_by(CHUNK).collect();
     let parts: Vec<Array2<f32>> = starts
         .par_iter()
-        .map(|&at| clf.posteriors(x.slice(ndarray::s![at..(at + CHUNK).min(x.nrows()), ..])))
+        .map(|&at| clf.row_posteriors(x.slice(ndarray::s![at..(at + CHUNK).min(x.nrows()), ..])))
         .collect::<Result<_>>()?;
     let views: Vec<ArrayView2<f32>> = parts.iter().map(|p| p.view()).collect();
     let all = ndarray::concatenate(Axis(0), &views)
         .map_err(|e| Error::invalid(format!("recognizer posteriors: {e}")))?;
     let mut at = 0;
-    Ok(instances
+    instances
         .iter()
         .map(|inst| {
             let n = inst.len();
             at += n;
-            all.slice(ndarray::s![at - n..at, ..]).to_owned()
+            clf.finish(all.slice(ndarray::s![at - n..at, ..]).to_owned())
         })
-        .collect())
+        .collect()
 }
 
 /// Replaces or extends an instance's appearance (HoG) with class posteriors.

@@ -8,6 +8,7 @@ use super::config::RecognizerConfig;
 use super::conv;
 use super::inputs::{inputs_with, Columns, SHAPE_DIM};
 use super::mlp_fit::train;
+use super::neighbours::NeighbourStage;
 use super::temperature::temper;
 use crate::error::{Error, Result};
 use crate::nn::convnet::ConvNetConfig;
@@ -48,6 +49,9 @@ pub struct SymbolClassifier {
     /// Whether its rows hold the neighbour geometry after the box shape.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     context: bool,
+    /// The second stage over the posteriors of each symbol's neighbours, when fitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    neighbours: Option<NeighbourStage>,
 }
 
 impl SymbolClassifier {
@@ -129,6 +133,7 @@ impl SymbolClassifier {
             ink_dim,
             temperature: 1.0,
             context,
+            neighbours: None,
             conv: cfg
                 .conv
                 .as_ref()
@@ -240,8 +245,17 @@ impl SymbolClassifier {
             .map_err(|e| Error::invalid(format!("recognizer: {e}")))
     }
 
-    /// Class posteriors, one row per input row.
+    /// Class posteriors, one row per input row. With a neighbour stage the rows must be one
+    /// expression's, in x order (the stage reads each symbol's neighbours); see
+    /// [`SymbolClassifier::row_posteriors`] and [`SymbolClassifier::finish`] for many at once.
     pub fn posteriors(&self, x: ArrayView2<f32>) -> Result<Array2<f32>> {
+        let p = self.row_posteriors(x)?;
+        self.finish(p)
+    }
+
+    /// The first stage's posteriors, untempered: each row on its own, so that rows of many
+    /// expressions may go at once.
+    pub fn row_posteriors(&self, x: ArrayView2<f32>) -> Result<Array2<f32>> {
         if x.ncols() != self.input_dim() {
             return Err(Error::invalid(format!(
                 "recognizer reads {} inputs per symbol, got {}",
@@ -273,7 +287,38 @@ impl SymbolClassifier {
                 DistBatch::Gaussian { .. } => unreachable!("a categorical head"),
             }
         }
-        Ok(self.mean_of(mean))
+        Ok(mean / self.num_members() as f32)
+    }
+
+    /// One expression's first-stage posteriors (in x order) through the neighbour stage, if
+    /// any, then tempered: what [`SymbolClassifier::posteriors`] returns.
+    pub fn finish(&self, first: Array2<f32>) -> Result<Array2<f32>> {
+        let mut p = match &self.neighbours {
+            Some(stage) => stage.apply(first.view())?,
+            None => first,
+        };
+        temper(&mut p, self.temperature);
+        Ok(p)
+    }
+
+    /// The same classifier with `stage` as its second stage.
+    pub fn with_neighbours(mut self, stage: NeighbourStage) -> SymbolClassifier {
+        self.neighbours = Some(stage);
+        self
+    }
+
+    /// The same classifier without its neighbour stage: its first stage alone.
+    pub fn first_stage(&self) -> SymbolClassifier {
+        SymbolClassifier {
+            neighbours: None,
+            ..self.clone()
+        }
+    }
+
+    /// Whether it reads each symbol's neighbours' posteriors (its rows must then be one
+    /// expression's).
+    pub fn reads_neighbours(&self) -> bool {
+        self.neighbours.is_some()
     }
 
     /// Error unless every member has the `need` parameters of its network.
@@ -285,13 +330,6 @@ impl SymbolClassifier {
             )));
         }
         Ok(())
-    }
-
-    /// The members' summed posteriors `sum`, averaged and tempered.
-    fn mean_of(&self, sum: Array2<f32>) -> Array2<f32> {
-        let mut mean = sum / self.num_members() as f32;
-        temper(&mut mean, self.temperature);
-        mean
     }
 
     fn conv_posteriors(&self, cfg: &ConvNetConfig, x: ArrayView2<f32>) -> Result<Array2<f32>> {
@@ -315,7 +353,7 @@ impl SymbolClassifier {
                 m += &p;
             }
         }
-        Ok(self.mean_of(mean))
+        Ok(mean / self.num_members() as f32)
     }
 
     /// The same classifier with its posteriors tempered by `t` (see [`temper`]).
@@ -328,7 +366,32 @@ impl SymbolClassifier {
         self.temperature
     }
 
-    /// The most probable class of each row.
+    /// [`SymbolClassifier::posteriors`] of consecutive expressions whose rows `x` holds,
+    /// `lengths[e]` rows each: the first stage over all rows at once, the rest per expression.
+    pub fn posteriors_by_expression(
+        &self,
+        x: ArrayView2<f32>,
+        lengths: &[usize],
+    ) -> Result<Vec<Array2<f32>>> {
+        if lengths.iter().sum::<usize>() != x.nrows() {
+            return Err(Error::invalid(format!(
+                "recognizer: {} rows for expressions of {} symbols",
+                x.nrows(),
+                lengths.iter().sum::<usize>()
+            )));
+        }
+        let first = self.row_posteriors(x)?;
+        let mut at = 0;
+        lengths
+            .iter()
+            .map(|&n| {
+                at += n;
+                self.finish(first.slice(s![at - n..at, ..]).to_owned())
+            })
+            .collect()
+    }
+
+    /// The most probable class of each row (of one expression, with a neighbour stage).
     pub fn predict(&self, x: ArrayView2<f32>) -> Result<Vec<usize>> {
         Ok(most_probable(self.posteriors(x)?.view()))
     }

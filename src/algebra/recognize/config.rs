@@ -46,6 +46,11 @@ pub struct RecognizerConfig {
     /// ([`context_rows`](super::context_rows)).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub context: bool,
+    /// A second stage that reads each symbol's class again from the posteriors of the symbol
+    /// and its neighbours ([`NeighbourStage`](super::NeighbourStage)), fitted on the training
+    /// split's out-of-fold posteriors (`folds` more first-stage fits).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub neighbours: bool,
     /// A convolutional network over each symbol's raster, its features joined with the rows
     /// above (HoG, box shape, pen features) before the `hidden` layers; `None`: the MLP alone.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -147,6 +152,7 @@ impl Default for RecognizerConfig {
             temperature: Temperature::default(),
             conv: None,
             context: false,
+            neighbours: false,
         }
     }
 }

@@ -18,6 +18,8 @@
 //!   the MLP's training.
 //! - [`conv`]: the convolutional network's rasters and fit ([`ConvSettings`]); [`augment`]:
 //!   the seeded distortions of its training rasters.
+//! - [`neighbours`]: the second stage over each symbol's neighbours' posteriors
+//!   ([`NeighbourStage`]).
 //! - [`temperature`]: tempering posteriors and fitting the temperature.
 //! - [`extra_data`]: symbols another prepared dataset lends the training ([`ExtraData`]).
 //!
@@ -30,6 +32,7 @@ pub mod conv;
 pub mod extra_data;
 pub mod inputs;
 pub mod mlp_fit;
+pub mod neighbours;
 pub mod temperature;
 
 pub use classifier::{accuracy, fraction_right, SymbolClassifier};
@@ -39,4 +42,5 @@ pub use inputs::{
     columns_for, context_rows, expression_rows, ink_dim_for, inputs, inputs_with, split_rows,
     symbol_rows, Columns, CONTEXT_DIM, SHAPE_DIM,
 };
+pub use neighbours::NeighbourStage;
 pub use temperature::{fit_temperature, temper, tempered_nll, TEMPERATURE_RANGE};
