@@ -328,7 +328,7 @@ fn recognizer_accuracy(
     seed: u64,
 ) -> Result<dataset::RecognizerStats> {
     use crate::algebra::experiment::Recognition;
-    use crate::algebra::recognize::classifier::most_probable;
+    use crate::algebra::recognize::most_probable;
     use crate::algebra::recognize::{
         columns_for, expression_rows, fraction_right, split_rows, ExtraData, SymbolClassifier,
     };

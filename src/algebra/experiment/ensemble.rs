@@ -3,7 +3,7 @@
 use super::model::ParsingModel;
 use super::tasks::posteriors_of;
 use crate::algebra::dataset::{Dataset, Split};
-use crate::algebra::recognize::classifier::most_probable;
+use crate::algebra::recognize::most_probable;
 use crate::error::{Error, Result};
 use crate::imitation::ensemble::{EnsembleActor, StackedTask};
 use crate::imitation::policy::NnActor;

@@ -9,6 +9,7 @@ use super::conv;
 use super::inputs::{inputs_with, Columns, SHAPE_DIM};
 use super::mlp_fit::train;
 use super::neighbours::NeighbourStage;
+use super::scoring::{fraction_right, most_probable};
 use super::temperature::temper;
 use crate::error::{Error, Result};
 use crate::nn::convnet::ConvNetConfig;
@@ -397,29 +398,9 @@ impl SymbolClassifier {
     }
 }
 
-/// The column of the highest value of each row (the first of equal ones).
-pub fn most_probable(posteriors: ArrayView2<f32>) -> Vec<usize> {
-    posteriors
-        .rows()
-        .into_iter()
-        .map(|r| {
-            r.iter()
-                .enumerate()
-                .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
-                .0
-        })
-        .collect()
-}
-
 /// Fraction of `x`'s rows classified as `y`.
 pub fn accuracy(clf: &SymbolClassifier, x: ArrayView2<f32>, y: &[usize]) -> Result<f64> {
     Ok(fraction_right(&clf.predict(x)?, y))
-}
-
-/// Fraction of predictions equal to their label.
-pub fn fraction_right(predicted: &[usize], y: &[usize]) -> f64 {
-    let right = predicted.iter().zip(y).filter(|(p, y)| p == y).count();
-    right as f64 / y.len().max(1) as f64
 }
 
 #[cfg(test)]

@@ -20,6 +20,7 @@
 //!   the seeded distortions of its training rasters.
 //! - [`neighbours`]: the second stage over each symbol's neighbours' posteriors
 //!   ([`NeighbourStage`]).
+//! - [`scoring`]: most probable classes and accuracy.
 //! - [`temperature`]: tempering posteriors and fitting the temperature.
 //! - [`extra_data`]: symbols another prepared dataset lends the training ([`ExtraData`]).
 //!
@@ -33,9 +34,10 @@ pub mod extra_data;
 pub mod inputs;
 pub mod mlp_fit;
 pub mod neighbours;
+pub mod scoring;
 pub mod temperature;
 
-pub use classifier::{accuracy, fraction_right, SymbolClassifier};
+pub use classifier::{accuracy, SymbolClassifier};
 pub use config::{ConvSettings, RecognizerConfig, Temperature};
 pub use extra_data::ExtraData;
 pub use inputs::{
@@ -43,4 +45,5 @@ pub use inputs::{
     symbol_rows, Columns, CONTEXT_DIM, SHAPE_DIM,
 };
 pub use neighbours::NeighbourStage;
+pub use scoring::{fraction_right, most_probable};
 pub use temperature::{fit_temperature, temper, tempered_nll, TEMPERATURE_RANGE};
