@@ -677,29 +677,39 @@ fn config_validation_errors_name_the_file_key_and_line() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `train --json` on the synthetic set for 2 iterations from posteriors, its recognizer small
+/// (4 epochs, 2 folds, hidden [32]) and set further by `sets`, the model written to `model`
+/// (its folder created).
+fn train_with_a_small_recognizer(model: &Path, sets: &[&str]) -> serde_json::Value {
+    std::fs::create_dir_all(model.parent().unwrap()).unwrap();
+    let mut cmd = bin();
+    cmd.args(["train", "--data", "synthetic", "--appearance", "posterior"])
+        .args(["--iterations", "2", "--json", "--out"])
+        .arg(model);
+    for set in [
+        "recognizer.epochs=4",
+        "recognizer.folds=2",
+        "recognizer.hidden=[32]",
+    ]
+    .iter()
+    .chain(sets)
+    {
+        cmd.args(["--set", set]);
+    }
+    ok(&cmd.output().unwrap())
+}
+
 /// A convolutional recognizer (`[recognizer.conv]`) goes through train, eval and parse: the
 /// model holds it, eval and parse hand it each symbol's raster, and a dataset whose images are
 /// gone is an error naming the image file, not a parse from blank rasters.
 #[test]
 fn a_convolutional_recognizer_trains_evaluates_and_parses() {
     let dir = std::env::temp_dir().join(format!("aggrevated-conv-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("m.bin");
-    let train = ok(&bin()
-        .args(["train", "--data", "synthetic", "--appearance", "posterior"])
-        .args(["--iterations", "2", "--json", "--out"])
-        .arg(&model)
-        .args([
-            "--set",
-            "recognizer.epochs=4",
-            "--set",
-            "recognizer.folds=2",
-        ])
-        .args(["--set", "recognizer.hidden=[32]"])
-        .args(["--set", "recognizer.conv.channels=[4, 8]"])
-        .args(["--set", "recognizer.context=true"])
-        .output()
-        .unwrap());
+    let train = train_with_a_small_recognizer(
+        &model,
+        &["recognizer.conv.channels=[4, 8]", "recognizer.context=true"],
+    );
     assert_eq!(
         train["config"]["recognizer"]["conv"]["channels"],
         serde_json::json!([4, 8])
@@ -741,29 +751,16 @@ fn a_convolutional_recognizer_trains_evaluates_and_parses() {
 #[test]
 fn a_two_stage_recognizer_with_a_pen_encoder_trains_evaluates_and_parses() {
     let dir = std::env::temp_dir().join(format!("aggrevated-pen-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("m.bin");
-    let train = ok(&bin()
-        .args(["train", "--data", "synthetic", "--appearance", "posterior"])
-        .args(["--iterations", "2", "--json", "--out"])
-        .arg(&model)
-        .args([
-            "--set",
-            "recognizer.epochs=4",
-            "--set",
-            "recognizer.folds=2",
-        ])
-        .args([
-            "--set",
-            "recognizer.hidden=[32]",
-            "--set",
+    let train = train_with_a_small_recognizer(
+        &model,
+        &[
             "recognizer.ink=true",
-        ])
-        .args(["--set", "recognizer.conv.channels=[4]"])
-        .args(["--set", "recognizer.conv.pen=[4, 8]"])
-        .args(["--set", "recognizer.neighbours=true"])
-        .output()
-        .unwrap());
+            "recognizer.conv.channels=[4]",
+            "recognizer.conv.pen=[4, 8]",
+            "recognizer.neighbours=true",
+        ],
+    );
     assert_eq!(train["config"]["recognizer"]["neighbours"], true);
     assert_eq!(
         train["config"]["recognizer"]["conv"]["pen"],

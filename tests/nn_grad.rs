@@ -429,8 +429,6 @@ fn entropy_gradient_through_the_policy() {
 #[test]
 fn conv_net_cross_entropy() {
     use aggrevated::nn::convnet::ConvNetConfig;
-    use ndarray::Array2;
-    use rand::{RngExt, SeedableRng};
     let cfg = ConvNetConfig {
         size: 8,
         channels: vec![3, 4],
@@ -440,30 +438,44 @@ fn conv_net_cross_entropy() {
         classes: 4,
         sequence: None,
     };
+    let g = check_conv_net(&cfg, &[1, 3, 0], 3);
+    assert!(
+        g.iter().any(|v| v.abs() > 1e-3),
+        "a gradient that is all zeros checks nothing"
+    );
+}
+
+/// The conv net `cfg`'s cross-entropy gradient at `labels` (one random raster and side row
+/// each) against central differences at every parameter; returns the gradient.
+fn check_conv_net(
+    cfg: &aggrevated::nn::convnet::ConvNetConfig,
+    labels: &[usize],
+    seed: u64,
+) -> Vec<f64> {
+    use ndarray::Array2;
+    use rand::{RngExt, SeedableRng};
     let net = cfg.build().unwrap();
-    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let flat: Vec<f64> = net
-        .init_params::<f64>(5)
+        .init_params::<f64>(seed + 2)
         .into_iter()
         .map(|v| v + rng.random_range(-0.05..0.05))
         .collect();
-    let px = Array2::from_shape_fn((3, 64), |_| rng.random_range(0.0..1.0));
-    let side = Array2::from_shape_fn((3, 2), |_| rng.random_range(-1.0..1.0));
-    let labels = [1, 3, 0];
+    let n = labels.len();
+    let px = Array2::from_shape_fn((n, cfg.size * cfg.size), |_| rng.random_range(0.0..1.0));
+    let side = Array2::from_shape_fn((n, cfg.side), |_| rng.random_range(-1.0..1.0));
+    let w = 1.0 / n as f64;
     let (_, g) = net
-        .loss_and_gradient(&flat, px.view(), side.view(), &labels, 1.0 / 3.0)
+        .loss_and_gradient(&flat, px.view(), side.view(), labels, w)
         .unwrap();
     let mut f = |p: &[f64]| {
-        net.loss_and_gradient(p, px.view(), side.view(), &labels, 1.0 / 3.0)
+        net.loss_and_gradient(p, px.view(), side.view(), labels, w)
             .unwrap()
             .0
     };
     let err = check_all(&mut f, &flat, &g, 1e-5);
     assert!(err < TOL, "max relative error {err}");
-    assert!(
-        g.iter().any(|v| v.abs() > 1e-3),
-        "a gradient that is all zeros checks nothing"
-    );
+    g
 }
 
 /// The same with a 1-D convolutional encoder of a sequence among the side inputs: its
@@ -471,8 +483,6 @@ fn conv_net_cross_entropy() {
 #[test]
 fn conv_net_with_a_sequence_encoder() {
     use aggrevated::nn::convnet::{ConvNetConfig, SequenceConfig};
-    use ndarray::Array2;
-    use rand::{RngExt, SeedableRng};
     let cfg = ConvNetConfig {
         size: 4,
         channels: vec![2],
@@ -488,27 +498,14 @@ fn conv_net_with_a_sequence_encoder() {
             kernel: 3,
         }),
     };
-    let net = cfg.build().unwrap();
-    let mut rng = rand::rngs::StdRng::seed_from_u64(4);
-    let flat: Vec<f64> = net
-        .init_params::<f64>(6)
-        .into_iter()
-        .map(|v| v + rng.random_range(-0.05..0.05))
-        .collect();
-    let px = Array2::from_shape_fn((3, 16), |_| rng.random_range(0.0..1.0));
-    let side = Array2::from_shape_fn((3, 25), |_| rng.random_range(-1.0..1.0));
-    let labels = [2, 0, 1];
-    let (_, g) = net
-        .loss_and_gradient(&flat, px.view(), side.view(), &labels, 1.0 / 3.0)
+    let g = check_conv_net(&cfg, &[2, 0, 1], 4);
+    let seq = cfg
+        .build()
+        .unwrap()
+        .layout
+        .block("seq.0.w")
+        .cloned()
         .unwrap();
-    let mut f = |p: &[f64]| {
-        net.loss_and_gradient(p, px.view(), side.view(), &labels, 1.0 / 3.0)
-            .unwrap()
-            .0
-    };
-    let err = check_all(&mut f, &flat, &g, 1e-5);
-    assert!(err < TOL, "max relative error {err}");
-    let seq = net.layout.block("seq.0.w").unwrap();
     assert!(
         seq.slice(&g).iter().any(|v| v.abs() > 1e-4),
         "the first sequence block gets a gradient"
