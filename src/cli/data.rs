@@ -345,30 +345,29 @@ fn recognizer_accuracy(
         }
         SymbolClassifier::fit(x.view(), &y, ds.meta.classes.clone(), cols, cfg, seed)?
     };
-    // Whole expressions, so that a second stage sees each symbol's neighbours.
-    let predict_with = |clf: &SymbolClassifier, split: Split| -> Result<(Vec<usize>, Vec<usize>)> {
+    // Whole expressions, so that a second stage sees each symbol's neighbours; the first
+    // stage runs once per split, and its own predictions come from the same posteriors.
+    let predict = |split: Split| -> Result<(Vec<usize>, Vec<usize>, Vec<usize>)> {
         let es: Vec<_> = ds.split(split).collect();
         let (x, y) = expression_rows(ds, es.iter().copied(), |_| true, cols)?;
         let lengths: Vec<usize> = es.iter().map(|e| e.symbols.len()).collect();
+        let first = clf.row_posteriors(x.view())?;
         let predicted = clf
-            .posteriors_by_expression(x.view(), &lengths)?
+            .finish_each(first.view(), &lengths)?
             .iter()
             .flat_map(|p| most_probable(p.view()))
             .collect();
-        Ok((predicted, y))
+        Ok((predicted, most_probable(first.view()), y))
     };
-    let predict = |split| predict_with(&clf, split);
-    let first_stage = if clf.reads_neighbours() {
-        let first = clf.first_stage();
-        let right = |split| -> Result<f64> {
-            let (p, y) = predict_with(&first, split)?;
-            Ok(fraction_right(&p, &y))
-        };
-        Some((right(Split::Validation)?, right(Split::Test)?))
-    } else {
-        None
-    };
-    let (predicted, y) = predict(Split::Validation)?;
+    let (predicted, first_validation, y) = predict(Split::Validation)?;
+    let (test_predicted, first_test, test_y) = predict(Split::Test)?;
+    // Tempering keeps each row's order, so the first stage's classes are its own.
+    let first_stage = clf.reads_neighbours().then(|| {
+        (
+            fraction_right(&first_validation, &y),
+            fraction_right(&first_test, &test_y),
+        )
+    });
     let validation = fraction_right(&predicted, &y);
     let mut confusions: std::collections::BTreeMap<(usize, usize), usize> = Default::default();
     for (p, t) in predicted.into_iter().zip(y) {
@@ -376,13 +375,12 @@ fn recognizer_accuracy(
             *confusions.entry((t, p)).or_default() += 1;
         }
     }
-    let (predicted, y) = predict(Split::Test)?;
     let mut confusions: Vec<_> = confusions.into_iter().collect();
     confusions.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
     let c = &ds.meta.classes;
     Ok(dataset::RecognizerStats {
         validation,
-        test: fraction_right(&predicted, &y),
+        test: fraction_right(&test_predicted, &test_y),
         seconds: t0.elapsed().as_secs_f64(),
         first_stage,
         confusions: confusions

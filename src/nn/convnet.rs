@@ -72,7 +72,13 @@ impl ConvNetConfig {
                 self.size
             ));
         }
-        for &w in self.channels.iter().chain(&self.hidden) {
+        let sequence_channels = self.sequence.iter().flat_map(|q| &q.channels);
+        for &w in self
+            .channels
+            .iter()
+            .chain(&self.hidden)
+            .chain(sequence_channels)
+        {
             if w == 0 || w > MAX_WIDTH {
                 return bad(format!("a layer of width {w} (1 to {MAX_WIDTH})"));
             }
@@ -114,9 +120,6 @@ impl ConvNetConfig {
                     q.channels.len(),
                     q.steps
                 ));
-            }
-            if let Some(&w) = q.channels.iter().find(|&&w| w == 0 || w > MAX_WIDTH) {
-                return bad(format!("a sequence layer of width {w} (1 to {MAX_WIDTH})"));
             }
             let mut shape = Shape {
                 height: 1,
@@ -444,7 +447,8 @@ impl ConvNet {
     }
 }
 
-fn softmax_rows<F: Real>(z: &mut Array2<F>) {
+/// Each row of logits `z` replaced by its softmax.
+pub fn softmax_rows<F: Real>(z: &mut Array2<F>) {
     for mut r in z.rows_mut() {
         let m = r.fold(F::neg_infinity(), |a, &b| a.max(b));
         r.mapv_inplace(|v| (v - m).exp());

@@ -105,15 +105,8 @@ pub(crate) fn posteriors_of(
     let views: Vec<ArrayView2<f32>> = parts.iter().map(|p| p.view()).collect();
     let all = ndarray::concatenate(Axis(0), &views)
         .map_err(|e| Error::invalid(format!("recognizer posteriors: {e}")))?;
-    let mut at = 0;
-    instances
-        .iter()
-        .map(|inst| {
-            let n = inst.len();
-            at += n;
-            clf.finish(all.slice(ndarray::s![at - n..at, ..]).to_owned())
-        })
-        .collect()
+    let lengths: Vec<usize> = instances.iter().map(|inst| inst.len()).collect();
+    clf.finish_each(all.view(), &lengths)
 }
 
 /// Replaces or extends an instance's appearance (HoG) with class posteriors.

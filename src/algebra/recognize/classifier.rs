@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::RecognizerConfig;
 use super::conv;
-use super::inputs::{inputs_with, Columns, SHAPE_DIM};
+use super::inputs::{inputs_with, standardisation, standardised, Columns, SHAPE_DIM};
 use super::mlp_fit::train;
 use super::neighbours::NeighbourStage;
 use super::scoring::{fraction_right, most_probable};
@@ -111,9 +111,7 @@ impl SymbolClassifier {
             return Err(Error::invalid("recognizer: a training input is not finite"));
         }
         let (x, px) = (x.slice(s![.., ..d]), x.slice(s![.., d..]));
-        let mean = x.mean_axis(Axis(0)).expect("n > 0");
-        let std = x.std_axis(Axis(0), 0.0);
-        let scale: Vec<f32> = std.iter().map(|&s| 1.0 / s.max(1e-3)).collect();
+        let (mean, scale) = standardisation(x);
         let n_classes = classes.len();
         let network = MlpPolicyConfig {
             obs_dim: d,
@@ -126,7 +124,7 @@ impl SymbolClassifier {
         let policy = network.build()?;
         let mut clf = SymbolClassifier {
             classes,
-            mean: mean.to_vec(),
+            mean,
             scale,
             params: Vec::new(),
             more: Vec::new(),
@@ -168,15 +166,9 @@ impl SymbolClassifier {
         Ok(clf)
     }
 
-    /// Standardised copy in row-major layout (the network reads rows as contiguous slices).
+    /// Standardised copy in row-major layout (see [`standardised`]).
     fn standardise(&self, x: ArrayView2<f32>) -> Array2<f32> {
-        let mut z = x.as_standard_layout().into_owned();
-        for mut row in z.rows_mut() {
-            for ((v, m), s) in row.iter_mut().zip(&self.mean).zip(&self.scale) {
-                *v = (*v - m) * s;
-            }
-        }
-        z
+        standardised(x, &self.mean, &self.scale)
     }
 
     pub fn input_dim(&self) -> usize {
@@ -308,14 +300,6 @@ impl SymbolClassifier {
         self
     }
 
-    /// The same classifier without its neighbour stage: its first stage alone.
-    pub fn first_stage(&self) -> SymbolClassifier {
-        SymbolClassifier {
-            neighbours: None,
-            ..self.clone()
-        }
-    }
-
     /// Whether it reads each symbol's neighbours' posteriors (its rows must then be one
     /// expression's).
     pub fn reads_neighbours(&self) -> bool {
@@ -367,21 +351,21 @@ impl SymbolClassifier {
         self.temperature
     }
 
-    /// [`SymbolClassifier::posteriors`] of consecutive expressions whose rows `x` holds,
-    /// `lengths[e]` rows each: the first stage over all rows at once, the rest per expression.
-    pub fn posteriors_by_expression(
+    /// [`SymbolClassifier::finish`] of each of consecutive expressions whose first-stage
+    /// posteriors `first` holds ([`SymbolClassifier::row_posteriors`] of their rows, run over
+    /// all of them at once), `lengths[e]` rows each.
+    pub fn finish_each(
         &self,
-        x: ArrayView2<f32>,
+        first: ArrayView2<f32>,
         lengths: &[usize],
     ) -> Result<Vec<Array2<f32>>> {
-        if lengths.iter().sum::<usize>() != x.nrows() {
+        if lengths.iter().sum::<usize>() != first.nrows() {
             return Err(Error::invalid(format!(
                 "recognizer: {} rows for expressions of {} symbols",
-                x.nrows(),
+                first.nrows(),
                 lengths.iter().sum::<usize>()
             )));
         }
-        let first = self.row_posteriors(x)?;
         let mut at = 0;
         lengths
             .iter()

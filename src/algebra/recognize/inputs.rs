@@ -242,6 +242,32 @@ pub fn split_rows(ds: &Dataset, split: Split, cols: Columns) -> Result<(Array2<f
     expression_rows(ds, es.iter().copied(), |_| true, cols)
 }
 
+/// Each column's training mean and inverse spread (spreads below 1e-3 read as 1e-3): the
+/// standardisation both recognizer stages fit on their training rows.
+pub fn standardisation(x: ArrayView2<f32>) -> (Vec<f32>, Vec<f32>) {
+    let mean = x
+        .mean_axis(ndarray::Axis(0))
+        .map_or_else(Vec::new, |m| m.to_vec());
+    let scale = x
+        .std_axis(ndarray::Axis(0), 0.0)
+        .iter()
+        .map(|&s| 1.0 / s.max(1e-3))
+        .collect();
+    (mean, scale)
+}
+
+/// `x` standardised by [`standardisation`]'s `mean` and `scale`, in row-major layout (the
+/// networks read rows as contiguous slices).
+pub fn standardised(x: ArrayView2<f32>, mean: &[f32], scale: &[f32]) -> Array2<f32> {
+    let mut z = x.as_standard_layout().into_owned();
+    for mut row in z.rows_mut() {
+        for ((v, m), s) in row.iter_mut().zip(mean).zip(scale) {
+            *v = (*v - m) * s;
+        }
+    }
+    z
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -19,8 +19,10 @@ use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use super::config::RecognizerConfig;
+use super::inputs::{standardisation, standardised};
 use super::mlp_fit::shuffle;
 use crate::error::{Error, Result};
+use crate::nn::convnet::softmax_rows;
 use crate::nn::{AdamConfig, Layout, Linear};
 
 /// Neighbours read on each side.
@@ -145,15 +147,6 @@ impl Layers {
     }
 }
 
-fn softmax_rows(z: &mut Array2<f32>) {
-    for mut r in z.rows_mut() {
-        let m = r.fold(f32::NEG_INFINITY, |a, &b| a.max(b));
-        r.mapv_inplace(|v| (v - m).exp());
-        let s = r.sum();
-        r /= s;
-    }
-}
-
 impl NeighbourStage {
     /// Fits on the first stage's posteriors of whole expressions (`posteriors[e]`, one row per
     /// symbol in x order) and their symbols' classes: Adam on minibatch cross-entropy with the
@@ -189,12 +182,7 @@ impl NeighbourStage {
         if n == 0 {
             return Err(Error::invalid("recognizer.neighbours: no training symbol"));
         }
-        let mean = raw.mean_axis(Axis(0)).expect("rows").to_vec();
-        let scale = raw
-            .std_axis(Axis(0), 0.0)
-            .iter()
-            .map(|&s| 1.0 / s.max(1e-3))
-            .collect();
+        let (mean, scale) = standardisation(raw.view());
         let mut stage = NeighbourStage {
             mean,
             scale,
@@ -239,13 +227,7 @@ impl NeighbourStage {
     }
 
     fn standardise(&self, x: &Array2<f32>) -> Array2<f32> {
-        let mut z = x.clone();
-        for mut row in z.rows_mut() {
-            for ((v, m), s) in row.iter_mut().zip(&self.mean).zip(&self.scale) {
-                *v = (*v - m) * s;
-            }
-        }
-        z
+        standardised(x.view(), &self.mean, &self.scale)
     }
 
     /// The posteriors of one expression's symbols read again beside their neighbours'.
